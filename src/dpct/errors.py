@@ -1,0 +1,189 @@
+"""The one exception hierarchy of dpct.
+
+Every error that dpct raises on purpose is a :class:`DpctError`. Its message reads
+``<what> (<where>); <how to fix>``, the form the command line prints after ``dpct: error:``.
+Each subclass carries the data it talks about as attributes, and an ``exit_code`` that the
+command line returns (DESIGN §6): 2 for invalid input, 3 for an infeasible problem.
+"""
+
+from __future__ import annotations
+
+
+class DpctError(Exception):
+    """Base of every dpct error.
+
+    Attributes:
+        what: what went wrong.
+        where: where it went wrong (a key, a file, a point on the line).
+        fix: how to fix it.
+        exit_code: the command-line exit code for this error.
+    """
+
+    exit_code = 1
+
+    def __init__(self, what: str, where: str, fix: str) -> None:
+        self.what = what
+        self.where = where
+        self.fix = fix
+        super().__init__(f"{what} ({where}); {fix}")
+
+
+class InvalidInput(DpctError):
+    """The input is wrong: a scenario, a URDF, a frame or a task (exit code 2)."""
+
+    exit_code = 2
+
+
+class InvalidScenario(InvalidInput):
+    """A scenario value is missing, unknown, malformed or out of range.
+
+    Attributes:
+        key: the dotted scenario key, e.g. ``"limits.torque"``.
+    """
+
+    def __init__(self, key: str, what: str, fix: str, source: str | None = None) -> None:
+        self.key = key
+        where = f"{key} in {source}" if source else key
+        super().__init__(what, where, fix)
+
+
+class RobotLoadError(InvalidInput):
+    """A URDF file is missing or cannot be parsed.
+
+    Attributes:
+        path: the file that failed.
+    """
+
+    def __init__(self, path: str, what: str, fix: str) -> None:
+        self.path = path
+        super().__init__(what, path, fix)
+
+
+class FrameNotFound(InvalidInput):
+    """The tip frame does not exist in the robot model.
+
+    Attributes:
+        frame: the requested frame.
+        available: the frames that exist.
+    """
+
+    def __init__(self, frame: str, available: list[str], source: str) -> None:
+        self.frame = frame
+        self.available = list(available)
+        super().__init__(
+            f"frame {frame!r} is not in the robot",
+            source,
+            f"use one of: {', '.join(self.available)}",
+        )
+
+
+class UnsupportedRobot(InvalidInput):
+    """The robot has a joint dpct cannot plan for (floating base, multi-DoF, continuous)."""
+
+
+class TaskMismatch(InvalidInput):
+    """The number of controlled task coordinates differs from the number of joints.
+
+    Attributes:
+        task: the task string.
+        task_size: the number of controlled coordinates.
+        n_joints: the number of joints.
+    """
+
+    def __init__(self, task: str, task_size: int, n_joints: int, source: str) -> None:
+        self.task = task
+        self.task_size = task_size
+        self.n_joints = n_joints
+        super().__init__(
+            f"task {task!r} controls {task_size} coordinates but the arm has {n_joints} joints",
+            source,
+            f"dpct plans for nonredundant arms: choose a task with {n_joints} coordinates "
+            "(e.g. 'pose' for 6 joints, 'xyz' for 3, 'xy' for 2) or lock joints in the URDF",
+        )
+
+
+class Infeasible(DpctError):
+    """No plan can meet the problem's limits (exit code 3).
+
+    Attributes:
+        blocking: names of the limits found to block the plan, e.g. ``["joint2 velocity"]``.
+    """
+
+    exit_code = 3
+
+    def __init__(self, what: str, where: str, fix: str, blocking: list[str] | None = None) -> None:
+        self.blocking = list(blocking or [])
+        super().__init__(what, where, fix)
+
+
+class IKFailed(Infeasible):
+    """Inverse kinematics failed at a point on the tracking line.
+
+    Attributes:
+        r: the path parameter in [0, 1] where it failed.
+        point: the hand position there, in the world frame [m].
+    """
+
+    def __init__(self, r: float, point, what: str, fix: str) -> None:
+        self.r = float(r)
+        self.point = tuple(float(v) for v in point)
+        where = f"r = {self.r:.4f}, hand at ({', '.join(f'{v:.4f}' for v in self.point)}) m"
+        super().__init__(what, where, fix)
+
+
+class Unreachable(IKFailed):
+    """The line leaves the arm's workspace."""
+
+
+class SingularLine(IKFailed):
+    """The task Jacobian is near-singular on the line.
+
+    Attributes:
+        condition: the condition number of the task Jacobian.
+    """
+
+    def __init__(self, r: float, point, condition: float, fix: str) -> None:
+        self.condition = float(condition)
+        super().__init__(
+            r, point, f"the task Jacobian is near-singular (condition number {condition:.3g})", fix
+        )
+
+
+class BranchJump(IKFailed):
+    """Continuation along the line jumped to another IK branch."""
+
+
+class JointLimitCrossed(IKFailed):
+    """The line drives a joint past its position limit.
+
+    Attributes:
+        joint: the joint's name.
+    """
+
+    def __init__(self, r: float, point, joint: str, value: float, lo: float, hi: float) -> None:
+        self.joint = joint
+        super().__init__(
+            r,
+            point,
+            f"{joint} reaches {value:.4f}, outside its position limits [{lo:.4f}, {hi:.4f}]",
+            "shorten or move the line, or seed another IK branch with robot.q0",
+        )
+
+
+class WindowTooShort(Infeasible):
+    """The part leaves the line before the hand can catch it.
+
+    Attributes:
+        window: the available window tf - t0 [s].
+        needed: the shortest window that would fit [s].
+    """
+
+    def __init__(self, window: float, needed: float, where: str, blocking=None) -> None:
+        self.window = float(window)
+        self.needed = float(needed)
+        super().__init__(
+            f"the window is {window:.3f} s; catching the part needs at least {needed:.3f} s",
+            where,
+            "lengthen the line, slow the belt, or start the part further upstream",
+            blocking,
+        )

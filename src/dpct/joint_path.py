@@ -1,0 +1,267 @@
+"""The joint path q = f(r) along the tracking line, with f'(r) and f''(r) (eqs. 11–13).
+
+IK is continued from the seed along r, so that one IK branch is followed. The derivatives are
+finite differences of the IK solution.
+
+Finite-difference step. The derivatives use the five-point central stencil in r with step
+``h = fd_step / L`` (fd_step in metres along the line, L the line length), so that the step is
+a fixed distance whatever the line's length. The stencil's truncation error is
+``h^4 f^(5) / 30`` for f' and ``h^4 f^(6) / 90`` for f''; its round-off is about ``eps / h`` and
+``5 eps / h^2``, with eps ≈ 1e-15 rad the IK's own error (each solve is polished by one Newton
+step past its tolerance). Against the closed-form two-link IK on the paper's line, the worst
+f'' error is 9e-8 at 5 mm (truncation, falling as h^4), 1.8e-10 at 1 mm, 6e-10 at 0.5 mm and
+2e-8 at 0.1 mm (round-off, rising as 1/h^2): the default fd_step = 1 mm sits at the minimum,
+where f' is good to 7e-11 and f'' to 2e-10 (``tests/test_joint_path.py`` asserts both). At an
+end of the line whose extension leaves the workspace, a one-sided five-point stencil is used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dpct.errors import BranchJump, JointLimitCrossed, SingularLine, Unreachable
+from dpct.ik import IKResult, _solve, solve_ik, task_error
+from dpct.line import Line
+from dpct.robot import Robot
+
+_SINGULAR_FIX = "move the line away from the singular configuration (e.g. a stretched arm)"
+_CENTRAL = (-2, -1, 1, 2)
+_FORWARD = (1, 2, 3, 4)
+_BACKWARD = (-1, -2, -3, -4)
+
+
+def fd_weights(offsets: tuple[int, ...], order: int) -> np.ndarray:
+    """Finite-difference weights of a derivative on integer offsets (0 included first).
+
+    Args:
+        offsets: the stencil's offsets other than 0, in units of the step.
+        order: the derivative's order.
+
+    Returns:
+        Weights (len(offsets) + 1,) for the values at ``(0, *offsets)``, for step 1.
+    """
+    points = np.array((0, *offsets), dtype=float)
+    vandermonde = np.vander(points, increasing=True).T
+    rhs = np.zeros(len(points))
+    rhs[order] = float(np.prod(np.arange(1, order + 1)))
+    return np.linalg.solve(vandermonde, rhs)
+
+
+@dataclass(frozen=True, eq=False)
+class JointPath:
+    """The joint path along a line, sampled at path parameters r.
+
+    Attributes:
+        robot: the arm.
+        line: the tracking line.
+        r: path parameters, increasing, shape (N,).
+        q: joint positions f(r), shape (N, n) [rad].
+        dq: f'(r) = dq/dr, shape (N, n) [rad].
+        ddq: f''(r) = d^2q/dr^2, shape (N, n) [rad].
+        condition: condition number of the task Jacobian at each r, shape (N,).
+        fd_step: the finite-difference step along the line [m].
+    """
+
+    robot: Robot
+    line: Line
+    r: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    condition: np.ndarray
+    fd_step: float
+
+    def __post_init__(self) -> None:
+        n, size = self.robot.n, len(self.r)
+        for name, shape in (
+            ("r", (size,)),
+            ("q", (size, n)),
+            ("dq", (size, n)),
+            ("ddq", (size, n)),
+            ("condition", (size,)),
+        ):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != shape:
+                raise ValueError(f"JointPath.{name} has shape {value.shape}, expected {shape}")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    def evaluate(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact IK and its derivatives at arbitrary path parameters.
+
+        Each point is continued from the nearest sample of this path, so it stays on the
+        path's IK branch.
+
+        Args:
+            r: path parameters, shape (K,).
+
+        Returns:
+            ``(q, dq, ddq)``, each (K, n): f(r), f'(r), f''(r) [rad].
+        """
+        r = np.atleast_1d(np.asarray(r, dtype=float))
+        nearest = np.clip(np.searchsorted(self.r, r), 0, len(self.r) - 1)
+        left = np.clip(nearest - 1, 0, len(self.r) - 1)
+        closer = np.abs(self.r[left] - r) < np.abs(self.r[nearest] - r)
+        nearest = np.where(closer, left, nearest)
+        tracer = _Tracer(self.robot, self.line, self.fd_step)
+        out = np.empty((3, len(r), self.robot.n))
+        for k, (rk, j) in enumerate(zip(r, nearest, strict=True)):
+            node = tracer.at_solution(self.q[j])
+            out[:, k] = tracer.derivatives(rk, tracer.step(self.r[j], node, rk))
+        return out[0], out[1], out[2]
+
+
+class _Tracer:
+    """IK along a line: continuation with branch-jump checks and finite differences."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        line: Line,
+        fd_step: float,
+        max_condition: float = 1e4,
+        max_joint_step: float = 0.05,
+    ) -> None:
+        self.robot = robot
+        self.line = line
+        self.h = fd_step / line.length
+        self.max_condition = max_condition
+        self.max_joint_step = max_joint_step
+        task = np.concatenate([line.delta, np.zeros(3)])
+        self.task_delta = task[list(robot.task_rows)]
+
+    def solve(self, r: float, seed: np.ndarray) -> IKResult:
+        return solve_ik(self.robot, self.line.point(r), self.line.rotation, seed)
+
+    def tangent(self, result: IKResult) -> np.ndarray:
+        """Exact f'(r) from the task Jacobian, used as a predictor."""
+        return _solve(result.jacobian, self.task_delta)
+
+    def at_solution(self, q: np.ndarray) -> IKResult:
+        """Wrap a known solution with its task Jacobian."""
+        error, jacobian = task_error(self.robot, q, np.zeros(3), self.line.rotation)
+        return IKResult(q, error, jacobian, True, 0)
+
+    def step(self, r_from: float, start: IKResult, r: float, depth: int = 0) -> IKResult:
+        """Continue the solution at r_from to r, halving the step while the branch may jump.
+
+        A step is accepted when IK converges from the tangent predictor, the predicted joint
+        step is at most ``max_joint_step``, and Newton's correction is at most a quarter of
+        it: a correction of the order of the step itself means another branch was reached.
+        """
+        seed = start.q + self.tangent(start) * (r - r_from)
+        result = self.solve(r, seed)
+        predicted = float(np.max(np.abs(seed - start.q)))
+        correction = float(np.max(np.abs(result.q - seed))) if result.converged else np.inf
+        if correction <= 0.25 * predicted + 1e-9 and predicted <= self.max_joint_step:
+            return result
+        if depth >= 12:
+            point = self.line.point(r)
+            if not result.converged:
+                raise Unreachable(
+                    r,
+                    point,
+                    f"IK does not converge (residual {result.residual:.2e}): the point is "
+                    "out of the arm's reach",
+                    "move or shorten the line so that the arm can reach all of it",
+                )
+            condition = float(np.linalg.cond(result.jacobian))
+            if condition > self.max_condition:
+                raise SingularLine(r, point, condition, _SINGULAR_FIX)
+            raise BranchJump(
+                r,
+                point,
+                f"IK continuation jumps by {correction:.3g} rad between neighbouring points",
+                "the line passes through a singularity; move the line or seed another branch",
+            )
+        middle = 0.5 * (r_from + r)
+        halfway = self.step(r_from, start, middle, depth + 1)
+        return self.step(middle, halfway, r, depth + 1)
+
+    def derivatives(self, r: float, center: IKResult) -> tuple[np.ndarray, ...]:
+        """f, f' and f'' at r by five-point finite differences around a solution."""
+        for offsets in (_CENTRAL, _FORWARD, _BACKWARD):
+            solutions = {0: center}
+            try:
+                # Continue outwards from the centre, one step h at a time.
+                for k in sorted(offsets, key=abs):
+                    inner = k - int(np.sign(k))
+                    solutions[k] = self.step(r + inner * self.h, solutions[inner], r + k * self.h)
+            except (Unreachable, BranchJump, SingularLine):
+                continue
+            values = [center.q] + [solutions[k].q for k in offsets]
+            values = np.array(values)
+            dq = fd_weights(offsets, 1) @ values / self.h
+            ddq = fd_weights(offsets, 2) @ values / self.h**2
+            return center.q, dq, ddq
+        raise Unreachable(
+            r,
+            self.line.point(r),
+            "IK fails within a finite-difference step of this point",
+            "move the line away from the workspace boundary",
+        )
+
+
+def build_joint_path(
+    robot: Robot,
+    line: Line,
+    r: np.ndarray,
+    q0: np.ndarray | None = None,
+    *,
+    fd_step: float = 1e-3,
+    max_condition: float = 1e4,
+) -> JointPath:
+    """Solve the IK along a line and differentiate it.
+
+    Args:
+        robot: the arm.
+        line: the tracking line and fixed orientation.
+        r: increasing path parameters in [0, 1], shape (N,).
+        q0: seed at r = 0 that selects the IK branch (n,) [rad]; defaults to the middle of
+            the position limits (or zero where unlimited).
+        fd_step: finite-difference step along the line [m] (see the module docstring).
+        max_condition: largest condition number of the task Jacobian accepted.
+
+    Returns:
+        The joint path at r.
+
+    Raises:
+        Unreachable: IK fails at some r.
+        SingularLine: the task Jacobian is near-singular at some r.
+        BranchJump: continuation cannot follow one branch.
+        JointLimitCrossed: the path leaves a joint's position limits.
+    """
+    r = np.asarray(r, dtype=float)
+    if r.ndim != 1 or len(r) < 2 or np.any(np.diff(r) <= 0):
+        raise ValueError("r must be an increasing (N,) array with N >= 2")
+    if q0 is None:
+        lo, hi = robot.limits.bounds("position")
+        q0 = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+    tracer = _Tracer(robot, line, fd_step, max_condition)
+    first = tracer.solve(r[0], np.asarray(q0, dtype=float))
+    if not first.converged:
+        raise Unreachable(
+            r[0],
+            line.point(r[0]),
+            f"IK from the seed q0 does not converge (residual {first.residual:.2e})",
+            "check that the line start is reachable and give a seed q0 near it",
+        )
+    n = robot.n
+    q, dq, ddq = np.empty((len(r), n)), np.empty((len(r), n)), np.empty((len(r), n))
+    condition = np.empty(len(r))
+    lo, hi = robot.limits.bounds("position")
+    result = first
+    for i, ri in enumerate(r):
+        if i > 0:
+            result = tracer.step(r[i - 1], result, ri)
+        condition[i] = np.linalg.cond(result.jacobian)
+        if not condition[i] <= max_condition:
+            raise SingularLine(ri, line.point(ri), condition[i], _SINGULAR_FIX)
+        q[i], dq[i], ddq[i] = tracer.derivatives(ri, result)
+        outside = np.flatnonzero((q[i] < lo - 1e-12) | (q[i] > hi + 1e-12))
+        if outside.size:
+            j = int(outside[0])
+            raise JointLimitCrossed(ri, line.point(ri), robot.joint_names[j], q[i, j], lo[j], hi[j])
+    return JointPath(robot, line, r, q, dq, ddq, condition, fd_step)

@@ -1,0 +1,114 @@
+"""Joint limits: torque, velocity, acceleration, jerk and position bounds of an arm."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The kinds of limit, in the order they are reported.
+KINDS = ("torque", "velocity", "acceleration", "jerk", "position")
+#: Units of each kind, for messages.
+UNITS = {
+    "torque": "N m",
+    "velocity": "rad/s",
+    "acceleration": "rad/s^2",
+    "jerk": "rad/s^3",
+    "position": "rad",
+}
+
+
+def _pair(value, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Turn a symmetric bound (scalar or (n,)) or a (lo, hi) pair into two (n,) arrays."""
+    if isinstance(value, tuple) and len(value) == 2:
+        lo, hi = value
+        return (
+            np.broadcast_to(np.asarray(lo, float), (n,)).copy(),
+            np.broadcast_to(np.asarray(hi, float), (n,)).copy(),
+        )
+    hi = np.broadcast_to(np.asarray(value, float), (n,)).copy()
+    return -hi, hi
+
+
+@dataclass(frozen=True, eq=False)
+class Limits:
+    """Lower and upper bounds per joint, each of shape (n,).
+
+    A disabled bound is ``-inf`` / ``+inf``. Prismatic joints use m instead of rad.
+
+    Attributes:
+        torque_min, torque_max: joint torque bounds (5) [N m].
+        velocity_min, velocity_max: joint velocity bounds (6) [rad/s].
+        acceleration_min, acceleration_max: joint acceleration bounds (7) [rad/s^2].
+        jerk_min, jerk_max: joint jerk bounds (8) [rad/s^3].
+        position_min, position_max: joint position bounds from the URDF [rad].
+    """
+
+    torque_min: np.ndarray
+    torque_max: np.ndarray
+    velocity_min: np.ndarray
+    velocity_max: np.ndarray
+    acceleration_min: np.ndarray
+    acceleration_max: np.ndarray
+    jerk_min: np.ndarray
+    jerk_max: np.ndarray
+    position_min: np.ndarray
+    position_max: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = self.n
+        for field in dataclasses.fields(self):
+            value = np.asarray(getattr(self, field.name), dtype=float)
+            if value.shape != (n,):
+                raise ValueError(f"Limits.{field.name} has shape {value.shape}, expected ({n},)")
+            value.setflags(write=False)
+            object.__setattr__(self, field.name, value)
+        for kind in KINDS:
+            lo, hi = self.bounds(kind)
+            if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+                raise ValueError(f"Limits: {kind} bounds must satisfy min <= max, got {lo}, {hi}")
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(np.asarray(self.torque_min).shape[0])
+
+    def bounds(self, kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(min, max)`` of one kind of limit, each (n,)."""
+        return getattr(self, f"{kind}_min"), getattr(self, f"{kind}_max")
+
+    def has(self, kind: str) -> bool:
+        """Whether any bound of this kind is finite."""
+        lo, hi = self.bounds(kind)
+        return bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
+
+    @classmethod
+    def unlimited(cls, n: int) -> Limits:
+        """Limits with every bound disabled."""
+        inf = np.full(n, np.inf)
+        return cls(*([-inf, inf] * len(KINDS)))
+
+    def replace(self, **kinds) -> Limits:
+        """Return a copy with some kinds replaced.
+
+        Args:
+            **kinds: ``kind=value`` where value is a symmetric bound (scalar or (n,), giving
+                ``[-value, value]``) or a ``(min, max)`` tuple. ``None`` leaves a kind as it is.
+        """
+        changes = {}
+        for kind, value in kinds.items():
+            if kind not in KINDS:
+                raise ValueError(f"unknown limit kind {kind!r}; expected one of {KINDS}")
+            if value is None:
+                continue
+            lo, hi = _pair(value, self.n)
+            changes[f"{kind}_min"], changes[f"{kind}_max"] = lo, hi
+        return dataclasses.replace(self, **changes)
+
+    def without(self, kind: str, joint: int | None = None) -> Limits:
+        """Return a copy with one kind disabled, for all joints or for one joint."""
+        lo, hi = (np.array(b) for b in self.bounds(kind))
+        index = slice(None) if joint is None else joint
+        lo[index], hi[index] = -np.inf, np.inf
+        return self.replace(**{kind: (lo, hi)})

@@ -1,0 +1,53 @@
+"""The straight tracking line of the hand, x_h(r) = x_h(t0) + r (x_h(tf) - x_h(t0)) (eq. 10)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Line:
+    """A straight hand line in the world frame, with a fixed hand orientation.
+
+    Attributes:
+        start: hand position at r = 0, x_h(t0), shape (3,) [m].
+        end: hand position at r = 1, x_h(tf), shape (3,) [m].
+        rotation: fixed hand orientation in the world, shape (3, 3). Only the task's
+            rotation coordinates are held to it.
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    rotation: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name, shape in (("start", (3,)), ("end", (3,)), ("rotation", (3, 3))):
+            value = np.array(getattr(self, name), dtype=float)
+            if value.shape != shape:
+                raise ValueError(f"Line.{name} has shape {value.shape}, expected {shape}")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if self.length <= 0.0:
+            raise ValueError("Line: start and end coincide")
+
+    @property
+    def delta(self) -> np.ndarray:
+        """x_h(tf) - x_h(t0), shape (3,) [m]."""
+        return self.end - self.start
+
+    @property
+    def length(self) -> float:
+        """L = |x_h(tf) - x_h(t0)| [m]."""
+        return float(np.linalg.norm(self.end - self.start))
+
+    @property
+    def direction(self) -> np.ndarray:
+        """Unit vector from start to end, shape (3,)."""
+        return self.delta / self.length
+
+    def point(self, r) -> np.ndarray:
+        """Hand position at path parameter(s) r: shape (3,) for a scalar, (K, 3) for (K,) [m]."""
+        r = np.asarray(r, dtype=float)
+        return self.start + r[..., None] * self.delta

@@ -1,0 +1,288 @@
+"""A fixed-base, nonredundant arm loaded from URDF, with its tip frame, task and limits."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from dpct.errors import (
+    FrameNotFound,
+    InvalidInput,
+    RobotLoadError,
+    TaskMismatch,
+    UnsupportedRobot,
+)
+from dpct.limits import Limits
+
+#: Names of the six task coordinates, in world axes: position, then rotation vector.
+TASK_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
+
+# 1-DoF joints that dpct can plan for: revolute and prismatic, aligned or not.
+_SUPPORTED_JOINTS = {
+    "JointModelRX",
+    "JointModelRY",
+    "JointModelRZ",
+    "JointModelRevoluteUnaligned",
+    "JointModelPX",
+    "JointModelPY",
+    "JointModelPZ",
+    "JointModelPrismaticUnaligned",
+}
+
+
+def parse_task(task: str) -> tuple[int, ...]:
+    """Parse a task string into indices of the controlled coordinates.
+
+    Args:
+        task: ``"pose"`` (all six), or a string of coordinates among ``x y z rx ry rz``
+            written without separators, e.g. ``"xy"``, ``"xyz"``, ``"xyzrz"``.
+
+    Returns:
+        The sorted indices into ``TASK_COORDINATES``.
+
+    Raises:
+        ValueError: if the string is not a task.
+    """
+    if task == "pose":
+        return tuple(range(6))
+    rows, i = [], 0
+    while i < len(task):
+        token = task[i : i + 2] if task[i] == "r" else task[i]
+        if token not in TASK_COORDINATES or TASK_COORDINATES.index(token) in rows:
+            raise ValueError(
+                f"task {task!r} is not 'pose' nor a string of distinct coordinates "
+                "among x, y, z, rx, ry, rz (e.g. 'xy', 'xyz', 'xyzrz')"
+            )
+        rows.append(TASK_COORDINATES.index(token))
+        i += len(token)
+    if not rows:
+        raise ValueError("task is empty; use 'pose', 'xyz', 'xy', ...")
+    return tuple(sorted(rows))
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """Capture what C++ code writes to file descriptor 2; yields a callable returning it."""
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        saved = os.dup(2)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield lambda: (sink.seek(0), sink.read().decode(errors="replace"))[1]
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def _last_line(text: str) -> str:
+    lines = [line.strip() for line in text.splitlines() if line.strip().startswith("Error")]
+    return lines[-1].removeprefix("Error:").strip() if lines else ""
+
+
+def _check_joints(model: pin.Model, source: str) -> None:
+    """Reject a floating base and joints other than 1-DoF revolute or prismatic ones."""
+    for joint in list(model.joints)[1:]:
+        kind = joint.shortname()
+        name = model.names[joint.id]
+        if kind == "JointModelFreeFlyer":
+            raise UnsupportedRobot(
+                "the robot has a floating base",
+                f"joint {name!r} in {source}",
+                "dpct plans for fixed-base arms: load the URDF without a root joint",
+            )
+        if kind not in _SUPPORTED_JOINTS:
+            raise UnsupportedRobot(
+                f"joint {name!r} is of type {kind.removeprefix('JointModel')}, "
+                "which dpct does not support",
+                source,
+                "use revolute or prismatic joints (a continuous joint becomes revolute "
+                "with position limits)",
+            )
+
+
+def _urdf_limits(model: pin.Model, source: str) -> Limits:
+    """Torque, velocity and position limits as Pinocchio read them from the URDF.
+
+    A URDF effort or velocity of 0 means 'not given' and is read as no limit.
+    """
+    _check_joints(model, source)
+    n = model.nv
+    effort = np.array(model.effortLimit, float)
+    velocity = np.array(model.velocityLimit, float)
+    effort[effort <= 0] = np.inf
+    velocity[velocity <= 0] = np.inf
+    lo = np.array(model.lowerPositionLimit, float)
+    hi = np.array(model.upperPositionLimit, float)
+    lo[~np.isfinite(lo) | (lo <= -1e10)] = -np.inf
+    hi[~np.isfinite(hi) | (hi >= 1e10)] = np.inf
+    return Limits.unlimited(n).replace(torque=effort, velocity=velocity, position=(lo, hi))
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A fixed-base arm with one tip frame and a task of as many coordinates as joints.
+
+    Build it with :meth:`from_urdf` or :meth:`from_example`.
+
+    Attributes:
+        model: the Pinocchio model (fixed base, n 1-DoF joints).
+        tip: name of the frame that carries the hand.
+        task: the controlled coordinates, e.g. ``"xy"`` or ``"pose"`` (see :func:`parse_task`).
+        limits: the joint limits; torque, velocity and position come from the URDF.
+        urdf: the URDF file, if the robot came from one.
+        package_dirs: directories searched for ``package://`` meshes.
+        source: a human-readable origin, used in messages.
+    """
+
+    model: pin.Model
+    tip: str
+    task: str
+    limits: Limits
+    urdf: Path | None = None
+    package_dirs: tuple[str, ...] = ()
+    source: str = "robot"
+    tip_id: int = field(init=False)
+    task_rows: tuple[int, ...] = field(init=False)
+    joint_names: tuple[str, ...] = field(init=False)
+    data: pin.Data = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        model = self.model
+        _check_joints(model, self.source)
+        frames = [f.name for f in model.frames]
+        if self.tip not in frames or not model.existFrame(self.tip):
+            raise FrameNotFound(self.tip, frames, self.source)
+        try:
+            rows = parse_task(self.task)
+        except ValueError as e:
+            raise InvalidInput(str(e), self.source, "fix the task string") from e
+        if len(rows) != model.nv:
+            raise TaskMismatch(self.task, len(rows), model.nv, self.source)
+        if self.limits.n != model.nv:
+            raise ValueError(f"limits are for {self.limits.n} joints, the model has {model.nv}")
+        object.__setattr__(self, "tip_id", model.getFrameId(self.tip))
+        object.__setattr__(self, "task_rows", rows)
+        object.__setattr__(self, "joint_names", tuple(model.names[1:]))
+        object.__setattr__(self, "data", model.createData())
+
+    # ---------------------------------------------------------------- construction
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | os.PathLike,
+        tip: str,
+        task: str,
+        package_dirs: list[str] | tuple[str, ...] | None = None,
+    ) -> Robot:
+        """Load a fixed-base arm from a URDF file.
+
+        Args:
+            path: the URDF file.
+            tip: name of the frame that carries the hand (a link or a fixed joint's child).
+            task: the controlled coordinates (see :func:`parse_task`).
+            package_dirs: directories to resolve ``package://`` mesh paths.
+
+        Raises:
+            RobotLoadError: the file is missing or not a valid URDF.
+            UnsupportedRobot: the arm has a floating base or an unsupported joint.
+            FrameNotFound: ``tip`` is not a frame of the arm.
+            TaskMismatch: the task size differs from the number of joints.
+        """
+        path = Path(path).expanduser().resolve()
+        if not path.is_file():
+            raise RobotLoadError(str(path), "the URDF file does not exist", "check the path")
+        try:
+            root = ET.parse(path).getroot()
+        except ET.ParseError as e:
+            raise RobotLoadError(
+                str(path), f"the URDF is not valid XML: {e}", "fix the file"
+            ) from e
+        if root.tag != "robot":
+            raise RobotLoadError(
+                str(path), f"the root element is <{root.tag}>, not <robot>", "fix the file"
+            )
+        for joint in root.iter("joint"):
+            if joint.get("type") == "floating":
+                raise UnsupportedRobot(
+                    "the robot has a floating base",
+                    f"joint {joint.get('name')!r} in {path}",
+                    "dpct plans for fixed-base arms: make the base joint fixed",
+                )
+        with _captured_stderr() as stderr:
+            try:
+                model = pin.buildModelFromUrdf(str(path))
+            except (ValueError, RuntimeError) as e:
+                reason = _last_line(stderr()) or str(e)
+                raise RobotLoadError(
+                    str(path), f"Pinocchio cannot read the URDF: {reason}", "fix the file"
+                ) from e
+        dirs = tuple(str(d) for d in (package_dirs or ()))
+        return cls(model, tip, task, _urdf_limits(model, str(path)), path, dirs, str(path))
+
+    @classmethod
+    def from_example(cls, name: str, tip: str, task: str) -> Robot:
+        """Load an arm shipped by example-robot-data, e.g. ``"ur5"``.
+
+        Raises:
+            RobotLoadError: ``name`` is not an example-robot-data robot.
+        """
+        from example_robot_data.robots_loader import ROBOTS
+
+        if name not in ROBOTS:
+            raise RobotLoadError(
+                f"example-robot-data:{name}",
+                "no such example-robot-data robot",
+                f"use one of: {', '.join(sorted(ROBOTS))}",
+            )
+        loader = ROBOTS[name]()
+        source = f"example-robot-data:{name}"
+        urdf = Path(loader.df_path).resolve()
+        package_dirs = (str(Path(loader.model_path).resolve().parents[1]),)
+        model = loader.robot.model
+        return cls(model, tip, task, _urdf_limits(model, source), urdf, package_dirs, source)
+
+    def with_limits(self, **kinds) -> Robot:
+        """Return a copy whose limits are overridden; see :meth:`Limits.replace`."""
+        return dataclasses.replace(self, limits=self.limits.replace(**kinds))
+
+    # ---------------------------------------------------------------- kinematics and dynamics
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.model.nv
+
+    def tip_placement(self, q: np.ndarray) -> pin.SE3:
+        """Placement of the tip frame in the world for joint positions ``q`` (n,) [rad]."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.tip_id].copy()
+
+    def tip_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Tip Jacobian (6, n): linear [m/rad] then angular [rad/rad] velocity, world axes.
+
+        It also updates ``data.oMf[tip_id]`` to the tip placement at ``q``.
+        """
+        return pin.computeFrameJacobian(
+            self.model, self.data, q, self.tip_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia matrix M(q) (n, n), from CRBA, symmetrised [kg m^2]."""
+        upper = pin.crba(self.model, self.data, q)
+        return np.triu(upper) + np.triu(upper, 1).T
+
+    def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Inverse dynamics M qdd + C(q, qd) qd + g(q) (n,) [N m]."""
+        return pin.rnea(self.model, self.data, q, qd, qdd).copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Generalised gravity g(q) (n,) [N m]."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()

@@ -1,0 +1,568 @@
+"""The scenario: the arm, the belt, the hand's line, the limits and the solver settings.
+
+A scenario is loaded from TOML (:meth:`Scenario.from_toml`, schema in DESIGN §4) or built in
+Python. Every value is validated when the scenario is made; a bad one raises
+:class:`~dpct.errors.InvalidScenario` naming its key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from dpct.errors import InvalidScenario
+from dpct.limits import KINDS
+from dpct.line import Line
+from dpct.robot import Robot
+
+OBJECTIVES = ("tracking", "time")
+JERK_METHODS = ("auto", "pointer", "exact")
+INTEGRATORS = ("bpc", "rk4")
+#: Tolerance of the belt-on-line checks of DESIGN §2.7 [rad] and [m].
+LINE_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Settings of ``dpct simulate`` (DESIGN §8).
+
+    Attributes:
+        integrator: ``"bpc"`` or ``"rk4"``.
+        step: integration step h [s].
+        block: BPC block size k.
+        corrections: BPC corrector sweeps m.
+        kp: proportional gain of the computed-torque controller [1/s^2].
+        kd: derivative gain [1/s].
+    """
+
+    integrator: str = "bpc"
+    step: float = 0.005
+    block: int = 4
+    corrections: int = 2
+    kp: float = 400.0
+    kd: float = 40.0
+
+    def __post_init__(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise InvalidScenario(
+                "simulation.integrator",
+                f"unknown integrator {self.integrator!r}",
+                f"use one of {', '.join(INTEGRATORS)}",
+            )
+        _positive("simulation.step", self.step)
+        _count("simulation.block", self.block)
+        _count("simulation.corrections", self.corrections)
+        for key in ("kp", "kd"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value >= 0):
+                raise InvalidScenario(
+                    f"simulation.{key}", f"must be a finite number >= 0, got {value}", "fix it"
+                )
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A conveyor-tracking problem, fully resolved.
+
+    Attributes:
+        robot: the arm, with the limits the plan must meet.
+        hand_start: x_h(t0), where the hand rests at t0, shape (3,) [m].
+        hand_end: x_h(tf), the end of the tracking line, shape (3,) [m].
+        belt_velocity: v_b, shape (3,) [m/s]; required for ``objective = "tracking"``.
+        part_start: x_p(t0), shape (3,) [m]; required for ``objective = "tracking"``.
+        q0: seed that selects the IK branch at the start, shape (n,) [rad].
+        orientation: fixed hand orientation, quaternion [x, y, z, w]; defaults to the tip's
+            orientation at q0. Used by tasks that control rotation coordinates.
+        objective: ``"tracking"`` (eq. 23 against the part) or ``"time"`` (shortest traverse).
+        n1: grid columns on x1 = r.
+        n2: grid rows on x2 = ṙ.
+        x2_max: top row of the grid [1/s]; default 2 x̃2 for tracking, from the limits for time.
+        jerk_method: ``"auto"``, ``"pointer"`` (the paper's) or ``"exact"`` (DESIGN §2.4).
+        rate: dense trajectory samples per second [Hz].
+        settle_position_tol: settling tolerance on |x_h - x_p| [m].
+        settle_velocity_tol: settling tolerance on |ẋ_h - ẋ_p| [m/s].
+        simulation: settings of the closed-loop simulation.
+        source: where the scenario came from, used in messages.
+    """
+
+    robot: Robot
+    hand_start: np.ndarray
+    hand_end: np.ndarray
+    belt_velocity: np.ndarray | None = None
+    part_start: np.ndarray | None = None
+    q0: np.ndarray | None = None
+    orientation: np.ndarray | None = None
+    objective: str = "tracking"
+    n1: int = 50
+    n2: int = 100
+    x2_max: float | None = None
+    jerk_method: str = "auto"
+    rate: float = 1000.0
+    settle_position_tol: float = 1e-3
+    settle_velocity_tol: float = 1e-3
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    source: str = "<python>"
+
+    def __post_init__(self) -> None:
+        n = self.robot.n
+        vectors = {
+            "hand_start": ("hand.start", 3),
+            "hand_end": ("hand.end", 3),
+            "belt_velocity": ("conveyor.velocity", 3),
+            "part_start": ("conveyor.part_start", 3),
+            "q0": ("robot.q0", n),
+            "orientation": ("hand.orientation", 4),
+        }
+        for name, (key, size) in vectors.items():
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, self._vector(key, value, size))
+        if self.objective not in OBJECTIVES:
+            self._fail(
+                "objective.kind",
+                f"unknown objective {self.objective!r}",
+                f"use one of {', '.join(OBJECTIVES)}",
+            )
+        if self.jerk_method not in JERK_METHODS:
+            self._fail(
+                "grid.jerk_method",
+                f"unknown jerk method {self.jerk_method!r}",
+                f"use one of {', '.join(JERK_METHODS)}",
+            )
+        for key, value in (("grid.n1", self.n1), ("grid.n2", self.n2)):
+            _count(key, value, minimum=2, source=self.source)
+        if self.x2_max is not None:
+            _positive("grid.x2_max", self.x2_max, self.source)
+        _positive("output.rate", self.rate, self.source)
+        _positive("output.settle_position_tol", self.settle_position_tol, self.source)
+        _positive("output.settle_velocity_tol", self.settle_velocity_tol, self.source)
+        self._check_line()
+        if self.objective == "tracking":
+            self._check_belt()
+
+    # ---------------------------------------------------------------- validation
+
+    def _fail(self, key: str, what: str, fix: str):
+        raise InvalidScenario(key, what, fix, self.source)
+
+    def _vector(self, key: str, value, size: int) -> np.ndarray:
+        array = np.array(value, dtype=float) if _numeric_list(value) else None
+        if array is None or array.shape != (size,):
+            self._fail(key, f"must be a list of {size} numbers, got {value!r}", "fix its shape")
+        if not np.all(np.isfinite(array)):
+            self._fail(key, f"must be finite, got {value!r}", "replace NaN or inf by a number")
+        array.setflags(write=False)
+        return array
+
+    def _check_line(self) -> None:
+        delta = self.hand_end - self.hand_start
+        if np.linalg.norm(delta) < LINE_TOLERANCE:
+            self._fail(
+                "hand.end",
+                "the line has zero length: hand.end equals hand.start",
+                "give a distinct end of the tracking line",
+            )
+        free = [i for i in range(3) if i not in self.robot.task_rows]
+        for i in free:
+            if abs(delta[i]) > LINE_TOLERANCE:
+                self._fail(
+                    "hand.end",
+                    f"the line moves along {'xyz'[i]} by {delta[i]:.3g} m, "
+                    f"which task {self.robot.task!r} does not control",
+                    f"keep hand.end {'xyz'[i]} equal to hand.start's",
+                )
+        if self.orientation is not None and abs(np.linalg.norm(self.orientation) - 1) > 1e-6:
+            self._fail(
+                "hand.orientation",
+                "the quaternion is not of unit norm",
+                "give a unit quaternion [x, y, z, w]",
+            )
+        needs_rotation = self.robot.task_rows[-1] >= 3
+        if needs_rotation and self.orientation is None and self.q0 is None:
+            self._fail(
+                "robot.q0",
+                f"task {self.robot.task!r} holds the hand orientation, "
+                "but neither hand.orientation nor robot.q0 is given",
+                "give robot.q0 (the orientation at q0 is used) or hand.orientation",
+            )
+
+    def _check_belt(self) -> None:
+        if self.belt_velocity is None or self.part_start is None:
+            key = "conveyor.velocity" if self.belt_velocity is None else "conveyor.part_start"
+            self._fail(
+                key,
+                "missing, but objective 'tracking' needs the conveyor",
+                "give [conveyor] velocity and part_start, or use objective kind 'time'",
+            )
+        speed = float(np.linalg.norm(self.belt_velocity))
+        if speed <= 0:
+            self._fail(
+                "conveyor.velocity",
+                "the belt does not move",
+                "give a nonzero belt velocity along the line",
+            )
+        direction = self.line.direction
+        cosine = float(np.clip(self.belt_velocity @ direction / speed, -1, 1))
+        angle = math.acos(cosine)
+        if angle > LINE_TOLERANCE:
+            self._fail(
+                "conveyor.velocity",
+                f"the belt runs at {math.degrees(angle):.4g} deg to the hand line",
+                "make the belt velocity point from hand.start to hand.end",
+            )
+        offset = self.hand_start - self.part_start
+        distance = float(np.linalg.norm(offset - (offset @ direction) * direction))
+        if distance > LINE_TOLERANCE:
+            self._fail(
+                "conveyor.part_start",
+                f"the part's path misses hand.start by {distance:.4g} m",
+                "put the part on the line through hand.start along the belt",
+            )
+        if self.part_offset >= 1.0:
+            self._fail(
+                "conveyor.part_start",
+                "the part starts at or past the end of the line, so there is no window",
+                "start the part upstream of hand.end",
+            )
+
+    # ---------------------------------------------------------------- derived quantities
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """Fixed hand orientation as a rotation matrix (3, 3)."""
+        if self.orientation is not None:
+            x, y, z, w = self.orientation
+            return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        if self.q0 is not None:
+            return self.robot.tip_placement(self.q0).rotation
+        return np.eye(3)
+
+    @property
+    def line(self) -> Line:
+        """The hand's tracking line."""
+        return Line(self.hand_start, self.hand_end, self.rotation)
+
+    @property
+    def part_speed(self) -> float:
+        """x̃2 = |v_b| / L, the part's path speed (eq. 18) [1/s]."""
+        return float(np.linalg.norm(self.belt_velocity)) / self.line.length
+
+    @property
+    def part_offset(self) -> float:
+        """x̃1(t0), the part's path coordinate at t0 (eq. 17); negative when behind the hand."""
+        line = self.line
+        return float((self.part_start - self.hand_start) @ line.direction) / line.length
+
+    @property
+    def window(self) -> float:
+        """The window tf - t0 = (1 - x̃1(t0)) / x̃2: until the part reaches the end [s]."""
+        return (1.0 - self.part_offset) / self.part_speed
+
+    def part_position(self, t) -> np.ndarray:
+        """x_p(t) = x_p(t0) + v_b t for times t [s] from t0, shape (..., 3) [m]."""
+        t = np.asarray(t, dtype=float)
+        return self.part_start + t[..., None] * self.belt_velocity
+
+    def replace(self, **changes) -> Scenario:
+        """Return a validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    # ---------------------------------------------------------------- I/O
+
+    def to_dict(self) -> dict:
+        """The resolved inputs, every default filled in, as plain JSON types."""
+        limits = {}
+        for kind in ("torque", "velocity", "acceleration", "jerk", "position"):
+            lo, hi = self.robot.limits.bounds(kind)
+            limits[kind] = {"min": _json_list(lo), "max": _json_list(hi)}
+        robot = {"tip": self.robot.tip, "task": self.robot.task, "q0": _json_list(self.q0)}
+        if self.robot.urdf is not None:
+            robot["urdf"] = str(self.robot.urdf)
+        robot["source"] = self.robot.source
+        return {
+            "robot": robot,
+            "conveyor": {
+                "velocity": _json_list(self.belt_velocity),
+                "part_start": _json_list(self.part_start),
+            },
+            "hand": {
+                "start": _json_list(self.hand_start),
+                "end": _json_list(self.hand_end),
+                "orientation": _json_list(
+                    self.orientation if self.orientation is not None else _quaternion(self.rotation)
+                ),
+            },
+            "limits": limits,
+            "grid": {
+                "n1": self.n1,
+                "n2": self.n2,
+                "x2_max": self.x2_max,
+                "jerk_method": self.jerk_method,
+            },
+            "objective": {"kind": self.objective},
+            "output": {
+                "rate": self.rate,
+                "settle_position_tol": self.settle_position_tol,
+                "settle_velocity_tol": self.settle_velocity_tol,
+            },
+            "simulation": dataclasses.asdict(self.simulation),
+        }
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> Scenario:
+        """Load and validate a scenario file (DESIGN §4).
+
+        Paths inside the file are relative to the file.
+
+        Raises:
+            InvalidScenario: the file is missing, not TOML, or has a bad key or value.
+            RobotLoadError, FrameNotFound, UnsupportedRobot, TaskMismatch: from the robot.
+        """
+        path = Path(path)
+        source = str(path)
+        if not path.is_file():
+            raise InvalidScenario(
+                "<file>", "the scenario file does not exist", "check the path", source
+            )
+        try:
+            with path.open("rb") as handle:
+                data = tomllib.load(handle)
+        except tomllib.TOMLDecodeError as e:
+            raise InvalidScenario("<file>", f"not valid TOML: {e}", "fix the syntax", source) from e
+        except (OSError, UnicodeDecodeError) as e:
+            raise InvalidScenario(
+                "<file>", f"cannot read the file: {e}", "check the file", source
+            ) from e
+        return cls.from_dict(data, base=path.parent, source=source)
+
+    @classmethod
+    def from_dict(cls, data: dict, base: str | os.PathLike = ".", source: str = "<dict>"):
+        """Build a scenario from the TOML schema as a dict; see :meth:`from_toml`."""
+        reader = _Reader(data, source)
+        robot_table = reader.table("robot", required=True)
+        reader.keys("robot", robot_table, {"urdf", "example", "tip", "task", "q0", "package_dirs"})
+        robot = _load_robot(reader, robot_table, Path(base), source)
+        robot = robot.with_limits(**_limits(reader, robot.n))
+        conveyor = reader.table("conveyor")
+        reader.keys("conveyor", conveyor, {"velocity", "part_start"})
+        hand = reader.table("hand", required=True)
+        reader.keys("hand", hand, {"start", "end", "orientation"})
+        grid = reader.table("grid")
+        reader.keys("grid", grid, {"n1", "n2", "x2_max", "jerk_method"})
+        objective = reader.table("objective")
+        reader.keys("objective", objective, {"kind"})
+        output = reader.table("output")
+        reader.keys("output", output, {"rate", "settle_position_tol", "settle_velocity_tol"})
+        simulation = reader.table("simulation")
+        reader.keys(
+            "simulation", simulation, {f.name for f in dataclasses.fields(SimulationSettings)}
+        )
+        for key in data:
+            if key not in {
+                "robot",
+                "conveyor",
+                "hand",
+                "limits",
+                "grid",
+                "objective",
+                "output",
+                "simulation",
+            }:
+                raise InvalidScenario(key, "unknown section", "remove it or fix its name", source)
+        defaults = {f.name: f.default for f in dataclasses.fields(cls)}
+        sim_defaults = SimulationSettings()
+        settings = SimulationSettings(
+            integrator=reader.value(
+                "simulation.integrator", simulation.get("integrator", sim_defaults.integrator), str
+            ),
+            step=reader.number("simulation.step", simulation.get("step", sim_defaults.step)),
+            block=reader.value(
+                "simulation.block", simulation.get("block", sim_defaults.block), int
+            ),
+            corrections=reader.value(
+                "simulation.corrections",
+                simulation.get("corrections", sim_defaults.corrections),
+                int,
+            ),
+            kp=reader.number("simulation.kp", simulation.get("kp", sim_defaults.kp)),
+            kd=reader.number("simulation.kd", simulation.get("kd", sim_defaults.kd)),
+        )
+        return cls(
+            robot=robot,
+            hand_start=reader.required("hand.start", hand.get("start")),
+            hand_end=reader.required("hand.end", hand.get("end")),
+            belt_velocity=conveyor.get("velocity"),
+            part_start=conveyor.get("part_start"),
+            q0=robot_table.get("q0"),
+            orientation=hand.get("orientation"),
+            objective=reader.value("objective.kind", objective.get("kind", "tracking"), str),
+            n1=reader.value("grid.n1", grid.get("n1", defaults["n1"]), int),
+            n2=reader.value("grid.n2", grid.get("n2", defaults["n2"]), int),
+            x2_max=(None if "x2_max" not in grid else reader.number("grid.x2_max", grid["x2_max"])),
+            jerk_method=reader.value("grid.jerk_method", grid.get("jerk_method", "auto"), str),
+            rate=reader.number("output.rate", output.get("rate", defaults["rate"])),
+            settle_position_tol=reader.number(
+                "output.settle_position_tol",
+                output.get("settle_position_tol", defaults["settle_position_tol"]),
+            ),
+            settle_velocity_tol=reader.number(
+                "output.settle_velocity_tol",
+                output.get("settle_velocity_tol", defaults["settle_velocity_tol"]),
+            ),
+            simulation=settings,
+            source=source,
+        )
+
+
+# -------------------------------------------------------------------- helpers
+
+
+def _numeric_list(value) -> bool:
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind in "fiu"
+    return isinstance(value, list | tuple) and all(
+        isinstance(v, int | float | np.floating | np.integer) and not isinstance(v, bool)
+        for v in value
+    )
+
+
+def _json_list(value):
+    if value is None:
+        return None
+    # JSON has no infinity: a disabled bound is null.
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(value, float)]
+
+
+def _quaternion(rotation: np.ndarray) -> np.ndarray:
+    quat = pin.Quaternion(rotation)
+    return np.array([quat.x, quat.y, quat.z, quat.w])
+
+
+def _positive(key: str, value, source: str | None = None) -> None:
+    if not (
+        isinstance(value, int | float)
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+        and value > 0
+    ):
+        raise InvalidScenario(key, f"must be a finite number > 0, got {value!r}", "fix it", source)
+
+
+def _count(key: str, value, minimum: int = 1, source: str | None = None) -> None:
+    if not (isinstance(value, int) and not isinstance(value, bool) and value >= minimum):
+        raise InvalidScenario(
+            key, f"must be an integer >= {minimum}, got {value!r}", "fix it", source
+        )
+
+
+class _Reader:
+    """Typed access to the TOML tables, raising InvalidScenario that names the key."""
+
+    def __init__(self, data: dict, source: str) -> None:
+        self.data = data
+        self.source = source
+
+    def fail(self, key: str, what: str, fix: str = "fix it"):
+        raise InvalidScenario(key, what, fix, self.source)
+
+    def table(self, name: str, required: bool = False) -> dict:
+        value = self.data.get(name)
+        if value is None:
+            if required:
+                self.fail(name, f"the [{name}] section is missing", f"add a [{name}] section")
+            return {}
+        if not isinstance(value, dict):
+            self.fail(name, f"must be a table, got {value!r}", f"write it as [{name}]")
+        return value
+
+    def keys(self, name: str, table: dict, allowed: set[str]) -> None:
+        for key in table:
+            if key not in allowed:
+                self.fail(
+                    f"{name}.{key}",
+                    "unknown key",
+                    f"remove it; [{name}] takes {', '.join(sorted(allowed))}",
+                )
+
+    def value(self, key: str, value, kind: type):
+        if not isinstance(value, kind) or isinstance(value, bool):
+            self.fail(key, f"must be of type {kind.__name__}, got {value!r}")
+        return value
+
+    def number(self, key: str, value) -> float:
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            self.fail(key, f"must be a number, got {value!r}")
+        return float(value)
+
+    def required(self, key: str, value):
+        if value is None:
+            self.fail(key, "missing", f"give {key}")
+        return value
+
+
+def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
+    tip = reader.value("robot.tip", reader.required("robot.tip", table.get("tip")), str)
+    task = reader.value("robot.task", reader.required("robot.task", table.get("task")), str)
+    if ("urdf" in table) == ("example" in table):
+        reader.fail(
+            "robot.urdf",
+            "give exactly one of robot.urdf and robot.example",
+            'e.g. urdf = "robots/planar2.urdf" or example = "ur5"',
+        )
+    if "example" in table:
+        return Robot.from_example(reader.value("robot.example", table["example"], str), tip, task)
+    urdf = Path(reader.value("robot.urdf", table["urdf"], str)).expanduser()
+    dirs = table.get("package_dirs", [])
+    if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+        reader.fail("robot.package_dirs", "must be a list of directory paths")
+    return Robot.from_urdf(base / urdf, tip, task, [str(base / d) for d in dirs])
+
+
+def _limits(reader: _Reader, n: int) -> dict:
+    """The [limits] overrides as ``Limits.replace`` arguments."""
+    table = reader.table("limits")
+    reader.keys("limits", table, set(KINDS))
+    overrides = {}
+    for kind, value in table.items():
+        key = f"limits.{kind}"
+        if isinstance(value, dict):
+            reader.keys(key, value, {"min", "max"})
+            if "min" not in value or "max" not in value:
+                reader.fail(key, "a {min, max} limit needs both min and max")
+            lo = _limit_vector(reader, f"{key}.min", value["min"], n)
+            hi = _limit_vector(reader, f"{key}.max", value["max"], n)
+            if np.any(lo >= hi):
+                reader.fail(
+                    key, f"min must be below max, got min = {value['min']}, max = {value['max']}"
+                )
+            overrides[kind] = (lo, hi)
+        else:
+            if kind == "position":
+                reader.fail(key, "position limits must be given as {min = [...], max = [...]}")
+            hi = _limit_vector(reader, key, value, n)
+            if np.any(hi <= 0):
+                reader.fail(
+                    key,
+                    f"must be > 0 (a symmetric bound |value| <= limit), got {value}",
+                    "give positive limits, or inf to disable one",
+                )
+            overrides[kind] = hi
+    return overrides
+
+
+def _limit_vector(reader: _Reader, key: str, value, n: int) -> np.ndarray:
+    if not _numeric_list(value) or len(value) != n:
+        reader.fail(
+            key, f"must be a list of {n} numbers (one per joint), got {value!r}", "fix its shape"
+        )
+    array = np.array(value, dtype=float)
+    if np.any(np.isnan(array)):
+        reader.fail(key, f"contains NaN: {value!r}", "give a number, or inf to disable")
+    return array

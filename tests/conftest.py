@@ -1,0 +1,49 @@
+"""Shared fixtures: the paper's arm, a UR5, and the shipped scenarios."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dpct.robot import Robot
+
+ROOT = Path(__file__).resolve().parents[1]
+PLANAR2 = ROOT / "robots" / "planar2.urdf"
+EXAMPLES = ROOT / "examples"
+#: The paper's hand start and the elbow-up (q2 > 0) seed of the shipped examples.
+PAPER_START = np.array([-0.8, 1.732, 0.0])
+PAPER_END = np.array([-0.5, 1.732, 0.0])
+PAPER_Q0 = np.array([1.699, 0.609])
+
+
+@pytest.fixture(scope="session")
+def planar2() -> Robot:
+    return Robot.from_urdf(PLANAR2, "hand", "xy")
+
+
+@pytest.fixture(scope="session")
+def ur5() -> Robot:
+    return Robot.from_example("ur5", "tool0", "pose")
+
+
+def two_link_ik(points: np.ndarray, elbow: float = 1.0) -> np.ndarray:
+    """Closed-form IK of the paper's arm (l1 = l2 = 1 m) for points (K, 2+) [m]."""
+    x, y = points[..., 0], points[..., 1]
+    q2 = elbow * np.arccos((x * x + y * y - 2.0) / 2.0)
+    q1 = np.arctan2(y, x) - np.arctan2(np.sin(q2), 1.0 + np.cos(q2))
+    return np.stack([q1, q2], axis=-1)
+
+
+def two_link_jacobian(q: np.ndarray) -> np.ndarray:
+    """Closed-form hand Jacobian (2, 2) of the paper's arm."""
+    s1, c1 = np.sin(q[0]), np.cos(q[0])
+    s12, c12 = np.sin(q[0] + q[1]), np.cos(q[0] + q[1])
+    return np.array([[-s1 - s12, -s12], [c1 + c12, c12]])
+
+
+def two_link_mass_matrix(q: np.ndarray) -> np.ndarray:
+    """Closed-form M(q) of the paper's arm: 1 kg point masses at the link middles."""
+    c2 = np.cos(q[1])
+    return np.array([[1.5 + c2, 0.25 + 0.5 * c2], [0.25 + 0.5 * c2, 0.25]])

@@ -1,0 +1,123 @@
+import numpy as np
+import pytest
+
+from dpct.errors import JointLimitCrossed, SingularLine, Unreachable
+from dpct.joint_path import build_joint_path, fd_weights
+from dpct.line import Line
+
+from conftest import PAPER_END, PAPER_Q0, PAPER_START, two_link_ik, two_link_jacobian
+
+PAPER_LINE = Line(PAPER_START, PAPER_END, np.eye(3))
+
+
+def closed_form_derivatives(q: np.ndarray, delta: np.ndarray):
+    """f' and f'' of the two-link IK along a straight line, from the closed-form Jacobian.
+
+    J f' = Δ; differentiating J(q(r)) f'(r) = Δ gives J f'' = -(dJ/dr) f'.
+    """
+    jac = two_link_jacobian(q)
+    f1 = np.linalg.solve(jac, delta)
+    w1, w12 = f1[0], f1[0] + f1[1]
+    s1, c1 = np.sin(q[0]), np.cos(q[0])
+    s12, c12 = np.sin(q[0] + q[1]), np.cos(q[0] + q[1])
+    djac = np.array([[-c1 * w1 - c12 * w12, -c12 * w12], [-s1 * w1 - s12 * w12, -s12 * w12]])
+    f2 = np.linalg.solve(jac, -djac @ f1)
+    return f1, f2
+
+
+@pytest.fixture(scope="module")
+def paper_path(planar2):
+    return build_joint_path(planar2, PAPER_LINE, np.linspace(0, 1, 101), PAPER_Q0)
+
+
+def test_fd_weights_are_the_classic_five_point_stencils():
+    first = fd_weights((-2, -1, 1, 2), 1)
+    np.testing.assert_allclose(first, [0, 1 / 12, -2 / 3, 2 / 3, -1 / 12], atol=1e-15)
+    second = fd_weights((-2, -1, 1, 2), 2)
+    np.testing.assert_allclose(second, [-5 / 2, -1 / 12, 4 / 3, 4 / 3, -1 / 12], atol=1e-15)
+    # One-sided: exact on polynomials of degree 4.
+    forward = fd_weights((1, 2, 3, 4), 2)
+    x = np.arange(5.0)
+    np.testing.assert_allclose(forward @ (x**4 - x**3), 0.0, atol=1e-12)  # f''(0) = 0
+
+
+def test_joint_path_follows_the_elbow_up_branch(paper_path):
+    points = PAPER_LINE.point(paper_path.r)
+    np.testing.assert_allclose(paper_path.q, two_link_ik(points), atol=1e-12)
+    assert np.all(paper_path.q[:, 1] > 0)
+
+
+def test_other_seed_follows_the_other_branch(planar2):
+    path = build_joint_path(planar2, PAPER_LINE, np.linspace(0, 1, 21), [2.3, -0.609])
+    np.testing.assert_allclose(path.q, two_link_ik(PAPER_LINE.point(path.r), -1), atol=1e-12)
+
+
+def test_derivatives_match_closed_form(paper_path):
+    delta = PAPER_LINE.delta[:2]
+    f1_err = f2_err = 0.0
+    for q, f1, f2 in zip(paper_path.q, paper_path.dq, paper_path.ddq, strict=True):
+        exact1, exact2 = closed_form_derivatives(q, delta)
+        f1_err = max(f1_err, np.abs(f1 - exact1).max())
+        f2_err = max(f2_err, np.abs(f2 - exact2).max())
+    # Measured: 7e-11 and 2e-10 at the default 1 mm step (joint_path module docstring).
+    assert f1_err < 1e-9
+    assert f2_err < 3e-9
+
+
+def test_evaluate_off_the_grid(paper_path):
+    r = np.array([0.0, 0.013, 0.5037, 0.999, 1.0])
+    q, f1, f2 = paper_path.evaluate(r)
+    np.testing.assert_allclose(q, two_link_ik(PAPER_LINE.point(r)), atol=1e-12)
+    for k in range(len(r)):
+        exact1, exact2 = closed_form_derivatives(q[k], PAPER_LINE.delta[:2])
+        np.testing.assert_allclose(f1[k], exact1, atol=1e-9)
+        np.testing.assert_allclose(f2[k], exact2, atol=3e-9)
+
+
+def test_one_sided_stencil_at_the_workspace_boundary(planar2):
+    # The line ends 1.5 mm inside the 2 m reach: the central stencil's outer point past the
+    # end is out of reach, so the end uses the one-sided stencil.
+    line = Line([1.0, 0.0, 0.0], [1.9985, 0.0, 0.0], np.eye(3))
+    path = build_joint_path(planar2, line, np.linspace(0.9, 1, 11), [-0.3, 0.6])
+    exact1, _ = closed_form_derivatives(path.q[-1], line.delta[:2])
+    # f grows like a square root towards the boundary (condition number 65 here), so even
+    # the five-point one-sided stencil is only good to about 1.4% at a 1 mm step.
+    np.testing.assert_allclose(path.dq[-1], exact1, rtol=0.02)
+
+
+def test_unreachable_line_says_where(planar2):
+    line = Line([1.5, 0.0, 0.0], [2.5, 0.0, 0.0], np.eye(3))
+    with pytest.raises((Unreachable, SingularLine)) as info:
+        build_joint_path(planar2, line, np.linspace(0, 1, 21), [0.0, 1.0])
+    assert 0 < info.value.r <= 1
+    assert "r = " in str(info.value) and "hand at (" in str(info.value)
+
+
+def test_singular_line_gives_condition_number(planar2):
+    line = Line([1.0, 0.0, 0.0], [1.99, 0.0, 0.0], np.eye(3))
+    with pytest.raises(SingularLine) as info:
+        build_joint_path(planar2, line, np.linspace(0, 1, 21), [-1.0, 2.0], max_condition=20)
+    assert 20 < info.value.condition < 25  # closed form: 24.9 at x = 1.99 m
+    assert f"{info.value.condition:.3g}" in str(info.value)
+
+
+def test_joint_limit_crossed_names_the_joint(planar2):
+    robot = planar2.with_limits(position=([-np.pi, 0.0], [np.pi, 0.65]))
+    with pytest.raises(JointLimitCrossed) as info:
+        build_joint_path(robot, PAPER_LINE, np.linspace(0, 1, 51), PAPER_Q0)
+    assert info.value.joint == "joint2" and 0 < info.value.r < 1
+    assert "position limits" in str(info.value)
+
+
+def test_ur5_path_stays_on_the_line(ur5):
+    rotation = np.array([[0, -1, 0], [-1, 0, 0], [0, 0, -1.0]])
+    line = Line([0.5, -0.2, 0.3], [0.5, 0.2, 0.3], rotation)
+    seed = [-0.585, -1.425, 1.756, -1.902, -1.571, -0.585]
+    path = build_joint_path(ur5, line, np.linspace(0, 1, 41), seed)
+    for r, q, f1 in zip(path.r, path.q, path.dq, strict=True):
+        placement = ur5.tip_placement(q)
+        np.testing.assert_allclose(placement.translation, line.point(r), atol=1e-10)
+        np.testing.assert_allclose(placement.rotation, rotation, atol=1e-10)
+        # f' maps to the line's direction: J f' = [Δ, 0].
+        twist = ur5.tip_jacobian(q) @ f1
+        np.testing.assert_allclose(twist, np.r_[line.delta, 0, 0, 0], atol=1e-8)

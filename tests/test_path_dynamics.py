@@ -1,0 +1,59 @@
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dpct.joint_path import build_joint_path
+from dpct.line import Line
+from dpct.path_dynamics import build_path_dynamics
+
+from conftest import PAPER_END, PAPER_Q0, PAPER_START
+
+UR5_ROTATION = np.array([[0, -1, 0], [-1, 0, 0], [0, 0, -1.0]])
+
+
+@pytest.fixture(scope="module")
+def paths(planar2, ur5):
+    planar = build_joint_path(
+        planar2, Line(PAPER_START, PAPER_END, np.eye(3)), np.linspace(0, 1, 51), PAPER_Q0
+    )
+    ur = build_joint_path(
+        ur5,
+        Line([0.5, -0.2, 0.3], [0.5, 0.2, 0.3], UR5_ROTATION),
+        np.linspace(0, 1, 41),
+        [-0.585, -1.425, 1.756, -1.902, -1.571, -0.585],
+    )
+    return {"planar2": planar, "ur5": ur}
+
+
+@pytest.mark.parametrize("name", ["planar2", "ur5"])
+def test_path_dynamics_equals_rnea(paths, name):
+    path = paths[name]
+    dynamics = build_path_dynamics(path)
+    model = path.robot.model
+    data = model.createData()
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        rd, rdd = rng.uniform(-2, 2, size=(2, len(path.r)))
+        torque = dynamics.torque(rd, rdd)
+        for k in range(len(path.r)):
+            q, f1, f2 = path.q[k], path.dq[k], path.ddq[k]
+            expected = pin.rnea(model, data, q, f1 * rd[k], f1 * rdd[k] + f2 * rd[k] ** 2)
+            scale = max(np.abs(expected).max(), 1e-12)
+            np.testing.assert_allclose(torque[k], expected, rtol=0, atol=1e-8 * scale)
+
+
+def test_ur5_feels_gravity(paths):
+    dynamics = build_path_dynamics(paths["ur5"])
+    assert np.abs(dynamics.c[:, 1]).min() > 1.0  # the shoulder holds the arm up [N m]
+
+
+@pytest.mark.parametrize("name", ["planar2", "ur5"])
+def test_scalar_state_equation_recovers_the_path_acceleration(paths, name):
+    """(16b): x2' = (b x2² + c) / a + Σ d_i u_i, with u from the full equation (14)."""
+    dynamics = build_path_dynamics(paths[name])
+    rng = np.random.default_rng(5)
+    rd, rdd = rng.uniform(-1, 1, size=(2, len(dynamics.r)))
+    torque = dynamics.torque(rd, rdd)
+    a, b, c, d = dynamics.scalar(rd)
+    recovered = (b * rd**2 + c) / a + np.einsum("ki,ki->k", d, torque)
+    np.testing.assert_allclose(recovered, rdd, atol=1e-9)

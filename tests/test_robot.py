@@ -1,0 +1,155 @@
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dpct.errors import (
+    FrameNotFound,
+    InvalidInput,
+    RobotLoadError,
+    TaskMismatch,
+    UnsupportedRobot,
+)
+from dpct.robot import Robot, parse_task
+
+from conftest import PLANAR2, two_link_mass_matrix
+
+
+def test_planar2_mass_matrix_matches_closed_form(planar2):
+    rng = np.random.default_rng(0)
+    for q in rng.uniform(-np.pi, np.pi, size=(50, 2)):
+        np.testing.assert_allclose(planar2.mass_matrix(q), two_link_mass_matrix(q), atol=1e-12)
+
+
+def test_planar2_is_the_papers_arm(planar2):
+    limits = planar2.limits
+    np.testing.assert_array_equal(limits.torque_max, [0.5, 0.2])  # eq. 32
+    np.testing.assert_array_equal(limits.torque_min, [-0.5, -0.2])
+    np.testing.assert_array_equal(limits.velocity_max, [0.2, 0.21])  # eq. 33
+    assert planar2.joint_names == ("joint1", "joint2")
+    # Hand at the tip of link 2: at q = 0 the arm is stretched along x, 2 m long.
+    np.testing.assert_allclose(planar2.tip_placement(np.zeros(2)).translation, [2, 0, 0])
+    # Gravity along -z plays no part in the plane.
+    np.testing.assert_allclose(planar2.gravity(np.array([0.3, 1.1])), 0.0, atol=1e-15)
+    # Point masses: zero rotational inertia about their centres.
+    for inertia in planar2.model.inertias[1:]:
+        assert inertia.mass == 1.0
+        np.testing.assert_allclose(inertia.lever, [0.5, 0, 0])
+        np.testing.assert_allclose(inertia.inertia, 0.0)
+
+
+def test_ur5_loads_with_urdf_limits(ur5):
+    assert ur5.n == 6
+    np.testing.assert_array_equal(ur5.limits.torque_max, [150, 150, 150, 28, 28, 28])
+    assert ur5.urdf.is_file()
+    assert np.all(np.isinf(ur5.limits.jerk_max))
+
+
+def test_rnea_and_gravity_are_pinocchios(ur5):
+    rng = np.random.default_rng(1)
+    q, v, a = rng.normal(size=(3, 6))
+    data = ur5.model.createData()
+    np.testing.assert_allclose(ur5.rnea(q, v, a), pin.rnea(ur5.model, data, q, v, a))
+    np.testing.assert_allclose(ur5.mass_matrix(q), ur5.mass_matrix(q).T)
+
+
+def test_limit_overrides(planar2):
+    robot = planar2.with_limits(velocity=np.inf, jerk=[1.0, 2.0], torque=([-0.1, -0.2], [0.3, 0.2]))
+    assert np.all(np.isinf(robot.limits.velocity_max))
+    np.testing.assert_array_equal(robot.limits.jerk_min, [-1.0, -2.0])
+    np.testing.assert_array_equal(robot.limits.torque_min, [-0.1, -0.2])
+    np.testing.assert_array_equal(planar2.limits.velocity_max, [0.2, 0.21])  # unchanged
+
+
+@pytest.mark.parametrize(
+    ("task", "rows"),
+    [("pose", (0, 1, 2, 3, 4, 5)), ("xy", (0, 1)), ("xyz", (0, 1, 2)), ("xyzrz", (0, 1, 2, 5))],
+)
+def test_parse_task(task, rows):
+    assert parse_task(task) == rows
+
+
+@pytest.mark.parametrize("task", ["", "xx", "q", "rw", "pos"])
+def test_parse_task_rejects(task):
+    with pytest.raises(ValueError):
+        parse_task(task)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(RobotLoadError, match="does not exist"):
+        Robot.from_urdf(tmp_path / "nope.urdf", "hand", "xy")
+
+
+def test_malformed_file(tmp_path):
+    path = tmp_path / "bad.urdf"
+    path.write_text("<robot name='x'><link name='a'></robot>")
+    with pytest.raises(RobotLoadError, match="not valid XML"):
+        Robot.from_urdf(path, "hand", "xy")
+
+
+def test_invalid_urdf_reports_urdfdom_reason(tmp_path):
+    path = tmp_path / "bad.urdf"
+    path.write_text("<robot name='x'><joint name='j' type='revolute'/></robot>")
+    with pytest.raises(RobotLoadError, match="Pinocchio cannot read the URDF"):
+        Robot.from_urdf(path, "hand", "xy")
+
+
+def test_unknown_frame_lists_frames():
+    with pytest.raises(FrameNotFound) as info:
+        Robot.from_urdf(PLANAR2, "gripper", "xy")
+    assert "hand" in info.value.available and "link2" in info.value.available
+    assert "use one of:" in str(info.value) and "hand" in str(info.value)
+
+
+def test_task_size_mismatch_names_both_numbers():
+    with pytest.raises(TaskMismatch) as info:
+        Robot.from_urdf(PLANAR2, "hand", "xyz")
+    assert (info.value.task_size, info.value.n_joints) == (3, 2)
+    assert "3 coordinates" in str(info.value) and "2 joints" in str(info.value)
+
+
+def test_redundant_panda_is_rejected():
+    with pytest.raises(TaskMismatch) as info:
+        Robot.from_example("panda", "panda_hand", "pose")
+    assert info.value.task_size == 6 and info.value.n_joints > 6
+    assert f"{info.value.n_joints} joints" in str(info.value)
+
+
+def test_bad_task_string():
+    with pytest.raises(InvalidInput, match="not 'pose'"):
+        Robot.from_urdf(PLANAR2, "hand", "xw")
+
+
+def _one_joint_urdf(tmp_path, joint_type: str) -> str:
+    limit = '<limit lower="-1" upper="1" effort="1" velocity="1"/>'
+    path = tmp_path / f"{joint_type}.urdf"
+    path.write_text(
+        f"""<robot name="one">
+  <link name="base"/>
+  <joint name="j" type="{joint_type}"><parent link="base"/><child link="tip"/>
+    <axis xyz="0 0 1"/>{limit}</joint>
+  <link name="tip"><inertial><mass value="1"/>
+    <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+</robot>"""
+    )
+    return str(path)
+
+
+def test_floating_base_is_rejected(tmp_path):
+    with pytest.raises(UnsupportedRobot, match="floating base"):
+        Robot.from_urdf(_one_joint_urdf(tmp_path, "floating"), "tip", "pose")
+
+
+def test_continuous_joint_is_rejected(tmp_path):
+    with pytest.raises(UnsupportedRobot, match="continuous joint becomes revolute"):
+        Robot.from_urdf(_one_joint_urdf(tmp_path, "continuous"), "tip", "x")
+
+
+def test_prismatic_joint_is_supported(tmp_path):
+    robot = Robot.from_urdf(_one_joint_urdf(tmp_path, "prismatic"), "tip", "z")
+    assert robot.n == 1
+    np.testing.assert_allclose(robot.tip_placement(np.array([0.4])).translation, [0, 0, 0.4])
+
+
+def test_unknown_example():
+    with pytest.raises(RobotLoadError, match=r"use one of:.*ur5"):
+        Robot.from_example("ur55", "tool0", "pose")
