@@ -47,3 +47,29 @@ def two_link_mass_matrix(q: np.ndarray) -> np.ndarray:
     """Closed-form M(q) of the paper's arm: 1 kg point masses at the link middles."""
     c2 = np.cos(q[1])
     return np.array([[1.5 + c2, 0.25 + 0.5 * c2], [0.25 + 0.5 * c2, 0.25]])
+
+
+def slider_urdf(path, mass: float = 2.0, force: float = 3.0, speed: float = 10.0) -> str:
+    """A 1-DoF prismatic slider along x: one body of ``mass`` [kg], force limit [N]."""
+    path.write_text(
+        f"""<robot name="slider">
+  <link name="base"/>
+  <joint name="slide" type="prismatic"><parent link="base"/><child link="cart"/>
+    <axis xyz="1 0 0"/><limit lower="-5" upper="5" effort="{force}" velocity="{speed}"/>
+  </joint>
+  <link name="cart"><inertial><mass value="{mass}"/>
+    <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+</robot>"""
+    )
+    return str(path)
+
+
+@pytest.fixture(scope="session")
+def paper_plans():
+    """The paper's two cases, planned once for the session."""
+    import dpct
+
+    return {
+        case: dpct.plan(dpct.Scenario.from_toml(EXAMPLES / f"paper_{case}.toml"))
+        for case in ("case1", "case2")
+    }

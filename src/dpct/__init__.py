@@ -1,3 +1,76 @@
-"""dpct: plan how a robot arm catches and tracks a part on a conveyor belt."""
+"""dpct: plan how a robot arm catches and tracks a part on a conveyor belt.
+
+The flat public API::
+
+    import dpct
+
+    scenario = dpct.Scenario.from_toml("examples/paper_case1.toml")
+    plan = dpct.plan(scenario)
+    print(dpct.verify(plan).ok, plan.settling_time)
+"""
 
 __version__ = "0.1.0"
+
+from dpct.errors import (
+    BranchJump,
+    DpctError,
+    FrameNotFound,
+    IKFailed,
+    Infeasible,
+    InvalidInput,
+    InvalidScenario,
+    JointLimitCrossed,
+    RobotLoadError,
+    SingularLine,
+    TaskMismatch,
+    Unreachable,
+    UnsupportedRobot,
+    WindowTooShort,
+)
+from dpct.grid import Grid
+from dpct.joint_path import JointPath, build_joint_path
+from dpct.limits import Limits
+from dpct.line import Line
+from dpct.max_velocity import max_velocity_curve
+from dpct.path_dynamics import PathDynamics, build_path_dynamics
+from dpct.plan import Plan
+from dpct.planner import plan
+from dpct.robot import Robot
+from dpct.scenario import Scenario, SimulationSettings
+from dpct.trajectory import Trajectory
+from dpct.verify import Check, VerificationReport, verify
+
+__all__ = [
+    "BranchJump",
+    "Check",
+    "DpctError",
+    "FrameNotFound",
+    "Grid",
+    "IKFailed",
+    "Infeasible",
+    "InvalidInput",
+    "InvalidScenario",
+    "JointLimitCrossed",
+    "JointPath",
+    "Limits",
+    "Line",
+    "PathDynamics",
+    "Plan",
+    "Robot",
+    "RobotLoadError",
+    "Scenario",
+    "SimulationSettings",
+    "SingularLine",
+    "TaskMismatch",
+    "Trajectory",
+    "Unreachable",
+    "UnsupportedRobot",
+    "VerificationReport",
+    "WindowTooShort",
+    "__version__",
+    "build_joint_path",
+    "build_path_dynamics",
+    "max_velocity_curve",
+    "plan",
+    "verify",
+]

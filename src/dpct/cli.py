@@ -1,13 +1,120 @@
-"""The ``dpct`` command line (DESIGN §6)."""
+"""The ``dpct`` command line (DESIGN §6).
+
+Every error prints one line, ``dpct: error: <what> (<where>); <how to fix>``, and exits with
+2 (invalid input), 3 (infeasible problem) or 1 (a bug). ``--debug`` adds the traceback.
+A failed run writes no output file: outputs are written to temporary files first and moved
+into place only when all of them are complete.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
+import tempfile
 import traceback
+from collections.abc import Callable
+from pathlib import Path
 
 from dpct import __version__
-from dpct.errors import DpctError
+from dpct.errors import DpctError, InvalidInput
+
+
+def _write_all(outputs: dict[Path, Callable[[Path], None]]) -> None:
+    """Write every output to a temporary file beside it, then move them all into place."""
+    temporary: dict[Path, Path] = {}
+    try:
+        for path, write in outputs.items():
+            path = Path(path)
+            if not path.parent.is_dir():
+                raise InvalidInput(
+                    "the output directory does not exist",
+                    str(path),
+                    "create it or choose another path",
+                )
+            handle, name = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+            os.close(handle)
+            temporary[path] = Path(name)
+            write(Path(name))
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(name, 0o666 & ~umask)  # mkstemp makes it private; use the usual mode
+        for path, name in temporary.items():
+            os.replace(name, path)
+    except OSError as e:
+        raise InvalidInput(
+            f"cannot write the output: {e.strerror or e}",
+            str(e.filename or ""),
+            "check the path and its permissions",
+        ) from e
+    finally:
+        for name in temporary.values():
+            with contextlib.suppress(FileNotFoundError):
+                name.unlink()
+
+
+def _plan_outputs(result, json_path=None, csv_path=None) -> dict:
+    outputs = {}
+    if json_path:
+        outputs[Path(json_path)] = result.to_json
+    if csv_path:
+        outputs[Path(csv_path)] = result.to_csv
+    return outputs
+
+
+def _report(result) -> None:
+    from dpct.verify import verify
+
+    print(result.summary())
+    report = verify(result)
+    status = "passed" if report.ok else "FAILED: " + ", ".join(c.name for c in report.failures)
+    print(f"verify          {status}")
+    if not report.ok:
+        print(report)
+        raise DpctError(
+            "the plan fails its own verification",
+            result.scenario.source,
+            "this is a bug in dpct; please report it with the scenario",
+        )
+
+
+def _cmd_plan(args) -> int:
+    from dpct.planner import plan
+    from dpct.scenario import Scenario
+
+    result = plan(Scenario.from_toml(args.scenario))
+    _report(result)
+    _write_all(_plan_outputs(result, args.json, args.csv))
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    from dpct.planner import plan
+    from dpct.resources import shipped
+    from dpct.scenario import Scenario
+
+    out = Path(args.out)
+    results = {}
+    for case in ("paper_case1", "paper_case2"):
+        print(f"== {case}: Park and Lee, Section V, on robots/planar2.urdf")
+        results[case] = plan(Scenario.from_toml(shipped("examples", f"{case}.toml")))
+        _report(results[case])
+        print()
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        outputs = {}
+        for case, result in results.items():
+            outputs |= _plan_outputs(result, out / f"{case}.json", out / f"{case}.csv")
+        _write_all(outputs)
+    except BaseException:
+        if created:
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+    print(f"wrote {', '.join(sorted(p.name for p in outputs))} to {out}/")
+    return 0
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -17,7 +124,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"dpct {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    parser.add_subparsers(dest="command", metavar="COMMAND")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    sub = commands.add_parser("plan", help="plan a scenario and print a summary")
+    sub.add_argument("scenario", help="scenario file (TOML)")
+    sub.add_argument("--json", metavar="F", help="write the result JSON to F")
+    sub.add_argument("--csv", metavar="F", help="write the dense trajectory CSV to F")
+    sub.set_defaults(run=_cmd_plan)
+
+    sub = commands.add_parser("demo", help="plan the paper's two cases on the shipped arm")
+    sub.add_argument("--out", default="dpct-demo", help="output directory (default: %(default)s)")
+    sub.set_defaults(run=_cmd_demo)
     return parser
 
 
@@ -35,12 +152,15 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"dpct: error: {e}", file=sys.stderr)
         return e.exit_code
+    except KeyboardInterrupt:
+        print("dpct: error: interrupted (no output written)", file=sys.stderr)
+        return 130
     except Exception as e:  # a bug: say so plainly
         if args.debug:
             traceback.print_exc()
         print(
-            f"dpct: error: internal error: {type(e).__name__}: {e} (a bug; rerun with --debug "
-            "and report it)",
+            f"dpct: error: internal error: {type(e).__name__}: {e} (dpct); this is a bug: "
+            "rerun with --debug and report it",
             file=sys.stderr,
         )
         return 1

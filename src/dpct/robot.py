@@ -270,13 +270,14 @@ class Robot:
 
         It also updates ``data.oMf[tip_id]`` to the tip placement at ``q``.
         """
-        return pin.computeFrameJacobian(
+        jacobian = pin.computeFrameJacobian(
             self.model, self.data, q, self.tip_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
+        return jacobian.reshape(6, self.model.nv)  # eigenpy returns (6,) for one joint
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q) (n, n), from CRBA, symmetrised [kg m^2]."""
-        upper = pin.crba(self.model, self.data, q)
+        upper = pin.crba(self.model, self.data, q).reshape(self.n, self.n)
         return np.triu(upper) + np.triu(upper, 1).T
 
     def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:

@@ -1,0 +1,329 @@
+"""The plan: the DP path on the grid, its true timeline, and its dense trajectory."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from dpct import __version__
+from dpct.grid import Grid
+from dpct.joint_path import JointPath
+from dpct.path_dynamics import PathDynamics
+from dpct.scenario import Scenario
+from dpct.trajectory import Trajectory
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A planned motion from rest at x_h(t0) along the line.
+
+    The hand rests at r = 0 until ``dwell``, then follows the DP path: one segment of
+    constant r̈ between consecutive nodes.
+
+    Attributes:
+        scenario: the problem.
+        path: the joint path, sampled at the columns and the segment middles.
+        dynamics: the path dynamics at the same samples.
+        grid: the phase-plane grid the path lives on.
+        rows: the path's row at each column, shape (N1 + 1,).
+        node_times: node times from t0, shape (N1 + 1,) [s]; node_times[0] is the dwell.
+        tf: end of the plan [s]: the window for tracking, the traverse time for ``time``.
+        trajectory: the dense trajectory at the scenario's rate.
+        settling_time: first instant after which the hand stays on the part, or None [s].
+        cost: J of eq. 23 on the dense, true timeline (the traverse time for ``time``).
+        dp_cost: the recursion's own optimum, with the λ term.
+        weight: the Lagrange weight λ on time that made the plan fit the window [1/s].
+        jerk_method: the jerk recursion that ran: ``"pointer"``, ``"exact"`` or ``"none"``.
+        notes: what the planner did beyond the plain recursion, e.g. grid refinement.
+        solve_time: wall time of IK, path dynamics and DP [s].
+    """
+
+    scenario: Scenario
+    path: JointPath
+    dynamics: PathDynamics
+    grid: Grid
+    rows: np.ndarray
+    node_times: np.ndarray
+    tf: float
+    trajectory: Trajectory
+    settling_time: float | None
+    cost: float
+    dp_cost: float
+    weight: float
+    jerk_method: str
+    notes: tuple[str, ...]
+    solve_time: float
+
+    def __post_init__(self) -> None:
+        size = self.grid.n1 + 1
+        for name in ("rows", "node_times"):
+            value = np.asarray(getattr(self, name))
+            if value.shape != (size,):
+                raise ValueError(f"Plan.{name} has shape {value.shape}, expected ({size},)")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    # ---------------------------------------------------------------- nodes and segments
+
+    @property
+    def dwell(self) -> float:
+        """Time at rest before moving [s]."""
+        return float(self.node_times[0])
+
+    @property
+    def node_r(self) -> np.ndarray:
+        """x1 at the nodes, shape (N1 + 1,)."""
+        return self.grid.x1
+
+    @property
+    def node_rd(self) -> np.ndarray:
+        """x2 at the nodes, shape (N1 + 1,) [1/s]."""
+        return self.grid.x2[self.rows]
+
+    @property
+    def node_q(self) -> np.ndarray:
+        """Joint positions at the nodes, shape (N1 + 1, n) [rad]."""
+        return self.path.q[::2]
+
+    @property
+    def node_qd(self) -> np.ndarray:
+        """Joint velocities f'(x1) x2 at the nodes, shape (N1 + 1, n) [rad/s]."""
+        return self.path.dq[::2] * self.node_rd[:, None]
+
+    @property
+    def segment_dt(self) -> np.ndarray:
+        """Segment durations, shape (N1,) [s]."""
+        return np.diff(self.node_times)
+
+    @property
+    def segment_rdd(self) -> np.ndarray:
+        """Constant r̈ of each segment, shape (N1,) [1/s^2]."""
+        return np.diff(self.node_rd) / self.segment_dt
+
+    @property
+    def max_abs_torque(self) -> np.ndarray:
+        """Peak |τ| per joint over the dense trajectory, shape (n,) [N m]."""
+        return np.abs(self.trajectory.tau).max(axis=0)
+
+    # ---------------------------------------------------------------- sampling
+
+    def path_state(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact r, ṙ, r̈ of the plan at times t from t0 [s], each shaped like t."""
+        return path_state(self.grid, self.rows, self.node_times, t)
+
+    def sample(self, rate: float | None = None) -> Trajectory:
+        """Sample the plan densely on [0, tf].
+
+        q is exact IK at the sampled r(t); q̇ = f' ṙ, q̈ = f' r̈ + f'' ṙ² and
+        τ = RNEA(q, q̇, q̈).
+
+        Args:
+            rate: samples per second [Hz]; defaults to the scenario's output rate.
+        """
+        t = sample_times(self.tf, self.scenario.rate if rate is None else rate)
+        return sample_path(self.scenario, self.path, t, *self.path_state(t))
+
+    # ---------------------------------------------------------------- output
+
+    def to_dict(self) -> dict:
+        """The result in the schema of DESIGN §5, plus a ``solver`` key."""
+        robot = self.scenario.robot
+        traj = self.trajectory
+        return {
+            "status": "ok",
+            "dpct_version": __version__,
+            "robot": {
+                "urdf": str(robot.urdf) if robot.urdf is not None else None,
+                "tip": robot.tip,
+                "task": robot.task,
+                "joints": list(robot.joint_names),
+            },
+            "scenario": self.scenario.to_dict(),
+            "t0": 0.0,
+            "tf": float(self.tf),
+            "settling_time": self.settling_time,
+            "dwell": self.dwell,
+            "cost": float(self.cost),
+            "solve_time": float(self.solve_time),
+            "max_abs_torque": self.max_abs_torque.tolist(),
+            "nodes": {
+                "t": self.node_times.tolist(),
+                "r": self.node_r.tolist(),
+                "rd": self.node_rd.tolist(),
+                "q": self.node_q.tolist(),
+                "qd": self.node_qd.tolist(),
+            },
+            "trajectory": {
+                "rate": float(self.scenario.rate),
+                "t": traj.t.tolist(),
+                "q": traj.q.tolist(),
+                "qd": traj.qd.tolist(),
+                "qdd": traj.qdd.tolist(),
+                "tau": traj.tau.tolist(),
+                "hand": traj.hand.tolist(),
+                "part": traj.part.tolist() if traj.part is not None else None,
+            },
+            "solver": {
+                "grid": {
+                    "n1": self.grid.n1,
+                    "n2": self.grid.n2,
+                    "x2_max": self.grid.x2_max,
+                    "final_row": self.grid.final_row,
+                },
+                "jerk_method": self.jerk_method,
+                "time_weight": self.weight,
+                "dp_cost": self.dp_cost,
+                "notes": list(self.notes),
+            },
+        }
+
+    def to_json(self, path: str | os.PathLike | None = None) -> str:
+        """Serialise :meth:`to_dict` as JSON; write it to ``path`` when given."""
+        text = json.dumps(self.to_dict(), allow_nan=False)
+        if path is not None:
+            with open(path, "w") as handle:
+                handle.write(text)
+        return text
+
+    def to_csv(self, path: str | os.PathLike) -> None:
+        """Write the dense trajectory as one CSV table with a header row."""
+        self.trajectory.write_csv(path)
+
+    def summary(self) -> str:
+        """A short human-readable table: settling time, cost, peak torque ratios, timing."""
+        robot = self.scenario.robot
+        lines = []
+        if self.scenario.objective == "tracking":
+            settle = "never" if self.settling_time is None else f"{self.settling_time:.3f} s"
+            lines += [
+                f"window          {self.tf:.3f} s",
+                f"settling time   {settle}",
+                f"dwell           {self.dwell:.3f} s",
+                f"cost J (eq. 23) {self.cost:.6g}",
+            ]
+        else:
+            lines += [f"traverse time   {self.tf:.4f} s"]
+        lines += [
+            f"solve time      {self.solve_time * 1e3:.1f} ms",
+            f"grid            {self.grid.n1} x {self.grid.n2}, x2_max = {self.grid.x2_max:.4g}/s,"
+            f" jerk: {self.jerk_method}",
+            "",
+            f"{'joint':<16}{'peak |tau| [N m]':>18}{'limit':>10}{'ratio':>8}",
+        ]
+        lo, hi = robot.limits.bounds("torque")
+        for i, name in enumerate(robot.joint_names):
+            limit = max(-lo[i], hi[i])
+            ratio = self.max_abs_torque[i] / limit if np.isfinite(limit) else 0.0
+            lines.append(f"{name:<16}{self.max_abs_torque[i]:>18.4f}{limit:>10.4g}{ratio:>8.3f}")
+        lines += [f"note: {note}" for note in self.notes]
+        return "\n".join(lines)
+
+
+def sample_times(tf: float, rate: float) -> np.ndarray:
+    """Times k / rate on [0, tf], with tf itself as the last sample [s]."""
+    t = np.arange(math.floor(tf * rate + 1e-9) + 1) / float(rate)
+    return np.append(t, tf) if tf - t[-1] > 1e-9 else t
+
+
+def path_state(grid: Grid, rows: np.ndarray, node_times: np.ndarray, t):
+    """r, ṙ, r̈ at times t of a path that rests until node_times[0], then follows the nodes.
+
+    Each segment between nodes has constant r̈; after the last node the hand goes on at the
+    last node's speed.
+
+    Args:
+        grid: the grid of the nodes.
+        rows: the row of each column, shape (N1 + 1,).
+        node_times: the time of each node from t0, shape (N1 + 1,) [s].
+        t: times from t0 [s].
+
+    Returns:
+        ``(r, ṙ [1/s], r̈ [1/s^2])``, each shaped like t.
+    """
+    t = np.asarray(t, dtype=float)
+    rd = grid.x2[rows]
+    rdd = np.diff(rd) / np.diff(node_times)
+    segment = np.clip(np.searchsorted(node_times, t, side="right") - 1, 0, grid.n1 - 1)
+    tau = np.clip(t - node_times[segment], 0.0, None)
+    r = grid.x1[segment] + rd[segment] * tau + 0.5 * rdd[segment] * tau**2
+    speed = rd[segment] + rdd[segment] * tau
+    accel = rdd[segment]
+    after = t > node_times[-1]
+    r, speed, accel = (
+        np.where(after, 1.0, r),
+        np.where(after, rd[-1], speed),
+        np.where(after, 0.0, accel),
+    )
+    moving = t >= node_times[0]
+    return (
+        np.where(moving, np.clip(r, 0.0, 1.0), 0.0),
+        np.where(moving, speed, 0.0),
+        np.where(moving, accel, 0.0),
+    )
+
+
+def sample_path(scenario: Scenario, path: JointPath, t: np.ndarray, r, rd, rdd) -> Trajectory:
+    """Dense trajectory of a motion r(t) along a joint path.
+
+    Args:
+        scenario: the problem (for the part's motion).
+        path: the joint path.
+        t: times from t0, shape (K,) [s].
+        r: the path parameter at t, shape (K,).
+        rd: ṙ at t, shape (K,) [1/s].
+        rdd: r̈ at t, shape (K,) [1/s^2].
+    """
+    robot = path.robot
+    unique, inverse = np.unique(r, return_inverse=True)
+    q_u, f1_u, f2_u = path.evaluate(unique)
+    q, f1, f2 = q_u[inverse], f1_u[inverse], f2_u[inverse]
+    qd = f1 * rd[:, None]
+    qdd = f1 * rdd[:, None] + f2 * (rd**2)[:, None]
+    tau = np.empty_like(q)
+    hand = np.empty((len(t), 3))
+    hand_velocity = np.empty((len(t), 3))
+    model, data = robot.model, robot.data
+    for k in range(len(t)):
+        tau[k] = pin.rnea(model, data, q[k], qd[k], qdd[k])
+        jacobian = robot.tip_jacobian(q[k])
+        hand[k] = data.oMf[robot.tip_id].translation
+        hand_velocity[k] = jacobian[:3] @ qd[k]
+    part = scenario.part_position(t) if scenario.objective == "tracking" else None
+    return Trajectory(t, r, rd, rdd, q, qd, qdd, tau, hand, hand_velocity, part, robot.joint_names)
+
+
+def tracking_errors(scenario: Scenario, trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Position and velocity errors between hand and part, over the controlled axes.
+
+    Returns:
+        ``(|x_h - x_p| (K,) [m], |ẋ_h - ẋ_p| (K,) [m/s])``.
+    """
+    axes = [i for i in scenario.robot.task_rows if i < 3]
+    position = trajectory.hand[:, axes] - trajectory.part[:, axes]
+    velocity = trajectory.hand_velocity[:, axes] - scenario.belt_velocity[axes]
+    return np.linalg.norm(position, axis=1), np.linalg.norm(velocity, axis=1)
+
+
+def settling_time(scenario: Scenario, trajectory: Trajectory) -> float | None:
+    """First sample time after which, up to tf, the hand stays on the part (DESIGN §2.6)."""
+    position, velocity = tracking_errors(scenario, trajectory)
+    settled = (position <= scenario.settle_position_tol) & (
+        velocity <= scenario.settle_velocity_tol
+    )
+    if not settled[-1]:
+        return None
+    unsettled = np.flatnonzero(~settled)
+    return float(trajectory.t[unsettled[-1] + 1]) if unsettled.size else 0.0
+
+
+def tracking_cost(scenario: Scenario, trajectory: Trajectory) -> float:
+    """J of eq. 23, Δt Σ (x1 - x̃1)² + (x2 - x̃2)², on the dense samples (Δt = 1 / rate)."""
+    t, r, rd = trajectory.t, trajectory.r, trajectory.rd
+    part = scenario.part_offset + scenario.part_speed * t
+    error = (r - part) ** 2 + (rd - scenario.part_speed) ** 2
+    return float(np.sum(error[:-1] * np.diff(t)))

@@ -1,0 +1,335 @@
+"""``plan(scenario)``: IK, path dynamics, the DPCT recursion and the checks around it.
+
+What the planner adds to the paper's recursion (DESIGN §2):
+
+- Time consistency (§2.5). Nodes are timed backward from tf. A path that would have to start
+  before t0 is not a plan. When the best path at λ = 0 is too long for the window, the edge
+  cost gets a Lagrange weight λ on time, ΔJ + λ Δt, and λ is bisected to the smallest value
+  whose optimal path starts at or after t0. A shorter path dwells at rest first, and the
+  dwell's cost is part of the root's choice. When even the fastest path is too long, the
+  window is too short, and the error says how long it must be.
+- Grid refinement (§2.1). When the default grid has no plan, the grid, not the physics, may
+  be to blame: the planner tries the exact jerk recursion, then finer x2 rows under a tighter
+  x2_max, and says what it did. Only when these fail too does it report the problem
+  infeasible, naming the limits whose removal alone would let a path through.
+- Dense limits (§2.3). Every sample of the dense trajectory must meet the torque and
+  velocity limits. The edge checks cover each segment's ends and middle; if a sample between
+  them still exceeds a limit, that limit is tightened by the excess and the plan redone.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from dpct.dp import DPSolution, EdgeTable, Tracking
+from dpct.errors import DpctError, Infeasible, InvalidScenario, WindowTooShort
+from dpct.grid import Grid
+from dpct.joint_path import build_joint_path
+from dpct.limits import UNITS, Limits
+from dpct.max_velocity import max_velocity_curve
+from dpct.path_dynamics import PathDynamics, build_path_dynamics
+from dpct.plan import (
+    Plan,
+    path_state,
+    sample_path,
+    sample_times,
+    settling_time,
+    tracking_cost,
+)
+from dpct.scenario import Scenario
+
+#: Largest number of x2 rows for the O(N1 N2³) exact jerk recursion in ``"auto"`` mode.
+EXACT_MAX_ROWS = 121
+#: Largest number of x2 rows the grid refinement goes to.
+REFINE_MAX_ROWS = 1001
+#: Relative excess over a limit that the dense check tolerates (round-off).
+DENSE_TOLERANCE = 1e-9
+
+
+def plan(scenario: Scenario) -> Plan:
+    """Plan the catch-and-track motion (or the time-optimal traverse) of a scenario.
+
+    Args:
+        scenario: the problem.
+
+    Returns:
+        The plan, with its dense trajectory at ``scenario.rate``.
+
+    Raises:
+        IKFailed: the line is unreachable, singular or crosses a position limit.
+        WindowTooShort: the part leaves the line before the hand can catch it.
+        Infeasible: no motion meets the limits; ``blocking`` names the limits that cut the grid.
+    """
+    started = time.perf_counter()
+    robot = scenario.robot
+    r = np.linspace(0.0, 1.0, 2 * scenario.n1 + 1)
+    path = build_joint_path(robot, scenario.line, r, scenario.q0)
+    dynamics = build_path_dynamics(path)
+    _check_holding_torque(scenario, dynamics)
+    tracking = (
+        Tracking(scenario.part_offset, scenario.part_speed, scenario.window)
+        if scenario.objective == "tracking"
+        else None
+    )
+    limits, notes = robot.limits, []
+    for _ in range(6):
+        grid, solution, solve_notes = _solve(scenario, dynamics, limits, tracking)
+        tf = tracking.window if tracking else float(solution.times[-1])
+        t = sample_times(tf, scenario.rate)
+        state = path_state(grid, solution.rows, solution.times, t)
+        trajectory = sample_path(scenario, path, t, *state)
+        excess = _dense_excess(trajectory, robot.limits)
+        if not excess:
+            break
+        limits = _tighten(limits, excess)
+        notes.append(
+            "tightened "
+            + ", ".join(
+                f"{robot.joint_names[j]} {kind} by {e:.2e}" for (kind, j), e in excess.items()
+            )
+            + " after a dense sample exceeded it between segment checks"
+        )
+    else:
+        raise DpctError(
+            "the dense trajectory still exceeds a limit after 6 tightenings",
+            scenario.source,
+            "this is a bug in dpct; please report it with the scenario",
+        )
+    settle = settling_time(scenario, trajectory) if tracking else None
+    cost = tracking_cost(scenario, trajectory) if tracking else tf
+    return Plan(
+        scenario, path, dynamics, grid, solution.rows, solution.times, tf,
+        trajectory, settle, cost, solution.cost, solution.weight, solution.jerk_method,
+        tuple(notes + solve_notes), time.perf_counter() - started,
+    )  # fmt: skip
+
+
+# -------------------------------------------------------------------- checks
+
+
+def _check_holding_torque(scenario: Scenario, dynamics: PathDynamics) -> None:
+    """The hand rests at x_h(t0) before t0, so g(q(0)) must be within the torque limits."""
+    lo, hi = scenario.robot.limits.bounds("torque")
+    holding = dynamics.c[0]
+    over = np.flatnonzero((holding < lo) | (holding > hi))
+    if over.size:
+        j = int(over[0])
+        name = scenario.robot.joint_names[j]
+        limit = hi[j] if holding[j] > hi[j] else lo[j]
+        raise Infeasible(
+            f"holding the arm at rest at the line's start needs {holding[j]:.4g} N m on "
+            f"{name}, beyond its torque limit {limit:.4g} N m",
+            f"r = 0, hand at {tuple(round(float(v), 4) for v in scenario.hand_start)} m",
+            "raise the torque limit or move the line where gravity loads the arm less",
+            [f"{name} torque"],
+        )
+
+
+def _dense_excess(trajectory, limits: Limits) -> dict:
+    """Relative excess of each (kind, joint) over its limit on the dense samples."""
+    excess = {}
+    for kind, values in (("torque", trajectory.tau), ("velocity", trajectory.qd)):
+        lo, hi = limits.bounds(kind)
+        with np.errstate(invalid="ignore"):
+            over = np.maximum((values - hi) / np.abs(hi), (lo - values) / np.abs(lo))
+        worst = np.nanmax(np.where(np.isfinite(over), over, -np.inf), axis=0)
+        for j in np.flatnonzero(worst > DENSE_TOLERANCE):
+            excess[(kind, int(j))] = float(worst[j])
+    return excess
+
+
+def _tighten(limits: Limits, excess: dict) -> Limits:
+    for (kind, j), e in excess.items():
+        lo, hi = (np.array(b) for b in limits.bounds(kind))
+        factor = 1.0 - 2.0 * e - 1e-9
+        lo[j] *= factor
+        hi[j] *= factor
+        limits = limits.replace(**{kind: (lo, hi)})
+    return limits
+
+
+# -------------------------------------------------------------------- solving
+
+
+def _default_grid(scenario: Scenario, dynamics: PathDynamics, limits: Limits) -> Grid:
+    if scenario.objective == "tracking":
+        x2_max = scenario.x2_max if scenario.x2_max is not None else 2.0 * scenario.part_speed
+        if x2_max <= scenario.part_speed * (1 + 1.0 / scenario.n2):
+            raise InvalidScenario(
+                "grid.x2_max",
+                f"x2_max = {x2_max:.4g}/s does not exceed the part speed "
+                f"x̃2 = {scenario.part_speed:.4g}/s by a row",
+                "raise x2_max (the default is twice the part speed)",
+                scenario.source,
+            )
+        return Grid.tracking(scenario.n1, scenario.n2, x2_max, scenario.part_speed)
+    x2_max = scenario.x2_max
+    if x2_max is None:
+        top = float(np.max(max_velocity_curve(dynamics, limits)))
+        if not np.isfinite(top):
+            raise InvalidScenario(
+                "grid.x2_max",
+                "no torque or velocity limit bounds the path speed, so the time-optimal "
+                "traverse has no grid top",
+                "give grid.x2_max or a finite torque or velocity limit",
+                scenario.source,
+            )
+        x2_max = 1.02 * top
+    return Grid.traverse(scenario.n1, scenario.n2, x2_max)
+
+
+def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list[str]]:
+    """Solve on the default grid; when it has no plan, refine the x2 rows before giving up.
+
+    A coarse grid can block a feasible problem (DESIGN §2.1): near speed x2 a one-row change
+    of speed over one column needs r̈ ≈ (2β + 1) δ² / (2 Δx1), which torque or jerk limits may
+    forbid. So when the default grid has no plan, the planner tries the exact jerk recursion
+    (small grids), then rows 4 and 16 times finer, under a tighter x2_max when a jerk-free
+    plan shows how fast the hand needs to go.
+    """
+    grid = _default_grid(scenario, dynamics, limits)
+    table = EdgeTable(dynamics, grid, limits)
+    jerk = limits.has("jerk")
+    method = scenario.jerk_method if jerk else "pointer"
+    methods = (
+        [method]
+        if method != "auto"
+        else ["pointer"] + (["exact"] if len(grid.x2) <= EXACT_MAX_ROWS else [])
+    )
+    durations = []  # durations of the fastest paths that were too slow for the window
+    for name in methods:
+        solution, duration = _fit_window(table, tracking, name)
+        if solution is not None:
+            notes = (
+                []
+                if name == methods[0]
+                else [
+                    f"the pointer-based jerk recursion found no path on the {grid.n1} x {grid.n2} "
+                    "grid; the exact one did"
+                ]
+            )
+            return grid, solution, notes
+        durations += [duration] if duration is not None else []
+    free = None
+    if jerk:  # how fast does a jerk-free plan go? It sets a tighter grid top.
+        free, _ = _fit_window(
+            EdgeTable(dynamics, grid, limits.without("jerk")), tracking, "pointer"
+        )
+    speed = tracking.speed if tracking else 0.0
+    x2_max = grid.x2_max if free is None else max(1.2 * speed, 1.1 * grid.x2[free.rows].max())
+    tried = [f"{grid.n1} x {grid.n2} ({', '.join(methods)})"]
+    rows = len(grid.x2)
+    while rows < REFINE_MAX_ROWS:
+        rows = min(4 * (rows - 1) + 1, REFINE_MAX_ROWS)
+        fine = (
+            Grid.tracking(grid.n1, rows - 1, x2_max, speed)
+            if tracking
+            else Grid.traverse(grid.n1, rows - 1, x2_max)
+        )
+        solution, duration = _fit_window(EdgeTable(dynamics, fine, limits), tracking, "pointer")
+        tried.append(f"{fine.n1} x {fine.n2} under x2_max = {fine.x2_max:.4g}/s")
+        if solution is not None:
+            return (
+                fine,
+                solution,
+                [
+                    f"the {grid.n1} x {grid.n2} grid had no plan; refined the x2 rows to "
+                    f"{fine.n2} under x2_max = {fine.x2_max:.4g}/s"
+                ],
+            )
+        durations += [duration] if duration is not None else []
+    if durations:
+        raise WindowTooShort(tracking.window, min(durations), scenario.source)
+    if free is not None:
+        raise Infeasible(
+            "the jerk limit cuts every path on every grid tried, though paths exist without it",
+            scenario.source,
+            "relax the jerk limit or lengthen the line; grids tried: " + "; ".join(tried),
+            ["jerk"],
+        )
+    raise _infeasible(scenario, dynamics, grid, limits, tracking)
+
+
+def _fit_window(table: EdgeTable, tracking, method: str):
+    """The optimal path that starts at or after t0, with λ bisected when needed (§2.5).
+
+    Returns:
+        ``(solution, None)`` on success; ``(None, duration)`` when paths exist but the
+        fastest one, of that duration [s], is longer than the window; ``(None, None)`` when
+        no path reaches the final node.
+    """
+    if tracking is None:
+        return table.solve(None, 0.0, method), None
+    solution = table.solve(tracking, 0.0, method)
+    if solution is not None:
+        return solution, None
+    fastest = table.solve(None, 0.0, method)  # the time-optimal path to the final node
+    if fastest is None:
+        return None, None
+    duration = float(fastest.times[-1] - fastest.times[0])
+    if duration > tracking.window:
+        return None, duration
+    low, high = 0.0, 1e-3
+    best = table.solve(tracking, high, method)
+    while best is None and high < 1e9:
+        low, high = high, high * 4.0
+        best = table.solve(tracking, high, method)
+    if best is None:  # only time counts: take the fastest path itself, started late
+        shift = tracking.window - fastest.times[-1]
+        return DPSolution(
+            fastest.rows, fastest.times + shift, np.inf, np.inf, fastest.jerk_method
+        ), None
+    for _ in range(40):
+        if high - low <= 1e-3 * high:
+            break
+        middle = 0.5 * (low + high)
+        trial = table.solve(tracking, middle, method)
+        if trial is None:
+            low = middle
+        else:
+            high, best = middle, trial
+    return best, None
+
+
+def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
+    """Name the limits whose removal alone lets a path reach the final node."""
+    names = scenario.robot.joint_names
+
+    def reachable(relaxed: Limits) -> bool:
+        return EdgeTable(dynamics, grid, relaxed).solve(None, 0.0, "pointer") is not None
+
+    blocking = []
+    for kind in ("torque", "velocity", "acceleration", "jerk"):
+        if not limits.has(kind) or not reachable(limits.without(kind)):
+            continue
+        joints = [j for j in range(limits.n) if reachable(limits.without(kind, j))]
+        blocking += [f"{names[j]} {kind}" for j in joints] or [f"{kind} (several joints)"]
+    final = "the part's speed" if tracking else "rest"
+    if blocking:
+        what = f"no motion along the line reaches {final} at the end within " + " and ".join(
+            _describe(b, limits, names) for b in blocking
+        )
+    else:
+        what = (
+            f"no motion along the line reaches {final} at the end: the limits together "
+            "cut every path"
+        )
+        blocking = [k for k in ("torque", "velocity", "acceleration", "jerk") if limits.has(k)]
+    return Infeasible(
+        what,
+        f"{scenario.source}, grid {grid.n1} x {grid.n2}",
+        "relax the named limits, slow the belt, or lengthen the line",
+        blocking,
+    )
+
+
+def _describe(blocking: str, limits: Limits, names) -> str:
+    parts = blocking.split()
+    if parts[0] in names:
+        j = names.index(parts[0])
+        kind = parts[1]
+        hi = limits.bounds(kind)[1][j]
+        return f"the {parts[0]} {kind} limit {hi:.4g} {UNITS[kind]}"
+    return f"the {parts[0]} limits"

@@ -1,0 +1,251 @@
+"""``verify(plan)``: an independent re-check of a plan (DESIGN §7).
+
+It uses its own Pinocchio data and calls, not the planner's: forward kinematics, Jacobians
+and RNEA on the plan's dense samples, and the discrete forms (24)–(25) on its nodes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from dpct.limits import UNITS
+
+#: Distance from the line, and orientation error, that a plan may show [m], [rad].
+LINE_TOLERANCE = 1e-6
+#: Relative round-off allowed on limits and on RNEA.
+RELATIVE_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Check:
+    """One verification check.
+
+    Attributes:
+        name: what is checked.
+        passed: whether it holds.
+        worst: the worst value seen (an error, or a fraction of a limit).
+        bound: what the worst value is held to.
+        margin: ``bound - worst``; negative when the check fails.
+        unit: the unit of worst, bound and margin.
+        detail: where the worst value is.
+    """
+
+    name: str
+    passed: bool
+    worst: float
+    bound: float
+    margin: float
+    unit: str
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class VerificationReport:
+    """The checks of :func:`verify`, each with its worst margin."""
+
+    checks: tuple[Check, ...]
+
+    @property
+    def ok(self) -> bool:
+        """Whether every check passed."""
+        return all(check.passed for check in self.checks)
+
+    @property
+    def failures(self) -> tuple[Check, ...]:
+        """The checks that failed."""
+        return tuple(check for check in self.checks if not check.passed)
+
+    def __getitem__(self, name: str) -> Check:
+        for check in self.checks:
+            if check.name == name:
+                return check
+        raise KeyError(name)
+
+    def __str__(self) -> str:
+        lines = [f"{'check':<34}{'worst':>12}{'bound':>12}{'margin':>12}  unit      ok"]
+        for c in self.checks:
+            lines.append(
+                f"{c.name:<34}{c.worst:>12.4g}{c.bound:>12.4g}{c.margin:>12.4g}  {c.unit:<9} "
+                f"{'yes' if c.passed else 'NO  ' + c.detail}"
+            )
+        return "\n".join(lines)
+
+
+def _check(name, worst, bound, unit, detail="") -> Check:
+    worst, bound = float(worst), float(bound)
+    return Check(name, bool(worst <= bound), worst, bound, bound - worst, unit, detail)
+
+
+def verify(plan) -> VerificationReport:
+    """Re-check a plan independently of the solver.
+
+    Checks: the hand stays on the line with the fixed orientation; it starts at rest at
+    x_h(t0); τ equals RNEA(q, q̇, q̈); q̇ is the derivative of q; the torque, velocity and
+    position limits hold on every dense sample; the acceleration and jerk limits hold in the
+    discrete forms (24)–(25) on the nodes; and, for tracking, the hand settles on the part and
+    stays within the tolerances from the settling time to tf.
+
+    Args:
+        plan: a :class:`~dpct.plan.Plan`.
+
+    Returns:
+        The report; ``report.ok`` tells whether every check passed.
+    """
+    scenario = plan.scenario
+    robot = scenario.robot
+    model = robot.model
+    data = model.createData()
+    traj = plan.trajectory
+    limits = robot.limits
+    line = scenario.line
+    rows = list(robot.task_rows)
+    position_axes = [i for i in rows if i < 3]
+    rotation_axes = [i - 3 for i in rows if i >= 3]
+    names = robot.joint_names
+    size = len(traj.t)
+
+    hand = np.empty((size, 3))
+    hand_velocity = np.empty((size, 3))
+    rotation_error = np.zeros(size)
+    tau = np.empty_like(traj.tau)
+    frame = robot.tip_id
+    world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    for k in range(size):
+        q, qd = traj.q[k], traj.qd[k]
+        pin.forwardKinematics(model, data, q, qd)
+        placement = pin.updateFramePlacement(model, data, frame)
+        hand[k] = placement.translation
+        hand_velocity[k] = pin.getFrameVelocity(model, data, frame, world).linear
+        if rotation_axes:
+            error = pin.log3(placement.rotation @ line.rotation.T)
+            rotation_error[k] = np.abs(error[rotation_axes]).max()
+        tau[k] = pin.rnea(model, data, q, qd, traj.qdd[k])
+    checks = []
+
+    # The hand on the line, with the fixed orientation.
+    offset = (hand - line.start)[:, position_axes]
+    direction = line.direction[position_axes]
+    across = offset - np.outer(offset @ direction, direction)
+    distance = np.linalg.norm(across, axis=1)
+    k = int(np.argmax(distance))
+    checks.append(
+        _check("hand on the line", distance[k], LINE_TOLERANCE, "m", f"t = {traj.t[k]:.3f} s")
+    )
+    along = np.abs(offset @ direction / line.length - traj.r)
+    k = int(np.argmax(along))
+    checks.append(
+        _check(
+            "hand at r(t) along the line",
+            along[k] * line.length,
+            LINE_TOLERANCE,
+            "m",
+            f"t = {traj.t[k]:.3f} s",
+        )
+    )
+    if rotation_axes:
+        k = int(np.argmax(rotation_error))
+        checks.append(
+            _check(
+                "hand orientation fixed",
+                rotation_error[k],
+                LINE_TOLERANCE,
+                "rad",
+                f"t = {traj.t[k]:.3f} s",
+            )
+        )
+
+    # Start at rest at x_h(t0).
+    start_error = np.linalg.norm((hand[0] - line.start)[position_axes])
+    checks.append(_check("starts at x_h(t0)", start_error, LINE_TOLERANCE, "m"))
+    checks.append(_check("starts at rest", np.abs(traj.qd[0]).max(), 1e-12, "rad/s"))
+    checks.append(_check("starts at t0 or later", -plan.dwell, 0.0, "s"))
+
+    # Dynamics: τ = RNEA(q, q̇, q̈), and q̇ = dq/dt.
+    scale = np.maximum(np.abs(tau).max(axis=0), 1e-12)
+    error = (np.abs(traj.tau - tau) / scale).max()
+    checks.append(_check("tau = RNEA(q, qd, qdd)", error, RELATIVE_TOLERANCE, "relative"))
+    if size >= 3:
+        dt = np.diff(traj.t)
+        central = (traj.q[2:] - traj.q[:-2]) / (dt[1:] + dt[:-1])[:, None]
+        # Central differences are exact to O(dt^2) where q̈ is smooth, and within
+        # dt/2 max|q̈| across a jump of r̈ at a node.
+        allowed = 0.5 * dt.max() * np.abs(traj.qdd).max() + 1e-9
+        worst = np.abs(central - traj.qd[1:-1]).max()
+        checks.append(_check("qd = dq/dt", worst, allowed, "rad/s"))
+
+    # Limits on every dense sample.
+    for kind, values in (("torque", traj.tau), ("velocity", traj.qd), ("position", traj.q)):
+        checks.append(_limit_check(kind, values, limits.bounds(kind), names, traj.t, "dense"))
+
+    # Acceleration and jerk in the discrete forms (24)-(25) on the nodes.
+    times, qd = plan.node_times, plan.node_qd
+    dt = np.diff(times)
+    acceleration = np.diff(qd, axis=0) / dt[:, None]  # (24), one per segment
+    checks.append(
+        _limit_check(
+            "acceleration", acceleration, limits.bounds("acceleration"), names, times[:-1], "(24)"
+        )
+    )
+    previous = np.vstack([np.zeros((1, robot.n)), acceleration[:-1]])
+    spacing = 0.5 * (np.concatenate([[dt[0]], dt[:-1]]) + dt)
+    jerk = (acceleration - previous) / spacing[:, None]  # (25), from rest at the first node
+    checks.append(_limit_check("jerk", jerk, limits.bounds("jerk"), names, times[:-1], "(25)"))
+
+    # Tracking from the settling time to tf.
+    if scenario.objective == "tracking":
+        part = scenario.part_position(traj.t)
+        position = np.linalg.norm((hand - part)[:, position_axes], axis=1)
+        velocity = np.linalg.norm(
+            (hand_velocity - scenario.belt_velocity)[:, position_axes], axis=1
+        )
+        settled = plan.settling_time is not None
+        checks.append(
+            _check(
+                "hand settles on the part",
+                0.0 if settled else 1.0,
+                0.0,
+                "",
+                "" if settled else "the hand never settles",
+            )
+        )
+        after = traj.t >= (plan.settling_time if settled else traj.t[-1])
+        checks.append(
+            _check(
+                "position error after settling",
+                position[after].max(),
+                scenario.settle_position_tol,
+                "m",
+            )
+        )
+        checks.append(
+            _check(
+                "velocity error after settling",
+                velocity[after].max(),
+                scenario.settle_velocity_tol,
+                "m/s",
+            )
+        )
+    return VerificationReport(tuple(checks))
+
+
+def _limit_check(kind, values, bounds, names, times, form) -> Check:
+    """Worst fraction of a limit used, over samples and joints; 1 is the limit."""
+    lo, hi = bounds
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.maximum(
+            np.where(values > 0, values / hi, 0), np.where(values < 0, values / lo, 0)
+        )
+    ratio = np.nan_to_num(ratio, nan=0.0)
+    if ratio.size == 0 or not np.any(np.isfinite(lo) | np.isfinite(hi)):
+        return Check(f"{kind} limits {form}", True, 0.0, 1.0, 1.0, "of limit", "no limit")
+    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    detail = (
+        f"{names[j]} at t = {times[k]:.3f} s: {values[k, j]:.6g} {UNITS[kind]} "
+        f"against [{lo[j]:.6g}, {hi[j]:.6g}]"
+    )
+    return _check(
+        f"{kind} limits {form}", ratio[k, j], 1.0 + RELATIVE_TOLERANCE, "of limit", detail
+    )

@@ -1,0 +1,137 @@
+import numpy as np
+import pytest
+
+import dpct
+from dpct.errors import Infeasible, InvalidScenario, WindowTooShort
+
+from conftest import EXAMPLES, slider_urdf
+
+
+def slider_scenario(tmp_path, length=1.0, mass=2.0, force=3.0, speed=10.0, **grid):
+    robot = dpct.Robot.from_urdf(
+        slider_urdf(tmp_path / "slider.urdf", mass, force, speed), "cart", "x"
+    )
+    return dpct.Scenario(robot, [0, 0, 0], [length, 0, 0], q0=[0.0], objective="time", **grid)
+
+
+@pytest.mark.parametrize(("n1", "n2", "bound"), [(50, 100, 0.05), (50, 400, 0.012)])
+def test_time_optimal_slider_is_bang_bang(tmp_path, n1, n2, bound):
+    """A mass m pushed by |u| <= F over L, rest to rest: T = 2 sqrt(m L / F).
+
+    The grid's motion is feasible, so it is never faster than the bang-bang one. Its excess
+    comes from rounding the speed down to a row at every column, so it scales with N1 / N2.
+    """
+    mass, force, length = 2.0, 3.0, 1.0
+    exact = 2 * np.sqrt(mass * length / force)
+    peak = np.sqrt(force / (mass * length))  # x2 at the switch, r = 1/2
+    scenario = slider_scenario(tmp_path, length, mass, force, n1=n1, n2=n2, x2_max=1.05 * peak)
+    result = dpct.plan(scenario)
+    assert dpct.verify(result).ok
+    error = result.tf / exact - 1
+    assert 0 <= error < bound
+    # Bang-bang: the force sits at its limit, +F then -F.
+    tau = result.trajectory.tau[:, 0]
+    assert tau.max() <= force * (1 + 1e-9) and tau.max() > 0.97 * force
+    assert tau.min() >= -force * (1 + 1e-9) and tau.min() < -0.97 * force
+
+
+def test_time_optimal_slider_with_speed_limit_is_trapezoidal(tmp_path):
+    """With |q̇| <= v as well: T = L / v + v m / F when L > v² m / F."""
+    mass, force, length, speed = 1.0, 1.0, 1.0, 0.5
+    exact = length / speed + speed * mass / force
+    coarse = dpct.plan(slider_scenario(tmp_path, length, mass, force, speed))
+    fine = dpct.plan(slider_scenario(tmp_path, length, mass, force, speed, n1=50, n2=400))
+    for result in (coarse, fine):
+        assert dpct.verify(result).ok
+    assert 0 <= fine.tf / exact - 1 < coarse.tf / exact - 1 < 0.02
+    assert np.abs(fine.trajectory.qd).max() <= speed * (1 + 1e-9)
+
+
+def test_paper_cases_verify_and_settle(paper_plans):
+    for result in paper_plans.values():
+        report = dpct.verify(result)
+        assert report.ok, str(report)
+        assert result.settling_time is not None and result.settling_time < result.tf
+        assert result.dwell >= 0
+        assert result.tf == pytest.approx(2.0)
+    case1, case2 = paper_plans["case1"], paper_plans["case2"]
+    assert case2.settling_time >= case1.settling_time
+    assert case1.jerk_method == "none" and case2.jerk_method in ("pointer", "exact")
+
+
+def test_paper_case2_torque_is_smoother(paper_plans):
+    """Case 2's smoothness limits make the torque change less between segments (Fig. 5).
+
+    The jump at each interior node is measured on the dense RNEA torques, one sample either
+    side of the node.
+    """
+    jumps = {}
+    for case, result in paper_plans.items():
+        traj = result.trajectory
+        index = np.searchsorted(traj.t, result.node_times[1:-1])
+        jumps[case] = np.abs(traj.tau[index + 1] - traj.tau[index - 1]).max(axis=0)
+    assert np.all(jumps["case2"] < jumps["case1"])
+
+
+def test_paper_case1_uses_the_torque_limit(paper_plans):
+    result = paper_plans["case1"]
+    ratio = result.max_abs_torque / np.array([0.5, 0.2])
+    assert ratio.max() > 0.9 and ratio.max() <= 1 + 1e-9
+
+
+def test_hand_matches_the_part_after_settling(paper_plans):
+    for result in paper_plans.values():
+        traj = result.trajectory
+        after = traj.t >= result.settling_time
+        gap = np.linalg.norm(traj.hand[after] - traj.part[after], axis=1)
+        assert gap.max() <= 1e-3
+        # The final node is on the part: at tf the hand is at the line's end.
+        np.testing.assert_allclose(traj.hand[-1], result.scenario.hand_end, atol=1e-9)
+
+
+def test_plan_sample_at_another_rate(paper_plans):
+    result = paper_plans["case1"]
+    coarse = result.sample(100.0)
+    assert len(coarse.t) == 201
+    np.testing.assert_allclose(coarse.q, result.trajectory.q[::10], atol=1e-12)
+
+
+def test_ur5_example_plans_and_verifies():
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "ur5_tool_down.toml")
+    result = dpct.plan(scenario)
+    report = dpct.verify(result)
+    assert report.ok, str(report)
+    assert result.settling_time is not None
+
+
+def test_tiny_torque_limits_are_infeasible_and_named():
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    robot = scenario.robot.with_limits(torque=[0.5, 0.004])
+    with pytest.raises(Infeasible) as info:
+        dpct.plan(scenario.replace(robot=robot, n2=40))
+    assert "joint2 torque" in info.value.blocking
+
+
+def test_short_window_says_how_long_it_must_be():
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    # The part starts 0.25 m down the 0.3 m line: it leaves after 0.25 s.
+    late = scenario.replace(part_start=np.array([-0.55, 1.732, 0.0]))
+    assert late.window == pytest.approx(0.25)
+    with pytest.raises(WindowTooShort) as info:
+        dpct.plan(late)
+    assert info.value.needed > 0.25
+    assert "the window is 0.250 s; catching the part needs at least" in str(info.value)
+
+
+def test_belt_too_fast_to_match_is_infeasible():
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    with pytest.raises(Infeasible) as info:
+        dpct.plan(scenario.replace(belt_velocity=np.array([1.5, 0.0, 0.0])))
+    assert any("torque" in name for name in info.value.blocking)
+
+
+def test_x2_max_must_exceed_the_part_speed():
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    with pytest.raises(InvalidScenario) as info:
+        dpct.plan(scenario.replace(x2_max=0.5))
+    assert info.value.key == "grid.x2_max"
