@@ -73,3 +73,21 @@ def paper_plans():
         case: dpct.plan(dpct.Scenario.from_toml(EXAMPLES / f"paper_{case}.toml"))
         for case in ("case1", "case2")
     }
+
+
+@pytest.fixture(autouse=True)
+def verify_every_plan(monkeypatch):
+    """Every plan a test makes, through the API or the CLI, must pass ``verify``."""
+    import dpct
+    import dpct.planner
+
+    original = dpct.planner.plan
+
+    def checked(scenario):
+        result = original(scenario)
+        report = dpct.verify(result)
+        assert report.ok, f"plan fails verify:\n{report}"
+        return result
+
+    monkeypatch.setattr(dpct.planner, "plan", checked)
+    monkeypatch.setattr(dpct, "plan", checked)

@@ -29,7 +29,7 @@ def test_dwell_cost_is_the_integral_at_rest():
 def test_segment_extrema_bound_the_quadratic():
     rng = np.random.default_rng(7)
     start, middle, end = rng.normal(size=(3, 500))
-    low, high = _segment_extrema(start, middle, end)
+    low, high = np.array([_segment_extrema(*abc) for abc in zip(start, middle, end, strict=True)]).T
     s = np.linspace(0, 1, 2001)[:, None]
     # The quadratic through (0, start), (1/2, middle), (1, end), in Lagrange form.
     values = start * (2 * s - 1) * (s - 1) - middle * 4 * s * (s - 1) + end * s * (2 * s - 1)

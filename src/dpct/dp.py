@@ -37,6 +37,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from dpct.grid import Grid
@@ -61,10 +62,9 @@ class Tracking:
     speed: float
     window: float
 
-    def dwell_cost(self, t: np.ndarray) -> np.ndarray:
+    def dwell_cost(self, t):
         """Cost ∫₀ᵗ x̃1(s)² + x̃2² ds of resting at x = (0, 0) until t [s]."""
-        x1 = self.offset + self.speed * t
-        return (x1**3 - self.offset**3) / (3.0 * self.speed) + self.speed**2 * t
+        return _dwell_cost(self.offset, self.speed, t)
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,11 +87,13 @@ class DPSolution:
     jerk_method: str
 
 
+@numba.njit(cache=True)
 def _segment_cost(position, speed, half_rdd, dt):
     """∫₀^Δt (x1 − x̃1)² + (x2 − x̃2)² dτ over a segment of constant r̈, in closed form.
 
     With e1(τ) = A + B τ + C τ² and e2(τ) = B + 2 C τ, where A and B are the position and
     speed errors at the segment's start and C = r̈ / 2 (the part has no acceleration).
+    Compiled; it takes scalars or arrays of one shape.
     """
     a, b, c, t = position, speed, half_rdd, dt
     t2 = t * t
@@ -102,19 +104,255 @@ def _segment_cost(position, speed, half_rdd, dt):
     return first + second
 
 
+@numba.njit(cache=True)
+def _dwell_cost(offset, speed, t):
+    """Cost of resting at x = (0, 0) from t0 until t [s]; see :meth:`Tracking.dwell_cost`."""
+    x1 = offset + speed * t
+    return (x1**3 - offset**3) / (3.0 * speed) + speed**2 * t
+
+
+@numba.njit(cache=True)
 def _segment_extrema(start, middle, end):
     """Min and max over [0, 1] of the quadratic through (0, start), (½, middle), (1, end)."""
+    low, high = min(start, end), max(start, end)
     curvature = 2.0 * start - 4.0 * middle + 2.0 * end
-    slope = -3.0 * start + 4.0 * middle - end
-    with np.errstate(divide="ignore", invalid="ignore"):
+    if curvature != 0.0:
+        slope = -3.0 * start + 4.0 * middle - end
         at = -slope / (2.0 * curvature)
-        peak = start - slope**2 / (4.0 * curvature)
-    inside = (at > 0.0) & (at < 1.0) & np.isfinite(peak)
-    low = np.minimum(start, end)
-    high = np.maximum(start, end)
-    low = np.where(inside & (curvature > 0), np.minimum(low, peak), low)
-    high = np.where(inside & (curvature < 0), np.maximum(high, peak), high)
+        if 0.0 < at < 1.0:
+            peak = start - slope * slope / (4.0 * curvature)
+            low, high = min(low, peak), max(high, peak)
     return low, high
+
+
+@numba.njit(cache=True)
+def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compiled
+    """Static feasibility of every edge (α, β) → (α+1, γ): masks (N1, R, R).
+
+    ``a, b, c, f1`` are sampled at r = j / (2 N1); ``bounds`` is (6, n): torque, velocity and
+    acceleration minima and maxima.
+    """
+    n1 = (a.shape[0] - 1) // 2
+    size, n = x2.shape[0], a.shape[1]
+    masks = np.zeros((n1, size, size), dtype=np.bool_)
+    for alpha in range(n1):
+        s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
+        for beta in range(size):
+            sq_start = x2[beta] * x2[beta]
+            for gamma in range(size):
+                duration = dt[beta, gamma]
+                if not np.isfinite(duration):
+                    continue
+                sq_end = x2[gamma] * x2[gamma]
+                sq_middle = 0.5 * (sq_start + sq_end)
+                acc = rdd[beta, gamma]
+                ok = True
+                for i in range(n):
+                    if np.isfinite(bounds[0, i]) or np.isfinite(bounds[1, i]):
+                        low, high = _segment_extrema(
+                            a[s, i] * acc + b[s, i] * sq_start + c[s, i],
+                            a[m, i] * acc + b[m, i] * sq_middle + c[m, i],
+                            a[e, i] * acc + b[e, i] * sq_end + c[e, i],
+                        )
+                        if low < bounds[0, i] or high > bounds[1, i]:
+                            ok = False
+                            break
+                    if np.isfinite(bounds[2, i]) or np.isfinite(bounds[3, i]):
+                        low, high = _segment_extrema(
+                            f1[s, i] * x2[beta], f1[m, i] * np.sqrt(sq_middle), f1[e, i] * x2[gamma]
+                        )
+                        if low < bounds[2, i] or high > bounds[3, i]:
+                            ok = False
+                            break
+                    if np.isfinite(bounds[4, i]) or np.isfinite(bounds[5, i]):
+                        accel = (f1[e, i] * x2[gamma] - f1[s, i] * x2[beta]) / duration
+                        if accel < bounds[4, i] or accel > bounds[5, i]:
+                            ok = False
+                            break
+                masks[alpha, beta, gamma] = ok
+    return masks
+
+
+@numba.njit(cache=True)
+def _pointer_recursion(
+    masks, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part, weight
+):  # pragma: no cover - compiled
+    """Backward recursion with one label per node (Steps 1–12); the pointer jerk variant.
+
+    ``part`` is (x̃1(t0), x̃2, tf − t0). Returns the root's cost and the pointers (N1, R).
+    """
+    n1, size = masks.shape[0], x2.shape[0]
+    n = f1.shape[1]
+    offset, speed, window = part[0], part[1], part[2]
+    inf = np.inf
+    cost = np.full(size, inf)
+    times = np.zeros(size)
+    cost[final_row] = 0.0
+    times[final_row] = window if tracking else 0.0
+    pointers = np.zeros((n1, size), dtype=np.int64)
+    next_acc = np.zeros((size, n))
+    next_dt = np.full(size, inf)
+    new_cost = np.empty(size)
+    new_times = np.empty(size)
+    new_acc = np.zeros((size, n))
+    new_dt = np.empty(size)
+    acc = np.empty(n)
+    for alpha in range(n1 - 1, -1, -1):
+        rows = size if alpha > 0 else 1
+        has_next = alpha < n1 - 1
+        new_cost[:] = inf
+        for beta in range(rows):
+            best, best_gamma, best_start = inf, -1, 0.0
+            for gamma in range(size):
+                if not masks[alpha, beta, gamma] or cost[gamma] == inf:
+                    continue
+                duration = dt[beta, gamma]
+                start = times[gamma] - duration
+                if tracking:
+                    if alpha == 0 and start < 0.0:
+                        continue
+                    edge = (
+                        _segment_cost(
+                            x1[alpha] - (offset + speed * start),
+                            x2[beta] - speed,
+                            0.5 * rdd[beta, gamma],
+                            duration,
+                        )
+                        + weight * duration
+                    )
+                    if alpha == 0:
+                        edge += _dwell_cost(offset, speed, start)
+                else:
+                    edge = duration
+                total = edge + cost[gamma]
+                if total >= best:
+                    continue
+                if use_jerk:
+                    ok = True
+                    for i in range(n):
+                        acc[i] = (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / duration
+                        if has_next:
+                            jerk = (next_acc[gamma, i] - acc[i]) / (
+                                0.5 * (duration + next_dt[gamma])
+                            )
+                            if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
+                                ok = False
+                                break
+                        if alpha == 0:
+                            jerk = acc[i] / duration  # from rest with zero acceleration
+                            if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
+                                ok = False
+                                break
+                    if not ok:
+                        continue
+                    new_acc[beta, :] = acc
+                best, best_gamma, best_start = total, gamma, start
+            new_cost[beta] = best
+            new_times[beta] = best_start
+            pointers[alpha, beta] = max(best_gamma, 0)
+            if best_gamma >= 0:
+                new_dt[beta] = dt[beta, best_gamma]
+        cost[:] = new_cost
+        times[:] = new_times
+        next_acc[:, :] = new_acc
+        next_dt[:] = new_dt
+    return cost[0], pointers
+
+
+@numba.njit(cache=True)
+def _exact_recursion(
+    masks, dt, rdd, x1, x2, final_row, f1, jerk_bounds, tracking, part, weight
+):  # pragma: no cover - compiled
+    """Backward recursion on states (α, β_prev, β): every pair of segments meets the jerk limit.
+
+    Returns the root's cost, its first row, and the pointers (N1, R, R) from state
+    (α, β_prev, β) to the next row γ.
+    """
+    n1, size = masks.shape[0], x2.shape[0]
+    n = f1.shape[1]
+    offset, speed, window = part[0], part[1], part[2]
+    inf = np.inf
+    cost = np.full((size, size), inf)
+    times = np.zeros((size, size))
+    cost[:, final_row] = 0.0
+    times[:, final_row] = window if tracking else 0.0
+    pointers = np.zeros((n1, size, size), dtype=np.int32)
+    new_cost = np.empty((size, size))
+    new_times = np.zeros((size, size))
+    acc = np.empty(n)
+    for alpha in range(n1 - 1, 0, -1):
+        new_cost[:, :] = inf
+        for beta in range(size):
+            for gamma in range(size):
+                if not masks[alpha, beta, gamma]:
+                    continue
+                duration = dt[beta, gamma]
+                tail = cost[beta, gamma]
+                if tail == inf:
+                    continue
+                start = times[beta, gamma] - duration
+                if tracking:
+                    edge = (
+                        _segment_cost(
+                            x1[alpha] - (offset + speed * start),
+                            x2[beta] - speed,
+                            0.5 * rdd[beta, gamma],
+                            duration,
+                        )
+                        + weight * duration
+                    )
+                else:
+                    edge = duration
+                total = edge + tail
+                for i in range(n):
+                    acc[i] = (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / duration
+                for beta_prev in range(size):
+                    if total >= new_cost[beta_prev, beta] or not masks[alpha - 1, beta_prev, beta]:
+                        continue
+                    before = dt[beta_prev, beta]
+                    ok = True
+                    for i in range(n):
+                        prev_acc = (
+                            f1[alpha, i] * x2[beta] - f1[alpha - 1, i] * x2[beta_prev]
+                        ) / before
+                        jerk = (acc[i] - prev_acc) / (0.5 * (before + duration))
+                        if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
+                            ok = False
+                            break
+                    if ok:
+                        new_cost[beta_prev, beta] = total
+                        new_times[beta_prev, beta] = start
+                        pointers[alpha, beta_prev, beta] = gamma
+        cost[:, :] = new_cost
+        times[:, :] = new_times
+    # Root: from rest, with a virtual previous segment at rest.
+    best, first = inf, -1
+    for gamma in range(size):
+        if not masks[0, 0, gamma] or cost[0, gamma] == inf:
+            continue
+        duration = dt[0, gamma]
+        start = times[0, gamma] - duration
+        if tracking:
+            if start < 0.0:
+                continue
+            edge = (
+                _segment_cost(
+                    x1[0] - (offset + speed * start), -speed, 0.5 * rdd[0, gamma], duration
+                )
+                + weight * duration
+                + _dwell_cost(offset, speed, start)
+            )
+        else:
+            edge = duration
+        ok = True
+        for i in range(n):
+            jerk = (f1[1, i] * x2[gamma] - f1[0, i] * x2[0]) / duration / duration
+            if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
+                ok = False
+                break
+        if ok and edge + cost[0, gamma] < best:
+            best, first = edge + cost[0, gamma], gamma
+    return best, first, pointers
 
 
 class EdgeTable:
@@ -128,20 +366,22 @@ class EdgeTable:
     """
 
     def __init__(self, dynamics: PathDynamics, grid: Grid, limits: Limits) -> None:
-        n1 = grid.n1
-        if len(dynamics.r) != 2 * n1 + 1 or not np.allclose(dynamics.r[::2], grid.x1):
+        if len(dynamics.r) != 2 * grid.n1 + 1 or not np.allclose(dynamics.r[::2], grid.x1):
             raise ValueError("dynamics must be sampled at r = j / (2 N1), j = 0..2 N1")
         self.grid = grid
         self.limits = limits
-        self.f1 = np.asarray(dynamics.path.dq)[::2]  # f' at the columns, (N1+1, n)
+        self.f1 = np.ascontiguousarray(dynamics.path.dq[::2])  # f' at the columns, (N1+1, n)
         x2 = grid.x2
         speed_sum = x2[:, None] + x2[None, :]
         with np.errstate(divide="ignore"):
             self.dt = np.where(speed_sum > 0, 2.0 * grid.dx1 / speed_sum, np.inf)
         self.rdd = (x2[None, :] ** 2 - x2[:, None] ** 2) / (2.0 * grid.dx1)
-        self.masks = np.empty((n1, len(x2), len(x2)), dtype=bool)
-        for alpha in range(n1):
-            self.masks[alpha] = self._static_mask(dynamics, alpha)
+        bounds = np.array([b for kind in STATIC_KINDS for b in limits.bounds(kind)])
+        self.masks = _static_masks(
+            np.ascontiguousarray(x2), self.dt, self.rdd,
+            np.ascontiguousarray(dynamics.a), np.ascontiguousarray(dynamics.b),
+            np.ascontiguousarray(dynamics.c), np.ascontiguousarray(dynamics.path.dq), bounds,
+        )  # fmt: skip
 
     def acceleration(self, alpha: int) -> np.ndarray:
         """Discrete joint accelerations (24) of every edge out of column α, (n, R, R)."""
@@ -150,42 +390,6 @@ class EdgeTable:
         qd_to = self.f1[alpha + 1][:, None, None] * x2[None, None, :]
         with np.errstate(invalid="ignore"):
             return (qd_to - qd_from) / self.dt[None]
-
-    def _static_mask(self, dynamics: PathDynamics, alpha: int) -> np.ndarray:
-        limits, grid = self.limits, self.grid
-        start, middle, end = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
-        x2sq = grid.x2**2
-        sq_start = x2sq[:, None]
-        sq_end = x2sq[None, :]
-        sq_middle = 0.5 * (sq_start + sq_end)
-        mask = np.isfinite(self.dt).copy()
-        rdd = self.rdd
-        a, b, c, f1 = dynamics.a, dynamics.b, dynamics.c, dynamics.path.dq
-        lo_u, hi_u = limits.bounds("torque")
-        lo_v, hi_v = limits.bounds("velocity")
-        lo_a, hi_a = limits.bounds("acceleration")
-        with np.errstate(invalid="ignore"):
-            for i in range(limits.n):
-                if np.isfinite(lo_u[i]) or np.isfinite(hi_u[i]):
-                    low, high = _segment_extrema(
-                        a[start, i] * rdd + b[start, i] * sq_start + c[start, i],
-                        a[middle, i] * rdd + b[middle, i] * sq_middle + c[middle, i],
-                        a[end, i] * rdd + b[end, i] * sq_end + c[end, i],
-                    )
-                    mask &= (low >= lo_u[i]) & (high <= hi_u[i])
-                if np.isfinite(lo_v[i]) or np.isfinite(hi_v[i]):
-                    low, high = _segment_extrema(
-                        np.broadcast_to(f1[start, i] * np.sqrt(sq_start), mask.shape),
-                        f1[middle, i] * np.sqrt(sq_middle),
-                        np.broadcast_to(f1[end, i] * np.sqrt(sq_end), mask.shape),
-                    )
-                    mask &= (low >= lo_v[i]) & (high <= hi_v[i])
-            if limits.has("acceleration"):
-                acc = self.acceleration(alpha)
-                mask &= np.all((acc >= lo_a[:, None, None]) & (acc <= hi_a[:, None, None]), axis=0)
-        return mask
-
-    # ------------------------------------------------------------------ recursion
 
     def solve(
         self, tracking: Tracking | None, weight: float = 0.0, jerk_method: str = "pointer"
@@ -201,132 +405,32 @@ class EdgeTable:
             The optimal path, or None when no path reaches the final node (for tracking:
             none that starts at or after t0).
         """
-        if not self.limits.has("jerk"):
-            return self._solve(tracking, weight, jerk=None)
-        if jerk_method == "exact":
-            return self._solve_exact(tracking, weight)
-        return self._solve(tracking, weight, jerk="pointer")
-
-    def _edge_cost(self, alpha, rows, tail_times, tracking, weight):
-        """Edge costs and start times of the edges out of column α from ``rows``.
-
-        Args:
-            alpha: the column.
-            rows: the start rows β, shape (B,).
-            tail_times: the time of each end node's optimal tail, (R,) or (B, R) [s].
-            tracking: the part, or None for the traverse (cost Δt).
-            weight: λ [1/s].
-
-        Returns:
-            ``(cost (B, R), start time (B, R) [s])``.
-        """
-        dt = self.dt[rows]
-        start = tail_times - dt
-        if tracking is None:
-            return dt, start
-        with np.errstate(invalid="ignore", over="ignore"):
-            cost = (
-                _segment_cost(
-                    self.grid.x1[alpha] - (tracking.offset + tracking.speed * start),
-                    self.grid.x2[rows][:, None] - tracking.speed,
-                    0.5 * self.rdd[rows],
-                    dt,
-                )
-                + weight * dt
-            )
-            if alpha == 0:
-                cost = np.where(start >= 0.0, cost + tracking.dwell_cost(start), np.inf)
-        return cost, start
-
-    def _final(self, tracking):
-        size = len(self.grid.x2)
-        cost, times = np.full(size, np.inf), np.full(size, np.nan)
-        cost[self.grid.final_row] = 0.0
-        times[self.grid.final_row] = tracking.window if tracking is not None else 0.0
-        return cost, times
-
-    def _jerk_ok(self, jerk):
-        lo, hi = self.limits.bounds("jerk")
-        with np.errstate(invalid="ignore"):
-            return np.all((jerk >= lo[:, None, None]) & (jerk <= hi[:, None, None]), axis=0)
-
-    def _solve(self, tracking, weight, jerk):
-        n1, size = self.grid.n1, len(self.grid.x2)
-        cost, times = self._final(tracking)
-        pointers = np.zeros((n1, size), dtype=np.int64)
-        next_acc = next_dt = None
-        for alpha in range(n1 - 1, -1, -1):
-            rows = np.arange(size) if alpha > 0 else np.array([0])
-            edge_cost, start = self._edge_cost(alpha, rows, times[None, :], tracking, weight)
-            feasible = self.masks[alpha][rows] & np.isfinite(cost)[None, :]
-            if jerk is not None:
-                acc = self.acceleration(alpha)[:, rows]
-                if next_acc is not None:
-                    spacing = 0.5 * (self.dt[rows] + next_dt[None, :])
-                    feasible &= self._jerk_ok((next_acc[:, None, :] - acc) / spacing[None])
-                if alpha == 0:  # from rest with zero acceleration
-                    feasible &= self._jerk_ok(acc / self.dt[rows][None])
-            total = np.where(feasible, edge_cost + cost[None, :], np.inf)
-            best = np.argmin(total, axis=1)
-            pick = (np.arange(len(rows)), best)
-            pointers[alpha, rows] = best
-            cost = np.full(size, np.inf)
-            cost[rows] = total[pick]
-            new_times = np.full(size, np.nan)
-            new_times[rows] = start[pick]
-            times = new_times
-            if jerk is not None:
-                next_acc = np.zeros((self.limits.n, size))
-                next_acc[:, rows] = acc[(slice(None), *pick)]
-                next_dt = np.full(size, np.inf)
-                next_dt[rows] = self.dt[rows][pick]
-        if not np.isfinite(cost[0]):
-            return None
-        path = np.zeros(n1 + 1, dtype=np.int64)
-        for alpha in range(n1):
-            path[alpha + 1] = pointers[alpha, path[alpha]]
-        return self._solution(path, cost[0], weight, "none" if jerk is None else jerk, tracking)
-
-    def _solve_exact(self, tracking, weight):
-        n1, size = self.grid.n1, len(self.grid.x2)
-        final_cost, final_times = self._final(tracking)
-        # State (β_prev, β) at column α: cost[β_prev, β], times[β_prev, β].
-        cost = np.broadcast_to(final_cost, (size, size)).copy()
-        times = np.broadcast_to(final_times, (size, size)).copy()
-        pointers = np.zeros((n1, size, size), dtype=np.int32)
-        rows = np.arange(size)
-        for alpha in range(n1 - 1, 0, -1):
-            acc = self.acceleration(alpha)  # (n, β, γ)
-            prev_acc = self.acceleration(alpha - 1)  # (n, β_prev, β)
-            # Edge β → γ with the tail state (β, γ) at α + 1.
-            dt = self.dt
-            edge_cost, start = self._edge_cost(alpha, rows, times, tracking, weight)
-            tail = np.where(self.masks[alpha] & np.isfinite(cost), edge_cost + cost, np.inf)
-            new_cost = np.full((size, size), np.inf)
-            new_times = np.full((size, size), np.nan)
-            for beta_prev in range(size):
-                spacing = 0.5 * (dt[beta_prev][:, None] + dt)  # (β, γ)
-                jerk = (acc - prev_acc[:, beta_prev, :, None]) / spacing[None]
-                candidate = np.where(self._jerk_ok(jerk), tail, np.inf)
-                best = np.argmin(candidate, axis=1)
-                pointers[alpha, beta_prev] = best
-                new_cost[beta_prev] = candidate[rows, best]
-                new_times[beta_prev] = start[rows, best]
-            cost, times = new_cost, new_times
-        # Root: from rest (β = 0), with the previous row a virtual rest.
-        edge_cost, start = self._edge_cost(0, np.array([0]), times[:1], tracking, weight)
-        acc0 = self.acceleration(0)[:, :1]
-        feasible = self.masks[0][:1] & np.isfinite(cost[0])[None, :]
-        feasible &= self._jerk_ok(acc0 / self.dt[:1][None])
-        total = np.where(feasible, edge_cost + cost[0][None, :], np.inf)[0]
-        first = int(np.argmin(total))
-        if not np.isfinite(total[first]):
-            return None
-        path = np.zeros(n1 + 1, dtype=np.int64)
-        path[1] = first
-        for alpha in range(1, n1):
-            path[alpha + 1] = pointers[alpha, path[alpha - 1], path[alpha]]
-        return self._solution(path, total[first], weight, "exact", tracking)
+        grid = self.grid
+        jerk = self.limits.has("jerk")
+        part = (
+            np.array([tracking.offset, tracking.speed, tracking.window])
+            if tracking is not None
+            else np.zeros(3)
+        )
+        jerk_bounds = np.array(self.limits.bounds("jerk"))
+        args = (self.masks, self.dt, self.rdd, grid.x1, grid.x2, grid.final_row, self.f1,
+                jerk_bounds)  # fmt: skip
+        path = np.zeros(grid.n1 + 1, dtype=np.int64)
+        if jerk and jerk_method == "exact":
+            cost, first, pointers = _exact_recursion(*args, tracking is not None, part, weight)
+            if not np.isfinite(cost):
+                return None
+            path[1] = first
+            for alpha in range(1, grid.n1):
+                path[alpha + 1] = pointers[alpha, path[alpha - 1], path[alpha]]
+        else:
+            cost, pointers = _pointer_recursion(*args, jerk, tracking is not None, part, weight)
+            if not np.isfinite(cost):
+                return None
+            for alpha in range(grid.n1):
+                path[alpha + 1] = pointers[alpha, path[alpha]]
+        method = "none" if not jerk else jerk_method
+        return self._solution(path, float(cost), weight, method, tracking)
 
     def _solution(self, path, cost, weight, jerk_method, tracking):
         dt = self.dt[path[:-1], path[1:]]
@@ -335,4 +439,4 @@ class EdgeTable:
         else:  # backward from tf, as the recursion timed them; round-off may not move t0
             times = tracking.window - np.concatenate([np.cumsum(dt[::-1])[::-1], [0.0]])
             times[0] = max(times[0], 0.0)
-        return DPSolution(path, times, float(cost), weight, jerk_method)
+        return DPSolution(path, times, cost, weight, jerk_method)

@@ -63,17 +63,16 @@ def task_error(
     """
     jac6 = robot.tip_jacobian(q)
     placement = robot.data.oMf[robot.tip_id]
+    rows = robot.task_index
+    if rows[-1] < 3:  # position only
+        return (placement.translation - position)[rows], jac6[rows]
     error = np.empty(6)
     error[:3] = placement.translation - position
+    relative = placement.rotation @ rotation.T
+    error[3:] = pin.log3(relative)
     jac = jac6.copy()
-    rows = robot.task_rows
-    if rows[-1] >= 3:  # some rotation coordinate is controlled
-        relative = placement.rotation @ rotation.T
-        error[3:] = pin.log3(relative)
-        jac[3:] = pin.Jlog3(relative).T @ jac6[3:]
-    else:
-        error[3:] = 0.0
-    return error[list(rows)], jac[list(rows)]
+    jac[3:] = pin.Jlog3(relative).T @ jac6[3:]
+    return error[rows], jac[rows]
 
 
 def solve_ik(
@@ -133,3 +132,56 @@ def solve_ik(
             if damping > 1e8:
                 break
     return IKResult(q, error, jac, bool(np.abs(error).max() <= tol), max_iterations)
+
+
+def solve_ik_batch(
+    robot: Robot,
+    positions: np.ndarray,
+    rotation: np.ndarray,
+    seeds: np.ndarray,
+    *,
+    tol: float = 1e-12,
+    max_iterations: int = 8,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Newton's method on many targets at once, from good seeds (no damping).
+
+    The kinematics are evaluated point by point, the linear algebra for all points at once,
+    which makes it several times faster than :func:`solve_ik` in a loop. Meant for seeds near
+    their solutions (e.g. continued along a path); callers fall back to :func:`solve_ik` for
+    the points that do not converge.
+
+    Args:
+        robot: the arm.
+        positions: target tip positions, shape (K, 3) [m].
+        rotation: the fixed target orientation (3, 3).
+        seeds: initial joint positions, shape (K, n) [rad].
+        tol: convergence tolerance on max |error| [m or rad].
+        max_iterations: Newton steps before giving up.
+
+    Returns:
+        ``(q (K, n), jacobian (K, n, n), converged (K,))``; each converged point is polished by
+        one Newton step past ``tol``.
+    """
+    q = np.array(seeds, dtype=float)
+    size, n = q.shape
+    errors, jacobians = np.empty((size, n)), np.empty((size, n, n))
+
+    def evaluate(points):
+        for k in np.flatnonzero(points):
+            errors[k], jacobians[k] = task_error(robot, q[k], positions[k], rotation)
+
+    evaluate(np.ones(size, dtype=bool))
+    polished = np.zeros(size, dtype=bool)
+    for _ in range(max_iterations + 1):
+        residual = np.abs(errors).max(axis=1)
+        stepping = ~polished & np.isfinite(residual)
+        if not stepping.any():
+            break
+        try:
+            steps = np.linalg.solve(jacobians[stepping], -errors[stepping][..., None])
+        except np.linalg.LinAlgError:
+            break
+        q[stepping] += steps[..., 0]
+        polished |= stepping & (residual <= tol)  # a converged point's last step polishes it
+        evaluate(stepping)
+    return q, jacobians, np.abs(errors).max(axis=1) <= tol

@@ -17,12 +17,13 @@ end of the line whose extension leaves the workspace, a one-sided five-point ste
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from dpct.errors import BranchJump, JointLimitCrossed, SingularLine, Unreachable
-from dpct.ik import IKResult, _solve, solve_ik, task_error
+from dpct.ik import IKResult, _solve, solve_ik, solve_ik_batch, task_error
 from dpct.line import Line
 from dpct.robot import Robot
 
@@ -32,6 +33,7 @@ _FORWARD = (1, 2, 3, 4)
 _BACKWARD = (-1, -2, -3, -4)
 
 
+@functools.cache
 def fd_weights(offsets: tuple[int, ...], order: int) -> np.ndarray:
     """Finite-difference weights of a derivative on integer offsets (0 included first).
 
@@ -46,7 +48,13 @@ def fd_weights(offsets: tuple[int, ...], order: int) -> np.ndarray:
     vandermonde = np.vander(points, increasing=True).T
     rhs = np.zeros(len(points))
     rhs[order] = float(np.prod(np.arange(1, order + 1)))
-    return np.linalg.solve(vandermonde, rhs)
+    weights = np.linalg.solve(vandermonde, rhs)
+    weights.setflags(write=False)
+    return weights
+
+
+#: Weights of the central five-point stencil for f' and f'', at offsets (0, *_CENTRAL).
+_WEIGHTS = {order: fd_weights(_CENTRAL, order) for order in (1, 2)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,11 +114,13 @@ class JointPath:
         closer = np.abs(self.r[left] - r) < np.abs(self.r[nearest] - r)
         nearest = np.where(closer, left, nearest)
         tracer = _Tracer(self.robot, self.line, self.fd_step)
-        out = np.empty((3, len(r), self.robot.n))
-        for k, (rk, j) in enumerate(zip(r, nearest, strict=True)):
-            node = tracer.at_solution(self.q[j])
-            out[:, k] = tracer.derivatives(rk, tracer.step(self.r[j], node, rk))
-        return out[0], out[1], out[2]
+        q, ok = tracer.batch(r, self.r[nearest], self.q[nearest], self.dq[nearest])
+        dq, ddq, ok_fd = tracer.batch_derivatives(r, q)
+        for k in np.flatnonzero(~(ok & ok_fd)):  # the careful way, point by point
+            j = nearest[k]
+            start = tracer.at_solution(self.q[j])
+            q[k], dq[k], ddq[k] = tracer.derivatives(r[k], tracer.step(self.r[j], start, r[k]))
+        return q, dq, ddq
 
 
 class _Tracer:
@@ -138,6 +148,40 @@ class _Tracer:
     def tangent(self, result: IKResult) -> np.ndarray:
         """Exact f'(r) from the task Jacobian, used as a predictor."""
         return _solve(result.jacobian, self.task_delta)
+
+    def batch(self, r, r_from, q_from, dq_from) -> tuple[np.ndarray, np.ndarray]:
+        """Continue many solutions at once from nearby ones, with :meth:`step`'s criterion.
+
+        Returns:
+            ``(q (K, n), accepted (K,))``; the points not accepted need :meth:`step`.
+        """
+        seeds = q_from + dq_from * (r - r_from)[:, None]
+        q, _, converged = solve_ik_batch(self.robot, self.line.point(r), self.line.rotation, seeds)
+        predicted = np.abs(seeds - q_from).max(axis=1)
+        correction = np.abs(q - seeds).max(axis=1)
+        accepted = converged & (correction <= 0.25 * predicted + 1e-9)
+        return q, accepted & (predicted <= self.max_joint_step)
+
+    def batch_derivatives(self, r, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Central five-point f' and f'' at many solutions at once.
+
+        Returns:
+            ``(dq, ddq, accepted)``; the points not accepted need :meth:`derivatives`.
+        """
+        tangent = np.empty_like(q)
+        for k in range(len(r)):
+            tangent[k] = self.tangent(self.at_solution(q[k]))
+        values = [q]
+        accepted = np.ones(len(r), dtype=bool)
+        for offset in _CENTRAL:
+            shift = offset * self.h
+            point, ok = self.batch(r + shift, r, q, tangent)
+            values.append(point)
+            accepted &= ok
+        values = np.array(values)  # (5, K, n) at offsets (0, *_CENTRAL)
+        dq = np.tensordot(_WEIGHTS[1], values, axes=1) / self.h
+        ddq = np.tensordot(_WEIGHTS[2], values, axes=1) / self.h**2
+        return dq, ddq, accepted
 
     def at_solution(self, q: np.ndarray) -> IKResult:
         """Wrap a known solution with its task Jacobian."""

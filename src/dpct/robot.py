@@ -150,6 +150,7 @@ class Robot:
     source: str = "robot"
     tip_id: int = field(init=False)
     task_rows: tuple[int, ...] = field(init=False)
+    task_index: np.ndarray = field(init=False, repr=False)
     joint_names: tuple[str, ...] = field(init=False)
     data: pin.Data = field(init=False, repr=False)
 
@@ -169,6 +170,7 @@ class Robot:
             raise ValueError(f"limits are for {self.limits.n} joints, the model has {model.nv}")
         object.__setattr__(self, "tip_id", model.getFrameId(self.tip))
         object.__setattr__(self, "task_rows", rows)
+        object.__setattr__(self, "task_index", np.array(rows))
         object.__setattr__(self, "joint_names", tuple(model.names[1:]))
         object.__setattr__(self, "data", model.createData())
 

@@ -23,6 +23,17 @@ from dpct.line import Line
 from dpct.robot import Robot
 
 OBJECTIVES = ("tracking", "time")
+#: The scenario's sections and their keys ([limits] is checked per kind).
+_SECTIONS = {
+    "robot": {"urdf", "example", "tip", "task", "q0", "package_dirs"},
+    "conveyor": {"velocity", "part_start"},
+    "hand": {"start", "end", "orientation"},
+    "limits": set(),
+    "grid": {"n1", "n2", "x2_max", "jerk_method"},
+    "objective": {"kind"},
+    "output": {"rate", "settle_position_tol", "settle_velocity_tol"},
+    "simulation": {"integrator", "step", "block", "corrections", "kp", "kd"},
+}
 JERK_METHODS = ("auto", "pointer", "exact")
 INTEGRATORS = ("bpc", "rk4")
 #: Tolerance of the belt-on-line checks of DESIGN §2.7 [rad] and [m].
@@ -346,53 +357,30 @@ class Scenario:
     def from_dict(cls, data: dict, base: str | os.PathLike = ".", source: str = "<dict>"):
         """Build a scenario from the TOML schema as a dict; see :meth:`from_toml`."""
         reader = _Reader(data, source)
-        robot_table = reader.table("robot", required=True)
-        reader.keys("robot", robot_table, {"urdf", "example", "tip", "task", "q0", "package_dirs"})
+        for key in data:
+            if key not in _SECTIONS:
+                raise InvalidScenario(key, "unknown section", "remove it or fix its name", source)
+        tables = {}
+        for name, keys in _SECTIONS.items():
+            tables[name] = reader.table(name, required=name in ("robot", "hand"))
+            if name != "limits":
+                reader.keys(name, tables[name], keys)
+        robot_table, conveyor, hand = tables["robot"], tables["conveyor"], tables["hand"]
         robot = _load_robot(reader, robot_table, Path(base), source)
         robot = robot.with_limits(**_limits(reader, robot.n))
-        conveyor = reader.table("conveyor")
-        reader.keys("conveyor", conveyor, {"velocity", "part_start"})
-        hand = reader.table("hand", required=True)
-        reader.keys("hand", hand, {"start", "end", "orientation"})
-        grid = reader.table("grid")
-        reader.keys("grid", grid, {"n1", "n2", "x2_max", "jerk_method"})
-        objective = reader.table("objective")
-        reader.keys("objective", objective, {"kind"})
-        output = reader.table("output")
-        reader.keys("output", output, {"rate", "settle_position_tol", "settle_velocity_tol"})
-        simulation = reader.table("simulation")
-        reader.keys(
-            "simulation", simulation, {f.name for f in dataclasses.fields(SimulationSettings)}
-        )
-        for key in data:
-            if key not in {
-                "robot",
-                "conveyor",
-                "hand",
-                "limits",
-                "grid",
-                "objective",
-                "output",
-                "simulation",
-            }:
-                raise InvalidScenario(key, "unknown section", "remove it or fix its name", source)
         defaults = {f.name: f.default for f in dataclasses.fields(cls)}
-        sim_defaults = SimulationSettings()
+        sim_defaults = dataclasses.asdict(SimulationSettings())
+
+        def get(section: str, key: str, default, kind: type = float):
+            value = tables[section].get(key, default)
+            if value is None:
+                return None
+            key = f"{section}.{key}"
+            return reader.number(key, value) if kind is float else reader.value(key, value, kind)
+
+        sim_types = {"integrator": str, "block": int, "corrections": int}
         settings = SimulationSettings(
-            integrator=reader.value(
-                "simulation.integrator", simulation.get("integrator", sim_defaults.integrator), str
-            ),
-            step=reader.number("simulation.step", simulation.get("step", sim_defaults.step)),
-            block=reader.value(
-                "simulation.block", simulation.get("block", sim_defaults.block), int
-            ),
-            corrections=reader.value(
-                "simulation.corrections",
-                simulation.get("corrections", sim_defaults.corrections),
-                int,
-            ),
-            kp=reader.number("simulation.kp", simulation.get("kp", sim_defaults.kp)),
-            kd=reader.number("simulation.kd", simulation.get("kd", sim_defaults.kd)),
+            **{k: get("simulation", k, v, sim_types.get(k, float)) for k, v in sim_defaults.items()}
         )
         return cls(
             robot=robot,
@@ -402,19 +390,17 @@ class Scenario:
             part_start=conveyor.get("part_start"),
             q0=robot_table.get("q0"),
             orientation=hand.get("orientation"),
-            objective=reader.value("objective.kind", objective.get("kind", "tracking"), str),
-            n1=reader.value("grid.n1", grid.get("n1", defaults["n1"]), int),
-            n2=reader.value("grid.n2", grid.get("n2", defaults["n2"]), int),
-            x2_max=(None if "x2_max" not in grid else reader.number("grid.x2_max", grid["x2_max"])),
-            jerk_method=reader.value("grid.jerk_method", grid.get("jerk_method", "auto"), str),
-            rate=reader.number("output.rate", output.get("rate", defaults["rate"])),
-            settle_position_tol=reader.number(
-                "output.settle_position_tol",
-                output.get("settle_position_tol", defaults["settle_position_tol"]),
+            objective=get("objective", "kind", "tracking", str),
+            n1=get("grid", "n1", defaults["n1"], int),
+            n2=get("grid", "n2", defaults["n2"], int),
+            x2_max=get("grid", "x2_max", None),
+            jerk_method=get("grid", "jerk_method", defaults["jerk_method"], str),
+            rate=get("output", "rate", defaults["rate"]),
+            settle_position_tol=get(
+                "output", "settle_position_tol", defaults["settle_position_tol"]
             ),
-            settle_velocity_tol=reader.number(
-                "output.settle_velocity_tol",
-                output.get("settle_velocity_tol", defaults["settle_velocity_tol"]),
+            settle_velocity_tol=get(
+                "output", "settle_velocity_tol", defaults["settle_velocity_tol"]
             ),
             simulation=settings,
             source=source,

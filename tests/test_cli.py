@@ -1,0 +1,117 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dpct.cli import main
+
+from conftest import EXAMPLES, PLANAR2
+
+CASE1 = EXAMPLES / "paper_case1.toml"
+#: Case 1 with an absolute URDF path, to be written anywhere.
+CASE1_TEXT = CASE1.read_text().replace("../robots/planar2.urdf", str(PLANAR2))
+
+
+def write(tmp_path, text, name="scenario.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+def test_plan_writes_json_and_csv(tmp_path, capsys):
+    out_json, out_csv = tmp_path / "plan.json", tmp_path / "plan.csv"
+    assert main(["plan", str(CASE1), "--json", str(out_json), "--csv", str(out_csv)]) == 0
+    printed = capsys.readouterr().out
+    assert "settling time" in printed and "verify          passed" in printed
+    result = json.loads(out_json.read_text())
+    expected = {
+        "status", "dpct_version", "robot", "scenario", "t0", "tf", "settling_time", "dwell",
+        "cost", "solve_time", "max_abs_torque", "nodes", "trajectory",
+    }  # fmt: skip
+    assert expected <= set(result)
+    assert result["status"] == "ok" and result["t0"] == 0.0 and result["tf"] == 2.0
+    assert result["robot"]["joints"] == ["joint1", "joint2"]
+    assert result["robot"]["urdf"] == str(PLANAR2)
+    nodes, traj = result["nodes"], result["trajectory"]
+    assert len(nodes["t"]) == 51 and np.shape(nodes["q"]) == (51, 2)
+    size = len(traj["t"])
+    assert size == 2001 and traj["rate"] == 1000.0
+    for key in ("q", "qd", "qdd", "tau"):
+        assert np.shape(traj[key]) == (size, 2)
+    assert np.shape(traj["hand"]) == np.shape(traj["part"]) == (size, 3)
+    # The part rides the belt: x_p(t) = x_p(t0) + v_b t.
+    np.testing.assert_allclose(traj["part"][-1], [-0.9 + 0.2 * 2.0, 1.732, 0.0], atol=1e-12)
+    header = out_csv.read_text().splitlines()[0].split(",")
+    assert header[:3] == ["t", "q_joint1", "q_joint2"]
+    assert header[-3:] == ["part_x", "part_y", "part_z"]
+    assert len(out_csv.read_text().splitlines()) == size + 1
+
+
+def test_invalid_scenario_exits_2_with_one_line(tmp_path, capsys):
+    path = write(tmp_path, CASE1_TEXT.replace("[grid]", "[grid]\nn3 = 2"))
+    out = tmp_path / "never.json"
+    assert main(["plan", path, "--json", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("dpct: error: unknown key (grid.n3 in ")
+    assert "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("[robot\n", "not valid TOML"),
+        (CASE1_TEXT.replace('tip = "hand"', 'tip = "gripper"'), "frame 'gripper'"),
+        (CASE1_TEXT.replace('task = "xy"', 'task = "pose"'), "6 coordinates"),
+        (CASE1_TEXT.replace(str(PLANAR2), "nowhere.urdf"), "does not exist"),
+    ],
+)
+def test_bad_inputs_exit_2(tmp_path, capsys, text, needle):
+    assert main(["plan", write(tmp_path, text)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dpct: error: ") and needle in err and err.count("\n") == 1
+
+
+def test_missing_scenario_exits_2(tmp_path, capsys):
+    assert main(["plan", str(tmp_path / "none.toml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_infeasible_exits_3_and_writes_nothing(tmp_path, capsys):
+    text = CASE1_TEXT.replace("part_start = [-0.9,", "part_start = [-0.55,")
+    out_json, out_csv = tmp_path / "a.json", tmp_path / "a.csv"
+    code = main(["plan", write(tmp_path, text), "--json", str(out_json), "--csv", str(out_csv)])
+    assert code == 3
+    err = capsys.readouterr().err
+    assert err.startswith("dpct: error: the window is 0.250 s; catching the part needs")
+    assert not out_json.exists() and not out_csv.exists()
+    assert list(tmp_path.iterdir()) == [tmp_path / "scenario.toml"]
+
+
+def test_unwritable_output_exits_2(tmp_path, capsys):
+    code = main(["plan", str(CASE1), "--json", str(tmp_path / "no" / "dir" / "x.json")])
+    assert code == 2
+    assert "output directory does not exist" in capsys.readouterr().err
+
+
+def test_debug_shows_the_traceback(tmp_path, capsys):
+    assert main(["--debug", "plan", str(tmp_path / "none.toml")]) == 2
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_demo_writes_both_cases(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo"]) == 0
+    names = sorted(p.name for p in (tmp_path / "dpct-demo").iterdir())
+    assert names == ["paper_case1.csv", "paper_case1.json", "paper_case2.csv", "paper_case2.json"]
+    printed = capsys.readouterr().out
+    assert printed.count("verify          passed") == 2
+
+
+def test_console_script_is_installed():
+    done = subprocess.run(
+        [sys.executable, "-m", "dpct.cli", "--version"], capture_output=True, text=True, check=True
+    )
+    assert done.stdout.startswith("dpct ")
