@@ -135,3 +135,32 @@ def test_x2_max_must_exceed_the_part_speed():
     with pytest.raises(InvalidScenario) as info:
         dpct.plan(scenario.replace(x2_max=0.5))
     assert info.value.key == "grid.x2_max"
+
+
+def test_grid_refinement_study():
+    """Refining the x2 rows (N1 = 50): J and the settling time change less and less.
+
+    The x2 rows are what limits the grid: a one-row speed change over a column needs
+    r̈ ≈ (2β + 1) δ² / (2 Δx1), so the error scales with N1 / N2, and refining both axes
+    together (50×100 → 100×200 → 200×400) does not converge (see the README).
+    """
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    plans = [dpct.plan(base.replace(n2=n2)) for n2 in (100, 200, 400)]
+    costs = [p.cost for p in plans]
+    settles = [p.settling_time for p in plans]
+    assert abs(costs[2] - costs[1]) < abs(costs[1] - costs[0])
+    assert abs(settles[2] - settles[1]) < abs(settles[1] - settles[0])
+
+
+def test_exact_timing_is_cheaper_and_never_worse_on_finer_rows():
+    """Time in the DP state: the true optimum of eq. 23 over grid paths (up to 2 ms bins).
+
+    It is never above the paper's one-time-per-node recursion, and rows refined by two
+    contain the coarse grid's rows, so its J cannot grow.
+    """
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    paper = dpct.plan(base)
+    exact = [dpct.plan(base.replace(timing="exact", n2=n2)) for n2 in (100, 200)]
+    assert exact[0].jerk_method == "timed"
+    assert exact[0].cost < paper.cost
+    assert exact[1].cost <= exact[0].cost + 1e-6

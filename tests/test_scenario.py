@@ -59,7 +59,9 @@ def test_ur5_example_loads():
 def test_defaults_are_filled_in(tmp_path):
     scenario = load(tmp_path, BASE)
     resolved = scenario.to_dict()
-    assert resolved["grid"] == {"n1": 50, "n2": 100, "x2_max": None, "jerk_method": "auto"}
+    assert resolved["grid"] == {
+        "n1": 50, "n2": 100, "x2_max": None, "jerk_method": "auto", "timing": "node"
+    }  # fmt: skip
     assert resolved["output"]["rate"] == 1000.0
     assert resolved["simulation"]["integrator"] == "bpc"
     assert resolved["limits"]["velocity"]["max"] == [0.2, 0.21]  # from the URDF
@@ -86,6 +88,7 @@ def test_asymmetric_limits(tmp_path):
         ("[grid]\nn2 = 10.5\n", "grid.n2"),
         ("[grid]\nx2_max = -1.0\n", "grid.x2_max"),
         ('[grid]\njerk_method = "fast"\n', "grid.jerk_method"),
+        ('[grid]\ntiming = "slow"\n', "grid.timing"),
         ('[objective]\nkind = "energy"\n', "objective.kind"),
         ("[output]\nrate = 0\n", "output.rate"),
         ("[output]\nsettle_position_tol = inf\n", "output.settle_position_tol"),

@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 from dpct.dp import DPSolution, EdgeTable, Tracking
+from dpct.dp_timed import solve_timed
 from dpct.errors import DpctError, Infeasible, InvalidScenario, WindowTooShort
 from dpct.grid import Grid
 from dpct.joint_path import build_joint_path
@@ -42,8 +43,8 @@ from dpct.scenario import Scenario
 
 #: Largest number of x2 rows for the O(N1 N2³) exact jerk recursion in ``"auto"`` mode.
 EXACT_MAX_ROWS = 121
-#: Largest number of x2 rows the grid refinement goes to.
-REFINE_MAX_ROWS = 1001
+#: Most edges N1 R² a refined grid may have (its edge table takes one byte per edge).
+REFINE_MAX_EDGES = 1.5e8
 #: Relative excess over a limit that the dense check tolerates (round-off).
 DENSE_TOLERANCE = 1e-9
 
@@ -200,7 +201,7 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
     )
     durations = []  # durations of the fastest paths that were too slow for the window
     for name in methods:
-        solution, duration = _fit_window(table, tracking, name)
+        solution, duration = _fit_window(table, tracking, name, scenario.timing)
         if solution is not None:
             notes = (
                 []
@@ -221,14 +222,16 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
     x2_max = grid.x2_max if free is None else max(1.2 * speed, 1.1 * grid.x2[free.rows].max())
     tried = [f"{grid.n1} x {grid.n2} ({', '.join(methods)})"]
     rows = len(grid.x2)
-    while rows < REFINE_MAX_ROWS:
-        rows = min(4 * (rows - 1) + 1, REFINE_MAX_ROWS)
+    while grid.n1 * (2 * (rows - 1) + 1) ** 2 <= REFINE_MAX_EDGES:
+        rows = 2 * (rows - 1) + 1
         fine = (
             Grid.tracking(grid.n1, rows - 1, x2_max, speed)
             if tracking
             else Grid.traverse(grid.n1, rows - 1, x2_max)
         )
-        solution, duration = _fit_window(EdgeTable(dynamics, fine, limits), tracking, "pointer")
+        solution, duration = _fit_window(
+            EdgeTable(dynamics, fine, limits), tracking, "pointer", scenario.timing
+        )
         tried.append(f"{fine.n1} x {fine.n2} under x2_max = {fine.x2_max:.4g}/s")
         if solution is not None:
             return (
@@ -240,20 +243,30 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
                 ],
             )
         durations += [duration] if duration is not None else []
-    if durations:
-        raise WindowTooShort(tracking.window, min(durations), scenario.source)
     if free is not None:
+        # Without the jerk limit there is a plan: the jerk limit or the grid blocks. A
+        # one-row speed change over a column changes r̈ by about (2β + 1) δ² / (2 Δx1) in a
+        # segment of Δx1 / x2, so the rows needed for a jerk limit grow like N1².
         raise Infeasible(
-            "the jerk limit cuts every path on every grid tried, though paths exist without it",
-            scenario.source,
-            "relax the jerk limit or lengthen the line; grids tried: " + "; ".join(tried),
+            "the jerk limit cuts every path on every grid tried, though plans exist without it"
+            if not durations
+            else f"with the jerk limit the fastest catch found takes {min(durations):.3f} s, "
+            f"longer than the {tracking.window:.3f} s window, though plans exist without it",
+            f"{scenario.source}; grids tried: " + "; ".join(tried),
+            "relax the jerk limit, lengthen the line, or use fewer columns (grid.n1): the rows "
+            "a jerk limit needs grow like n1 squared",
             ["jerk"],
         )
+    if durations:
+        raise WindowTooShort(tracking.window, min(durations), scenario.source)
     raise _infeasible(scenario, dynamics, grid, limits, tracking)
 
 
-def _fit_window(table: EdgeTable, tracking, method: str):
+def _fit_window(table: EdgeTable, tracking, method: str, timing: str = "node"):
     """The optimal path that starts at or after t0, with λ bisected when needed (§2.5).
+
+    With ``timing = "exact"`` the recursion carries time in its state and drops every path
+    that would start before t0 itself, so no λ is needed.
 
     Returns:
         ``(solution, None)`` on success; ``(None, duration)`` when paths exist but the
@@ -262,7 +275,10 @@ def _fit_window(table: EdgeTable, tracking, method: str):
     """
     if tracking is None:
         return table.solve(None, 0.0, method), None
-    solution = table.solve(tracking, 0.0, method)
+    if timing == "exact":
+        solution = solve_timed(table, tracking)
+    else:
+        solution = table.solve(tracking, 0.0, method)
     if solution is not None:
         return solution, None
     fastest = table.solve(None, 0.0, method)  # the time-optimal path to the final node

@@ -29,12 +29,13 @@ _SECTIONS = {
     "conveyor": {"velocity", "part_start"},
     "hand": {"start", "end", "orientation"},
     "limits": set(),
-    "grid": {"n1", "n2", "x2_max", "jerk_method"},
+    "grid": {"n1", "n2", "x2_max", "jerk_method", "timing"},
     "objective": {"kind"},
     "output": {"rate", "settle_position_tol", "settle_velocity_tol"},
     "simulation": {"integrator", "step", "block", "corrections", "kp", "kd"},
 }
 JERK_METHODS = ("auto", "pointer", "exact")
+TIMINGS = ("node", "exact")
 INTEGRATORS = ("bpc", "rk4")
 #: Tolerance of the belt-on-line checks of DESIGN §2.7 [rad] and [m].
 LINE_TOLERANCE = 1e-6
@@ -96,6 +97,8 @@ class Scenario:
         n2: grid rows on x2 = ṙ.
         x2_max: top row of the grid [1/s]; default 2 x̃2 for tracking, from the limits for time.
         jerk_method: ``"auto"``, ``"pointer"`` (the paper's) or ``"exact"`` (DESIGN §2.4).
+        timing: ``"node"``, the paper's recursion, one time per node (the time of its optimal
+            tail), or ``"exact"``, time in the DP state (:mod:`dpct.dp_timed`, DESIGN §2.5).
         rate: dense trajectory samples per second [Hz].
         settle_position_tol: settling tolerance on |x_h - x_p| [m].
         settle_velocity_tol: settling tolerance on |ẋ_h - ẋ_p| [m/s].
@@ -115,6 +118,7 @@ class Scenario:
     n2: int = 100
     x2_max: float | None = None
     jerk_method: str = "auto"
+    timing: str = "node"
     rate: float = 1000.0
     settle_position_tol: float = 1e-3
     settle_velocity_tol: float = 1e-3
@@ -146,6 +150,10 @@ class Scenario:
                 "grid.jerk_method",
                 f"unknown jerk method {self.jerk_method!r}",
                 f"use one of {', '.join(JERK_METHODS)}",
+            )
+        if self.timing not in TIMINGS:
+            self._fail(
+                "grid.timing", f"unknown timing {self.timing!r}", f"use one of {', '.join(TIMINGS)}"
             )
         for key, value in (("grid.n1", self.n1), ("grid.n2", self.n2)):
             _count(key, value, minimum=2, source=self.source)
@@ -316,6 +324,7 @@ class Scenario:
                 "n2": self.n2,
                 "x2_max": self.x2_max,
                 "jerk_method": self.jerk_method,
+                "timing": self.timing,
             },
             "objective": {"kind": self.objective},
             "output": {
@@ -395,6 +404,7 @@ class Scenario:
             n2=get("grid", "n2", defaults["n2"], int),
             x2_max=get("grid", "x2_max", None),
             jerk_method=get("grid", "jerk_method", defaults["jerk_method"], str),
+            timing=get("grid", "timing", defaults["timing"], str),
             rate=get("output", "rate", defaults["rate"]),
             settle_position_tol=get(
                 "output", "settle_position_tol", defaults["settle_position_tol"]
