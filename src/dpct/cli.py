@@ -15,6 +15,7 @@ import sys
 import tempfile
 import traceback
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 from dpct import __version__
@@ -54,12 +55,17 @@ def _write_all(outputs: dict[Path, Callable[[Path], None]]) -> None:
                 name.unlink()
 
 
-def _plan_outputs(result, json_path=None, csv_path=None) -> dict:
+def _plan_outputs(result, json_path=None, csv_path=None, plots_dir=None, prefix="") -> dict:
     outputs = {}
     if json_path:
         outputs[Path(json_path)] = result.to_json
     if csv_path:
         outputs[Path(csv_path)] = result.to_csv
+    if plots_dir:
+        from dpct import plots
+
+        for name in plots.FIGURES:
+            outputs[Path(plots_dir) / f"{prefix}{name}.png"] = partial(plots.render, name, result)
     return outputs
 
 
@@ -85,7 +91,7 @@ def _cmd_plan(args) -> int:
 
     result = plan(Scenario.from_toml(args.scenario))
     _report(result)
-    _write_all(_plan_outputs(result, args.json, args.csv))
+    _write_all(_plan_outputs(result, args.json, args.csv, args.plots))
     return 0
 
 
@@ -106,14 +112,23 @@ def _cmd_demo(args) -> int:
     try:
         outputs = {}
         for case, result in results.items():
-            outputs |= _plan_outputs(result, out / f"{case}.json", out / f"{case}.csv")
+            outputs |= _plan_outputs(
+                result, out / f"{case}.json", out / f"{case}.csv", out, prefix=f"{case}_"
+            )
+        from dpct import plots
+
+        labels = {"case 1: torque limits": results["paper_case1"],
+                  "case 2: all limits": results["paper_case2"]}  # fmt: skip
+        for quantity in plots.COMPARISONS:
+            name = f"compare_{quantity}"
+            outputs[out / f"{name}.png"] = partial(plots.render, name, labels)
         _write_all(outputs)
     except BaseException:
         if created:
             with contextlib.suppress(OSError):
                 out.rmdir()
         raise
-    print(f"wrote {', '.join(sorted(p.name for p in outputs))} to {out}/")
+    print(f"wrote {len(outputs)} files to {out}/: " + ", ".join(sorted(p.name for p in outputs)))
     return 0
 
 
@@ -130,6 +145,7 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_argument("scenario", help="scenario file (TOML)")
     sub.add_argument("--json", metavar="F", help="write the result JSON to F")
     sub.add_argument("--csv", metavar="F", help="write the dense trajectory CSV to F")
+    sub.add_argument("--plots", metavar="DIR", help="write the figures as PNG into DIR")
     sub.set_defaults(run=_cmd_plan)
 
     sub = commands.add_parser("demo", help="plan the paper's two cases on the shipped arm")

@@ -42,8 +42,9 @@ def max_velocity_curve(dynamics: PathDynamics, limits: Limits) -> np.ndarray:
     for i in range(n):
         for j in range(n):
             # need low_p[i] + low_q[i] s <= up_p[j] + up_q[j] s  <=>  k s <= m
-            k = low_q[:, i] - up_q[:, j]
-            m = up_p[:, j] - low_p[:, i]
+            with np.errstate(invalid="ignore"):  # inf - inf where a joint is unlimited
+                k = low_q[:, i] - up_q[:, j]
+                m = up_p[:, j] - low_p[:, i]
             valid = np.isfinite(k) & np.isfinite(m) & (np.abs(a[:, i]) > 0) & (np.abs(a[:, j]) > 0)
             with np.errstate(divide="ignore", invalid="ignore"):
                 bound = np.where(valid & (k > 0), m / k, np.inf)

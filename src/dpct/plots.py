@@ -1,0 +1,298 @@
+"""Figures of a plan: the paper's Figs. 3–7, the phase plane, and cases overlaid.
+
+matplotlib is imported lazily, when a figure is made. Each function takes a
+:class:`~dpct.plan.Plan` (or a :class:`~dpct.trajectory.Trajectory`, without the limits and
+the settling instant that only a plan knows) and returns a ``matplotlib.figure.Figure``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+#: The figures :func:`save_all` writes, by file stem.
+FIGURES = (
+    "position",
+    "velocity",
+    "torques",
+    "joint_velocities",
+    "joint_accelerations",
+    "phase_plane",
+)
+
+
+def _pyplot():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _split(obj):
+    """(plan or None, trajectory) of a Plan or a Trajectory."""
+    trajectory = getattr(obj, "trajectory", None)
+    return (obj, trajectory) if trajectory is not None else (None, obj)
+
+
+def _along(plan, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """Hand and part position and velocity along the line, from x_h(t0) [m], [m/s]."""
+    if plan is not None:
+        start, direction = plan.scenario.line.start, plan.scenario.line.direction
+    else:
+        start = trajectory.hand[0]
+        span = trajectory.hand[-1] - start
+        direction = span / max(np.linalg.norm(span), 1e-12)
+    hand = (trajectory.hand - start) @ direction
+    hand_speed = trajectory.hand_velocity @ direction
+    part = part_speed = None
+    if trajectory.part is not None:
+        part = (trajectory.part - start) @ direction
+        part_speed = trajectory.part_velocity @ direction
+    return hand, hand_speed, part, part_speed
+
+
+def _mark_settling(ax, plan) -> None:
+    if plan is not None and plan.settling_time is not None:
+        ax.axvline(plan.settling_time, color="0.3", linestyle=":", linewidth=1.2)
+        ax.annotate(
+            f"settled {plan.settling_time:.3f} s",
+            (plan.settling_time, 1.0),
+            xycoords=("data", "axes fraction"),
+            xytext=(4, -14),
+            textcoords="offset points",
+            fontsize=8,
+            color="0.3",
+        )
+
+
+def _title(plan, what: str) -> str:
+    if plan is None:
+        return what
+    return f"{what} — {Path(plan.scenario.source).stem}"
+
+
+def position(obj):
+    """Hand and part position along the line against time (paper's Fig. 3)."""
+    plt = _pyplot()
+    plan, traj = _split(obj)
+    hand, _, part, _ = _along(plan, traj)
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    ax.plot(traj.t, hand, label="hand", linewidth=2)
+    if part is not None:
+        ax.plot(traj.t, part, label="part", linestyle="--", linewidth=1.5)
+    _mark_settling(ax, plan)
+    ax.set(xlabel="time from t0 [s]", ylabel="position along the line from x_h(t0) [m]",
+           title=_title(plan, "Position"))  # fmt: skip
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    return fig
+
+
+def velocity(obj):
+    """Hand and part velocity along the line against time (paper's Fig. 4)."""
+    plt = _pyplot()
+    plan, traj = _split(obj)
+    _, hand_speed, _, part_speed = _along(plan, traj)
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    ax.plot(traj.t, hand_speed, label="hand", linewidth=2)
+    if part_speed is not None:
+        ax.plot(traj.t, part_speed, label="part", linestyle="--", linewidth=1.5)
+    _mark_settling(ax, plan)
+    ax.set(xlabel="time from t0 [s]", ylabel="velocity along the line [m/s]",
+           title=_title(plan, "Velocity"))  # fmt: skip
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    return fig
+
+
+def _per_joint(obj, values_of, kind: str, label: str, unit: str, what: str):
+    plt = _pyplot()
+    plan, traj = _split(obj)
+    values = values_of(traj)
+    n = values.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True,
+                             layout="constrained", squeeze=False)  # fmt: skip
+    limits = plan.scenario.robot.limits.bounds(kind) if plan is not None and kind else None
+    for i, ax in enumerate(axes[:, 0]):
+        ax.plot(traj.t, values[:, i], linewidth=1.6, label=traj.joint_names[i])
+        if limits is not None:
+            for bound in (limits[0][i], limits[1][i]):
+                if np.isfinite(bound):
+                    ax.axhline(bound, color="tab:red", linestyle="--", linewidth=1.0)
+            if np.isfinite(limits[1][i]):
+                ax.plot([], [], color="tab:red", linestyle="--", linewidth=1.0, label="limits")
+        _mark_settling(ax, plan) if i == 0 else None
+        if plan is not None and plan.settling_time is not None and i > 0:
+            ax.axvline(plan.settling_time, color="0.3", linestyle=":", linewidth=1.2)
+        ax.set_ylabel(f"{label} {traj.joint_names[i]} [{unit}]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("time from t0 [s]")
+    axes[0, 0].set_title(_title(plan, what))
+    return fig
+
+
+def torques(obj):
+    """Joint torques τ = RNEA(q, q̇, q̈) with their limits (paper's Fig. 5)."""
+    return _per_joint(obj, lambda t: t.tau, "torque", "τ", "N m", "Joint torques")
+
+
+def joint_velocities(obj):
+    """Joint velocities with their limits (paper's Fig. 6)."""
+    return _per_joint(obj, lambda t: t.qd, "velocity", "q̇", "rad/s", "Joint velocities")
+
+
+def joint_accelerations(obj):
+    """Joint accelerations q̈ = f′r̈ + f″ṙ² with the acceleration limits (paper's Fig. 7).
+
+    The limits bind the discrete form (24) on the nodes; the dense q̈ can step past them
+    briefly where r̈ jumps.
+    """
+    return _per_joint(obj, lambda t: t.qdd, "acceleration", "q̈", "rad/s²",
+                      "Joint accelerations")  # fmt: skip
+
+
+def phase_plane(plan):
+    """The x1–x2 phase plane: grid, maximum-velocity curve, DP path and the part's state.
+
+    Args:
+        plan: a :class:`~dpct.plan.Plan` (the grid and dynamics are the plan's).
+    """
+    from dpct.max_velocity import max_velocity_curve
+
+    plt = _pyplot()
+    grid, traj, scenario = plan.grid, plan.trajectory, plan.scenario
+    fig, ax = plt.subplots(figsize=(7, 4.6), layout="constrained")
+    x1, x2 = np.meshgrid(grid.x1, grid.x2)
+    step = max(1, len(grid.x2) // 100)  # at most about 100 rows of dots
+    ax.scatter(x1[::step].ravel(), x2[::step].ravel(), s=1.0, color="0.75", label="grid nodes",
+               rasterized=True)  # fmt: skip
+    mvc = max_velocity_curve(plan.dynamics, scenario.robot.limits)
+    top = 1.05 * max(grid.x2_max, min(float(mvc.max()), 3.0 * grid.x2_max))
+    capped = np.minimum(mvc, top)
+    if mvc.min() > top:
+        ax.text(
+            0.5,
+            0.96,
+            f"maximum-velocity curve above: {mvc.min():.2f}–{mvc.max():.2f}/s",
+            transform=ax.transAxes,
+            ha="center",
+            va="top",
+            fontsize=8,
+            color="tab:red",
+        )
+    ax.fill_between(plan.dynamics.r, capped, top, color="tab:red", alpha=0.12,
+                    label="infeasible: torque or velocity limit")  # fmt: skip
+    ax.plot(plan.dynamics.r, capped, color="tab:red", linewidth=1.5,
+            label="maximum-velocity curve")  # fmt: skip
+    ax.plot(traj.r, traj.rd, color="tab:blue", linewidth=1.2, label="hand, dense")
+    ax.plot(plan.node_r, plan.node_rd, "o", color="tab:blue", markersize=3, label="DP path nodes")
+    if scenario.objective == "tracking":
+        speed = scenario.part_speed
+        ax.axhline(speed, color="tab:green", linestyle="--", linewidth=1.2,
+                   label=f"part state x̃2 = {speed:.3f}/s")  # fmt: skip
+        ax.plot([1.0], [speed], "*", color="tab:green", markersize=12, label="final node")
+    title = f"Phase plane — {Path(scenario.source).stem}, {grid.n1} x {grid.n2} grid"
+    ax.set(xlim=(-0.02, 1.02), ylim=(0, top), xlabel="x1 = r (path parameter)",
+           ylabel="x2 = ṙ [1/s]", title=title)  # fmt: skip
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    return fig
+
+
+def compare(plans: dict, quantity: str = "position"):
+    """Several plans overlaid on the same axes, as the paper draws its two cases.
+
+    Args:
+        plans: label -> Plan (or Trajectory).
+        quantity: ``"position"``, ``"velocity"`` (along the line, with the part), or
+            ``"torques"``, ``"joint_velocities"``, ``"joint_accelerations"`` (per joint).
+    """
+    plt = _pyplot()
+    items = [(label, *_split(obj)) for label, obj in plans.items()]
+    if quantity in ("position", "velocity"):
+        fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+        for k, (label, plan, traj) in enumerate(items):
+            hand, hand_speed, part, part_speed = _along(plan, traj)
+            values, reference = (hand, part) if quantity == "position" else (hand_speed, part_speed)
+            ax.plot(traj.t, values, linewidth=1.8, color=f"C{k}", label=f"hand, {label}")
+            if plan is not None and plan.settling_time is not None:
+                ax.axvline(plan.settling_time, color=f"C{k}", linestyle=":", linewidth=1.0)
+        if reference is not None:
+            ax.plot(traj.t, reference, color="0.2", linestyle="--", linewidth=1.2, label="part")
+        unit = "m" if quantity == "position" else "m/s"
+        ax.set(xlabel="time from t0 [s]", ylabel=f"{quantity} along the line [{unit}]",
+               title=f"Hand {quantity}: cases overlaid (dotted: settling instants)")  # fmt: skip
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right")
+        return fig
+    attribute, kind, symbol, unit = {
+        "torques": ("tau", "torque", "τ", "N m"),
+        "joint_velocities": ("qd", "velocity", "q̇", "rad/s"),
+        "joint_accelerations": ("qdd", "acceleration", "q̈", "rad/s²"),
+    }[quantity]
+    n = getattr(items[0][2], attribute).shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True,
+                             layout="constrained", squeeze=False)  # fmt: skip
+    for k, (label, plan, traj) in enumerate(items):
+        values = getattr(traj, attribute)
+        for i, ax in enumerate(axes[:, 0]):
+            ax.plot(traj.t, values[:, i], linewidth=1.5, color=f"C{k}", label=label)
+            if plan is not None:
+                lo, hi = plan.scenario.robot.limits.bounds(kind)
+                for bound in (lo[i], hi[i]):
+                    if np.isfinite(bound):
+                        ax.axhline(bound, color=f"C{k}", linestyle="--", linewidth=0.9)
+            ax.set_ylabel(f"{symbol} {traj.joint_names[i]} [{unit}]")
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[0, 0].set_title(f"{quantity.replace('_', ' ').capitalize()}: cases overlaid "
+                         "(dashed: each case's limits)")  # fmt: skip
+    axes[-1, 0].set_xlabel("time from t0 [s]")
+    return fig
+
+
+#: The overlays :func:`compare` draws.
+COMPARISONS = ("position", "velocity", "torques", "joint_velocities", "joint_accelerations")
+
+
+def render(name: str, subject, path: str | os.PathLike) -> None:
+    """Draw one figure and write it as PNG.
+
+    Args:
+        name: one of :data:`FIGURES`, or ``"compare_<quantity>"`` with a quantity of
+            :data:`COMPARISONS`.
+        subject: the plan (a dict of label -> plan for a comparison).
+        path: the PNG file to write.
+    """
+    plt = _pyplot()
+    if name.startswith("compare_") and name[8:] in COMPARISONS:
+        fig = compare(subject, name[8:])
+    elif name in FIGURES:
+        fig = globals()[name](subject)
+    else:
+        raise ValueError(f"unknown figure {name!r}")
+    try:
+        fig.savefig(path, dpi=120, format="png")
+    finally:
+        plt.close(fig)
+
+
+def save_all(plan, directory: str | os.PathLike, prefix: str = "") -> list[Path]:
+    """Write every figure of a plan as PNG into a directory; return the files."""
+    paths = [Path(directory) / f"{prefix}{name}.png" for name in FIGURES]
+    for name, path in zip(FIGURES, paths, strict=True):
+        render(name, plan, path)
+    return paths
+
+
+def save_comparison(plans: dict, directory: str | os.PathLike, prefix: str = "") -> list[Path]:
+    """Write the overlays of several plans, one PNG per quantity; return the files."""
+    paths = [Path(directory) / f"{prefix}compare_{q}.png" for q in COMPARISONS]
+    for quantity, path in zip(COMPARISONS, paths, strict=True):
+        render(f"compare_{quantity}", plans, path)
+    return paths
