@@ -66,3 +66,48 @@ def max_velocity_curve(dynamics: PathDynamics, limits: Limits) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         by_velocity = np.where(f1 > 0, v_hi / f1, np.where(f1 < 0, v_lo / f1, np.inf))
     return np.minimum(speed, np.min(by_velocity, axis=1))
+
+
+def reachable_speed(dynamics: PathDynamics, limits: Limits) -> np.ndarray:
+    """Highest ṙ reachable from rest at r = 0 that can still stop at rest at r = 1.
+
+    A forward pass at the largest r̈ the torque and (continuous) acceleration limits allow,
+    and a backward pass at the smallest, each capped by the maximum-velocity curve: the
+    bang-bang envelope of the time-optimal traverse, on the dynamics' samples (explicit steps
+    in s = ṙ², so it is accurate to the samples' spacing).
+
+    Args:
+        dynamics: the path dynamics.
+        limits: the limits; jerk limits are not used.
+
+    Returns:
+        The speed envelope at each sample, shape (N,) [1/s].
+    """
+    a, b, c = dynamics.a, dynamics.b, dynamics.c
+    f1, f2 = dynamics.path.dq, dynamics.path.ddq
+    cap = max_velocity_curve(dynamics, limits) ** 2
+    lo_u, hi_u = limits.bounds("torque")
+    lo_a, hi_a = limits.bounds("acceleration")
+
+    def rdd_bounds(k: int, s: float) -> tuple[float, float]:
+        # lo <= a r̈ + (b s + c) <= hi for torque; lo <= f' r̈ + f'' s <= hi for acceleration.
+        low, high = -np.inf, np.inf
+        for gain, offset, lo, hi in ((a[k], b[k] * s + c[k], lo_u, hi_u),
+                                     (f1[k], f2[k] * s, lo_a, hi_a)):  # fmt: skip
+            with np.errstate(divide="ignore", invalid="ignore"):
+                first, second = (lo - offset) / gain, (hi - offset) / gain
+            valid = gain != 0
+            low = max(low, np.max(np.where(valid, np.minimum(first, second), -np.inf)))
+            high = min(high, np.min(np.where(valid, np.maximum(first, second), np.inf)))
+        return low, high
+
+    r = dynamics.r
+    forward = np.zeros(len(r))
+    for k in range(len(r) - 1):
+        step = 2.0 * (r[k + 1] - r[k]) * max(rdd_bounds(k, forward[k])[1], 0.0)
+        forward[k + 1] = min(cap[k + 1], forward[k] + step)
+    backward = np.zeros(len(r))
+    for k in range(len(r) - 1, 0, -1):
+        step = -2.0 * (r[k] - r[k - 1]) * min(rdd_bounds(k, backward[k])[0], 0.0)
+        backward[k - 1] = min(cap[k - 1], backward[k] + step)
+    return np.sqrt(np.minimum(forward, backward))

@@ -12,6 +12,9 @@ What the planner adds to the paper's recursion (DESIGN §2):
   be to blame: the planner tries the exact jerk recursion, then finer x2 rows under a tighter
   x2_max, and says what it did. Only when these fail too does it report the problem
   infeasible, naming the limits whose removal alone would let a path through.
+- The time-optimal traverse. The grid top is the highest speed reachable from rest that can
+  still stop at the end (a forward–backward pass at the extreme r̈), and the rows are
+  doubled until the traverse time changes by less than 0.5 %.
 - Dense limits (§2.3). Every sample of the dense trajectory must meet the torque and
   velocity limits. The edge checks cover each segment's ends and middle; if a sample between
   them still exceeds a limit, that limit is tightened by the excess and the plan redone.
@@ -29,7 +32,7 @@ from dpct.errors import DpctError, Infeasible, InvalidScenario, WindowTooShort
 from dpct.grid import Grid
 from dpct.joint_path import build_joint_path
 from dpct.limits import UNITS, Limits
-from dpct.max_velocity import max_velocity_curve
+from dpct.max_velocity import reachable_speed
 from dpct.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.plan import (
     Plan,
@@ -45,6 +48,8 @@ from dpct.scenario import Scenario
 EXACT_MAX_ROWS = 121
 #: Most edges N1 R² a refined grid may have (its edge table takes one byte per edge).
 REFINE_MAX_EDGES = 1.5e8
+#: Relative change of the traverse time under which row refinement stops (time mode).
+TIME_TOLERANCE = 5e-3
 #: Relative excess over a limit that the dense check tolerates (round-off).
 DENSE_TOLERANCE = 1e-9
 
@@ -168,17 +173,38 @@ def _default_grid(scenario: Scenario, dynamics: PathDynamics, limits: Limits) ->
         return Grid.tracking(scenario.n1, scenario.n2, x2_max, scenario.part_speed)
     x2_max = scenario.x2_max
     if x2_max is None:
-        top = float(np.max(max_velocity_curve(dynamics, limits)))
+        # The highest speed a traverse can reach: rows above it would be wasted.
+        top = float(np.max(reachable_speed(dynamics, limits)))
         if not np.isfinite(top):
             raise InvalidScenario(
                 "grid.x2_max",
-                "no torque or velocity limit bounds the path speed, so the time-optimal "
-                "traverse has no grid top",
-                "give grid.x2_max or a finite torque or velocity limit",
+                "no torque, velocity or acceleration limit bounds the path speed, so the "
+                "time-optimal traverse has no grid top",
+                "give grid.x2_max or a finite limit",
                 scenario.source,
             )
-        x2_max = 1.02 * top
+        x2_max = 1.05 * top
     return Grid.traverse(scenario.n1, scenario.n2, x2_max)
+
+
+def _refine_traverse(dynamics, limits, grid, solution, method):
+    """Double the rows of a time-optimal traverse until its duration changes by < 0.5 %.
+
+    Rounding the speed down to a row at every column makes the grid's traverse slower than
+    the true optimum by an amount that scales with N1 / N2; more rows shrink it.
+    """
+    rows, duration = len(grid.x2), float(solution.times[-1])
+    while grid.n1 * (2 * (rows - 1) + 1) ** 2 <= REFINE_MAX_EDGES:
+        rows = 2 * (rows - 1) + 1
+        fine = Grid.traverse(grid.n1, rows - 1, grid.x2_max)
+        finer = EdgeTable(dynamics, fine, limits).solve(None, 0.0, method)
+        if finer is None:
+            break
+        change = duration - float(finer.times[-1])
+        grid, solution, duration = fine, finer, float(finer.times[-1])
+        if change <= TIME_TOLERANCE * duration:
+            break
+    return grid, solution
 
 
 def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list[str]]:
@@ -211,6 +237,14 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
                     "grid; the exact one did"
                 ]
             )
+            if tracking is None:
+                fine, solution = _refine_traverse(dynamics, limits, grid, solution, name)
+                if fine is not grid:
+                    notes.append(
+                        f"refined the x2 rows from {grid.n2} to {fine.n2} until the traverse "
+                        f"time changed by less than {TIME_TOLERANCE:.1%}"
+                    )
+                grid = fine
             return grid, solution, notes
         durations += [duration] if duration is not None else []
     free = None
