@@ -292,20 +292,22 @@ def build_joint_path(
             f"IK from the seed q0 does not converge (residual {first.residual:.2e})",
             "check that the line start is reachable and give a seed q0 near it",
         )
-    n = robot.n
-    q, dq, ddq = np.empty((len(r), n)), np.empty((len(r), n)), np.empty((len(r), n))
-    condition = np.empty(len(r))
+    q, condition = np.empty((len(r), robot.n)), np.empty(len(r))
     lo, hi = robot.limits.bounds("position")
-    result = first
+    result, results = first, []
     for i, ri in enumerate(r):
         if i > 0:
             result = tracer.step(r[i - 1], result, ri)
+        results.append(result)
+        q[i] = result.q
         condition[i] = np.linalg.cond(result.jacobian)
         if not condition[i] <= max_condition:
             raise SingularLine(ri, line.point(ri), condition[i], _SINGULAR_FIX)
-        q[i], dq[i], ddq[i] = tracer.derivatives(ri, result)
         outside = np.flatnonzero((q[i] < lo - 1e-12) | (q[i] > hi + 1e-12))
         if outside.size:
             j = int(outside[0])
             raise JointLimitCrossed(ri, line.point(ri), robot.joint_names[j], q[i, j], lo[j], hi[j])
+    dq, ddq, accepted = tracer.batch_derivatives(r, q)
+    for i in np.flatnonzero(~accepted):  # e.g. an end whose stencil leaves the workspace
+        _, dq[i], ddq[i] = tracer.derivatives(r[i], results[i])
     return JointPath(robot, line, r, q, dq, ddq, condition, fd_step)
