@@ -104,8 +104,11 @@ def test_debug_shows_the_traceback(tmp_path, capsys):
 def test_demo_writes_both_cases(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert main(["demo"]) == 0
-    names = sorted(p.name for p in (tmp_path / "dpct-demo").iterdir())
-    assert names == ["paper_case1.csv", "paper_case1.json", "paper_case2.csv", "paper_case2.json"]
+    names = {p.name for p in (tmp_path / "dpct-demo").iterdir()}
+    for case in ("paper_case1", "paper_case2"):
+        assert {f"{case}.json", f"{case}.csv", f"{case}.html", f"{case}_torques.png"} <= names
+        assert f"{case}_phase_plane.png" in names
+    assert "compare_torques.png" in names and not [n for n in names if n.startswith(".")]
     printed = capsys.readouterr().out
     assert printed.count("verify          passed") == 2
 
@@ -115,3 +118,19 @@ def test_console_script_is_installed():
         [sys.executable, "-m", "dpct.cli", "--version"], capture_output=True, text=True, check=True
     )
     assert done.stdout.startswith("dpct ")
+
+
+def test_simulate_writes_the_simulation_key(tmp_path, capsys):
+    out = tmp_path / "sim.json"
+    assert main(["simulate", str(CASE1), "--json", str(out)]) == 0
+    assert "real time" in capsys.readouterr().out
+    document = json.loads(out.read_text())
+    simulation = document["simulation"]
+    keys = (
+        "integrator step block corrections t q qd tau hand tracking_error settling_time "
+        "max_error_after_settling max_abs_torque evaluations rounds wall_time real_time_factor"
+    )
+    assert set(keys.split()) <= set(simulation)
+    assert document["status"] == "ok" and len(simulation["t"]) == len(simulation["hand"])
+    # Computed-torque tracking of the planned arm stays on the part after settling.
+    assert simulation["max_error_after_settling"] <= 1e-3

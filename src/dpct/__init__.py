@@ -35,8 +35,10 @@ from dpct.max_velocity import max_velocity_curve
 from dpct.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.plan import Plan
 from dpct.planner import plan
+from dpct.replay import ReplayInfo, replay
 from dpct.robot import Robot
 from dpct.scenario import Scenario, SimulationSettings
+from dpct.simulation import Simulation, simulate
 from dpct.trajectory import Trajectory
 from dpct.verify import Check, VerificationReport, verify
 
@@ -56,9 +58,11 @@ __all__ = [
     "Line",
     "PathDynamics",
     "Plan",
+    "ReplayInfo",
     "Robot",
     "RobotLoadError",
     "Scenario",
+    "Simulation",
     "SimulationSettings",
     "SingularLine",
     "TaskMismatch",
@@ -72,5 +76,7 @@ __all__ = [
     "build_path_dynamics",
     "max_velocity_curve",
     "plan",
+    "replay",
+    "simulate",
     "verify",
 ]

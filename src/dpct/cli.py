@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import sys
 import tempfile
@@ -55,7 +56,9 @@ def _write_all(outputs: dict[Path, Callable[[Path], None]]) -> None:
                 name.unlink()
 
 
-def _plan_outputs(result, json_path=None, csv_path=None, plots_dir=None, prefix="") -> dict:
+def _plan_outputs(
+    result, json_path=None, csv_path=None, plots_dir=None, prefix="", html_path=None
+) -> dict:
     outputs = {}
     if json_path:
         outputs[Path(json_path)] = result.to_json
@@ -66,6 +69,10 @@ def _plan_outputs(result, json_path=None, csv_path=None, plots_dir=None, prefix=
 
         for name in plots.FIGURES:
             outputs[Path(plots_dir) / f"{prefix}{name}.png"] = partial(plots.render, name, result)
+    if html_path:
+        from dpct.replay import replay
+
+        outputs[Path(html_path)] = partial(replay, result)
     return outputs
 
 
@@ -91,7 +98,30 @@ def _cmd_plan(args) -> int:
 
     result = plan(Scenario.from_toml(args.scenario))
     _report(result)
-    _write_all(_plan_outputs(result, args.json, args.csv, args.plots))
+    _write_all(_plan_outputs(result, args.json, args.csv, args.plots, html_path=args.html))
+    return 0
+
+
+def _cmd_simulate(args) -> int:
+    from dpct.planner import plan
+    from dpct.scenario import Scenario
+    from dpct.simulation import simulate
+
+    result = plan(Scenario.from_toml(args.scenario))
+    _report(result)
+    simulation = simulate(result)
+    print()
+    print(simulation.summary())
+    outputs = {}
+    if args.json:
+        document = result.to_dict() | {"simulation": simulation.to_dict()}
+        text = json.dumps(document, allow_nan=False)
+        outputs[Path(args.json)] = lambda path: Path(path).write_text(text)
+    if args.html:
+        from dpct.replay import replay
+
+        outputs[Path(args.html)] = partial(replay, simulation)
+    _write_all(outputs)
     return 0
 
 
@@ -113,8 +143,9 @@ def _cmd_demo(args) -> int:
         outputs = {}
         for case, result in results.items():
             outputs |= _plan_outputs(
-                result, out / f"{case}.json", out / f"{case}.csv", out, prefix=f"{case}_"
-            )
+                result, out / f"{case}.json", out / f"{case}.csv", out, f"{case}_",
+                out / f"{case}.html",
+            )  # fmt: skip
         from dpct import plots
 
         labels = {"case 1: torque limits": results["paper_case1"],
@@ -146,7 +177,14 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_argument("--json", metavar="F", help="write the result JSON to F")
     sub.add_argument("--csv", metavar="F", help="write the dense trajectory CSV to F")
     sub.add_argument("--plots", metavar="DIR", help="write the figures as PNG into DIR")
+    sub.add_argument("--html", metavar="F", help="write the replay as one offline HTML page to F")
     sub.set_defaults(run=_cmd_plan)
+
+    sub = commands.add_parser("simulate", help="plan, then simulate the arm tracking the plan")
+    sub.add_argument("scenario", help="scenario file (TOML)")
+    sub.add_argument("--json", metavar="F", help="write the plan's JSON plus 'simulation' to F")
+    sub.add_argument("--html", metavar="F", help="write the replay of the simulated motion to F")
+    sub.set_defaults(run=_cmd_simulate)
 
     sub = commands.add_parser("demo", help="plan the paper's two cases on the shipped arm")
     sub.add_argument("--out", default="dpct-demo", help="output directory (default: %(default)s)")
