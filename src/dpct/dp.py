@@ -112,6 +112,16 @@ def _dwell_cost(offset, speed, t):
 
 
 @numba.njit(cache=True)
+def _edge_cost(x1, x2_from, half_rdd, duration, start, tracking, part, weight):
+    """Cost of one edge that starts at time ``start``: ∫ (19) + λ Δt, or Δt for the traverse."""
+    if not tracking:
+        return duration
+    offset, speed = part[0], part[1]
+    error = _segment_cost(x1 - (offset + speed * start), x2_from - speed, half_rdd, duration)
+    return error + weight * duration
+
+
+@numba.njit(cache=True)
 def _segment_extrema(start, middle, end):
     """Min and max over [0, 1] of the quadratic through (0, start), (½, middle), (1, end)."""
     low, high = min(start, end), max(start, end)
@@ -208,22 +218,12 @@ def _pointer_recursion(
                     continue
                 duration = dt[beta, gamma]
                 start = times[gamma] - duration
-                if tracking:
-                    if alpha == 0 and start < 0.0:
-                        continue
-                    edge = (
-                        _segment_cost(
-                            x1[alpha] - (offset + speed * start),
-                            x2[beta] - speed,
-                            0.5 * rdd[beta, gamma],
-                            duration,
-                        )
-                        + weight * duration
-                    )
-                    if alpha == 0:
-                        edge += _dwell_cost(offset, speed, start)
-                else:
-                    edge = duration
+                if tracking and alpha == 0 and start < 0.0:
+                    continue
+                edge = _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, gamma], duration, start,
+                                  tracking, part, weight)  # fmt: skip
+                if tracking and alpha == 0:
+                    edge += _dwell_cost(offset, speed, start)
                 total = edge + cost[gamma]
                 if total >= best:
                     continue
@@ -291,18 +291,8 @@ def _exact_recursion(
                 if tail == inf:
                     continue
                 start = times[beta, gamma] - duration
-                if tracking:
-                    edge = (
-                        _segment_cost(
-                            x1[alpha] - (offset + speed * start),
-                            x2[beta] - speed,
-                            0.5 * rdd[beta, gamma],
-                            duration,
-                        )
-                        + weight * duration
-                    )
-                else:
-                    edge = duration
+                edge = _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, gamma], duration, start,
+                                  tracking, part, weight)  # fmt: skip
                 total = edge + tail
                 for i in range(n):
                     acc[i] = (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / duration
@@ -332,18 +322,12 @@ def _exact_recursion(
             continue
         duration = dt[0, gamma]
         start = times[0, gamma] - duration
+        if tracking and start < 0.0:
+            continue
+        edge = _edge_cost(x1[0], x2[0], 0.5 * rdd[0, gamma], duration, start, tracking, part,
+                          weight)  # fmt: skip
         if tracking:
-            if start < 0.0:
-                continue
-            edge = (
-                _segment_cost(
-                    x1[0] - (offset + speed * start), -speed, 0.5 * rdd[0, gamma], duration
-                )
-                + weight * duration
-                + _dwell_cost(offset, speed, start)
-            )
-        else:
-            edge = duration
+            edge += _dwell_cost(offset, speed, start)
         ok = True
         for i in range(n):
             jerk = (f1[1, i] * x2[gamma] - f1[0, i] * x2[0]) / duration / duration

@@ -76,38 +76,36 @@ def _title(plan, what: str) -> str:
     return f"{what} — {Path(plan.scenario.source).stem}"
 
 
-def position(obj):
-    """Hand and part position along the line against time (paper's Fig. 3)."""
+def _along_line(obj, velocity: bool):
     plt = _pyplot()
     plan, traj = _split(obj)
-    hand, _, part, _ = _along(plan, traj)
+    hand, hand_speed, part, part_speed = _along(plan, traj)
+    hand, part = (hand_speed, part_speed) if velocity else (hand, part)
     fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
     ax.plot(traj.t, hand, label="hand", linewidth=2)
     if part is not None:
         ax.plot(traj.t, part, label="part", linestyle="--", linewidth=1.5)
     _mark_settling(ax, plan)
-    ax.set(xlabel="time from t0 [s]", ylabel="position along the line from x_h(t0) [m]",
-           title=_title(plan, "Position"))  # fmt: skip
+    label = (
+        "velocity along the line [m/s]"
+        if velocity
+        else ("position along the line from x_h(t0) [m]")
+    )
+    ax.set(xlabel="time from t0 [s]", ylabel=label,
+           title=_title(plan, "Velocity" if velocity else "Position"))  # fmt: skip
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     return fig
+
+
+def position(obj):
+    """Hand and part position along the line against time (paper's Fig. 3)."""
+    return _along_line(obj, velocity=False)
 
 
 def velocity(obj):
     """Hand and part velocity along the line against time (paper's Fig. 4)."""
-    plt = _pyplot()
-    plan, traj = _split(obj)
-    _, hand_speed, _, part_speed = _along(plan, traj)
-    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
-    ax.plot(traj.t, hand_speed, label="hand", linewidth=2)
-    if part_speed is not None:
-        ax.plot(traj.t, part_speed, label="part", linestyle="--", linewidth=1.5)
-    _mark_settling(ax, plan)
-    ax.set(xlabel="time from t0 [s]", ylabel="velocity along the line [m/s]",
-           title=_title(plan, "Velocity"))  # fmt: skip
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
-    return fig
+    return _along_line(obj, velocity=True)
 
 
 def _per_joint(obj, values_of, kind: str, label: str, unit: str, what: str):
