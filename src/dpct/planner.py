@@ -256,7 +256,9 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
     x2_max = grid.x2_max if free is None else max(1.2 * speed, 1.1 * grid.x2[free.rows].max())
     tried = [f"{grid.n1} x {grid.n2} ({', '.join(methods)})"]
     rows = len(grid.x2)
-    while grid.n1 * (2 * (rows - 1) + 1) ** 2 <= REFINE_MAX_EDGES:
+    # Finer rows run the pointer recursion: the exact one costs N1 R³. A scenario that asks
+    # for the exact recursion gets it, on its own grid only.
+    while method != "exact" and grid.n1 * (2 * (rows - 1) + 1) ** 2 <= REFINE_MAX_EDGES:
         rows = 2 * (rows - 1) + 1
         fine = (
             Grid.tracking(grid.n1, rows - 1, x2_max, speed)
@@ -288,7 +290,8 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
             f"longer than the {tracking.window:.3f} s window, though plans exist without it",
             f"{scenario.source}; grids tried: " + "; ".join(tried),
             "relax the jerk limit, lengthen the line, or use fewer columns (grid.n1): the rows "
-            "a jerk limit needs grow like n1 squared",
+            "a jerk limit needs grow like n1 squared"
+            + ("; jerk_method = 'auto' would refine the rows" if method == "exact" else ""),
             ["jerk"],
         )
     if durations:
