@@ -61,9 +61,9 @@ def _mark_settling(ax, plan) -> None:
         ax.axvline(plan.settling_time, color="0.3", linestyle=":", linewidth=1.2)
         ax.annotate(
             f"settled {plan.settling_time:.3f} s",
-            (plan.settling_time, 1.0),
+            (plan.settling_time, 0.0),
             xycoords=("data", "axes fraction"),
-            xytext=(4, -14),
+            xytext=(4, 6),
             textcoords="offset points",
             fontsize=8,
             color="0.3",
@@ -171,19 +171,14 @@ def phase_plane(plan):
     ax.scatter(x1[::step].ravel(), x2[::step].ravel(), s=1.0, color="0.75", label="grid nodes",
                rasterized=True)  # fmt: skip
     mvc = max_velocity_curve(plan.dynamics, scenario.robot.limits)
-    top = 1.05 * max(grid.x2_max, min(float(mvc.max()), 3.0 * grid.x2_max))
+    # Show the curve when it is near the grid; far above it, only say where it is.
+    near = mvc.max() <= 3.0 * grid.x2_max
+    top = 1.05 * max(grid.x2_max, float(mvc.max())) if near else 1.15 * grid.x2_max
     capped = np.minimum(mvc, top)
     if mvc.min() > top:
-        ax.text(
-            0.5,
-            0.96,
-            f"maximum-velocity curve above: {mvc.min():.2f}–{mvc.max():.2f}/s",
-            transform=ax.transAxes,
-            ha="center",
-            va="top",
-            fontsize=8,
-            color="tab:red",
-        )
+        ax.text(0.98, 0.98, f"maximum-velocity curve above the plot: {mvc.min():.2f}–"
+                f"{mvc.max():.2f}/s", transform=ax.transAxes, ha="right", va="top",
+                fontsize=8, color="tab:red")  # fmt: skip
     ax.fill_between(plan.dynamics.r, capped, top, color="tab:red", alpha=0.12,
                     label="infeasible: torque or velocity limit")  # fmt: skip
     ax.plot(plan.dynamics.r, capped, color="tab:red", linewidth=1.5,
