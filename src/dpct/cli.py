@@ -125,6 +125,21 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_check(args) -> int:
+    from dpct.analysis import analyze
+    from dpct.scenario import Scenario
+
+    result = analyze(Scenario.from_toml(args.scenario))
+    print(result.summary())
+    outputs = {}
+    if args.plots:
+        from dpct import plots
+
+        outputs[Path(args.plots) / "analysis.png"] = partial(plots.render, "analysis", result)
+    _write_all(outputs)
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from dpct.planner import plan
     from dpct.resources import shipped
@@ -179,6 +194,11 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_argument("--plots", metavar="DIR", help="write the figures as PNG into DIR")
     sub.add_argument("--html", metavar="F", help="write the replay as one offline HTML page to F")
     sub.set_defaults(run=_cmd_plan)
+
+    sub = commands.add_parser("check", help="analyse a scenario along its line, without planning")
+    sub.add_argument("scenario", help="scenario file (TOML)")
+    sub.add_argument("--plots", metavar="DIR", help="write the analysis curves as PNG into DIR")
+    sub.set_defaults(run=_cmd_check)
 
     sub = commands.add_parser("simulate", help="plan, then simulate the arm tracking the plan")
     sub.add_argument("scenario", help="scenario file (TOML)")

@@ -107,12 +107,16 @@ class Infeasible(DpctError):
 
     Attributes:
         blocking: names of the limits found to block the plan, e.g. ``["joint2 velocity"]``.
+        details: objects that describe them, e.g. :class:`dpct.analysis.SpeedLimit`.
     """
 
     exit_code = 3
 
-    def __init__(self, what: str, where: str, fix: str, blocking: list[str] | None = None) -> None:
+    def __init__(
+        self, what: str, where: str, fix: str, blocking: list[str] | None = None, details=()
+    ) -> None:
         self.blocking = list(blocking or [])
+        self.details = tuple(details)
         super().__init__(what, where, fix)
 
 

@@ -27,6 +27,8 @@ from dpct.ik import IKResult, _solve, solve_ik, solve_ik_batch, task_error
 from dpct.line import Line
 from dpct.robot import Robot
 
+#: Condition number above which a continuation step that cannot be made is a singularity.
+_FAILING_STEP_CONDITION = 100.0
 _SINGULAR_FIX = "move the line away from the singular configuration (e.g. a stretched arm)"
 _CENTRAL = (-2, -1, 1, 2)
 _FORWARD = (1, 2, 3, 4)
@@ -211,8 +213,10 @@ class _Tracer:
                     "out of the arm's reach",
                     "move or shorten the line so that the arm can reach all of it",
                 )
+            # A step that keeps failing where the Jacobian is ill-conditioned is the edge of
+            # the workspace or a singularity, not a jump to another branch.
             condition = float(np.linalg.cond(result.jacobian))
-            if condition > self.max_condition:
+            if condition > min(self.max_condition, _FAILING_STEP_CONDITION):
                 raise SingularLine(r, point, condition, _SINGULAR_FIX)
             raise BranchJump(
                 r,

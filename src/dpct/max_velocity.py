@@ -68,13 +68,49 @@ def max_velocity_curve(dynamics: PathDynamics, limits: Limits) -> np.ndarray:
     return np.minimum(speed, np.min(by_velocity, axis=1))
 
 
+def _path_acceleration_bounds(dynamics, limits, k: int, square: float) -> tuple[float, float]:
+    """Lowest and highest r̈ at sample k and ṙ² = square that torque and acceleration allow."""
+    low, high = -np.inf, np.inf
+    for gain, offset, kind in ((dynamics.a[k], dynamics.b[k] * square + dynamics.c[k], "torque"),
+                               (dynamics.path.dq[k], dynamics.path.ddq[k] * square,
+                                "acceleration")):  # fmt: skip
+        lo, hi = limits.bounds(kind)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            first, second = (lo - offset) / gain, (hi - offset) / gain
+        valid = gain != 0
+        low = max(low, np.max(np.where(valid, np.minimum(first, second), -np.inf)))
+        high = min(high, np.min(np.where(valid, np.maximum(first, second), np.inf)))
+    return low, high
+
+
+def _sweep(dynamics: PathDynamics, limits: Limits, backward: bool) -> np.ndarray:
+    """ṙ² from rest at one end, at the extreme r̈, capped by the maximum-velocity curve."""
+    cap = max_velocity_curve(dynamics, limits) ** 2
+    r = dynamics.r
+    square = np.zeros(len(r))
+    order = range(len(r) - 1, 0, -1) if backward else range(len(r) - 1)
+    for k in order:
+        j = k - 1 if backward else k + 1
+        low, high = _path_acceleration_bounds(dynamics, limits, k, square[k])
+        gain = -min(low, 0.0) if backward else max(high, 0.0)
+        square[j] = min(cap[j], square[k] + 2.0 * abs(r[j] - r[k]) * gain)
+    return square
+
+
+def forward_speed(dynamics: PathDynamics, limits: Limits) -> np.ndarray:
+    """ṙ after accelerating from rest at r = 0 as hard as the limits allow, shape (N,) [1/s].
+
+    Explicit steps in s = ṙ² on the dynamics' samples, at the largest r̈ the torque and
+    (continuous) acceleration limits allow, capped by the maximum-velocity curve.
+    """
+    return np.sqrt(_sweep(dynamics, limits, backward=False))
+
+
 def reachable_speed(dynamics: PathDynamics, limits: Limits) -> np.ndarray:
     """Highest ṙ reachable from rest at r = 0 that can still stop at rest at r = 1.
 
-    A forward pass at the largest r̈ the torque and (continuous) acceleration limits allow,
-    and a backward pass at the smallest, each capped by the maximum-velocity curve: the
-    bang-bang envelope of the time-optimal traverse, on the dynamics' samples (explicit steps
-    in s = ṙ², so it is accurate to the samples' spacing).
+    The bang-bang envelope of the time-optimal traverse: :func:`forward_speed` and the same
+    sweep backward from rest at r = 1, at the smallest r̈.
 
     Args:
         dynamics: the path dynamics.
@@ -83,31 +119,39 @@ def reachable_speed(dynamics: PathDynamics, limits: Limits) -> np.ndarray:
     Returns:
         The speed envelope at each sample, shape (N,) [1/s].
     """
-    a, b, c = dynamics.a, dynamics.b, dynamics.c
-    f1, f2 = dynamics.path.dq, dynamics.path.ddq
-    cap = max_velocity_curve(dynamics, limits) ** 2
+    forward = _sweep(dynamics, limits, backward=False)
+    return np.sqrt(np.minimum(forward, _sweep(dynamics, limits, backward=True)))
+
+
+def steady_speeds(dynamics: PathDynamics, limits: Limits) -> dict[tuple[str, int], np.ndarray]:
+    """Highest constant path speed each limit allows at each sample (r̈ = 0).
+
+    This is the speed at which the hand can ride with the belt: the velocity limit allows
+    |f'_i| ṙ <= V_i, and the torque limit lo <= b_i ṙ² + c_i <= hi.
+
+    Args:
+        dynamics: the path dynamics.
+        limits: the limits.
+
+    Returns:
+        ``{(kind, joint): speed (N,) [1/s]}`` for the finite torque and velocity limits; 0
+        where even rest breaks the torque limit, ``inf`` where the limit never binds.
+    """
+    speeds = {}
+    lo_v, hi_v = limits.bounds("velocity")
     lo_u, hi_u = limits.bounds("torque")
-    lo_a, hi_a = limits.bounds("acceleration")
-
-    def rdd_bounds(k: int, s: float) -> tuple[float, float]:
-        # lo <= a r̈ + (b s + c) <= hi for torque; lo <= f' r̈ + f'' s <= hi for acceleration.
-        low, high = -np.inf, np.inf
-        for gain, offset, lo, hi in ((a[k], b[k] * s + c[k], lo_u, hi_u),
-                                     (f1[k], f2[k] * s, lo_a, hi_a)):  # fmt: skip
-            with np.errstate(divide="ignore", invalid="ignore"):
-                first, second = (lo - offset) / gain, (hi - offset) / gain
-            valid = gain != 0
-            low = max(low, np.max(np.where(valid, np.minimum(first, second), -np.inf)))
-            high = min(high, np.min(np.where(valid, np.maximum(first, second), np.inf)))
-        return low, high
-
-    r = dynamics.r
-    forward = np.zeros(len(r))
-    for k in range(len(r) - 1):
-        step = 2.0 * (r[k + 1] - r[k]) * max(rdd_bounds(k, forward[k])[1], 0.0)
-        forward[k + 1] = min(cap[k + 1], forward[k] + step)
-    backward = np.zeros(len(r))
-    for k in range(len(r) - 1, 0, -1):
-        step = -2.0 * (r[k] - r[k - 1]) * min(rdd_bounds(k, backward[k])[0], 0.0)
-        backward[k - 1] = min(cap[k - 1], backward[k] + step)
-    return np.sqrt(np.minimum(forward, backward))
+    f1, b, c = dynamics.path.dq, dynamics.b, dynamics.c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(limits.n):
+            if np.isfinite(lo_v[i]) or np.isfinite(hi_v[i]):
+                speed = np.where(f1[:, i] > 0, hi_v[i] / f1[:, i],
+                                 np.where(f1[:, i] < 0, lo_v[i] / f1[:, i], np.inf))  # fmt: skip
+                speeds[("velocity", i)] = np.nan_to_num(speed, nan=np.inf)
+            if np.isfinite(lo_u[i]) or np.isfinite(hi_u[i]):
+                # b s + c must stay in [lo, hi] for s in [0, s_max].
+                up, down = (hi_u[i] - c[:, i]) / b[:, i], (lo_u[i] - c[:, i]) / b[:, i]
+                square = np.where(b[:, i] > 0, up, np.where(b[:, i] < 0, down, np.inf))
+                holds = (c[:, i] >= lo_u[i]) & (c[:, i] <= hi_u[i])
+                speed = np.where(holds, np.sqrt(np.clip(square, 0.0, None)), 0.0)
+                speeds[("torque", i)] = np.nan_to_num(speed, nan=np.inf)
+    return speeds

@@ -347,8 +347,27 @@ def _fit_window(table: EdgeTable, tracking, method: str, timing: str = "node"):
 
 
 def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
-    """Name the limits whose removal alone lets a path reach the final node."""
+    """Name the limits whose removal alone lets a path reach the final node.
+
+    For tracking, a limit that keeps the hand below the belt speed in steady state up to the
+    end of the line blocks for certain: the hand must ride with the part at r = 1.
+    """
     names = scenario.robot.joint_names
+    if tracking is not None:
+        from dpct.analysis import speed_limits
+
+        at_end = [s for s in speed_limits(scenario, dynamics) if s.interval[1] >= 1.0 - 1e-9]
+        if at_end:
+            belt = float(np.linalg.norm(scenario.belt_velocity))
+            slowest = min(s.end_speed for s in at_end)
+            return Infeasible(
+                "; ".join(s.describe(belt) for s in at_end),
+                f"{scenario.source}, the end of the line",
+                f"slow the belt below {slowest:.3g} m/s, or move the line to where the arm can "
+                "ride with it (dpct check shows where)",
+                [f"{s.joint} {s.kind}" for s in at_end],
+                at_end,
+            )
 
     def reachable(relaxed: Limits) -> bool:
         return EdgeTable(dynamics, grid, relaxed).solve(None, 0.0, "pointer") is not None

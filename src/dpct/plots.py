@@ -249,6 +249,50 @@ def compare(plans: dict, quantity: str = "position"):
     return fig
 
 
+def analysis(result):
+    """The motion analysis along the line (``dpct check``).
+
+    Three panels: the task Jacobian's conditioning, the holding torque against the limits,
+    and the highest steady hand speed each limit allows, against the belt speed.
+
+    Args:
+        result: an :class:`~dpct.analysis.Analysis`.
+    """
+    plt = _pyplot()
+    r = result.r
+    names = result.scenario.robot.joint_names
+    fig, axes = plt.subplots(3, 1, figsize=(7, 8.5), sharex=True, layout="constrained")
+    ax = axes[0]
+    ax.plot(r, result.condition, label="condition number")
+    ax.plot(r, result.manipulability, label="manipulability")
+    ax.set_yscale("log")
+    ax.set_ylabel("task Jacobian [-]")
+    ax.set_title(f"Motion analysis — {Path(result.scenario.source).stem}")
+    ax.legend(loc="best", fontsize=8)
+    ax = axes[1]
+    for i, name in enumerate(names):
+        ax.plot(r, result.holding[:, i], label=name)
+    ax.axhline(1.0, color="tab:red", linestyle="--", linewidth=1.0, label="limit")
+    ax.set_ylabel("holding torque / limit [-]")
+    ax.legend(loc="best", fontsize=8, ncol=2)
+    ax = axes[2]
+    for (kind, i), speed in result.steady.items():
+        if np.any(np.isfinite(speed)):
+            ax.plot(r, speed, label=f"{names[i]} {kind}")
+    if result.belt_speed is not None:
+        ax.axhline(result.belt_speed, color="0.2", linestyle="--", label="belt speed")
+    finite = [v[np.isfinite(v)] for v in result.steady.values()]
+    finite = np.concatenate(finite) if finite else np.array([])
+    if finite.size:
+        reference = result.belt_speed or float(finite.min())
+        ax.set_ylim(0, max(3.0 * reference, 1.1 * float(np.min(finite))))
+    ax.set(xlabel="r (path parameter)", ylabel="highest steady hand speed [m/s]")
+    ax.legend(loc="best", fontsize=8, ncol=2)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return fig
+
+
 #: The overlays :func:`compare` draws.
 COMPARISONS = ("position", "velocity", "torques", "joint_velocities", "joint_accelerations")
 
@@ -263,7 +307,9 @@ def render(name: str, subject, path: str | os.PathLike) -> None:
         path: the PNG file to write.
     """
     plt = _pyplot()
-    if name.startswith("compare_") and name[8:] in COMPARISONS:
+    if name == "analysis":
+        fig = analysis(subject)
+    elif name.startswith("compare_") and name[8:] in COMPARISONS:
         fig = compare(subject, name[8:])
     elif name in FIGURES:
         fig = globals()[name](subject)

@@ -1,0 +1,66 @@
+import numpy as np
+import pytest
+
+import dpct
+from dpct.analysis import analyze
+from dpct.cli import main
+
+from conftest import EXAMPLES, two_link_jacobian
+
+
+@pytest.fixture(scope="module")
+def case2():
+    return analyze(dpct.Scenario.from_toml(EXAMPLES / "paper_case2.toml"))
+
+
+def test_conditioning_matches_the_closed_form(case2):
+    for q, manipulability, condition in zip(
+        case2.path.q, case2.manipulability, case2.condition, strict=True
+    ):
+        jacobian = two_link_jacobian(q)
+        assert manipulability == pytest.approx(abs(np.linalg.det(jacobian)), rel=1e-9)
+        assert condition == pytest.approx(np.linalg.cond(jacobian), rel=1e-9)
+
+
+def test_steady_speed_of_the_velocity_limits(case2):
+    """At constant speed v along the line, q̇ = J⁻¹ v: each joint's limit caps v."""
+    direction = case2.scenario.line.direction[:2]
+    for k in (0, len(case2.r) // 2, len(case2.r) - 1):
+        rate = np.abs(np.linalg.solve(two_link_jacobian(case2.path.q[k]), direction))
+        for i, limit in enumerate((0.2, 0.21)):
+            assert case2.steady[("velocity", i)][k] == pytest.approx(limit / rate[i], rel=1e-6)
+
+
+def test_the_belt_is_too_fast_near_the_start_for_case2(case2):
+    """The paper's belt (0.2 m/s) outruns both velocity limits near the start of the line."""
+    blocking = {limit.joint: limit for limit in case2.blocking}
+    assert set(blocking) == {"joint1", "joint2"}
+    joint2 = blocking["joint2"]
+    assert joint2.kind == "velocity" and joint2.interval[0] == 0.0
+    assert 0.3 < joint2.interval[1] < 0.4 and joint2.speeds[0] == pytest.approx(0.150, abs=1e-3)
+    assert "joint2 velocity limit 0.21 rad/s allows at most 0.15" in joint2.describe(0.2)
+
+
+def test_shortest_catch_fits_the_plan(case2):
+    plan = dpct.plan(case2.scenario)
+    assert case2.shortest_window <= plan.tf
+    assert 0 < case2.time_to_speed < case2.shortest_window
+
+
+def test_a_belt_the_arm_cannot_ride_with_names_the_joint():
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case2.toml")
+    with pytest.raises(dpct.Infeasible) as info:
+        dpct.plan(scenario.replace(belt_velocity=np.array([0.25, 0.0, 0.0])))
+    assert info.value.blocking == ["joint1 velocity"]
+    assert "joint1 velocity limit 0.2 rad/s allows at most" in str(info.value)
+    assert "slow the belt below 0.234 m/s" in str(info.value)
+    # The remedy works: just below it the arm can ride with the belt at the end of the line.
+    assert info.value.details[0].end_speed == pytest.approx(0.2345, abs=1e-3)
+
+
+def test_check_cli(tmp_path, capsys):
+    assert main(["check", str(EXAMPLES / "paper_case2.toml"), "--plots", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "too fast: joint2 velocity limit 0.21 rad/s allows at most 0.15" in printed
+    assert "shortest catch" in printed
+    assert (tmp_path / "analysis.png").read_bytes()[:4] == b"\x89PNG"
