@@ -73,8 +73,10 @@ settings.register_profile("ci", max_examples=25, derandomize=True, **_COMMON)
 settings.register_profile("thorough", max_examples=500, **_COMMON)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
 SETTINGS = settings.get_profile(PROFILE)
-#: The TOML loader is cheap: it gets this many times the planner's examples.
-TOML_FACTOR = 4
+#: A UR5 plan costs about three planar2 ones: it gets 3/5 of the examples (15 in ci) ...
+UR5_EXAMPLES = SETTINGS.max_examples * 3 // 5
+#: ... and the TOML loader, cheap, four times as many (100 in ci).
+TOML_EXAMPLES = SETTINGS.max_examples * 4
 
 #: A plan must finish within this many seconds [s] ...
 SOFT_LIMIT = 30.0
@@ -91,17 +93,20 @@ OUTCOMES: Counter = Counter()
 def outcome_report(request):
     """Print the outcome counts of this module's examples at its end."""
     yield
-    reporter = request.config.pluginmanager.get_plugin("terminalreporter")
+    plugins = request.config.pluginmanager
+    reporter, capture = plugins.get_plugin("terminalreporter"), plugins.get_plugin("capturemanager")
     if reporter is None or not OUTCOMES:
         return
-    reporter.write_line("")
-    reporter.write_line(f"property outcomes (profile {PROFILE!r}, shrinking included):")
+    lines = ["", f"property outcomes (profile {PROFILE!r}, shrinking included):"]
     for test in sorted({test for test, _ in OUTCOMES}):
         counts = {o: c for (t, o), c in OUTCOMES.items() if t == test}
-        total = sum(counts.values())
-        reporter.write_line(f"  {test}: {total} examples")
+        lines.append(f"  {test}: {sum(counts.values())} examples")
         for outcome, count in sorted(counts.items(), key=lambda item: -item[1]):
-            reporter.write_line(f"    {count:5d}  {outcome}")
+            lines.append(f"    {count:5d}  {outcome}")
+    disabled = capture.global_and_fixture_disabled() if capture else contextlib.nullcontext()
+    with disabled:
+        for line in lines:
+            reporter.write_line(line)
 
 
 def record(test: str, outcome: str) -> None:
@@ -226,14 +231,26 @@ def per_joint(strategy, n: int):
 
 @st.composite
 def planar2_specs(draw) -> dict:
-    """A random planar2 scenario as plain data (so a failure prints readably)."""
-    radius = draw(st.floats(0.3, 1.95))
-    angle = draw(st.floats(-math.pi, math.pi))
-    heading = draw(st.floats(-math.pi, math.pi))
-    length = draw(st.floats(0.02, 0.8))  # some lines leave the 2 m reach on purpose
-    start = radius * np.array([math.cos(angle), math.sin(angle), 0.0])
+    """A random planar2 scenario as plain data (so a failure prints readably).
+
+    Half the lines lie near the paper's (most of them plannable), half anywhere in the
+    annulus 0.3 m < |p| < 1.95 m, in any direction (many leave the 2 m reach on purpose).
+    """
+    near_paper = draw(st.booleans())
+    if near_paper:  # near the paper's line y = 1.732, x from -0.8 to -0.5 (|p| = 1.9 m)
+        start = PAPER_START + np.array(
+            [draw(st.floats(-0.4, 0.4)), draw(st.floats(-0.6, 0.0)), 0.0]
+        )
+        heading = draw(st.floats(-0.3, 0.3)) + draw(st.sampled_from([0.0, math.pi]))
+        length = draw(st.floats(0.1, 0.5))
+    else:
+        radius = draw(st.floats(0.3, 1.95))
+        angle = draw(st.floats(-math.pi, math.pi))
+        start = radius * np.array([math.cos(angle), math.sin(angle), 0.0])
+        heading = draw(st.floats(-math.pi, math.pi))
+        length = draw(st.floats(0.02, 0.8))
     direction = np.array([math.cos(heading), math.sin(heading), 0.0])
-    seed = draw(st.sampled_from(["elbow up", "elbow down", "random", "none"]))
+    seed = draw(st.sampled_from(["elbow up", "elbow up", "elbow down", "random", "none"]))
     if seed == "random":
         q0 = draw(st.lists(st.floats(-math.pi, math.pi), min_size=2, max_size=2))
     elif seed == "none":
@@ -243,7 +260,7 @@ def planar2_specs(draw) -> dict:
         q0 = two_link_ik(start, elbow) + draw(
             st.lists(st.floats(-0.2, 0.2), min_size=2, max_size=2).map(np.array)
         )
-    return {
+    spec = {
         "hand_start": start,
         "hand_end": start + length * direction,
         "belt_speed": draw(st.floats(0.01, 2.0)),
@@ -262,6 +279,13 @@ def planar2_specs(draw) -> dict:
         "timing": draw(st.sampled_from(["node", "node", "exact"])),
         "rate": draw(st.sampled_from([100.0, 150.0, 200.0])),
     }
+    if near_paper:  # a slower belt and looser limits: mostly plannable
+        spec["belt_speed"] = draw(st.floats(0.05, 0.5))
+        spec["part_offset"] = draw(st.floats(-0.3, 0.1))
+        spec["torque"] = draw(per_joint(st.floats(0.2, 5.0), 2))
+        for kind in ("velocity", "acceleration", "jerk"):
+            spec[kind] = draw(per_joint(st.one_of(st.just(math.inf), st.floats(0.2, 5.0)), 2))
+    return spec
 
 
 def build_scenario(robot: dpct.Robot, spec: dict) -> dpct.Scenario:
@@ -361,7 +385,12 @@ def ur5_specs(draw) -> dict:
         "objective": draw(st.sampled_from(["tracking", "tracking", "time"])),
         "no_conveyor": draw(st.booleans()),
         "acceleration": draw(per_joint(st.one_of(st.just(math.inf), st.floats(0.05, 5.0)), 6)),
-        "jerk": draw(per_joint(st.one_of(st.just(math.inf), st.floats(0.5, 50.0)), 6)),
+        # A jerk limit makes the planner refine its rows (seconds on a UR5): half have none.
+        "jerk": draw(
+            st.one_of(
+                st.just(math.inf), per_joint(st.one_of(st.just(math.inf), st.floats(0.5, 50.0)), 6)
+            )
+        ),
         "n1": draw(st.integers(8, 30)),
         "n2": draw(st.integers(10, 60)),
         "x2_max": draw(st.one_of(st.none(), st.none(), st.floats(0.01, 20.0))),
@@ -398,7 +427,7 @@ UR5_CASE = {
 }
 
 
-@SETTINGS
+@settings(SETTINGS, max_examples=UR5_EXAMPLES)
 @given(spec=ur5_specs())
 @example(spec=UR5_CASE)
 def test_ur5_plans_verify_or_raise_dpct_error(ur5, spec):
@@ -413,13 +442,14 @@ TOML_TEXTS = {name: (EXAMPLES / name).read_text() for name in TOML_NAMES}
 ROBOT_KEYS = ("urdf", "example", "tip", "task", "package_dirs")
 #: The robot-loading errors, allowed only when a ROBOT_KEYS value was changed.
 ROBOT_ERRORS = (RobotLoadError, FrameNotFound, TaskMismatch, UnsupportedRobot)
+#: The scenario's sections, and "<file>" for a file that is not TOML.
+SECTIONS = ("<file>", "robot", "conveyor", "hand", "limits", "grid", "objective", "output")
 _ASSIGNMENT = re.compile(r"^(\s*[A-Za-z0-9_\-]+\s*=\s*)(.*)$")
 
 _ints = st.one_of(
     st.integers(-5, 5),
     st.integers(),
-    st.integers(10**308, 10**320),  # beyond a float, and beyond TOML's 64 bits
-).map(str)
+).map(str) | st.integers(308, 320).map(lambda digits: "1" + "0" * digits)  # beyond a float
 _floats = st.one_of(
     st.floats(allow_nan=False, allow_infinity=False).map(repr),
     st.sampled_from(["nan", "+nan", "-nan", "inf", "+inf", "-inf", "-0.0", "1e400", "5e-324"]),
@@ -493,13 +523,13 @@ def mutations(draw, text: str):
         data = text.encode()
         return data[:at] + junk + data[at:], f"insert bytes {junk!r} at {at}"
     assigned = [i for i, line in enumerate(lines) if _ASSIGNMENT.match(line)]
-    if kind == "value":
+    if kind == "value" and assigned:
         i = draw(st.sampled_from(assigned))
         value = draw(toml_values)
         lines[i] = _ASSIGNMENT.match(lines[i]).group(1) + value
         return "\n".join(lines), f"line {i}: value -> {value}"
     i = draw(st.integers(0, len(lines)))
-    if kind == "unknown key":
+    if kind in ("unknown key", "value"):
         line = f"{draw(_keys)} = {draw(toml_values)}"
         lines.insert(i, line)
         return "\n".join(lines), f"insert {line!r} at line {i}"
@@ -566,7 +596,7 @@ def _known_huge_integer_bug(error: Exception, data: bytes) -> bool:
     )
 
 
-@settings(SETTINGS, max_examples=TOML_FACTOR * SETTINGS.max_examples)
+@settings(SETTINGS, max_examples=TOML_EXAMPLES)
 @given(case=mutated_tomls())
 @example(case=("paper_case1.toml", b"[robot\n", ["truncate"]))
 @example(case=("paper_case2.toml", TOML_TEXTS["paper_case2.toml"].encode() + b"\xff", ["bytes"]))
@@ -591,7 +621,8 @@ def test_mutated_toml_loads_or_raises_invalid_scenario(toml_dir, case):
     try:
         dpct.Scenario.from_toml(path)
     except InvalidScenario as error:
-        record("toml", f"InvalidScenario ({error.key.split('.')[0]})")
+        section = error.key.split(".")[0]
+        record("toml", f"InvalidScenario ({section if section in SECTIONS else 'other key'})")
         return
     except ROBOT_ERRORS as error:
         assert robot_changed, f"{type(error).__name__} though no robot value changed: {error}"
@@ -611,7 +642,7 @@ def test_mutated_toml_loads_or_raises_invalid_scenario(toml_dir, case):
     record("toml", "loads")
 
 
-# -------------------------------------------------------------------- known bugs, pinned
+# ---------------------------------------------------- regressions found by the properties
 
 
 def _paper_with(tmp_path, old: str, new: str):
@@ -625,7 +656,6 @@ def _paper_with(tmp_path, old: str, new: str):
     return path
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError, reason="known bug: huge TOML integers")
 @pytest.mark.parametrize(
     ("old", "new"),
     [
@@ -641,7 +671,6 @@ def test_huge_integer_is_invalid_scenario(tmp_path, old, new):
         dpct.Scenario.from_toml(_paper_with(tmp_path, old, new))
 
 
-@pytest.mark.xfail(strict=True, reason="known bug: bare InvalidInput for a bad robot.task")
 def test_bad_task_string_is_invalid_scenario(tmp_path):
     with pytest.raises(InvalidScenario) as info:
         dpct.Scenario.from_toml(_paper_with(tmp_path, 'task = "xy"', 'task = "q"'))

@@ -42,7 +42,7 @@ from dpct.plan import (
     settling_time,
     tracking_cost,
 )
-from dpct.scenario import Scenario
+from dpct.scenario import MAX_SAMPLES, Scenario
 
 #: Largest number of x2 rows for the O(N1 N2³) exact jerk recursion in ``"auto"`` mode.
 EXACT_MAX_ROWS = 121
@@ -83,6 +83,10 @@ def plan(scenario: Scenario) -> Plan:
     for _ in range(6):
         grid, solution, solve_notes = _solve(scenario, dynamics, limits, tracking)
         tf = tracking.window if tracking else float(solution.times[-1])
+        if tf * scenario.rate > MAX_SAMPLES:
+            raise InvalidScenario("output.rate", f"the {tf:.4g} s plan at {scenario.rate:.4g} Hz "
+                                  f"makes more than {MAX_SAMPLES:.0e} dense samples",
+                                  "lower the rate", scenario.source)  # fmt: skip
         t = sample_times(tf, scenario.rate)
         state = path_state(grid, solution.rows, solution.times, t)
         trajectory = sample_path(scenario, path, t, *state)
@@ -313,7 +317,11 @@ def _fit_window(table: EdgeTable, tracking, method: str, timing: str = "node"):
     if tracking is None:
         return table.solve(None, 0.0, method), None
     if timing == "exact":
-        solution = solve_timed(table, tracking)
+        try:
+            solution = solve_timed(table, tracking)
+        except ValueError as e:  # too many time bins for the window
+            raise InvalidScenario("grid.timing", f"the exact timing cannot run here: {e}",
+                                  "use timing = \"node\" or a coarser grid") from e  # fmt: skip
     else:
         solution = table.solve(tracking, 0.0, method)
     if solution is not None:

@@ -20,7 +20,7 @@ import pinocchio as pin
 from dpct.errors import InvalidScenario
 from dpct.limits import KINDS
 from dpct.line import Line
-from dpct.robot import Robot
+from dpct.robot import Robot, parse_task
 
 OBJECTIVES = ("tracking", "time")
 #: The scenario's sections and their keys ([limits] is checked per kind).
@@ -37,6 +37,11 @@ _SECTIONS = {
 JERK_METHODS = ("auto", "pointer", "exact")
 TIMINGS = ("node", "exact")
 INTEGRATORS = ("bpc", "rk4")
+#: Largest grid size along either axis, and largest number of grid edges N1 (N2 + 1)².
+MAX_GRID = 10_000
+MAX_EDGES = 1e9
+#: Largest number of dense samples, window x rate.
+MAX_SAMPLES = 10_000_000
 #: Tolerance of the belt-on-line checks of DESIGN §2.7 [rad] and [m].
 LINE_TOLERANCE = 1e-6
 
@@ -157,6 +162,10 @@ class Scenario:
             )
         for key, value in (("grid.n1", self.n1), ("grid.n2", self.n2)):
             _count(key, value, minimum=2, source=self.source)
+        if self.n1 * (self.n2 + 1) ** 2 > MAX_EDGES:
+            self._fail("grid.n2", f"the {self.n1} x {self.n2} grid has "
+                       f"{self.n1 * (self.n2 + 1) ** 2:.3g} edges, more than {MAX_EDGES:.0e}",
+                       "use fewer rows or columns")  # fmt: skip
         if self.x2_max is not None:
             _positive("grid.x2_max", self.x2_max, self.source)
         _positive("output.rate", self.rate, self.source)
@@ -165,6 +174,10 @@ class Scenario:
         self._check_line()
         if self.objective == "tracking":
             self._check_belt()
+            if self.window * self.rate > MAX_SAMPLES:
+                self._fail("output.rate", f"the {self.window:.4g} s window at {self.rate:.4g} Hz "
+                           f"makes more than {MAX_SAMPLES:.0e} dense samples",
+                           "lower the rate, or speed up the belt")  # fmt: skip
 
     # ---------------------------------------------------------------- validation
 
@@ -172,11 +185,13 @@ class Scenario:
         raise InvalidScenario(key, what, fix, self.source)
 
     def _vector(self, key: str, value, size: int) -> np.ndarray:
-        array = np.array(value, dtype=float) if _numeric_list(value) else None
+        array = _floats(value) if _numeric_list(value) else None
         if array is None or array.shape != (size,):
-            self._fail(key, f"must be a list of {size} numbers, got {value!r}", "fix its shape")
+            self._fail(key, f"must be a list of {size} finite numbers, got {_short(value)}",
+                       "fix its shape and values")  # fmt: skip
         if not np.all(np.isfinite(array)):
-            self._fail(key, f"must be finite, got {value!r}", "replace NaN or inf by a number")
+            self._fail(key, f"must be finite, got {_short(value)}",
+                       "replace NaN or inf by a number")  # fmt: skip
         array.setflags(write=False)
         return array
 
@@ -441,20 +456,37 @@ def _quaternion(rotation: np.ndarray) -> np.ndarray:
     return np.array([quat.x, quat.y, quat.z, quat.w])
 
 
+def _short(value) -> str:
+    """Return the repr of a value, cut short: TOML integers can have any number of digits."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _floats(value) -> np.ndarray | None:
+    """The value as a float array, or None if a number is too large for a float."""
+    try:
+        return np.array(value, dtype=float)
+    except OverflowError:
+        return None
+
+
 def _positive(key: str, value, source: str | None = None) -> None:
-    if not (
-        isinstance(value, int | float)
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-        and value > 0
-    ):
-        raise InvalidScenario(key, f"must be a finite number > 0, got {value!r}", "fix it", source)
-
-
-def _count(key: str, value, minimum: int = 1, source: str | None = None) -> None:
-    if not (isinstance(value, int) and not isinstance(value, bool) and value >= minimum):
+    number = _floats(value) if isinstance(value, int | float) else None
+    if isinstance(value, bool) or number is None or not (np.isfinite(number) and number > 0):
         raise InvalidScenario(
-            key, f"must be an integer >= {minimum}, got {value!r}", "fix it", source
+            key, f"must be a finite number > 0, got {_short(value)}", "fix it", source
+        )
+
+
+def _count(
+    key: str, value, minimum: int = 1, source: str | None = None, maximum: int = MAX_GRID
+) -> None:
+    if not (isinstance(value, int) and not isinstance(value, bool) and minimum <= value <= maximum):
+        raise InvalidScenario(
+            key,
+            f"must be an integer in [{minimum}, {maximum}], got {_short(value)}",
+            "fix it",
+            source,
         )
 
 
@@ -493,9 +525,10 @@ class _Reader:
         return value
 
     def number(self, key: str, value) -> float:
-        if not isinstance(value, int | float) or isinstance(value, bool):
-            self.fail(key, f"must be a number, got {value!r}")
-        return float(value)
+        number = _floats(value) if isinstance(value, int | float) else None
+        if isinstance(value, bool) or number is None:
+            self.fail(key, f"must be a number of float range, got {_short(value)}")
+        return float(number)
 
     def required(self, key: str, value):
         if value is None:
@@ -506,6 +539,10 @@ class _Reader:
 def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
     tip = reader.value("robot.tip", reader.required("robot.tip", table.get("tip")), str)
     task = reader.value("robot.task", reader.required("robot.task", table.get("task")), str)
+    try:
+        parse_task(task)
+    except ValueError as e:
+        reader.fail("robot.task", str(e), 'e.g. task = "xy", "xyz" or "pose"')
     if ("urdf" in table) == ("example" in table):
         reader.fail(
             "robot.urdf",
@@ -558,7 +595,9 @@ def _limit_vector(reader: _Reader, key: str, value, n: int) -> np.ndarray:
         reader.fail(
             key, f"must be a list of {n} numbers (one per joint), got {value!r}", "fix its shape"
         )
-    array = np.array(value, dtype=float)
+    array = _floats(value)
+    if array is None:
+        reader.fail(key, f"has a number too large for a float: {_short(value)}")
     if np.any(np.isnan(array)):
         reader.fail(key, f"contains NaN: {value!r}", "give a number, or inf to disable")
     return array
