@@ -48,7 +48,6 @@ from dpct.errors import (
     FrameNotFound,
     IKFailed,
     Infeasible,
-    InvalidInput,
     InvalidScenario,
     RobotLoadError,
     TaskMismatch,
@@ -257,9 +256,9 @@ def planar2_specs(draw) -> dict:
         q0 = None
     else:
         elbow = 1.0 if seed == "elbow up" else -1.0
-        q0 = two_link_ik(start, elbow) + draw(
-            st.lists(st.floats(-0.2, 0.2), min_size=2, max_size=2).map(np.array)
-        )
+        with np.errstate(invalid="ignore"):  # NaN beyond the reach: Scenario must reject it
+            q0 = two_link_ik(start, elbow)
+        q0 = q0 + draw(st.lists(st.floats(-0.2, 0.2), min_size=2, max_size=2).map(np.array))
     spec = {
         "hand_start": start,
         "hand_end": start + length * direction,
@@ -587,15 +586,6 @@ def _robot_values_changed(name: str, data: bytes) -> bool:
     return any(robot.get(key) != original.get(key) for key in ROBOT_KEYS)
 
 
-def _known_huge_integer_bug(error: Exception, data: bytes) -> bool:
-    """KNOWN BUG (see test_huge_integer_is_invalid_scenario): int beyond a float overflows."""
-    return (
-        isinstance(error, OverflowError)
-        and "int too large to convert to float" in str(error)
-        and re.search(rb"\d{309,}", data) is not None
-    )
-
-
 @settings(SETTINGS, max_examples=TOML_EXAMPLES)
 @given(case=mutated_tomls())
 @example(case=("paper_case1.toml", b"[robot\n", ["truncate"]))
@@ -628,17 +618,6 @@ def test_mutated_toml_loads_or_raises_invalid_scenario(toml_dir, case):
         assert robot_changed, f"{type(error).__name__} though no robot value changed: {error}"
         record("toml", f"{type(error).__name__} (robot value changed)")
         return
-    except InvalidInput as error:
-        # KNOWN BUG (see test_bad_task_string_is_invalid_scenario): a malformed robot.task
-        # gives a bare InvalidInput that names the URDF, not InvalidScenario naming the key.
-        assert type(error) is InvalidInput and "task" in error.what and robot_changed, error
-        record("toml", "KNOWN BUG: bare InvalidInput (robot.task)")
-        return
-    except Exception as error:
-        if _known_huge_integer_bug(error, data):
-            record("toml", "KNOWN BUG: OverflowError (huge integer)")
-            return
-        raise
     record("toml", "loads")
 
 
@@ -675,3 +654,32 @@ def test_bad_task_string_is_invalid_scenario(tmp_path):
     with pytest.raises(InvalidScenario) as info:
         dpct.Scenario.from_toml(_paper_with(tmp_path, 'task = "xy"', 'task = "q"'))
     assert info.value.key == "robot.task"
+
+
+class ExactOnRefinedGrid(Exception):
+    """The exact jerk recursion ran on a grid with more rows than the scenario's."""
+
+
+def test_time_optimal_exact_jerk_stays_on_its_grid(monkeypatch):
+    """The exact jerk recursion costs N1 R^3: the planner must not refine its rows with it.
+
+    A scenario that asks for the exact recursion gets it on its own grid only. Found by the
+    properties: the time-optimal traverse used to double its rows with the exact recursion
+    (paper case 2 as a traverse, ``jerk_method = "exact"``, 50 x 100, took 218 s).
+    """
+    from dpct.dp import EdgeTable
+
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case2.toml").replace(
+        objective="time", jerk_method="exact", n1=10, n2=20, rate=50.0
+    )
+    solve, rows = EdgeTable.solve, []
+
+    def spy(self, tracking, weight=0.0, jerk_method="pointer"):
+        if jerk_method == "exact" and self.limits.has("jerk"):
+            rows.append(len(self.grid.x2))
+            if rows[-1] > rows[0]:  # stop at once: the next grids take minutes
+                raise ExactOnRefinedGrid(f"exact recursion on {rows} rows")
+        return solve(self, tracking, weight, jerk_method)
+
+    monkeypatch.setattr(EdgeTable, "solve", spy)
+    dpct.plan(scenario)

@@ -241,7 +241,7 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
                     "grid; the exact one did"
                 ]
             )
-            if tracking is None:
+            if tracking is None and name != "exact":  # the exact recursion costs N1 R³
                 fine, solution = _refine_traverse(dynamics, limits, grid, solution, name)
                 if fine is not grid:
                     notes.append(
