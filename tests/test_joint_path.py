@@ -121,3 +121,9 @@ def test_ur5_path_stays_on_the_line(ur5):
         # f' maps to the line's direction: J f' = [Δ, 0].
         twist = ur5.tip_jacobian(q) @ f1
         np.testing.assert_allclose(twist, np.r_[line.delta, 0, 0, 0], atol=1e-8)
+
+
+def test_a_seed_a_turn_away_is_brought_within_the_limits(planar2):
+    """IK from [0.3, 0.3] lands on q1 = 1.699 - 2π, outside ±π: the same pose a turn back."""
+    path = build_joint_path(planar2, PAPER_LINE, np.linspace(0, 1, 11), [0.3, 0.3])
+    np.testing.assert_allclose(path.q, two_link_ik(PAPER_LINE.point(path.r)), atol=1e-12)

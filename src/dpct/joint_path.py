@@ -252,6 +252,23 @@ class _Tracer:
         )
 
 
+def _wrap_into_limits(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Shift each revolute joint by whole turns so that it lies within its position limits.
+
+    A revolute joint at q and at q ± 2π puts the arm in the same pose; IK from a seed may land
+    on a turn outside the limits, where another lies inside.
+    """
+    q = np.array(q, dtype=float)
+    lo, hi = robot.limits.bounds("position")
+    for i, joint in enumerate(list(robot.model.joints)[1:]):
+        if joint.shortname().startswith("JointModelR") and not lo[i] <= q[i] <= hi[i]:
+            middle = 0.5 * (lo[i] + hi[i]) if np.isfinite(lo[i] + hi[i]) else 0.0
+            shifted = q[i] + 2.0 * np.pi * np.round((middle - q[i]) / (2.0 * np.pi))
+            if lo[i] <= shifted <= hi[i]:
+                q[i] = shifted
+    return q
+
+
 def build_joint_path(
     robot: Robot,
     line: Line,
@@ -296,6 +313,7 @@ def build_joint_path(
             f"IK from the seed q0 does not converge (residual {first.residual:.2e})",
             "check that the line start is reachable and give a seed q0 near it",
         )
+    first = tracer.at_solution(_wrap_into_limits(robot, first.q))
     q, condition = np.empty((len(r), robot.n)), np.empty(len(r))
     lo, hi = robot.limits.bounds("position")
     result, results = first, []
