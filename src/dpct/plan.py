@@ -309,16 +309,31 @@ def tracking_errors(scenario: Scenario, trajectory: Trajectory) -> tuple[np.ndar
     return np.linalg.norm(position, axis=1), np.linalg.norm(velocity, axis=1)
 
 
-def settling_time(scenario: Scenario, trajectory: Trajectory) -> float | None:
-    """First sample time after which, up to tf, the hand stays on the part (DESIGN §2.6)."""
-    position, velocity = tracking_errors(scenario, trajectory)
-    settled = (position <= scenario.settle_position_tol) & (
-        velocity <= scenario.settle_velocity_tol
-    )
+def first_settled(t, position, velocity, position_tol: float, velocity_tol: float):
+    """First sample time after which both errors stay within tolerance to the end (§2.6).
+
+    Args:
+        t: sample times, shape (K,) [s].
+        position: |x_h - x_p| at the samples, shape (K,) [m].
+        velocity: |ẋ_h - ẋ_p| at the samples, shape (K,) [m/s].
+        position_tol: tolerance on position [m].
+        velocity_tol: tolerance on velocity [m/s].
+
+    Returns:
+        The settling time [s], or None when the last sample is not settled.
+    """
+    settled = (position <= position_tol) & (velocity <= velocity_tol)
     if not settled[-1]:
         return None
     unsettled = np.flatnonzero(~settled)
-    return float(trajectory.t[unsettled[-1] + 1]) if unsettled.size else 0.0
+    return float(t[unsettled[-1] + 1]) if unsettled.size else float(t[0])
+
+
+def settling_time(scenario: Scenario, trajectory: Trajectory) -> float | None:
+    """First sample time after which, up to tf, the hand stays on the part (DESIGN §2.6)."""
+    position, velocity = tracking_errors(scenario, trajectory)
+    return first_settled(trajectory.t, position, velocity, scenario.settle_position_tol,
+                         scenario.settle_velocity_tol)  # fmt: skip
 
 
 def tracking_cost(scenario: Scenario, trajectory: Trajectory) -> float:

@@ -40,7 +40,7 @@ import pinocchio as pin
 
 from dpct.errors import InvalidInput
 from dpct.integrators import BPC, RK4, RightHandSide, bpc, bpc_coefficients, rk4
-from dpct.plan import Plan
+from dpct.plan import Plan, first_settled
 from dpct.scenario import INTEGRATORS, SimulationSettings
 
 #: Threads of the batched Pinocchio calls. One: the real-time targets are per core, and a
@@ -879,7 +879,7 @@ def _result(plan, loop, settings, saturate, payload, t, x, evaluations, rounds, 
     within = t <= plan.tf + 1e-9
     settling = None
     if scenario.objective == "tracking":
-        settling = _settling_time(
+        settling = first_settled(
             t[within],
             error[within],
             velocity_error[within],
@@ -915,15 +915,6 @@ def _result(plan, loop, settings, saturate, payload, t, x, evaluations, rounds, 
         total_time=time.perf_counter() - start,
         real_time_factor=float(t[-1] - t[0]) / wall_time,
     )
-
-
-def _settling_time(t, position, velocity, position_tol, velocity_tol) -> float | None:
-    """First sample time after which both errors stay within tolerance (DESIGN §2.6)."""
-    settled = (position <= position_tol) & (velocity <= velocity_tol)
-    if not settled[-1]:
-        return None
-    unsettled = np.flatnonzero(~settled)
-    return float(t[unsettled[-1] + 1]) if unsettled.size else float(t[0])
 
 
 def _hand(model: pin.Model, tip: str, q: np.ndarray, v: np.ndarray):
