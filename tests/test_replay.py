@@ -469,6 +469,23 @@ def browser_views(page: Path, out: Path, states: dict[str, dict]):
         return renders.result(), as_exported.result(), page_requests(netlog)
 
 
+def assert_drawn(s: dict, as_exported, requests: list, name: str) -> None:
+    """The robot, belt and part are drawn, framed, and the exported page stands alone.
+
+    Drawn: the scene is not the empty meshcat scene, and each of the robot, the belt and the
+    part covers pixels of its own. The page as exported draws the scene on its own, and asks
+    the network for nothing.
+    """
+    size = TILE[0] * TILE[1]
+    assert changed(s["t0"], s["empty"]).sum() > 0.08 * size
+    assert changed(s["t0"], s["no_robot"]).sum() > 0.015 * size
+    assert changed(s["t0"], s["no_belt"]).sum() > 0.012 * size
+    assert changed(s["t0"], s["no_part"]).sum() > 250
+    assert_framed(s["no_floor"], s["empty"], name)
+    assert changed(as_exported, s["empty"]).sum() > 0.08 * size
+    assert requests == []
+
+
 def test_browser_draws_and_moves_planar2(pages, plans, tmp_path):
     info, plan = pages["paper_case1"], plans["paper_case1"]
     s, as_exported, requests = browser_views(
@@ -486,20 +503,12 @@ def test_browser_draws_and_moves_planar2(pages, plans, tmp_path):
         },
     )
     size = TILE[0] * TILE[1]
-    # Drawn: the scene is not the empty meshcat scene, and each of the robot, the belt and
-    # the part covers pixels of its own (about 16 %, 4 %, 3.5 % and 800 pixels here).
-    assert changed(s["t0"], s["empty"]).sum() > 0.08 * size
-    assert changed(s["t0"], s["no_robot"]).sum() > 0.015 * size
-    assert changed(s["t0"], s["no_belt"]).sum() > 0.012 * size
-    assert changed(s["t0"], s["no_part"]).sum() > 250
-    assert_framed(s["no_floor"], s["empty"], "planar2")
+    # Drawn: about 16 %, 4 %, 3.5 % and 800 pixels here.
+    assert_drawn(s, as_exported, requests, "planar2")
     # Moving: t0 and tf differ (about 7 % here) far beyond two renders of t0 (0 here).
     noise = changed(s["t0"], s["t0_again"]).sum()
     motion = changed(s["t0"], s["tf"]).sum()
     assert motion > max(0.02 * size, 10 * noise), (motion, noise)
-    # The page as exported draws the scene on its own, and asks the network for nothing.
-    assert changed(as_exported, s["empty"]).sum() > 0.08 * size
-    assert requests == []
 
 
 def test_browser_draws_and_moves_ur5(pages, plans, tmp_path):
@@ -517,12 +526,5 @@ def test_browser_draws_and_moves_ur5(pages, plans, tmp_path):
             "no_floor": {"t": 0.0, "hide": ("floor",)},
         },
     )
-    size = TILE[0] * TILE[1]
-    assert changed(s["t0"], s["empty"]).sum() > 0.08 * size
-    assert changed(s["t0"], s["no_robot"]).sum() > 0.015 * size
-    assert changed(s["t0"], s["no_belt"]).sum() > 0.012 * size
-    assert changed(s["t0"], s["no_part"]).sum() > 250
-    assert_framed(s["no_floor"], s["empty"], "ur5")
-    assert changed(s["t0"], s["tf"]).sum() > 0.02 * size
-    assert changed(as_exported, s["empty"]).sum() > 0.08 * size
-    assert requests == []
+    assert_drawn(s, as_exported, requests, "ur5")
+    assert changed(s["t0"], s["tf"]).sum() > 0.02 * TILE[0] * TILE[1]
