@@ -1,6 +1,6 @@
 """dpct's time-optimal traverse against toppra's TOPPRA (issue 4, deliverable 4).
 
-toppra is a test extra, never a runtime dependency: without it these tests are skipped.
+toppra is a test extra, never a runtime dependency; the test extra installs it.
 
 toppra gets the same joint path (a cubic spline through exact IK samples of dpct's path, s =
 r) and the same limits: torque (``pinocchio.rnea``, no friction), velocity and acceleration,
@@ -29,15 +29,14 @@ import logging
 import numpy as np
 import pinocchio as pin
 import pytest
+import toppra
+import toppra.algorithm as ta
+import toppra.constraint as tc
 
 import dpct
 from dpct.dp import EdgeTable
 
 from conftest import EXAMPLES
-
-toppra = pytest.importorskip("toppra")
-import toppra.algorithm as ta  # noqa: E402
-import toppra.constraint as tc  # noqa: E402
 
 logging.getLogger("toppra").setLevel(logging.WARNING)
 
