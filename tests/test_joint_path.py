@@ -127,3 +127,39 @@ def test_a_seed_a_turn_away_is_brought_within_the_limits(planar2):
     """IK from [0.3, 0.3] lands on q1 = 1.699 - 2π, outside ±π: the same pose a turn back."""
     path = build_joint_path(planar2, PAPER_LINE, np.linspace(0, 1, 11), [0.3, 0.3])
     np.testing.assert_allclose(path.q, two_link_ik(PAPER_LINE.point(path.r)), atol=1e-12)
+
+
+def test_interpolant_is_the_quintic_hermite_of_scipy(paper_path):
+    from scipy.interpolate import BPoly
+
+    peer = BPoly.from_derivatives(
+        paper_path.r, np.stack([paper_path.q, paper_path.dq, paper_path.ddq], axis=1)
+    )
+    r = np.linspace(0.0, 1.0, 997)
+    q, f1, f2 = paper_path.interpolate(r)
+    np.testing.assert_allclose(q, peer(r), atol=1e-13)
+    np.testing.assert_allclose(f1, peer(r, 1), atol=1e-10)
+    np.testing.assert_allclose(f2, peer(r, 2), atol=1e-7)
+
+
+def test_interpolant_matches_the_closed_form_between_samples(paper_path):
+    r = np.linspace(0.0, 1.0, 997)
+    q, f1, f2 = paper_path.interpolate(r)
+    np.testing.assert_allclose(q, two_link_ik(PAPER_LINE.point(r)), atol=1e-12)
+    for k in range(0, len(r), 7):
+        exact1, exact2 = closed_form_derivatives(q[k], PAPER_LINE.delta[:2])
+        np.testing.assert_allclose(f1[k], exact1, atol=1e-9)
+        np.testing.assert_allclose(f2[k], exact2, atol=1e-6)  # FD noise of f'' / spacing
+    assert paper_path.interpolation_error.max() < 1e-12
+
+
+def test_at_uses_exact_ik_where_the_interpolant_is_too_coarse(planar2):
+    # Five samples on a line that sweeps the elbow: the interpolant misses by far more than
+    # the tolerance, so at() falls back to exact IK and matches the closed form anyway.
+    line = Line([1.9, 0.0, 0.0], [0.3, 0.0, 0.0], np.eye(3))
+    path = build_joint_path(planar2, line, np.linspace(0, 1, 5), [-0.3, 0.6])
+    assert path.interpolation_error.max() > 1e-6
+    r = np.linspace(0.0, 1.0, 41)
+    q, _, _ = path.at(r)
+    np.testing.assert_allclose(q, two_link_ik(line.point(r)), atol=1e-12)
+    assert np.abs(path.interpolate(r)[0] - q).max() > 1e-6

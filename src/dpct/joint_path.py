@@ -13,6 +13,12 @@ f'' error is 9e-8 at 5 mm (truncation, falling as h^4), 1.8e-10 at 1 mm, 6e-10 a
 2e-8 at 0.1 mm (round-off, rising as 1/h^2): the default fd_step = 1 mm sits at the minimum,
 where f' is good to 7e-11 and f'' to 2e-10 (``tests/test_joint_path.py`` asserts both). At an
 end of the line whose extension leaves the workspace, a one-sided five-point stencil is used.
+
+Between its samples the path is the quintic Hermite interpolant of f, f' and f'' (C², no IK at
+run time). :meth:`JointPath.at` uses it where a check against exact IK at every interval's
+middle, where its error peaks, finds it within ``INTERPOLATION_TOLERANCE``, and exact IK
+elsewhere. On the paper's line at N1 = 50 it matches exact IK to 1e-13 rad in q, 1e-10 in f'
+and 4e-8 in f'' (the finite-difference noise of f'' divided by the sample spacing).
 """
 
 from __future__ import annotations
@@ -33,6 +39,22 @@ _SINGULAR_FIX = "move the line away from the singular configuration (e.g. a stre
 _CENTRAL = (-2, -1, 1, 2)
 _FORWARD = (1, 2, 3, 4)
 _BACKWARD = (-1, -2, -3, -4)
+#: Largest error of the interpolant at an interval's middle, against exact IK, for
+#: :meth:`JointPath.at` to use it there [rad]. It keeps the tip within about 1e-9 m of the
+#: line, a thousandth of what verification allows.
+INTERPOLATION_TOLERANCE = 1e-9
+#: Monomial coefficients (rows: s^0..s^5) of the quintic Hermite basis on [0, 1], for the
+#: values, first and second derivatives at s = 0, then at s = 1.
+_HERMITE5 = np.array(
+    [
+        [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
+        [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
+        [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
+        [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+        [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
+        [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
+    ]
+)
 
 
 @functools.cache
@@ -97,6 +119,84 @@ class JointPath:
                 raise ValueError(f"JointPath.{name} has shape {value.shape}, expected {shape}")
             value.setflags(write=False)
             object.__setattr__(self, name, value)
+
+    def _interval(self, r: np.ndarray) -> np.ndarray:
+        """Index i of the interval [r_i, r_i+1] of each r (the end ones beyond the ends)."""
+        return np.clip(np.searchsorted(self.r, r, side="right") - 1, 0, len(self.r) - 2)
+
+    @functools.cached_property
+    def _quintics(self) -> np.ndarray:
+        """One quintic per interval in s = (r - r_i) / width: coefficients (N - 1, 6, n)."""
+        width = np.diff(self.r)[:, None]
+        # built on q - q_i so that no coefficient carries the size of q itself
+        ends = [
+            np.zeros_like(self.q[:-1]),
+            width * self.dq[:-1],
+            width**2 * self.ddq[:-1],
+            np.diff(self.q, axis=0),
+            width * self.dq[1:],
+            width**2 * self.ddq[1:],
+        ]
+        coefficients = np.einsum("bp,bin->ipn", _HERMITE5, np.stack(ends))
+        coefficients[:, 0] += self.q[:-1]
+        return coefficients
+
+    def interpolate(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The quintic Hermite interpolant of the samples' f, f' and f'' (C², no IK).
+
+        Args:
+            r: path parameters, shape (K,); outside [r_0, r_N-1] the end quintics extend.
+
+        Returns:
+            ``(q, dq, ddq)``, each (K, n): f(r), f'(r), f''(r) [rad].
+        """
+        r = np.atleast_1d(np.asarray(r, dtype=float))
+        i = self._interval(r)
+        width = (self.r[i + 1] - self.r[i])[:, None]
+        s = (r[:, None] - self.r[i][:, None]) / width
+        c = self._quintics[i]  # (K, 6, n)
+        f, f1, f2 = c[:, 5], 5 * c[:, 5], 20 * c[:, 5]
+        for p in (4, 3, 2, 1, 0):
+            f = f * s + c[:, p]
+            if p >= 1:
+                f1 = f1 * s + p * c[:, p]
+            if p >= 2:
+                f2 = f2 * s + p * (p - 1) * c[:, p]
+        return f, f1 / width, f2 / width**2
+
+    @functools.cached_property
+    def interpolation_error(self) -> np.ndarray:
+        """Per interval, max |interpolant - exact IK| at its middle, shape (N - 1,) [rad].
+
+        Infinite where IK from the interpolant does not converge.
+        """
+        middle = 0.5 * (self.r[1:] + self.r[:-1])
+        guess = self.interpolate(middle)[0]
+        exact, _, converged = solve_ik_batch(
+            self.robot, self.line.point(middle), self.line.rotation, guess
+        )
+        return np.where(converged, np.abs(exact - guess).max(axis=1), np.inf)
+
+    def at(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """f, f' and f'' at arbitrary path parameters, fast where that is exact enough.
+
+        The interpolant where :attr:`interpolation_error` is within
+        ``INTERPOLATION_TOLERANCE``, exact IK (:meth:`evaluate`) in the other intervals.
+
+        Args:
+            r: path parameters in [r_0, r_N-1], shape (K,).
+
+        Returns:
+            ``(q, dq, ddq)``, each (K, n) [rad].
+        """
+        r = np.atleast_1d(np.asarray(r, dtype=float))
+        q, dq, ddq = self.interpolate(r)
+        coarse = self.interpolation_error[self._interval(r)] > INTERPOLATION_TOLERANCE
+        if coarse.any():
+            unique, inverse = np.unique(r[coarse], return_inverse=True)
+            exact = self.evaluate(unique)
+            q[coarse], dq[coarse], ddq[coarse] = (value[inverse] for value in exact)
+        return q, dq, ddq
 
     def evaluate(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact IK and its derivatives at arbitrary path parameters.

@@ -8,9 +8,9 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from dpct import __version__
+from dpct.batched_dynamics import BatchedDynamics
 from dpct.grid import Grid
 from dpct.joint_path import JointPath
 from dpct.path_dynamics import PathDynamics
@@ -119,8 +119,8 @@ class Plan:
     def sample(self, rate: float | None = None) -> Trajectory:
         """Sample the plan densely on [0, tf].
 
-        q is exact IK at the sampled r(t); q̇ = f' ṙ, q̈ = f' r̈ + f'' ṙ² and
-        τ = RNEA(q, q̇, q̈).
+        q = f(r(t)) from :meth:`JointPath.at` (the interpolant checked against exact IK);
+        q̇ = f' ṙ, q̈ = f' r̈ + f'' ṙ² and τ = RNEA(q, q̇, q̈).
 
         Args:
             rate: samples per second [Hz]; defaults to the scenario's output rate.
@@ -278,23 +278,19 @@ def sample_path(scenario: Scenario, path: JointPath, t: np.ndarray, r, rd, rdd) 
         rd: ṙ at t, shape (K,) [1/s].
         rdd: r̈ at t, shape (K,) [1/s^2].
     """
-    robot = path.robot
-    unique, inverse = np.unique(r, return_inverse=True)
-    q_u, f1_u, f2_u = path.evaluate(unique)
-    q, f1, f2 = q_u[inverse], f1_u[inverse], f2_u[inverse]
+    q, f1, f2 = path.at(r)
     qd = f1 * rd[:, None]
     qdd = f1 * rdd[:, None] + f2 * (rd**2)[:, None]
     tau = np.empty_like(q)
-    hand = np.empty((len(t), 3))
-    hand_velocity = np.empty((len(t), 3))
-    model, data = robot.model, robot.data
-    for k in range(len(t)):
-        tau[k] = pin.rnea(model, data, q[k], qd[k], qdd[k])
-        jacobian = robot.tip_jacobian(q[k])
-        hand[k] = data.oMf[robot.tip_id].translation
-        hand_velocity[k] = jacobian[:3] @ qd[k]
+    BatchedDynamics(path.robot.model).inverse(q, qd, qdd, tau)
+    # q is f(r) to INTERPOLATION_TOLERANCE, so the tip is on the line to ~1e-9 m (verify
+    # checks it by forward kinematics)
+    hand = path.line.point(r)
+    hand_velocity = path.line.delta * rd[:, None]
     part = scenario.part_position(t) if scenario.objective == "tracking" else None
-    return Trajectory(t, r, rd, rdd, q, qd, qdd, tau, hand, hand_velocity, part, robot.joint_names)
+    return Trajectory(
+        t, r, rd, rdd, q, qd, qdd, tau, hand, hand_velocity, part, path.robot.joint_names
+    )
 
 
 def tracking_errors(scenario: Scenario, trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ machine, and costs several times more when the cores are shared, so the default 
 
 The reference q_d = f(r), q̇_d = f′ṙ, q̈_d = f′r̈ + f″ṙ² uses the plan's exact r(t)
 (:meth:`~dpct.plan.Plan.path_state`) and the quintic Hermite interpolant of the plan's own IK
-samples (f, f′, f″ at the columns and segment middles). It matches exact IK to about 1e-13 rad
+samples (:meth:`~dpct.joint_path.JointPath.interpolate`). It matches exact IK to about 1e-13 rad
 in q, 1e-10 in f′ and 3e-8 in f″ (the finite-difference noise of f″ itself), costs no IK at
 run time and is defined at any time, so fixed-step and adaptive integrators see the same
 right-hand side. Before the plan's dwell ends the reference is rest at q(0); after tf it is
@@ -38,14 +38,12 @@ import numba
 import numpy as np
 import pinocchio as pin
 
+from dpct.batched_dynamics import THREADS, BatchedDynamics
 from dpct.errors import InvalidInput
 from dpct.integrators import BPC, RK4, RightHandSide, bpc, bpc_coefficients, rk4
 from dpct.plan import Plan, first_settled
 from dpct.scenario import INTEGRATORS, SimulationSettings
 
-#: Threads of the batched Pinocchio calls. One: the real-time targets are per core, and a
-#: second thread only pays off from about 4 UR5 states per batch up, on idle cores.
-THREADS = 1
 #: The stability check asks the method to be stable at MARGIN times h·λ for every eigenvalue
 #: λ of the linearised closed loop, to cover what the linearisation leaves out (Coriolis
 #: terms, the configuration changing along the path).
@@ -55,31 +53,6 @@ DIVERGED_SPEED = 1e6
 
 
 # ------------------------------------------------------------------------------------ dynamics
-
-
-class BatchedDynamics:
-    """Batched inverse (RNEA) and forward (ABA) dynamics of one Pinocchio model.
-
-    Batches are (B, n) arrays; Pinocchio sees their transposes, the (n, B) column-major
-    matrices it expects, without a copy.
-
-    Attributes:
-        model: the Pinocchio model.
-        threads: threads of each batched call.
-    """
-
-    def __init__(self, model: pin.Model, threads: int = THREADS) -> None:
-        self.model = model
-        self.threads = threads
-        self._pool = pin.ModelPool(model, threads)
-
-    def inverse(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:
-        """Write RNEA(q, v, a) into ``out``; all (B, n) [rad, rad/s, rad/s^2 → N m]."""
-        pin.rneaInParallel(self.threads, self._pool, q.T, v.T, a.T, out.T)
-
-    def forward(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
-        """Write ABA(q, v, τ) into ``out``; all (B, n) [rad, rad/s, N m → rad/s^2]."""
-        pin.abaInParallel(self.threads, self._pool, q.T, v.T, tau.T, out.T)
 
 
 def with_payload(model: pin.Model, frame: str, mass: float) -> pin.Model:
@@ -135,20 +108,6 @@ def open_loop(model: pin.Model, torque: np.ndarray, threads: int = THREADS) -> R
 # ------------------------------------------------------------------------------------ reference
 
 
-#: Monomial coefficients (rows: s^0..s^5) of the quintic Hermite basis on [0, 1], for the
-#: values, first and second derivatives at s = 0, then at s = 1.
-_HERMITE5 = np.array(
-    [
-        [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
-        [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
-        [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
-        [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
-        [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
-        [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
-    ]
-)
-
-
 class Reference:
     """The plan's joint reference q_d, q̇_d, q̈_d at any time (see the module docstring).
 
@@ -163,41 +122,10 @@ class Reference:
     def __init__(self, plan: Plan, hold: bool = False) -> None:
         self.plan = plan
         self.hold = bool(hold)
-        path = plan.path
-        r = path.r
-        width = np.diff(r)[:, None]
-        # one quintic per interval in s = (r - r_i) / width: coefficients (N - 1, 6, n),
-        # built on q - q_i so that no coefficient carries the size of q itself
-        ends = [
-            np.zeros_like(path.q[:-1]),
-            width * path.dq[:-1],
-            width**2 * path.ddq[:-1],
-            np.diff(path.q, axis=0),
-            width * path.dq[1:],
-            width**2 * path.ddq[1:],
-        ]
-        self._coefficients = np.einsum("bp,bin->ipn", _HERMITE5, np.stack(ends))
-        self._coefficients[:, 0] += path.q[:-1]
-        self._r = r
-        self._width = width[:, 0]
 
     def path(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """f(r), f′(r), f″(r) at path parameters r (K,), each (K, n) [rad]."""
-        r = np.atleast_1d(np.asarray(r, dtype=float))
-        i = np.clip(np.searchsorted(self._r, r, side="right") - 1, 0, len(self._width) - 1)
-        d = self._width[i][:, None]
-        s = ((r - self._r[i]) / self._width[i])[:, None]
-        c = self._coefficients[i]  # (K, 6, n)
-        f = c[:, 5]
-        f1 = 5 * c[:, 5]
-        f2 = 20 * c[:, 5]
-        for p in (4, 3, 2, 1, 0):
-            f = f * s + c[:, p]
-            if p >= 1:
-                f1 = f1 * s + p * c[:, p]
-            if p >= 2:
-                f2 = f2 * s + p * (p - 1) * c[:, p]
-        return f, f1 / d, f2 / d**2
+        return self.plan.path.interpolate(r)
 
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The reference at times t from t0, shape (K,) [s].
