@@ -39,6 +39,8 @@ from dpct.replay import ReplayInfo, replay
 from dpct.robot import Robot
 from dpct.scenario import Scenario, SimulationSettings
 from dpct.simulation import Simulation, simulate
+from dpct.sweep import SweepResult, sweep
+from dpct.sweep_spec import SweepSpec
 from dpct.trajectory import Trajectory
 from dpct.verify import Check, VerificationReport, verify
 
@@ -65,6 +67,8 @@ __all__ = [
     "Simulation",
     "SimulationSettings",
     "SingularLine",
+    "SweepResult",
+    "SweepSpec",
     "TaskMismatch",
     "Trajectory",
     "Unreachable",
@@ -78,5 +82,6 @@ __all__ = [
     "plan",
     "replay",
     "simulate",
+    "sweep",
     "verify",
 ]

@@ -1,0 +1,496 @@
+"""The sweep file: a base scenario and the axes to vary over it (``dpct sweep``).
+
+A sweep is the full cartesian product of its axes. Each point is the base scenario with the
+axes' values applied by :meth:`SweepSpec.scenario`. The file is TOML::
+
+    base = "paper_case2.toml"            # the base scenario, relative to this file
+
+    [axes]                               # in this order; the first axis varies slowest
+    belt_speed = {start = 0.05, stop = 0.3, num = 6}     # [m/s]
+    part_offset = {start = 0.05, stop = 0.3, step = 0.05} # [m]
+    torque_scale = [0.8, 1.0]            # a list of values
+
+Every value is validated when the spec is made; a bad one raises
+:class:`~dpct.errors.InvalidScenario` naming its key, e.g. ``axes.belt_speed.num``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import pickle
+import tomllib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dpct import __version__
+from dpct.errors import InvalidScenario
+from dpct.scenario import MAX_GRID, Scenario
+
+#: Largest number of points in one sweep.
+MAX_POINTS = 100_000
+#: Limit kinds that an axis can scale or set per joint.
+LIMIT_KINDS = ("torque", "velocity", "acceleration", "jerk")
+#: Every axis, with its unit and what it changes in the base scenario.
+AXES = {
+    "belt_speed": ("m/s", "belt speed |v_b|, along the line's direction"),
+    "part_offset": ("m", "distance of the part upstream of hand.start at t0"),
+    **{
+        f"line_{c}": ("m", f"translation of the line (hand and part) along world {c}")
+        for c in "xyz"
+    },
+    **{f"base_{c}": ("m", f"translation of the robot base along world {c}") for c in "xyz"},
+    **{f"{k}_scale": ("", f"factor on every joint's {k} limits") for k in LIMIT_KINDS},
+    **{k: ("per joint", f"symmetric {k} limits, one list per point") for k in LIMIT_KINDS},
+    "n1": ("", "grid columns"),
+    "n2": ("", "grid rows"),
+}
+_RANGE_KEYS = {"start", "stop", "num", "step"}
+
+
+@dataclass(frozen=True, eq=False)
+class Axis:
+    """One axis of a sweep: a name of :data:`AXES` and its values, in order.
+
+    Attributes:
+        name: the axis, e.g. ``"belt_speed"``.
+        values: its values: floats, ints for ``n1`` and ``n2``, or tuples of n floats for the
+            per-joint limit axes (``torque``, ``velocity``, ...).
+    """
+
+    name: str
+    values: tuple
+
+    @property
+    def unit(self) -> str:
+        """The unit of the values, e.g. ``"m/s"`` ("" when dimensionless)."""
+        return _LIMIT_UNITS[self.name] if self.is_vector else AXES[self.name][0]
+
+    @property
+    def label(self) -> str:
+        """The axis name with its unit, for plots, e.g. ``"belt_speed [m/s]"``."""
+        return f"{self.name} [{self.unit}]" if self.unit else self.name
+
+    @property
+    def is_vector(self) -> bool:
+        """Whether each value is a per-joint list."""
+        return self.name in LIMIT_KINDS
+
+    def format(self, value) -> str:
+        """A short text for one value, e.g. ``"0.15"`` or ``"[0.2, 0.21]"``."""
+        if self.is_vector:
+            return "[" + ", ".join(f"{v:g}" for v in value) + "]"
+        return f"{value:g}"
+
+
+_LIMIT_UNITS = {"torque": "N m", "velocity": "rad/s", "acceleration": "rad/s^2", "jerk": "rad/s^3"}
+
+
+@dataclass(frozen=True, eq=False)
+class SweepSpec:
+    """A design sweep: a base scenario and the axes whose cartesian product is planned.
+
+    Point ``i`` is the ``i``-th element of the product in row-major order (the first axis
+    varies slowest), so a point's index is stable as long as the axes do not change.
+
+    How the axes change the base scenario (:meth:`scenario`), with u the unit vector of the
+    line, from hand.start to hand.end:
+
+    - ``belt_speed`` v [m/s]: the belt velocity becomes v u.
+    - ``part_offset`` d [m]: the part starts d upstream of the hand, part_start =
+      hand.start − d u (after any translation). The base paper case has d = 0.1 m. A negative
+      d puts the part already on the line, ahead of the hand; d must exceed −L.
+    - ``line_x``, ``line_y``, ``line_z`` [m]: the line is translated in the world: hand.start,
+      hand.end and part_start move together. The arm stays where it is.
+    - ``base_x``, ``base_y``, ``base_z`` [m]: the robot base is translated. Gravity is
+      uniform, so this equals translating the line by the opposite vector, which is how it is
+      done; both kinds may be given and add up (line − base).
+    - ``torque_scale``, ``velocity_scale``, ... (> 0): every joint's bounds of that kind,
+      after any per-joint axis, are multiplied by the factor (a disabled bound stays so).
+    - ``torque``, ``velocity``, ``acceleration``, ``jerk``: per-joint symmetric limits, one
+      list of n values per point, as in the scenario's [limits] (inf disables one).
+    - ``n1``, ``n2``: the grid.
+
+    Attributes:
+        base: the base scenario.
+        axes: the axes, in order; a mapping of name -> values is accepted and converted.
+        source: where the sweep came from, used in messages.
+    """
+
+    base: Scenario
+    axes: tuple[Axis, ...]
+    source: str = "<python>"
+
+    def __post_init__(self) -> None:
+        axes = self.axes
+        if isinstance(axes, Mapping):
+            axes = tuple(
+                Axis(name, _values(name, value, self.base, self.source))
+                for name, value in axes.items()
+            )
+        axes = tuple(axes)
+        object.__setattr__(self, "axes", axes)
+        if not axes:
+            self._fail("axes", "the sweep has no axes", "give at least one axis under [axes]")
+        names = [axis.name for axis in axes]
+        for axis in axes:
+            if not isinstance(axis, Axis):
+                self._fail(
+                    "axes", f"must be Axis objects, got {axis!r}", "use dpct.sweep_spec.Axis"
+                )
+            if names.count(axis.name) > 1:
+                self._fail(f"axes.{axis.name}", "the axis is given twice", "give it once")
+            values = _values(axis.name, list(axis.values), self.base, self.source)
+            object.__setattr__(axis, "values", values)
+        if self.size > MAX_POINTS:
+            shape = " x ".join(str(s) for s in self.shape)
+            self._fail(
+                "axes",
+                f"the sweep has {self.size} points ({shape}), more than {MAX_POINTS}",
+                "use fewer values per axis, or split the sweep into several files",
+            )
+        if self.base.objective != "tracking":
+            for name in ("belt_speed", "part_offset"):
+                if name in names:
+                    self._fail(
+                        f"axes.{name}",
+                        f"the base scenario's objective is {self.base.objective!r}, which has "
+                        "no belt",
+                        "use a tracking base scenario, or remove the axis",
+                    )
+
+    def _fail(self, key: str, what: str, fix: str):
+        raise InvalidScenario(key, what, fix, self.source)
+
+    # ---------------------------------------------------------------- the points
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The axis names, in order."""
+        return tuple(axis.name for axis in self.axes)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The number of values of each axis."""
+        return tuple(len(axis.values) for axis in self.axes)
+
+    @property
+    def size(self) -> int:
+        """The number of points, the product of :attr:`shape`."""
+        return math.prod(self.shape)
+
+    def axis(self, name: str) -> Axis:
+        """The axis of that name.
+
+        Raises:
+            KeyError: the sweep has no such axis.
+        """
+        for axis in self.axes:
+            if axis.name == name:
+                return axis
+        raise KeyError(name)
+
+    def point(self, index: int) -> dict:
+        """The axis values of point ``index``, as ``{name: value}``."""
+        if not 0 <= index < self.size:
+            raise IndexError(f"point {index} is not in a sweep of {self.size} points")
+        values = {}
+        for axis, position in zip(self.axes, np.unravel_index(index, self.shape), strict=True):
+            values[axis.name] = axis.values[int(position)]
+        return values
+
+    def points(self) -> Iterator[tuple[int, dict]]:
+        """Every ``(index, values)``, in index order."""
+        product = itertools.product(*(axis.values for axis in self.axes))
+        for index, values in enumerate(product):
+            yield index, dict(zip(self.names, values, strict=True))
+
+    def scenario(self, values: Mapping) -> Scenario:
+        """The base scenario with the axis values of one point applied (see the class doc).
+
+        Raises:
+            InvalidScenario: the point's scenario is not valid, e.g. its rate makes too many
+                samples.
+        """
+        base = self.base
+        shift = np.zeros(3)
+        for i, c in enumerate("xyz"):
+            shift[i] = float(values.get(f"line_{c}", 0.0)) - float(values.get(f"base_{c}", 0.0))
+        hand_start, hand_end = base.hand_start + shift, base.hand_end + shift
+        changes = {"hand_start": hand_start, "hand_end": hand_end}
+        direction = base.line.direction
+        if base.part_start is not None:
+            changes["part_start"] = base.part_start + shift
+        if "part_offset" in values:
+            changes["part_start"] = hand_start - float(values["part_offset"]) * direction
+        if "belt_speed" in values:
+            changes["belt_velocity"] = float(values["belt_speed"]) * direction
+        overrides = {}
+        for kind in LIMIT_KINDS:
+            lo, hi = base.robot.limits.bounds(kind)
+            if kind in values:
+                hi = np.asarray(values[kind], float)
+                lo = -hi
+            if f"{kind}_scale" in values:
+                scale = float(values[f"{kind}_scale"])
+                lo, hi = lo * scale, hi * scale
+            if kind in values or f"{kind}_scale" in values:
+                overrides[kind] = (lo, hi)
+        # Always a new Robot: it owns a pinocchio Data, which threads must not share.
+        changes["robot"] = base.robot.with_limits(**overrides)
+        for name in ("n1", "n2"):
+            if name in values:
+                changes[name] = int(values[name])
+        return base.replace(**changes)
+
+    # ---------------------------------------------------------------- identity
+
+    def digests(self) -> dict[str, str]:
+        """Digests of what a point's result depends on: ``{"axes", "base"}``.
+
+        The base digest covers the resolved scenario (every default filled in) and the robot
+        model, not the file paths, so a moved checkout still matches.
+        """
+        axes = [[a.name, [list(v) if a.is_vector else v for v in a.values]] for a in self.axes]
+        base = self.base.to_dict()
+        base["robot"].pop("urdf", None)
+        base["robot"].pop("source", None)
+        base["robot"]["model"] = hashlib.sha256(pickle.dumps(self.base.robot.model)).hexdigest()
+        return {"axes": _digest(axes), "base": _digest(base)}
+
+    # ---------------------------------------------------------------- I/O
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> SweepSpec:
+        """Load and validate a sweep file; its ``base`` path is relative to the file.
+
+        Raises:
+            InvalidScenario: the file is missing, not TOML, or has a bad key or value; or the
+                base scenario is invalid.
+            RobotLoadError, FrameNotFound, UnsupportedRobot, TaskMismatch: from the robot.
+        """
+        path = Path(path)
+        source = str(path)
+        if not path.is_file():
+            raise InvalidScenario(
+                "<file>", "the sweep file does not exist", "check the path", source
+            )
+        try:
+            with path.open("rb") as handle:
+                data = tomllib.load(handle)
+        except tomllib.TOMLDecodeError as e:
+            raise InvalidScenario("<file>", f"not valid TOML: {e}", "fix the syntax", source) from e
+        except (OSError, UnicodeDecodeError) as e:
+            raise InvalidScenario(
+                "<file>", f"cannot read the file: {e}", "check the file", source
+            ) from e
+        return cls.from_dict(data, base=path.parent, source=source)
+
+    @classmethod
+    def from_dict(cls, data: dict, base: str | os.PathLike = ".", source: str = "<dict>"):
+        """Build a sweep from the TOML schema as a dict; see :meth:`from_toml`.
+
+        Args:
+            data: ``{"base": path, "axes": {name: list or range}}``.
+            base: the directory the base scenario's path is relative to.
+            source: where the data came from, for messages.
+        """
+        for key in data:
+            if key not in ("base", "axes"):
+                raise InvalidScenario(
+                    key, "unknown key", "a sweep file takes base and [axes]", source
+                )
+        scenario = data.get("base")
+        if not isinstance(scenario, str):
+            what = "missing" if scenario is None else f"must be a path, got {scenario!r}"
+            raise InvalidScenario(
+                "base",
+                what,
+                "give the base scenario, e.g. base = "
+                '"paper_case2.toml" (relative to the sweep file)',
+                source,
+            )
+        axes = data.get("axes")
+        if not isinstance(axes, dict):
+            what = "the [axes] section is missing" if axes is None else "must be a table"
+            raise InvalidScenario(
+                "axes", what, "add an [axes] section with at least one axis", source
+            )
+        for name in axes:
+            if name not in AXES:
+                raise InvalidScenario(
+                    f"axes.{name}", "unknown axis", f"use one of {', '.join(AXES)}", source
+                )
+        base_path = Path(base) / Path(scenario).expanduser()
+        if not base_path.is_file():
+            raise InvalidScenario(
+                "base",
+                f"the base scenario {str(base_path)!r} does not exist",
+                "check the path (it is relative to the sweep file)",
+                source,
+            )
+        return cls(Scenario.from_toml(base_path), axes, source)  # type: ignore[arg-type]
+
+
+# -------------------------------------------------------------------- helpers
+
+
+def _digest(value) -> str:
+    text = json.dumps([__version__, value], sort_keys=True, allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+
+
+def _values(name: str, value, base: Scenario, source: str) -> tuple:
+    """Validate the values of one axis, a list or a range table; return them as a tuple."""
+    key = f"axes.{name}"
+
+    def fail(what: str, fix: str = "fix it"):
+        raise InvalidScenario(key, what, fix, source)
+
+    if name not in AXES:
+        fail("unknown axis", f"use one of {', '.join(AXES)}")
+    if isinstance(value, dict):
+        if name in LIMIT_KINDS:
+            fail(
+                "a per-joint limit axis takes a list of per-joint lists, not a range",
+                f"e.g. {name} = [[0.2, 0.21], [0.3, 0.3]], or use {name}_scale for a range",
+            )
+        values = _range(key, value, source)
+    elif isinstance(value, list | tuple | np.ndarray):
+        values = list(value)
+    else:
+        fail(
+            f"must be a list of values or a range {{start, stop, num}} or {{start, stop, "
+            f"step}}, got {_short(value)}"
+        )
+    if not values:
+        fail("the axis has no values", "give at least one value")
+    if len(values) > MAX_POINTS:
+        fail(f"the axis has {len(values)} values, more than {MAX_POINTS}", "use fewer")
+    if name in LIMIT_KINDS:
+        n = base.robot.n
+        out = []
+        for item in values:
+            if not (
+                isinstance(item, list | tuple | np.ndarray)
+                and len(item) == n
+                and all(_is_number(v) for v in item)
+            ):
+                fail(
+                    f"each value must be a list of {n} numbers (one per joint), got {_short(item)}",
+                    "fix its shape",
+                )
+            vector = tuple(float(v) for v in item)
+            if any(math.isnan(v) or v <= 0 for v in vector):
+                fail(f"limits must be > 0 (inf disables one), got {_short(item)}")
+            out.append(vector)
+        values = out
+    else:
+        for item in values:
+            if not _is_number(item):
+                fail(f"values must be numbers, got {_short(item)}")
+        if name in ("n1", "n2"):
+            for item in values:
+                if not (float(item).is_integer() and 2 <= item <= MAX_GRID):
+                    fail(f"grid sizes must be integers in [2, {MAX_GRID}], got {_short(item)}")
+            values = [int(v) for v in values]
+        else:
+            values = [float(v) for v in values]
+            if not all(math.isfinite(v) for v in values):
+                fail("values must be finite")
+            positive = name == "belt_speed" or name.endswith("_scale")
+            if positive and any(v <= 0 for v in values):
+                fail(f"values must be > 0, got {min(values):g}")
+            if name == "part_offset" and base.part_start is not None:
+                length = base.line.length
+                if min(values) <= -length:
+                    fail(
+                        f"an offset of {min(values):g} m puts the part at or past the end of "
+                        f"the {length:g} m line",
+                        f"give offsets above {-length:g} m",
+                    )
+    if len(set(values)) != len(values):
+        fail("the axis repeats a value", "give each value once")
+    return tuple(values)
+
+
+def _range(key: str, table: dict, source: str) -> list:
+    """The values of a range table {start, stop, num} or {start, stop, step}, stop included."""
+
+    def fail(what: str, fix: str = "fix it"):
+        raise InvalidScenario(key, what, fix, source)
+
+    for name in table:
+        if name not in _RANGE_KEYS:
+            raise InvalidScenario(
+                f"{key}.{name}",
+                "unknown key",
+                "a range takes start, stop and one of num, step",
+                source,
+            )
+    for name in ("start", "stop"):
+        if name not in table:
+            raise InvalidScenario(
+                f"{key}.{name}", "missing", "a range needs start and stop", source
+            )
+        value = table[name]
+        if not _is_number(value) or not math.isfinite(value):
+            raise InvalidScenario(
+                f"{key}.{name}", f"must be a finite number, got {_short(value)}", "fix it", source
+            )
+    if ("num" in table) == ("step" in table):
+        fail("a range needs exactly one of num and step", "e.g. {start = 0.1, stop = 0.3, num = 5}")
+    start, stop = float(table["start"]), float(table["stop"])
+    if "num" in table:
+        num = table["num"]
+        if not (isinstance(num, int) and not isinstance(num, bool) and 1 <= num <= MAX_POINTS):
+            raise InvalidScenario(
+                f"{key}.num",
+                f"must be an integer in [1, {MAX_POINTS}], got {_short(num)}",
+                "fix it",
+                source,
+            )
+        if num == 1 and start != stop:
+            raise InvalidScenario(
+                f"{key}.num", "num = 1 with start != stop", "give num >= 2, or start = stop", source
+            )
+        values = np.linspace(start, stop, num)
+    else:
+        step = table["step"]
+        if not _is_number(step) or not math.isfinite(step) or step <= 0:
+            raise InvalidScenario(
+                f"{key}.step", f"must be a finite number > 0, got {_short(step)}", "fix it", source
+            )
+        count = (stop - start) / step
+        if count < 0:
+            fail(f"stop = {stop:g} is below start = {start:g}", "swap them")
+        if count + 1 > MAX_POINTS:
+            raise InvalidScenario(
+                f"{key}.step",
+                f"the range has more than {MAX_POINTS} values",
+                "use a larger step",
+                source,
+            )
+        values = start + float(step) * np.arange(math.floor(count + 1e-9) + 1)
+    integral = all(
+        _is_number(table[k]) and float(table[k]).is_integer()
+        for k in ("start", "stop", "step")
+        if k in table
+    )
+    # 12 significant digits: 0.15, not the 0.15000000000000002 of float steps.
+    return [round(v) if integral and "step" in table else float(f"{v:.12g}") for v in values]
