@@ -3,7 +3,9 @@
 Every error prints one line, ``dpct: error: <what> (<where>); <how to fix>``, and exits with
 2 (invalid input), 3 (infeasible problem) or 1 (a bug). ``--debug`` adds the traceback.
 A failed run writes no output file: outputs are written to temporary files first and moved
-into place only when all of them are complete.
+into place only when all of them are complete. ``dpct sweep`` is the exception by design: its
+table grows row by row so that an interrupted sweep resumes, and it exits 0 when every point
+was planned, whatever their status (infeasible points are results).
 """
 
 from __future__ import annotations
@@ -178,6 +180,49 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from dpct.sweep import sweep
+    from dpct.sweep_spec import SweepSpec
+
+    spec = SweepSpec.from_toml(args.sweep)
+    x = y = None
+    if args.plots:
+        from dpct.plots import sweep_axes
+
+        try:
+            x, y = sweep_axes(spec, args.x, args.y)
+        except ValueError as e:
+            raise InvalidInput(str(e), f"--x/--y for {args.sweep}", "name axes of the sweep") from e
+    elif args.x or args.y:
+        raise InvalidInput("--x and --y choose the axes of the maps", "--x/--y", "add --plots")
+    out = Path(args.out)
+    try:
+        result = sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
+                       simulate=args.simulate)  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"dpct: error: interrupted ({out / 'results.csv'} keeps the points done); rerun "
+              "the same command to resume", file=sys.stderr)  # fmt: skip
+        return 130
+    print(result.summary())
+    files = [out / "results.csv", out / "sweep.json"]
+    if args.plots:
+        from dpct import plots
+
+        maps = {out / f"map_{name}.png": partial(plots.render_sweep, name, result, x=x, y=y)
+                for name in plots.SWEEP_MAPS}  # fmt: skip
+        _write_all(maps)
+        files += list(maps)
+    print("wrote           " + ", ".join(str(path) for path in files))
+    errors = result.counts().get("error", 0)
+    if errors:
+        raise DpctError(
+            f"{errors} of {spec.size} points failed with an internal error",
+            f"status 'error' in {out / 'results.csv'}",
+            "this is a bug: report it with the error column; a rerun retries these points",
+        )
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dpct",
@@ -205,6 +250,35 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_argument("--json", metavar="F", help="write the plan's JSON plus 'simulation' to F")
     sub.add_argument("--html", metavar="F", help="write the replay of the simulated motion to F")
     sub.set_defaults(run=_cmd_simulate)
+
+    sub = commands.add_parser("sweep", help="plan every point of a design sweep into a table")
+    sub.add_argument("sweep", help="sweep file (TOML): a base scenario and the axes to vary")
+    sub.add_argument(
+        "--out",
+        metavar="DIR",
+        required=True,
+        help="results directory: results.csv, sweep.json, maps; a rerun resumes",
+    )
+    sub.add_argument(
+        "--workers",
+        metavar="N",
+        type=int,
+        help="local worker processes (default: all cores; 1: in this process)",
+    )
+    sub.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on the Dask cluster of this scheduler, e.g. tcp://host:8786",
+    )
+    sub.add_argument("--simulate", action="store_true", help="also simulate every plan")
+    sub.add_argument(
+        "--plots",
+        action="store_true",
+        help="draw heat maps of settling time, cost and feasibility into DIR",
+    )
+    sub.add_argument("--x", metavar="AXIS", help="the maps' x axis (default: the first axis)")
+    sub.add_argument("--y", metavar="AXIS", help="the maps' y axis (default: the second)")
+    sub.set_defaults(run=_cmd_sweep)
 
     sub = commands.add_parser("demo", help="plan the paper's two cases on the shipped arm")
     sub.add_argument("--out", default="dpct-demo", help="output directory (default: %(default)s)")

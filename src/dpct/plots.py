@@ -335,3 +335,205 @@ def save_comparison(plans: dict, directory: str | os.PathLike, prefix: str = "")
     for quantity, path in zip(COMPARISONS, paths, strict=True):
         render(f"compare_{quantity}", plans, path)
     return paths
+
+
+# -------------------------------------------------------------------- design sweeps
+
+#: The heat maps of a sweep, by file stem ``map_<name>``.
+SWEEP_MAPS = ("settling_time", "cost", "feasibility")
+#: What each letter on a sweep map means.
+SWEEP_LETTERS = {
+    "T": "torque limit",
+    "V": "velocity limit",
+    "A": "acceleration limit",
+    "J": "jerk limit",
+    "W": "window too short",
+    "P": "position limit on the line",
+    "R": "line out of reach",
+    "S": "singular line",
+    "K": "IK failure",
+    "?": "infeasible (other)",
+    "I": "invalid point",
+    "E": "internal error",
+    "–": "planned, never settles",
+}
+#: The feasibility map's colour of each letter ("" is a planned point).
+_SWEEP_COLOURS = {
+    "": "#74c476",
+    "–": "#c7e9c0",
+    "W": "#fd9f4d",
+    "V": "#6baed6",
+    "T": "#9e9ac8",
+    "A": "#f2d35c",
+    "J": "#e7a1cf",
+    "P": "#b08d57",
+    "R": "#737373",
+    "S": "#a3a3a3",
+    "K": "#8c8c8c",
+    "?": "#d0d0d0",
+    "I": "#bdbdbd",
+    "E": "#e41a1c",
+}
+_SWEEP_LABELS = {"settling_time": "settling time [s]", "cost": "cost J (eq. 23)"}
+
+
+def _sweep_letters(row: dict) -> str:
+    """The map letters of a point: what blocks it, or its status."""
+    from dpct.sweep import BLOCKING_LETTERS, blocking_kinds
+
+    if row["status"] == "ok":
+        return "–" if row.get("settling_time") is None else ""
+    if row["status"] == "invalid":
+        return "I"
+    if row["status"] == "error":
+        return "E"
+    return "".join(BLOCKING_LETTERS.get(k, "?") for k in blocking_kinds(row["blocking"])) or "?"
+
+
+def sweep_axes(spec, x: str | None = None, y: str | None = None) -> tuple[str, str | None]:
+    """The axes a map of a sweep (a :class:`~dpct.sweep_spec.SweepSpec`) is drawn over.
+
+    They are those given, else the first two axes that vary; y is None for a single axis.
+
+    Raises:
+        ValueError: an axis is not in the sweep, or x equals y.
+    """
+    for name in (x, y):
+        if name is not None and name not in spec.names:
+            raise ValueError(f"the sweep has no axis {name!r}; its axes: {', '.join(spec.names)}")
+    if x is not None and x == y:
+        raise ValueError(f"the map needs two different axes, got {x!r} twice")
+    varying = [a.name for a in spec.axes if len(a.values) > 1] or list(spec.names)
+    free = [n for n in varying + list(spec.names) if n not in (x, y)]
+    if x is None:
+        x = free.pop(0)
+    if y is None and len(spec.names) > 1:
+        y = next((n for n in free if n != x), None)
+    return x, y
+
+
+def sweep_map(result, quantity: str = "settling_time", x=None, y=None, at=None):
+    """A heat map of a sweep over two of its axes.
+
+    Failed points are grey, marked with letters for what blocks them
+    (:data:`SWEEP_LETTERS`): a kind of limit, a window too short, an IK failure.
+
+    Args:
+        result: a :class:`~dpct.sweep.SweepResult`.
+        quantity: ``"settling_time"``, ``"cost"`` (colour scales), or ``"feasibility"``
+            (one colour per status or blocking limit).
+        x: the axis along the map's x; default: the first axis that varies.
+        y: the axis along its y; default: the next axis that varies.
+        at: values of the other axes, ``{name: value}``; default: each one's first value.
+    """
+    from matplotlib.patches import Patch
+
+    if quantity not in SWEEP_MAPS:
+        raise ValueError(f"unknown sweep map {quantity!r}; expected one of {SWEEP_MAPS}")
+    plt = _pyplot()
+    spec = result.spec
+    x, y = sweep_axes(spec, x, y)
+    x_axis = spec.axis(x)
+    y_axis = spec.axis(y) if y is not None else None
+    fixed = {a.name: a.values[0] for a in spec.axes if a.name not in (x, y)} | dict(at or {})
+    nx, ny = len(x_axis.values), len(y_axis.values) if y_axis else 1
+    cells: dict[tuple[int, int], dict] = {}
+    for row in result.rows:
+        if all(row[name] == value for name, value in fixed.items()):
+            i = x_axis.values.index(row[x])
+            j = y_axis.values.index(row[y]) if y_axis else 0
+            cells[(j, i)] = row
+    values = np.full((ny, nx), np.nan)
+    letters = np.full((ny, nx), "", dtype=object)
+    for (j, i), row in cells.items():
+        letters[j, i] = _sweep_letters(row)
+        if quantity != "feasibility" and row["status"] == "ok" and row[quantity] is not None:
+            values[j, i] = row[quantity]
+    width = min(11.0, 3.2 + 0.62 * nx)
+    height = min(9.0, 2.6 + 0.5 * ny) if y_axis else 3.0
+    fig, ax = plt.subplots(figsize=(width, height), layout="constrained")
+    ax.set_facecolor("0.86")  # failed or missing points
+    edges_x, edges_y = np.arange(nx + 1) - 0.5, np.arange(ny + 1) - 0.5
+    shown = set()
+    if quantity == "feasibility":
+        palette = dict(_SWEEP_COLOURS)
+        codes = {key: n for n, key in enumerate(palette)}
+        index = np.full((ny, nx), np.nan)
+        for (j, i), text in np.ndenumerate(letters):
+            if (j, i) in cells:
+                index[j, i] = codes[text[:1]]
+        from matplotlib.colors import ListedColormap
+
+        cmap = ListedColormap(list(palette.values()))
+        ax.pcolormesh(edges_x, edges_y, np.ma.masked_invalid(index), cmap=cmap, vmin=-0.5,
+                      vmax=len(palette) - 0.5, edgecolors="white", linewidth=0.8)  # fmt: skip
+        handles = [Patch(facecolor=palette[""], label="planned")]
+        present = {text[:1] for text in letters.ravel() if text}
+        handles += [Patch(facecolor=palette[c], label=f"{c}  {SWEEP_LETTERS[c]}")
+                    for c in palette if c in present]  # fmt: skip
+    else:
+        mesh = ax.pcolormesh(edges_x, edges_y, np.ma.masked_invalid(values), cmap="viridis",
+                             edgecolors="white", linewidth=0.8)  # fmt: skip
+        fig.colorbar(mesh, ax=ax, label=_SWEEP_LABELS[quantity], shrink=0.9)
+        handles = []
+    if nx * ny <= 400:
+        finite = values[np.isfinite(values)]
+        middle = 0.5 * (finite.min() + finite.max()) if finite.size else 0.0
+        size = 8 if max(nx, ny) <= 12 else 6
+        for (j, i), text in np.ndenumerate(letters):
+            if text:
+                shown.update(text)
+                ax.text(i, j, text, ha="center", va="center", fontsize=size + 1,
+                        fontweight="bold", color="0.15")  # fmt: skip
+            elif np.isfinite(values[j, i]):
+                colour = "black" if values[j, i] > middle else "white"
+                label = (
+                    f"{values[j, i]:.2f}" if quantity == "settling_time" else f"{values[j, i]:.3g}"
+                )
+                ax.text(i, j, label, ha="center", va="center", fontsize=size, color=colour)
+    if quantity != "feasibility":
+        handles = [Patch(facecolor="0.86", label=f"{c}  {SWEEP_LETTERS[c]}")
+                   for c in SWEEP_LETTERS if c in shown]  # fmt: skip
+    step_x = max(1, int(np.ceil(nx / 14)))
+    ax.set_xticks(range(0, nx, step_x), [x_axis.format(v) for v in x_axis.values[::step_x]],
+                  rotation=45 if x_axis.is_vector or nx > 8 else 0)  # fmt: skip
+    ax.set_xlabel(x_axis.label)
+    if y_axis:
+        step_y = max(1, int(np.ceil(ny / 14)))
+        ax.set_yticks(range(0, ny, step_y), [y_axis.format(v) for v in y_axis.values[::step_y]])
+        ax.set_ylabel(y_axis.label)
+    else:
+        ax.set_yticks([])
+    ax.set_xlim(-0.5, nx - 0.5)
+    ax.set_ylim(-0.5, ny - 0.5)
+    others = [f"{n} = {spec.axis(n).format(v)}" for n, v in fixed.items()
+              if len(spec.axis(n).values) > 1]  # fmt: skip
+    what = {
+        "feasibility": "Feasibility",
+        "settling_time": "Settling time",
+        "cost": "Cost J (eq. 23)",
+    }[quantity]
+    title = f"{what} — {Path(spec.source).stem}"
+    ax.set_title(title + (f"\nat {', '.join(others)}" if others else ""), fontsize=11)
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=min(4, len(handles)),
+                   fontsize=8, frameon=False)  # fmt: skip
+    return fig
+
+
+def render_sweep(quantity: str, result, path: str | os.PathLike, x=None, y=None, at=None) -> None:
+    """Draw one sweep map (:func:`sweep_map`) and write it as PNG."""
+    plt = _pyplot()
+    fig = sweep_map(result, quantity, x, y, at)
+    try:
+        fig.savefig(path, dpi=120, format="png")
+    finally:
+        plt.close(fig)
+
+
+def save_sweep_maps(result, directory: str | os.PathLike, x=None, y=None, at=None) -> list[Path]:
+    """Write every sweep map as ``map_<name>.png`` into a directory; return the files."""
+    paths = [Path(directory) / f"map_{name}.png" for name in SWEEP_MAPS]
+    for name, path in zip(SWEEP_MAPS, paths, strict=True):
+        render_sweep(name, result, path, x, y, at)
+    return paths
