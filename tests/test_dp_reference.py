@@ -11,8 +11,10 @@ from dpct.grid import Grid
 from conftest import EXAMPLES
 
 
-def _problem(example: str, n1: int, n2: int, **changes):
-    scenario = dpct.Scenario.from_toml(EXAMPLES / example).replace(n1=n1, n2=n2, **changes)
+def _problem(example: str, n1: int, n2: int, limits=None):
+    scenario = dpct.Scenario.from_toml(EXAMPLES / example).replace(n1=n1, n2=n2)
+    if limits:
+        scenario = scenario.replace(robot=scenario.robot.with_limits(**limits))
     r = np.linspace(0.0, 1.0, 2 * n1 + 1)
     path = dpct.build_joint_path(scenario.robot, scenario.line, r, scenario.q0)
     return scenario, dpct.build_path_dynamics(path)
@@ -23,13 +25,28 @@ CASES = {
     "case 2, 50 x 400": ("paper_case2.toml", 50, 400, {}),
     "case 2, 20 x 60 (infeasible jerk)": ("paper_case2.toml", 20, 60, {}),
     "ur5, 100 x 200": ("ur5_tool_down.toml", 100, 200, {}),
+    # acceleration binds (24), asymmetric torque and velocity bounds: every band of the table
+    "ur5 all limits, 60 x 150": (
+        "ur5_tool_down.toml",
+        60,
+        150,
+        {
+            "torque": (
+                [-40.0, -150.0, -60.0, -20.0, -20.0, -20.0],
+                [60.0, 100.0, 80.0, 28.0, 28.0, 28.0],
+            ),
+            "velocity": ([-1.0, -2.0, -3.0, -3.0, -3.0, -3.0], [2.0, 1.5, 3.0, 3.0, 3.0, 3.0]),
+            "acceleration": ([-1.0, -2.0, -2.0, -4.0, -4.0, -4.0], [2.0, 2.0, 3.0, 4.0, 4.0, 4.0]),
+            "jerk": [20.0] * 6,
+        },
+    ),
 }
 
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_same_edges_path_and_cost(case):
     example, n1, n2, changes = CASES[case]
-    scenario, dynamics = _problem(example, n1, n2, **changes)
+    scenario, dynamics = _problem(example, n1, n2, changes)
     limits = scenario.robot.limits
     speed = scenario.part_speed
     grid = Grid.tracking(n1, n2, 1.2 * speed if n2 >= 400 else 2.0 * speed, speed)

@@ -35,6 +35,7 @@ traverse the edge cost is Δt alone.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numba
@@ -136,20 +137,134 @@ def _segment_extrema(start, middle, end):
 
 
 @numba.njit(cache=True)
+def _keep(low, high, slope, value, lower, upper):
+    """Narrow [low, high] of r̈ to where lower <= slope r̈ + value <= upper."""
+    if slope > 0.0:
+        return max(low, (lower - value) / slope), min(high, (upper - value) / slope)
+    if slope < 0.0:
+        return max(low, (upper - value) / slope), min(high, (lower - value) / slope)
+    return low, high  # the full check decides
+
+
+@numba.njit(cache=True)
+def _quadratic_hull(p, q, r, lower, upper):
+    """Hull [v_low, v_high] of {v >= 0 : lower <= p v² + q v + r <= upper}; empty if low > high.
+
+    With p > 0 the upper bound keeps the interval between two roots and the lower bound
+    removes the one between two others, which leaves at most two pieces; the hull spans them.
+    p < 0 is the mirror image, and p = 0 is left to the full check.
+    """
+    if p < 0.0:
+        p, q, r, lower, upper = -p, -q, -r, -upper, -lower
+    if p == 0.0:
+        return 0.0, np.inf
+    low, high = 0.0, np.inf
+    if np.isfinite(upper):
+        disc = q * q - 4.0 * p * (r - upper)
+        if disc < 0.0:
+            return 1.0, 0.0
+        root = np.sqrt(disc)
+        low, high = max(low, (-q - root) / (2.0 * p)), (-q + root) / (2.0 * p)
+        if low > high:
+            return 1.0, 0.0
+    if np.isfinite(lower):
+        disc = q * q - 4.0 * p * (r - lower)
+        if disc > 0.0:  # below lower strictly between the roots w1 < w2
+            root = np.sqrt(disc)
+            w1, w2 = (-q - root) / (2.0 * p), (-q + root) / (2.0 * p)
+            left = low <= min(high, w1)  # the piece [low, min(high, w1)]
+            right = max(low, w2) <= high  # the piece [max(low, w2), high]
+            if not (left or right):
+                return 1.0, 0.0
+            low = low if left else max(low, w2)
+            high = high if right else min(high, w1)
+    return low, high
+
+
+@numba.njit(cache=True)
+def _band(alpha, beta, x2, dx1, rdd_row, a, b, c, f1, bounds, limited):
+    """End rows [first, stop) outside which an edge out of (α, β) breaks a limit at a point.
+
+    With r̈ the segment's acceleration, x2² at its middle and end is x2_β² + Δx1 r̈ and
+    x2_β² + 2 Δx1 r̈, so the torque (14) at the start, middle and end is affine in r̈, and
+    so is the square of the speed that the velocity limits bound there. The acceleration (24)
+    is a quadratic in the end speed. Each limit at each point keeps one interval of r̈ (for
+    (24), one that holds the feasible set), and r̈ grows with the end row. The rows are widened by
+    one each way against round-off; the full check still runs on every row inside them.
+    """
+    s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
+    sq = x2[beta] * x2[beta]
+    low, high = -np.inf, np.inf
+    for i in range(a.shape[1]):
+        if limited[0, i]:
+            for point, k in ((s, 0.0), (m, 1.0), (e, 2.0)):
+                slope = a[point, i] + k * dx1 * b[point, i]
+                value = b[point, i] * sq + c[point, i]
+                low, high = _keep(low, high, slope, value, bounds[0, i], bounds[1, i])
+        if limited[1, i]:
+            for point, k in ((m, 1.0), (e, 2.0)):
+                # f1 v within the bounds, for the speed v >= 0 there: an interval of v²
+                slope = f1[point, i]
+                if slope == 0.0:
+                    continue
+                v_low, v_high = bounds[2, i] / slope, bounds[3, i] / slope
+                if slope < 0.0:
+                    v_low, v_high = v_high, v_low
+                if v_high < 0.0:
+                    return 0, 0
+                low = max(low, (max(v_low, 0.0) ** 2 - sq) / (k * dx1))
+                high = min(high, (v_high**2 - sq) / (k * dx1))
+        if limited[2, i]:
+            # (24) with Δt = 2 Δx1 / (x2_β + v) is a quadratic in the end speed v
+            scale = 0.5 / dx1
+            v_low, v_high = _quadratic_hull(
+                f1[e, i] * scale,
+                (f1[e, i] - f1[s, i]) * x2[beta] * scale,
+                -f1[s, i] * sq * scale,
+                bounds[4, i],
+                bounds[5, i],
+            )
+            if v_low > v_high:
+                return 0, 0
+            low = max(low, (v_low**2 - sq) / (2.0 * dx1))
+            high = min(high, (v_high**2 - sq) / (2.0 * dx1))
+    size = rdd_row.shape[0]
+    if low > high:
+        return 0, 0
+    first = max(np.searchsorted(rdd_row, low) - 1, 0) if np.isfinite(low) else 0
+    stop = (
+        min(np.searchsorted(rdd_row, high, side="right") + 1, size) if np.isfinite(high) else size
+    )
+    return first, stop
+
+
+@numba.njit(cache=True)
 def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compiled
-    """Static feasibility of every edge (α, β) → (α+1, γ): masks (N1, R, R).
+    """Static feasibility of every edge (α, β) → (α+1, γ): masks (N1, R, R), and spans.
 
     ``a, b, c, f1`` are sampled at r = j / (2 N1); ``bounds`` is (6, n): torque, velocity and
-    acceleration minima and maxima.
+    acceleration minima and maxima. ``spans`` (N1, R, 2) holds, for each node, the rows
+    [first, stop) from its first to its last feasible edge, so that the recursions visit only
+    those. Only the rows that :func:`_band` keeps are checked.
     """
     n1 = (a.shape[0] - 1) // 2
     size, n = x2.shape[0], a.shape[1]
     masks = np.zeros((n1, size, size), dtype=np.bool_)
+    spans = np.zeros((n1, size, 2), dtype=np.int64)
+    limited = np.zeros((3, n), dtype=np.bool_)
+    for kind in range(3):
+        for i in range(n):
+            limited[kind, i] = np.isfinite(bounds[2 * kind, i]) or np.isfinite(
+                bounds[2 * kind + 1, i]
+            )
+    dx1 = 1.0 / n1
     for alpha in range(n1):
         s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
         for beta in range(size):
             sq_start = x2[beta] * x2[beta]
-            for gamma in range(size):
+            first, stop = _band(alpha, beta, x2, dx1, rdd[beta], a, b, c, f1, bounds, limited)
+            lowest, highest = size, -1
+            for gamma in range(first, stop):
                 duration = dt[beta, gamma]
                 if not np.isfinite(duration):
                     continue
@@ -158,7 +273,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
                 acc = rdd[beta, gamma]
                 ok = True
                 for i in range(n):
-                    if np.isfinite(bounds[0, i]) or np.isfinite(bounds[1, i]):
+                    if limited[0, i]:
                         low, high = _segment_extrema(
                             a[s, i] * acc + b[s, i] * sq_start + c[s, i],
                             a[m, i] * acc + b[m, i] * sq_middle + c[m, i],
@@ -167,25 +282,29 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
                         if low < bounds[0, i] or high > bounds[1, i]:
                             ok = False
                             break
-                    if np.isfinite(bounds[2, i]) or np.isfinite(bounds[3, i]):
+                    if limited[1, i]:
                         low, high = _segment_extrema(
                             f1[s, i] * x2[beta], f1[m, i] * np.sqrt(sq_middle), f1[e, i] * x2[gamma]
                         )
                         if low < bounds[2, i] or high > bounds[3, i]:
                             ok = False
                             break
-                    if np.isfinite(bounds[4, i]) or np.isfinite(bounds[5, i]):
+                    if limited[2, i]:
                         accel = (f1[e, i] * x2[gamma] - f1[s, i] * x2[beta]) / duration
                         if accel < bounds[4, i] or accel > bounds[5, i]:
                             ok = False
                             break
-                masks[alpha, beta, gamma] = ok
-    return masks
+                if ok:
+                    masks[alpha, beta, gamma] = True
+                    lowest, highest = min(lowest, gamma), max(highest, gamma)
+            if highest >= 0:
+                spans[alpha, beta, 0], spans[alpha, beta, 1] = lowest, highest + 1
+    return masks, spans
 
 
 @numba.njit(cache=True)
 def _pointer_recursion(
-    masks, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part, weight
+    masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part, weight
 ):  # pragma: no cover - compiled
     """Backward recursion with one label per node (Steps 1–12); the pointer jerk variant.
 
@@ -213,7 +332,7 @@ def _pointer_recursion(
         new_cost[:] = inf
         for beta in range(rows):
             best, best_gamma, best_start = inf, -1, 0.0
-            for gamma in range(size):
+            for gamma in range(spans[alpha, beta, 0], spans[alpha, beta, 1]):
                 if not masks[alpha, beta, gamma] or cost[gamma] == inf:
                     continue
                 duration = dt[beta, gamma]
@@ -261,7 +380,7 @@ def _pointer_recursion(
 
 @numba.njit(cache=True)
 def _exact_recursion(
-    masks, dt, rdd, x1, x2, final_row, f1, jerk_bounds, tracking, part, weight
+    masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, tracking, part, weight
 ):  # pragma: no cover - compiled
     """Backward recursion on states (α, β_prev, β): every pair of segments meets the jerk limit.
 
@@ -283,7 +402,7 @@ def _exact_recursion(
     for alpha in range(n1 - 1, 0, -1):
         new_cost[:, :] = inf
         for beta in range(size):
-            for gamma in range(size):
+            for gamma in range(spans[alpha, beta, 0], spans[alpha, beta, 1]):
                 if not masks[alpha, beta, gamma]:
                     continue
                 duration = dt[beta, gamma]
@@ -317,7 +436,7 @@ def _exact_recursion(
         times[:, :] = new_times
     # Root: from rest, with a virtual previous segment at rest.
     best, first = inf, -1
-    for gamma in range(size):
+    for gamma in range(spans[0, 0, 0], spans[0, 0, 1]):
         if not masks[0, 0, gamma] or cost[0, gamma] == inf:
             continue
         duration = dt[0, gamma]
@@ -361,11 +480,17 @@ class EdgeTable:
             self.dt = np.where(speed_sum > 0, 2.0 * grid.dx1 / speed_sum, np.inf)
         self.rdd = (x2[None, :] ** 2 - x2[:, None] ** 2) / (2.0 * grid.dx1)
         bounds = np.array([b for kind in STATIC_KINDS for b in limits.bounds(kind)])
-        self.masks = _static_masks(
+        self.masks, self.spans = _static_masks(
             np.ascontiguousarray(x2), self.dt, self.rdd,
             np.ascontiguousarray(dynamics.a), np.ascontiguousarray(dynamics.b),
             np.ascontiguousarray(dynamics.c), np.ascontiguousarray(dynamics.path.dq), bounds,
         )  # fmt: skip
+
+    def without_jerk(self) -> EdgeTable:
+        """The same table for the limits without jerk: the static masks do not change."""
+        table = copy.copy(self)
+        table.limits = self.limits.without("jerk")
+        return table
 
     def acceleration(self, alpha: int) -> np.ndarray:
         """Discrete joint accelerations (24) of every edge out of column α, (n, R, R)."""
@@ -397,8 +522,8 @@ class EdgeTable:
             else np.zeros(3)
         )
         jerk_bounds = np.array(self.limits.bounds("jerk"))
-        args = (self.masks, self.dt, self.rdd, grid.x1, grid.x2, grid.final_row, self.f1,
-                jerk_bounds)  # fmt: skip
+        args = (self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, grid.final_row,
+                self.f1, jerk_bounds)  # fmt: skip
         path = np.zeros(grid.n1 + 1, dtype=np.int64)
         if jerk and jerk_method == "exact":
             cost, first, pointers = _exact_recursion(*args, tracking is not None, part, weight)

@@ -253,9 +253,7 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
         durations += [duration] if duration is not None else []
     free = None
     if jerk:  # how fast does a jerk-free plan go? It sets a tighter grid top.
-        free, _ = _fit_window(
-            EdgeTable(dynamics, grid, limits.without("jerk")), tracking, "pointer"
-        )
+        free, _ = _fit_window(table.without_jerk(), tracking, "pointer")
     speed = tracking.speed if tracking else 0.0
     x2_max = grid.x2_max if free is None else max(1.2 * speed, 1.1 * grid.x2[free.rows].max())
     tried = [f"{grid.n1} x {grid.n2} ({', '.join(methods)})"]
