@@ -83,8 +83,8 @@ def verify_every_plan(monkeypatch):
 
     original = dpct.planner.plan
 
-    def checked(scenario):
-        result = original(scenario)
+    def checked(scenario, **options):
+        result = original(scenario, **options)
         report = dpct.verify(result)
         assert report.ok, f"plan fails verify:\n{report}"
         return result

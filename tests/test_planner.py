@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import dpct
-from dpct.errors import Infeasible, InvalidScenario, WindowTooShort
+from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 
 from conftest import EXAMPLES, slider_urdf
 
@@ -164,3 +164,25 @@ def test_exact_timing_is_cheaper_and_never_worse_on_finer_rows():
     assert exact[0].jerk_method == "timed"
     assert exact[0].cost < paper.cost
     assert exact[1].cost <= exact[0].cost + 1e-6
+
+
+def test_replanning_with_a_reused_path_equals_planning_afresh(paper_plans):
+    """Re-planning for a part seen later and faster reuses the IK and gives the same plan."""
+    earlier = paper_plans["case1"]
+    moved = earlier.scenario.replace(part_start=[-0.88, 1.732, 0.0], belt_velocity=[0.21, 0, 0])
+    fresh, reused = dpct.plan(moved), dpct.plan(moved, reuse=earlier)
+    assert reused.path is earlier.path and reused.dynamics is earlier.dynamics
+    np.testing.assert_array_equal(reused.rows, fresh.rows)
+    np.testing.assert_array_equal(reused.node_times, fresh.node_times)
+    assert reused.cost == fresh.cost and reused.settling_time == fresh.settling_time
+    np.testing.assert_array_equal(reused.trajectory.tau, fresh.trajectory.tau)
+    assert "reused the joint path" in " ".join(reused.notes)
+
+
+def test_reusing_a_plan_of_another_line_is_an_error(paper_plans):
+    earlier = paper_plans["case1"]
+    other = earlier.scenario.replace(hand_end=[-0.45, 1.732, 0.0])
+    with pytest.raises(InvalidInput, match="another arm, line, seed q0 or n1"):
+        dpct.plan(other, reuse=earlier)
+    with pytest.raises(InvalidInput, match="another arm, line, seed q0 or n1"):
+        dpct.plan(earlier.scenario.replace(n1=40), reuse=earlier)

@@ -64,15 +64,12 @@ def task_error(
     jac6 = robot.tip_jacobian(q)
     placement = robot.data.oMf[robot.tip_id]
     rows = robot.task_index
-    if rows[-1] < 3:  # position only
+    if robot.task_rows[-1] < 3:  # position only
         return (placement.translation - position)[rows], jac6[rows]
-    error = np.empty(6)
-    error[:3] = placement.translation - position
     relative = placement.rotation @ rotation.T
-    error[3:] = pin.log3(relative)
-    jac = jac6.copy()
-    jac[3:] = pin.Jlog3(relative).T @ jac6[3:]
-    return error[rows], jac[rows]
+    error = np.concatenate((placement.translation - position, pin.log3(relative)))
+    jac6[3:] = pin.Jlog3(relative).T @ jac6[3:]
+    return error[rows], jac6[rows]
 
 
 def solve_ik(

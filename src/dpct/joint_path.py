@@ -216,8 +216,8 @@ class JointPath:
         closer = np.abs(self.r[left] - r) < np.abs(self.r[nearest] - r)
         nearest = np.where(closer, left, nearest)
         tracer = _Tracer(self.robot, self.line, self.fd_step)
-        q, ok = tracer.batch(r, self.r[nearest], self.q[nearest], self.dq[nearest])
-        dq, ddq, ok_fd = tracer.batch_derivatives(r, q)
+        q, jacobian, ok = tracer.batch(r, self.r[nearest], self.q[nearest], self.dq[nearest])
+        dq, ddq, ok_fd = tracer.batch_derivatives(r, q, jacobian)
         for k in np.flatnonzero(~(ok & ok_fd)):  # the careful way, point by point
             j = nearest[k]
             start = tracer.at_solution(self.q[j])
@@ -251,39 +251,47 @@ class _Tracer:
         """Exact f'(r) from the task Jacobian, used as a predictor."""
         return _solve(result.jacobian, self.task_delta)
 
-    def batch(self, r, r_from, q_from, dq_from) -> tuple[np.ndarray, np.ndarray]:
+    def batch(self, r, r_from, q_from, dq_from) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Continue many solutions at once from nearby ones, with :meth:`step`'s criterion.
 
         Returns:
-            ``(q (K, n), accepted (K,))``; the points not accepted need :meth:`step`.
+            ``(q (K, n), jacobian (K, n, n), accepted (K,))``; the points not accepted need
+            :meth:`step`.
         """
         seeds = q_from + dq_from * (r - r_from)[:, None]
-        q, _, converged = solve_ik_batch(self.robot, self.line.point(r), self.line.rotation, seeds)
+        q, jacobian, converged = solve_ik_batch(
+            self.robot, self.line.point(r), self.line.rotation, seeds
+        )
         predicted = np.abs(seeds - q_from).max(axis=1)
         correction = np.abs(q - seeds).max(axis=1)
         accepted = converged & (correction <= 0.25 * predicted + 1e-9)
-        return q, accepted & (predicted <= self.max_joint_step)
+        return q, jacobian, accepted & (predicted <= self.max_joint_step)
 
-    def batch_derivatives(self, r, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def batch_derivatives(self, r, q, jacobian) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Central five-point f' and f'' at many solutions at once.
+
+        Args:
+            r: path parameters (K,).
+            q: the solutions there (K, n) [rad].
+            jacobian: their task Jacobians (K, n, n).
 
         Returns:
             ``(dq, ddq, accepted)``; the points not accepted need :meth:`derivatives`.
         """
-        tangent = np.empty_like(q)
-        for k in range(len(r)):
-            tangent[k] = self.tangent(self.at_solution(q[k]))
-        values = [q]
-        accepted = np.ones(len(r), dtype=bool)
-        for offset in _CENTRAL:
-            shift = offset * self.h
-            point, ok = self.batch(r + shift, r, q, tangent)
-            values.append(point)
-            accepted &= ok
-        values = np.array(values)  # (5, K, n) at offsets (0, *_CENTRAL)
+        size = len(r)
+        tangent = np.linalg.solve(jacobian, np.broadcast_to(self.task_delta, q.shape)[..., None])
+        offsets = np.repeat(np.array(_CENTRAL, dtype=float) * self.h, size)
+        points, _, ok = self.batch(
+            np.tile(r, len(_CENTRAL)) + offsets,
+            np.tile(r, len(_CENTRAL)),
+            np.tile(q, (len(_CENTRAL), 1)),
+            np.tile(tangent[..., 0], (len(_CENTRAL), 1)),
+        )
+        values = np.concatenate([q[None], points.reshape(len(_CENTRAL), size, -1)])
+        # values: (5, K, n) at offsets (0, *_CENTRAL)
         dq = np.tensordot(_WEIGHTS[1], values, axes=1) / self.h
         ddq = np.tensordot(_WEIGHTS[2], values, axes=1) / self.h**2
-        return dq, ddq, accepted
+        return dq, ddq, ok.reshape(len(_CENTRAL), size).all(axis=0)
 
     def at_solution(self, q: np.ndarray) -> IKResult:
         """Wrap a known solution with its task Jacobian."""
@@ -429,7 +437,8 @@ def build_joint_path(
         if outside.size:
             j = int(outside[0])
             raise JointLimitCrossed(ri, line.point(ri), robot.joint_names[j], q[i, j], lo[j], hi[j])
-    dq, ddq, accepted = tracer.batch_derivatives(r, q)
+    jacobian = np.array([result.jacobian for result in results])
+    dq, ddq, accepted = tracer.batch_derivatives(r, q, jacobian)
     for i in np.flatnonzero(~accepted):  # e.g. an end whose stencil leaves the workspace
         _, dq[i], ddq[i] = tracer.derivatives(r[i], results[i])
     return JointPath(robot, line, r, q, dq, ddq, condition, fd_step)

@@ -28,7 +28,7 @@ import numpy as np
 
 from dpct.dp import DPSolution, EdgeTable, Tracking
 from dpct.dp_timed import solve_timed
-from dpct.errors import DpctError, Infeasible, InvalidScenario, WindowTooShort
+from dpct.errors import DpctError, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.grid import Grid
 from dpct.joint_path import build_joint_path
 from dpct.limits import UNITS, Limits
@@ -54,11 +54,15 @@ TIME_TOLERANCE = 5e-3
 DENSE_TOLERANCE = 1e-9
 
 
-def plan(scenario: Scenario) -> Plan:
+def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
     """Plan the catch-and-track motion (or the time-optimal traverse) of a scenario.
 
     Args:
         scenario: the problem.
+        reuse: an earlier plan on the same arm (same Pinocchio model, tip and task), line,
+            seed q0 and n1, whose joint path and path dynamics are reused instead of solving
+            the IK again: re-planning when only the part, the belt, the limits or the rows
+            change (e.g. at each conveyor encoder update).
 
     Returns:
         The plan, with its dense trajectory at ``scenario.rate``.
@@ -67,19 +71,26 @@ def plan(scenario: Scenario) -> Plan:
         IKFailed: the line is unreachable, singular or crosses a position limit.
         WindowTooShort: the part leaves the line before the hand can catch it.
         Infeasible: no motion meets the limits; ``blocking`` names the limits that cut the grid.
+        InvalidInput: ``reuse`` is a plan of another arm, line, seed or n1.
     """
     started = time.perf_counter()
     robot = scenario.robot
-    r = np.linspace(0.0, 1.0, 2 * scenario.n1 + 1)
-    path = build_joint_path(robot, scenario.line, r, scenario.q0)
-    dynamics = build_path_dynamics(path)
+    notes = []
+    if reuse is None:
+        r = np.linspace(0.0, 1.0, 2 * scenario.n1 + 1)
+        path = build_joint_path(robot, scenario.line, r, scenario.q0)
+        dynamics = build_path_dynamics(path)
+    else:
+        _check_reuse(scenario, reuse)
+        path, dynamics = reuse.path, reuse.dynamics
+        notes.append("reused the joint path and path dynamics of an earlier plan")
     _check_holding_torque(scenario, dynamics)
     tracking = (
         Tracking(scenario.part_offset, scenario.part_speed, scenario.window)
         if scenario.objective == "tracking"
         else None
     )
-    limits, notes = robot.limits, []
+    limits = robot.limits
     for _ in range(6):
         grid, solution, solve_notes = _solve(scenario, dynamics, limits, tracking)
         tf = tracking.window if tracking else float(solution.times[-1])
@@ -117,6 +128,29 @@ def plan(scenario: Scenario) -> Plan:
 
 
 # -------------------------------------------------------------------- checks
+
+
+def _check_reuse(scenario: Scenario, earlier: Plan) -> None:
+    """The earlier plan's joint path must be this scenario's: same arm, line, seed and n1."""
+    robot, other = scenario.robot, earlier.scenario.robot
+    line, old = scenario.line, earlier.path.line
+    same = (
+        robot.model is other.model
+        and (robot.tip, robot.task) == (other.tip, other.task)
+        and np.array_equal(line.start, old.start)
+        and np.array_equal(line.end, old.end)
+        and np.array_equal(line.rotation, old.rotation)
+        and len(earlier.path.r) == 2 * scenario.n1 + 1
+        and (scenario.q0 is None) == (earlier.scenario.q0 is None)
+        and (scenario.q0 is None or np.array_equal(scenario.q0, earlier.scenario.q0))
+    )
+    if not same:
+        raise InvalidInput(
+            "the plan to reuse is for another arm, line, seed q0 or n1",
+            scenario.source,
+            "reuse only a plan whose scenario differs in the part, belt, limits or rows; "
+            "or plan without reuse",
+        )
 
 
 def _check_holding_torque(scenario: Scenario, dynamics: PathDynamics) -> None:

@@ -150,7 +150,7 @@ class Robot:
     source: str = "robot"
     tip_id: int = field(init=False)
     task_rows: tuple[int, ...] = field(init=False)
-    task_index: np.ndarray = field(init=False, repr=False)
+    task_index: np.ndarray | slice = field(init=False, repr=False)
     joint_names: tuple[str, ...] = field(init=False)
     data: pin.Data = field(init=False, repr=False)
 
@@ -170,7 +170,9 @@ class Robot:
             raise ValueError(f"limits are for {self.limits.n} joints, the model has {model.nv}")
         object.__setattr__(self, "tip_id", model.getFrameId(self.tip))
         object.__setattr__(self, "task_rows", rows)
-        object.__setattr__(self, "task_index", np.array(rows))
+        contiguous = rows == tuple(range(rows[0], rows[0] + len(rows)))
+        index = slice(rows[0], rows[0] + len(rows)) if contiguous else np.array(rows)
+        object.__setattr__(self, "task_index", index)  # a slice indexes without a copy
         object.__setattr__(self, "joint_names", tuple(model.names[1:]))
         object.__setattr__(self, "data", model.createData())
 
