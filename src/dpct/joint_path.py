@@ -216,8 +216,10 @@ class JointPath:
         closer = np.abs(self.r[left] - r) < np.abs(self.r[nearest] - r)
         nearest = np.where(closer, left, nearest)
         tracer = _Tracer(self.robot, self.line, self.fd_step)
-        q, jacobian, ok = tracer.batch(r, self.r[nearest], self.q[nearest], self.dq[nearest])
-        dq, ddq, ok_fd = tracer.batch_derivatives(r, q, jacobian)
+        q, jacobian, ok = tracer.batch(
+            r, self.r[nearest], self.q[nearest], self.dq[nearest], self.ddq[nearest]
+        )
+        dq, ddq, ok_fd = tracer.batch_derivatives(r, q, jacobian, self.ddq[nearest])
         for k in np.flatnonzero(~(ok & ok_fd)):  # the careful way, point by point
             j = nearest[k]
             start = tracer.at_solution(self.q[j])
@@ -251,14 +253,21 @@ class _Tracer:
         """Exact f'(r) from the task Jacobian, used as a predictor."""
         return _solve(result.jacobian, self.task_delta)
 
-    def batch(self, r, r_from, q_from, dq_from) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def batch(
+        self, r, r_from, q_from, dq_from, ddq_from=0.0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Continue many solutions at once from nearby ones, with :meth:`step`'s criterion.
+
+        The seeds are the Taylor predictor q + f' δ + f'' δ² / 2: with an estimate of f''
+        Newton starts about δ³ f''' from the solution, one iteration less than from the
+        tangent alone.
 
         Returns:
             ``(q (K, n), jacobian (K, n, n), accepted (K,))``; the points not accepted need
             :meth:`step`.
         """
-        seeds = q_from + dq_from * (r - r_from)[:, None]
+        delta = (r - r_from)[:, None]
+        seeds = q_from + dq_from * delta + 0.5 * ddq_from * delta**2
         q, jacobian, converged = solve_ik_batch(
             self.robot, self.line.point(r), self.line.rotation, seeds
         )
@@ -267,13 +276,16 @@ class _Tracer:
         accepted = converged & (correction <= 0.25 * predicted + 1e-9)
         return q, jacobian, accepted & (predicted <= self.max_joint_step)
 
-    def batch_derivatives(self, r, q, jacobian) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def batch_derivatives(
+        self, r, q, jacobian, ddq_guess
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Central five-point f' and f'' at many solutions at once.
 
         Args:
             r: path parameters (K,).
             q: the solutions there (K, n) [rad].
             jacobian: their task Jacobians (K, n, n).
+            ddq_guess: an estimate of f'' there, for the stencil's seeds (K, n) [rad].
 
         Returns:
             ``(dq, ddq, accepted)``; the points not accepted need :meth:`derivatives`.
@@ -286,6 +298,7 @@ class _Tracer:
             np.tile(r, len(_CENTRAL)),
             np.tile(q, (len(_CENTRAL), 1)),
             np.tile(tangent[..., 0], (len(_CENTRAL), 1)),
+            np.tile(ddq_guess, (len(_CENTRAL), 1)),
         )
         values = np.concatenate([q[None], points.reshape(len(_CENTRAL), size, -1)])
         # values: (5, K, n) at offsets (0, *_CENTRAL)
@@ -438,7 +451,11 @@ def build_joint_path(
             j = int(outside[0])
             raise JointLimitCrossed(ri, line.point(ri), robot.joint_names[j], q[i, j], lo[j], hi[j])
     jacobian = np.array([result.jacobian for result in results])
-    dq, ddq, accepted = tracer.batch_derivatives(r, q, jacobian)
+    # f'' from the samples' second differences, only to seed the stencil's IK
+    guess = np.zeros_like(q)
+    if len(r) >= 3:
+        guess = np.gradient(np.gradient(q, r, axis=0, edge_order=2), r, axis=0, edge_order=2)
+    dq, ddq, accepted = tracer.batch_derivatives(r, q, jacobian, guess)
     for i in np.flatnonzero(~accepted):  # e.g. an end whose stencil leaves the workspace
         _, dq[i], ddq[i] = tracer.derivatives(r[i], results[i])
     return JointPath(robot, line, r, q, dq, ddq, condition, fd_step)
