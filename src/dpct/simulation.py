@@ -20,11 +20,11 @@ machine, and costs several times more when the cores are shared, so the default 
 
 The reference q_d = f(r), q̇_d = f′ṙ, q̈_d = f′r̈ + f″ṙ² uses the plan's exact r(t)
 (:meth:`~dpct.plan.Plan.path_state`) and the quintic Hermite interpolant of the plan's own IK
-samples (:meth:`~dpct.joint_path.JointPath.interpolate`). It matches exact IK to about 1e-13 rad
-in q, 1e-10 in f′ and 3e-8 in f″ (the finite-difference noise of f″ itself), costs no IK at
-run time and is defined at any time, so fixed-step and adaptive integrators see the same
-right-hand side. Before the plan's dwell ends the reference is rest at q(0); after tf it is
-rest at the end of the line (the hand stops; the part moves on).
+samples, checked against exact IK (:meth:`~dpct.joint_path.JointPath.at`). It matches exact
+IK to about 1e-13 rad in q, 1e-10 in f′ and 3e-8 in f″ (the finite-difference noise of f″
+itself), costs no IK at run time and is defined at any time, so fixed-step and adaptive
+integrators see the same right-hand side. Before the plan's dwell ends the reference is rest
+at q(0); after tf it is rest at the end of the line (the hand stops; the part moves on).
 """
 
 from __future__ import annotations
@@ -125,7 +125,7 @@ class Reference:
 
     def path(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """f(r), f′(r), f″(r) at path parameters r (K,), each (K, n) [rad]."""
-        return self.plan.path.interpolate(r)
+        return self.plan.path.at(r)
 
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The reference at times t from t0, shape (K,) [s].
