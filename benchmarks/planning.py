@@ -2,12 +2,15 @@
 
 Each figure is the median of ``--repeats`` runs in this process. The speed-up is the ratio of
 the NumPy reference (``tests/dp_reference.py``) to the compiled kernels on the same edge
-table and recursion, measured in the same run.
+table and recursion, measured in the same run. "Re-plan" is ``dpct.plan(moved,
+reuse=earlier)`` for the part seen 1 % of the line later: the IK and path dynamics of the
+earlier plan are reused. The profile splits one plan into its stages (cProfile, cumulative).
 
 Run::
 
     python benchmarks/planning.py              # ~2 min on 2 cores
     python benchmarks/planning.py --repeats 3  # quicker
+    python benchmarks/planning.py --out F      # write the JSON elsewhere (e.g. an old checkout)
 
 It prints the tables and writes ``benchmarks/results/planning.json``.
 """
@@ -15,8 +18,11 @@ It prints the tables and writes ``benchmarks/results/planning.json``.
 from __future__ import annotations
 
 import argparse
+import cProfile
+import inspect
 import json
 import platform
+import pstats
 import statistics
 import sys
 import time
@@ -52,6 +58,32 @@ def scenario(example: str, n1: int, n2: int, **limits) -> dpct.Scenario:
     return base.replace(robot=robot, n1=n1, n2=n2)
 
 
+#: Stages of a plan, by the function that runs each (file name, function name).
+STAGES = {
+    "IK along the line": ("joint_path.py", "build_joint_path"),
+    "path dynamics": ("path_dynamics.py", "build_path_dynamics"),
+    "edge tables": ("dp.py", "__init__"),
+    "recursions": ("dp.py", "solve"),
+    "dense trajectory": ("plan.py", "sample_path"),
+}
+
+
+def profile(sc: dpct.Scenario) -> dict:
+    """Cumulative seconds of each stage of one plan, and the plan's total, under cProfile."""
+    profiler = cProfile.Profile()
+    profiler.enable()
+    dpct.plan(sc)
+    profiler.disable()
+    stats = pstats.Stats(profiler).stats
+    stages = dict.fromkeys(STAGES, 0.0)
+    for (filename, _, function), (_, _, _, cumulative, _) in stats.items():
+        for stage, (file, name) in STAGES.items():
+            if filename.endswith(file) and function == name:
+                stages[stage] += cumulative
+    total = sum(v[3] for k, v in stats.items() if k[2] == "plan" and k[0].endswith("planner.py"))
+    return {"total_seconds": total} | {f"{k} seconds": v for k, v in stages.items()}
+
+
 def dp_case(sc: dpct.Scenario, grid: Grid, dynamics, repeats: int, reference: bool) -> dict:
     """Time the edge table and the recursion, compiled and (optionally) NumPy."""
     tracking = Tracking(sc.part_offset, sc.part_speed, sc.window)
@@ -64,6 +96,36 @@ def dp_case(sc: dpct.Scenario, grid: Grid, dynamics, repeats: int, reference: bo
         )
         row |= {"reference_seconds": plain, "speedup": plain / fast}
     return row
+
+
+def exact_jerk(repeats: int) -> list[dict]:
+    """Both jerk recursions (DESIGN §2.4) on paper case 2, on the rows the planner refines to
+    (its x2_max): DP recursion alone, and the NumPy reference of the exact one up to 200 rows.
+    """
+    sc = scenario("paper_case2.toml", 50, 100)
+    r = np.linspace(0.0, 1.0, 2 * sc.n1 + 1)
+    dynamics = dpct.build_path_dynamics(dpct.build_joint_path(sc.robot, sc.line, r, sc.q0))
+    x2_max = dpct.plan(sc).grid.x2_max
+    tracking = Tracking(sc.part_offset, sc.part_speed, sc.window)
+    rows = []
+    for n2 in (100, 200, 400):
+        grid = Grid.tracking(sc.n1, n2, x2_max, sc.part_speed)
+        table = EdgeTable(dynamics, grid, sc.robot.limits)
+        row = {"n1": sc.n1, "n2": n2, "x2_max": x2_max}
+        for method in ("pointer", "exact"):
+            solution = table.solve(tracking, 0.0, method)
+            row[f"{method}_cost"] = None if solution is None else solution.cost
+            row[f"{method}_seconds"] = median_time(
+                lambda t=table, m=method: t.solve(tracking, 0.0, m), repeats if n2 < 400 else 1
+            )
+        if n2 <= 200:
+            plain = ReferenceTable(dynamics, grid, sc.robot.limits)
+            row["reference_seconds"] = median_time(
+                lambda p=plain: p.solve(tracking, 0.0, "exact"), max(1, repeats // 3)
+            )
+            row["speedup"] = row["reference_seconds"] / row["exact_seconds"]
+        rows.append(row)
+    return rows
 
 
 def run(repeats: int) -> dict:
@@ -88,8 +150,15 @@ def run(repeats: int) -> dict:
             "grid_used": [plan.grid.n1, plan.grid.n2],
             "jerk_method": plan.jerk_method,
         }
+        if "reuse" in inspect.signature(dpct.plan).parameters:  # older checkouts have none
+            moved = sc.replace(part_start=sc.part_start + 0.01 * sc.line.delta)
+            row["replan_seconds"] = median_time(
+                lambda m=moved, p=plan: dpct.plan(m, reuse=p), repeats
+            )
         row |= dp_case(sc, plan.grid, plan.dynamics, repeats, reference=plan.grid.n2 <= 400)
+        row["profile"] = profile(sc)
         results["cases"][name] = row
+    results["exact_jerk"] = exact_jerk(repeats)
     base = scenario("paper_case1.toml", 50, 100)
     for axis, grids in (("N1", [(25, 100), (50, 100), (100, 100), (200, 100)]),
                         ("N2", [(50, 50), (50, 100), (50, 200), (50, 400)])):  # fmt: skip
@@ -110,20 +179,35 @@ def run(repeats: int) -> dict:
 
 def report(results: dict) -> str:
     lines = [
-        "| case | grid used | plan end to end [ms] | DP alone [ms] | NumPy reference [ms] "
-        "| speed-up | peak memory [MB] |",
-        "|---|---|---|---|---|---|---|",
+        "| case | grid used | plan end to end [ms] | re-plan [ms] | DP alone [ms] "
+        "| NumPy reference [ms] | speed-up | peak memory [MB] |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for name, row in results["cases"].items():
         reference = row.get("reference_seconds")
         plain = "" if reference is None else f"{1e3 * reference:.1f}"
         ratio = "" if reference is None else f"{row['speedup']:.0f}x"
+        replan = f"{1e3 * row['replan_seconds']:.1f}" if "replan_seconds" in row else ""
         lines.append(
             f"| {name} | {row['grid_used'][0]}x{row['grid_used'][1]} ({row['jerk_method']}) "
-            f"| {1e3 * row['end_to_end_seconds']:.1f} | {1e3 * row['dp_seconds']:.2f} "
-            f"| {plain} | {ratio} "
-            f"| {row['peak_memory_mb']:.1f} |"
+            f"| {1e3 * row['end_to_end_seconds']:.1f} | {replan} | {1e3 * row['dp_seconds']:.2f} "
+            f"| {plain} | {ratio} | {row['peak_memory_mb']:.1f} |"
         )
+    lines += ["", "Where one plan's time goes (cProfile, cumulative ms):", "",
+              "| case | total | " + " | ".join(STAGES) + " |",
+              "|---|---|" + "---|" * len(STAGES)]  # fmt: skip
+    for name, row in results["cases"].items():
+        stages = row["profile"]
+        cells = " | ".join(f"{1e3 * stages[f'{k} seconds']:.1f}" for k in STAGES)
+        lines.append(f"| {name} | {1e3 * stages['total_seconds']:.1f} | {cells} |")
+    lines += ["", "Jerk recursions, paper case 2 (recursion alone, the refined x2_max):", ""]
+    for row in results["exact_jerk"]:
+        extra = (f", NumPy reference {1e3 * row['reference_seconds']:.0f} ms "
+                 f"({row['speedup']:.0f}x)" if "reference_seconds" in row else "")  # fmt: skip
+        costs = ", ".join(f"{m} J = {row[f'{m}_cost']:.5f}" if row[f"{m}_cost"] is not None
+                          else f"{m}: no path" for m in ("pointer", "exact"))  # fmt: skip
+        lines.append(f"- {row['n1']}x{row['n2']}: pointer {1e3 * row['pointer_seconds']:.1f} ms, "
+                     f"exact {1e3 * row['exact_seconds']:.1f} ms{extra}; {costs}")  # fmt: skip
     for axis, scaling in results["scaling"].items():
         cells = ", ".join(f"{r['n1']}x{r['n2']}: {1e3 * r['dp_seconds']:.2f} ms"
                           for r in scaling["rows"])  # fmt: skip
@@ -135,10 +219,11 @@ def report(results: dict) -> str:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/planning.json")
     args = parser.parse_args(argv)
     results = run(args.repeats)
     print(report(results))
-    out = ROOT / "benchmarks" / "results" / "planning.json"
+    out = args.out
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=1))
     print(f"\nwrote {out}")
