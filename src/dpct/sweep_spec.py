@@ -418,7 +418,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
                 fail(f"values must be > 0, got {min(values):g}")
             if name == "part_offset" and base.part_start is not None:
                 length = base.line.length
-                if min(values) <= -length:
+                if min(values) <= -length * (1 - 1e-9):
                     fail(
                         f"an offset of {min(values):g} m puts the part at or past the end of "
                         f"the {length:g} m line",

@@ -1,0 +1,278 @@
+import csv
+import itertools
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+import dpct
+import dpct.planner
+from dpct.cli import main
+from dpct.sweep import TIMING_COLUMNS, sweep
+from dpct.sweep_spec import SweepSpec
+
+from conftest import EXAMPLES, PAPER_END, PAPER_START
+
+CASE2 = EXAMPLES / "paper_case2.toml"
+#: Case 2 on a small grid: 0.1 m/s plans; at 0.2 m/s a part 5 cm upstream leaves the line
+#: before the arm can catch it; 0.3 m/s is beyond what joint1's velocity limit of 0.2 rad/s
+#: lets the hand follow (0.17-0.234 m/s along the line).
+SMALL = f"""
+base = "{CASE2}"
+[axes]
+belt_speed = {{start = 0.1, stop = 0.3, step = 0.1}}
+part_offset = [0.05, 0.2]
+n1 = [20]
+n2 = [40]
+"""
+
+
+def write(tmp_path, text, name="sweep.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def direct(base, belt_speed, part_offset, line_x=0.0, n1=20, n2=40, **limits):
+    """The point's scenario built by hand: the paper's line runs along +x."""
+    shift = np.array([line_x, 0.0, 0.0])
+    start = PAPER_START + shift
+    robot = base.robot.with_limits(**limits) if limits else base.robot
+    return base.replace(
+        robot=robot,
+        hand_start=start,
+        hand_end=PAPER_END + shift,
+        belt_velocity=[belt_speed, 0.0, 0.0],
+        part_start=start - [part_offset, 0.0, 0.0],
+        n1=n1,
+        n2=n2,
+    )
+
+
+def read_table(path):
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def deterministic(rows):
+    return [{k: v for k, v in row.items() if k not in TIMING_COLUMNS} for row in rows]
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The small sweep, run once on the local pool of 2 workers into a results directory."""
+    tmp = tmp_path_factory.mktemp("sweep")
+    path = write(tmp, SMALL)
+    out = tmp / "out"
+    return path, out, sweep(path, out, workers=2, progress=False)
+
+
+def test_rows_match_direct_plans_and_failures_are_recorded(small):
+    _, out, result = small
+    spec = result.spec
+    assert spec.shape == (3, 2, 1, 1)
+    assert len(result.rows) == 6 == len(read_table(out / "results.csv"))
+    # Point order: the cartesian product with the first axis slowest.
+    expected = list(itertools.product([0.1, 0.2, 0.3], [0.05, 0.2]))
+    assert [(r["belt_speed"], r["part_offset"]) for r in result.rows] == expected
+    assert [r["point"] for r in result.rows] == list(range(6))
+    base = dpct.Scenario.from_toml(CASE2)
+    statuses = {}
+    for row in result.rows:
+        scenario = direct(base, row["belt_speed"], row["part_offset"])
+        statuses[(row["belt_speed"], row["part_offset"])] = row["status"]
+        if row["status"] == "ok":
+            plan = dpct.plan(scenario)
+            assert row["settling_time"] == pytest.approx(plan.settling_time, rel=1e-12)
+            assert row["cost"] == pytest.approx(plan.cost, rel=1e-12)
+            window = (0.3 + row["part_offset"]) / row["belt_speed"]  # (L + d) / |v_b|
+            assert row["window"] == pytest.approx(window, rel=1e-12)
+            peak = np.abs(plan.trajectory.tau).max(axis=0) / [0.5, 0.2]
+            assert [row["torque_ratio_joint1"], row["torque_ratio_joint2"]] == pytest.approx(peak)
+            assert max(peak) <= 1 + 1e-9 and row["error"] == "" and row["blocking"] == ""
+        else:
+            with pytest.raises(dpct.Infeasible) as caught:
+                dpct.plan(scenario)
+            assert row["status"] == "infeasible" and row["error"] == str(caught.value)
+            assert row["settling_time"] is None and row["cost"] is None
+    assert statuses == {
+        (0.1, 0.05): "ok", (0.1, 0.2): "ok", (0.2, 0.05): "infeasible", (0.2, 0.2): "ok",
+        (0.3, 0.05): "infeasible", (0.3, 0.2): "infeasible",
+    }  # fmt: skip
+    blocking = {(r["belt_speed"], r["part_offset"]): r["blocking"] for r in result.rows}
+    assert blocking[(0.2, 0.05)] == "window"
+    assert blocking[(0.3, 0.05)] == blocking[(0.3, 0.2)] == "joint1 velocity"
+    assert result.counts() == {"ok": 3, "infeasible": 3}
+
+
+def test_resume_computes_only_the_missing_points(small, tmp_path, monkeypatch):
+    _, out, full = small
+    partial = tmp_path / "partial"
+    partial.mkdir()
+    shutil.copy(out / "sweep.json", partial)
+    lines = (out / "results.csv").read_text().splitlines(keepends=True)
+    # Points 0, 2 and 5 done, then a run killed in the middle of writing point 3.
+    kept = [lines[0], lines[1], lines[3], lines[6], lines[4][:25]]
+    (partial / "results.csv").write_text("".join(kept))
+    planned = []
+    original = dpct.planner.plan
+
+    def spy(scenario):
+        planned.append((float(scenario.belt_velocity[0]), float(scenario.part_start[0])))
+        return original(scenario)
+
+    monkeypatch.setattr(dpct.planner, "plan", spy)
+    result = sweep(full.spec, partial, workers=1, progress=False)
+    missing = [1, 3, 4]
+    assert result.computed == tuple(missing)
+    points = [full.spec.point(i) for i in missing]
+    expected = [(p["belt_speed"], -0.8 - p["part_offset"]) for p in points]
+    np.testing.assert_allclose(planned, expected, rtol=1e-12)
+    assert deterministic(read_table(partial / "results.csv")) == deterministic(
+        read_table(out / "results.csv")
+    )
+    # Everything is done: a third run plans nothing.
+    planned.clear()
+    again = sweep(full.spec, partial, workers=1, progress=False)
+    assert planned == [] and again.computed == ()
+    assert deterministic(again.rows) == deterministic(full.rows)
+
+
+def test_internal_errors_are_recorded_then_retried(tmp_path, monkeypatch, capsys):
+    path = write(tmp_path, SMALL.replace("step = 0.1", "step = 0.2"))  # 0.1 and 0.3 m/s
+    original = dpct.planner.plan
+
+    def broken(scenario):
+        if scenario.belt_velocity[0] == 0.1 and scenario.part_start[0] == pytest.approx(-1.0):
+            raise ZeroDivisionError("a bug")
+        return original(scenario)
+
+    monkeypatch.setattr(dpct.planner, "plan", broken)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 1
+    captured = capsys.readouterr()
+    assert captured.err.startswith("dpct: error: 1 of 4 points failed with an internal error")
+    rows = read_table(out / "results.csv")
+    assert [r["status"] for r in rows] == ["ok", "error", "infeasible", "infeasible"]
+    assert rows[1]["error"] == "internal error: ZeroDivisionError: a bug"
+    monkeypatch.setattr(dpct.planner, "plan", original)
+    result = sweep(path, out, workers=1, progress=False)
+    assert result.computed == (1,) and result.rows[1]["status"] == "ok"
+
+
+def test_local_cluster_gives_the_local_results(small):
+    from distributed import LocalCluster
+
+    path, _, local = small
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:  # fmt: skip
+        remote = sweep(path, scheduler=cluster.scheduler_address, progress=False)
+    assert remote.engine.startswith("the Dask cluster at tcp://127.0.0.1:")
+    assert len(remote.computed) == 6
+    assert deterministic(remote.rows) == deterministic(local.rows)
+
+
+def test_translations_limits_and_simulation(tmp_path):
+    base = dpct.Scenario.from_toml(CASE2)
+    # Translating the base by +5 cm in x is translating the line by -5 cm.
+    spec = SweepSpec(base, {"belt_speed": [0.1], "part_offset": [0.1], "base_x": [0.0, 0.05],
+                            "velocity": [[0.2, 0.21], [math.inf, math.inf]], "n1": [20],
+                            "n2": [40]})  # fmt: skip
+    result = sweep(spec, workers=1, simulate=True, progress=False)
+    assert len(result.rows) == 4
+    for row in result.rows:
+        velocity = np.array(row["velocity"])
+        scenario = direct(base, 0.1, 0.1, line_x=-row["base_x"], velocity=velocity)
+        plan = dpct.plan(scenario)
+        assert row["status"] == "ok" and row["cost"] == pytest.approx(plan.cost, rel=1e-12)
+        assert row["settling_time"] == pytest.approx(plan.settling_time, rel=1e-12)
+        ratios = [row["velocity_ratio_joint1"], row["velocity_ratio_joint2"]]
+        if np.all(np.isfinite(velocity)):
+            assert ratios == pytest.approx(np.abs(plan.trajectory.qd).max(axis=0) / velocity)
+        else:
+            assert ratios == [None, None]  # no limit, no ratio
+        simulation = dpct.simulate(plan)
+        assert row["sim_settling_time"] == pytest.approx(simulation.settling_time, rel=1e-12)
+        assert row["sim_max_error"] == pytest.approx(simulation.tracking_error.max(), rel=1e-9)
+    # Without the velocity limits the 0.3 m/s belt is no longer blocked by joint1 velocity.
+    fast = SweepSpec(base, {"belt_speed": [0.3], "part_offset": [0.2], "velocity_scale": [1, 2],
+                            "n1": [20], "n2": [40]})  # fmt: skip
+    rows = sweep(fast, workers=1, progress=False).rows
+    assert rows[0]["blocking"] == "joint1 velocity"
+    assert "velocity" not in rows[1]["blocking"]
+
+
+def test_cli_writes_table_and_maps_and_refuses_another_sweep(small, tmp_path, capsys):
+    path = small[0]
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--plots"]) == 0
+    printed = capsys.readouterr().out
+    assert "6 points: 3 belt_speed x 2 part_offset" in printed and "3 ok, 3 infeasible" in printed
+    for name in ("settling_time", "cost", "feasibility"):
+        assert (out / f"map_{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert deterministic(read_table(out / "results.csv")) == deterministic(
+        read_table(small[1] / "results.csv")
+    )
+    changed = write(tmp_path, SMALL.replace("[0.05, 0.2]", "[0.05, 0.25]"), "changed.toml")
+    assert main(["sweep", str(changed), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("dpct: error: the results there come from a sweep with other axes")
+    assert main(["sweep", str(path), "--out", str(out), "--simulate"]) == 2
+    assert "made without --simulate" in capsys.readouterr().err
+    assert main(["sweep", str(path), "--out", str(out), "--plots", "--x", "speed"]) == 2
+    assert "the sweep has no axis 'speed'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("change", "key"),
+    [
+        (("belt_speed = {", "belt_sped = {"), "axes.belt_sped"),
+        (("step = 0.1}", "step = 0.1, nmu = 3}"), "axes.belt_speed.nmu"),
+        (("step = 0.1}", "step = 0.1, num = 3}"), "axes.belt_speed"),
+        (("step = 0.1}", "step = -0.1}"), "axes.belt_speed.step"),
+        (("[0.05, 0.2]", "[]"), "axes.part_offset"),
+        (("[0.05, 0.2]", "[0.05, 0.05]"), "axes.part_offset"),
+        (("[0.05, 0.2]", "[-0.35]"), "axes.part_offset"),
+        (("[0.05, 0.2]", '["far"]'), "axes.part_offset"),
+        (("n1 = [20]", "n1 = [20.5]"), "axes.n1"),
+        (("n1 = [20]", "velocity = [[0.2]]"), "axes.velocity"),
+        (
+            (
+                "n1 = [20]",
+                "n1 = {start = 2, stop = 1001, step = 1}\nline_x = {start = 0, stop = 1, num = 99}",
+            ),
+            "axes",
+        ),
+        (("[axes]", "seed = 3\n[axes]"), "seed"),
+        ((str(CASE2), "missing.toml"), "base"),
+    ],
+)
+def test_bad_sweep_file_exits_2_naming_the_key(tmp_path, capsys, change, key):
+    path = write(tmp_path, SMALL.replace(*change))
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert f"({key} in {path})" in err
+    assert not out.exists()
+
+
+def test_ranges_and_point_order():
+    base = dpct.Scenario.from_toml(CASE2)
+    spec = SweepSpec(base, {"belt_speed": {"start": 0.05, "stop": 0.3, "step": 0.05},
+                            "part_offset": {"start": 0.1, "stop": 0.2, "num": 3},
+                            "n2": {"start": 40, "stop": 60, "step": 10}})  # fmt: skip
+    assert spec.axis("belt_speed").values == (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
+    assert spec.axis("part_offset").values == (0.1, 0.15, 0.2)  # not 0.15000000000000002
+    assert spec.axis("n2").values == (40, 50, 60)
+    assert spec.size == 6 * 3 * 3
+    for index, values in spec.points():
+        assert spec.point(index) == values
+    product = list(itertools.product(*(a.values for a in spec.axes)))
+    assert [tuple(v.values()) for _, v in spec.points()] == product
+    point = spec.scenario(spec.point(spec.size - 1))
+    np.testing.assert_allclose(point.belt_velocity, [0.3, 0, 0])
+    np.testing.assert_allclose(point.part_start, PAPER_START - [0.2, 0, 0])
+    assert point.part_offset == pytest.approx(-0.2 / 0.3) and point.n2 == 60
