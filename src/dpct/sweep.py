@@ -374,6 +374,15 @@ def sweep(
     if not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
         raise InvalidInput(f"must be an integer >= 1, got {workers!r}", "--workers", "fix it")
     names = columns(spec, simulate)
+    client, own = _connect(scheduler) if scheduler is not None else (None, False)
+    try:
+        return _sweep(spec, out, workers, client, simulate, progress, names)
+    finally:
+        if own:
+            client.close()
+
+
+def _sweep(spec, out, workers, client, simulate, progress, names) -> SweepResult:
     table = _Table(Path(out), spec, simulate, names) if out is not None else None
     rows = table.open() if table is not None else {}
     pending = [index for index in range(spec.size) if index not in rows]
@@ -397,8 +406,8 @@ def sweep(
     try:
         if not pending:
             engine = "nothing: every point was in the table"
-        elif scheduler is not None:
-            engine = _run_dask(spec, simulate, pending, scheduler, record)
+        elif client is not None:
+            engine = _run_dask(spec, simulate, pending, client, record)
         elif workers == 1 or len(pending) == 1:
             engine = "this process"
             for index in pending:
@@ -527,30 +536,40 @@ def _run_pool(
     return f"a local pool of {workers} worker processes"
 
 
-def _run_dask(
-    spec: SweepSpec, simulate: bool, pending: list[int], scheduler, record: Callable[[dict], None]
-) -> str:
-    """Plan the points on a Dask distributed cluster; the sweep is scattered once."""
+def _connect(scheduler):
+    """A ``distributed.Client`` for a scheduler address or client, and whether it is ours."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
+        from distributed.comm import parse_address
+        from distributed.comm.registry import get_backend
     except ImportError as e:
         raise InvalidInput(
             "--scheduler needs dask.distributed, which is not installed",
             "import distributed",
             "pip install distributed",
         ) from e
-    own = not isinstance(scheduler, Client)
-    if own:
-        try:
-            client = Client(scheduler, timeout="20s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError, TypeError) as e:
-            raise InvalidInput(
-                f"cannot connect to the Dask scheduler: {_one_line(str(e))}",
-                str(scheduler),
-                "start it (dask scheduler), or check the address (e.g. tcp://10.0.0.5:8786)",
-            ) from e
-    else:
-        client = scheduler
+    if isinstance(scheduler, Client):
+        return scheduler, False
+    fix = "start it (dask scheduler), or check the address (e.g. tcp://10.0.0.5:8786)"
+    try:  # a bad scheme, before a Client is half made (it would linger on exit)
+        get_backend(parse_address(str(scheduler))[0])
+    except (ValueError, TypeError) as e:
+        raise InvalidInput(f"not a Dask scheduler address: {_one_line(str(e))}",
+                           str(scheduler), fix) from e  # fmt: skip
+    try:
+        return Client(scheduler, timeout="20s", set_as_default=False), True
+    except (OSError, TimeoutError, ValueError, TypeError) as e:
+        raise InvalidInput(
+            f"cannot connect to the Dask scheduler: {_one_line(str(e))}", str(scheduler), fix
+        ) from e
+
+
+def _run_dask(
+    spec: SweepSpec, simulate: bool, pending: list[int], client, record: Callable[[dict], None]
+) -> str:
+    """Plan the points on a Dask distributed cluster; the sweep is scattered once."""
+    from distributed import as_completed
+
     futures = []
     try:
         data = client.scatter(_Payload.of(spec, simulate), broadcast=True)
@@ -561,23 +580,15 @@ def _run_dask(
             try:
                 row = future.result()
             except Exception as e:  # KilledWorker, a lost connection, a worker's RuntimeError
-                row = _error_row(
-                    spec,
-                    simulate,
-                    index,
-                    f"internal error: the Dask task failed: {type(e).__name__}: {e}",
-                )
+                message = f"internal error: the Dask task failed: {type(e).__name__}: {e}"
+                row = _error_row(spec, simulate, index, message)
             record(row)
             future.release()
-        address = client.scheduler.address
     except BaseException:
         with contextlib.suppress(Exception):
             client.cancel(futures)
         raise
-    finally:
-        if own:
-            client.close()
-    return f"the Dask cluster at {address}"
+    return f"the Dask cluster at {client.scheduler.address}"
 
 
 # -------------------------------------------------------------------- the table
