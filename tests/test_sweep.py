@@ -276,3 +276,37 @@ def test_ranges_and_point_order():
     np.testing.assert_allclose(point.belt_velocity, [0.3, 0, 0])
     np.testing.assert_allclose(point.part_start, PAPER_START - [0.2, 0, 0])
     assert point.part_offset == pytest.approx(-0.2 / 0.3) and point.n2 == 60
+
+
+def test_a_killed_worker_loses_no_point(small, tmp_path):
+    import signal
+    import threading
+    import time
+
+    import psutil
+
+    path, out, full = small
+    results = {}
+    thread = threading.Thread(target=lambda: results.update(
+        result=sweep(path, tmp_path / "out", workers=2, progress=False)))  # fmt: skip
+    thread.start()
+    table = tmp_path / "out" / "results.csv"
+    killed = None
+    while thread.is_alive() and killed is None:
+        workers = [p for c in psutil.Process().children() for p in c.children()]
+        if workers and table.exists() and len(table.read_text().splitlines()) >= 2:
+            killed = len(table.read_text().splitlines()) - 1
+            workers[0].send_signal(signal.SIGKILL)
+        time.sleep(0.01)
+    thread.join()
+    assert killed is not None and killed < 6  # a worker died mid-sweep
+    assert deterministic(results["result"].rows) == deterministic(full.rows)
+    assert deterministic(read_table(table)) == deterministic(read_table(out / "results.csv"))
+
+
+def test_bad_scheduler_address_exits_2_and_writes_nothing(small, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["sweep", str(small[0]), "--out", str(out), "--scheduler", "nonsense://x"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dpct: error: not a Dask scheduler address: unknown address scheme")
+    assert not out.exists()
