@@ -163,3 +163,11 @@ def test_at_uses_exact_ik_where_the_interpolant_is_too_coarse(planar2):
     q, _, _ = path.at(r)
     np.testing.assert_allclose(q, two_link_ik(line.point(r)), atol=1e-12)
     assert np.abs(path.interpolate(r)[0] - q).max() > 1e-6
+
+
+def test_a_line_off_the_arms_plane_is_unreachable(planar2):
+    # The xy task leaves z free: the planar arm's tip is at z = 0, so a line at z = 0.1 would
+    # be tracked in x and y with the hand 10 cm from the part.
+    line = Line([-0.8, 1.732, 0.1], [-0.5, 1.732, 0.1], np.eye(3))
+    with pytest.raises(Unreachable, match=r"tip is at z = 0 m there, not on the line at z = 0.1"):
+        build_joint_path(planar2, line, np.linspace(0, 1, 11), PAPER_Q0)

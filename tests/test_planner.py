@@ -186,3 +186,18 @@ def test_reusing_a_plan_of_another_line_is_an_error(paper_plans):
         dpct.plan(other, reuse=earlier)
     with pytest.raises(InvalidInput, match="another arm, line, seed q0 or n1"):
         dpct.plan(earlier.scenario.replace(n1=40), reuse=earlier)
+
+
+def test_verify_catches_a_hand_off_the_line_in_a_free_coordinate(paper_plans):
+    """The same joint motion checked against the line lifted to z = 0.1: the xy task never
+    holds z, but the hand must still meet the part, so verification fails."""
+    import dataclasses
+
+    plan = paper_plans["case1"]
+    lift = np.array([0.0, 0.0, 0.1])
+    s = plan.scenario
+    lifted = s.replace(
+        hand_start=s.hand_start + lift, hand_end=s.hand_end + lift, part_start=s.part_start + lift
+    )
+    report = dpct.verify(dataclasses.replace(plan, scenario=lifted))
+    assert {"hand on the line", "starts at x_h(t0)"} <= {c.name for c in report.failures}

@@ -43,6 +43,9 @@ _BACKWARD = (-1, -2, -3, -4)
 #: :meth:`JointPath.at` to use it there [rad]. It keeps the tip within about 1e-9 m of the
 #: line, a thousandth of what verification allows.
 INTERPOLATION_TOLERANCE = 1e-9
+#: Largest distance of the tip from the line along a coordinate the task does not control,
+#: the line tolerance of verification [m].
+_FREE_TOLERANCE = 1e-6
 #: Monomial coefficients (rows: s^0..s^5) of the quintic Hermite basis on [0, 1], for the
 #: values, first and second derivatives at s = 0, then at s = 1.
 _HERMITE5 = np.array(
@@ -458,4 +461,31 @@ def build_joint_path(
     dq, ddq, accepted = tracer.batch_derivatives(r, q, jacobian, guess)
     for i in np.flatnonzero(~accepted):  # e.g. an end whose stencil leaves the workspace
         _, dq[i], ddq[i] = tracer.derivatives(r[i], results[i])
+    _check_free_coordinates(robot, line, r, q)
     return JointPath(robot, line, r, q, dq, ddq, condition, fd_step)
+
+
+def _check_free_coordinates(robot: Robot, line: Line, r: np.ndarray, q: np.ndarray) -> None:
+    """The tip must be on the line also in the coordinates the task does not control.
+
+    IK holds only the task's coordinates, so a planar arm's line drawn at another height, or
+    a tip that drifts off the line in a free coordinate, would leave the hand away from the
+    part with every controlled coordinate on target.
+    """
+    free = [i for i in range(3) if i not in robot.task_rows]
+    if not free:
+        return
+    for i, ri in enumerate(r):
+        tip = robot.tip_placement(q[i]).translation
+        point = line.point(ri)
+        gap = np.abs(tip[free] - point[free])
+        if gap.max() > _FREE_TOLERANCE:
+            axis = free[int(np.argmax(gap))]
+            name = "xyz"[axis]
+            raise Unreachable(
+                ri,
+                point,
+                f"the tip is at {name} = {tip[axis]:.12g} m there, not on the line at "
+                f"{name} = {point[axis]:.12g} m, and task {robot.task!r} does not control {name}",
+                f"put the line where the arm's tip is in {name}, or use a task that controls it",
+            )

@@ -125,9 +125,10 @@ def verify(plan) -> VerificationReport:
         tau[k] = pin.rnea(model, data, q, qd, traj.qdd[k])
     checks = []
 
-    # The hand on the line, with the fixed orientation.
-    offset = (hand - line.start)[:, position_axes]
-    direction = line.direction[position_axes]
+    # The hand on the line in all three coordinates, controlled or not (it must meet the
+    # part), with the fixed orientation.
+    offset = hand - line.start
+    direction = line.direction
     across = offset - np.outer(offset @ direction, direction)
     distance = np.linalg.norm(across, axis=1)
     k = int(np.argmax(distance))
@@ -158,7 +159,7 @@ def verify(plan) -> VerificationReport:
         )
 
     # Start at rest at x_h(t0).
-    start_error = np.linalg.norm((hand[0] - line.start)[position_axes])
+    start_error = np.linalg.norm(hand[0] - line.start)
     checks.append(_check("starts at x_h(t0)", start_error, LINE_TOLERANCE, "m"))
     checks.append(_check("starts at rest", np.abs(traj.qd[0]).max(), 1e-12, "rad/s"))
     checks.append(_check("starts at t0 or later", -plan.dwell, 0.0, "s"))
