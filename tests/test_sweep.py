@@ -9,6 +9,7 @@ import pytest
 import dpct
 import dpct.planner
 from dpct.cli import main
+from dpct.plan import peak_ratios
 from dpct.sweep import TIMING_COLUMNS, sweep
 from dpct.sweep_spec import SweepSpec
 
@@ -191,7 +192,7 @@ def test_translations_limits_and_simulation(tmp_path):
         if np.all(np.isfinite(velocity)):
             assert ratios == pytest.approx(np.abs(plan.trajectory.qd).max(axis=0) / velocity)
         else:
-            assert ratios == [None, None]  # no limit, no ratio
+            assert ratios == [0.0, 0.0]  # no finite bound: nothing to reach
         simulation = dpct.simulate(plan)
         assert row["sim_settling_time"] == pytest.approx(simulation.settling_time, rel=1e-12)
         assert row["sim_max_error"] == pytest.approx(simulation.tracking_error.max(), rel=1e-9)
@@ -199,8 +200,8 @@ def test_translations_limits_and_simulation(tmp_path):
     fast = SweepSpec(base, {"belt_speed": [0.3], "part_offset": [0.2], "velocity_scale": [1, 2],
                             "n1": [20], "n2": [40]})  # fmt: skip
     rows = sweep(fast, workers=1, progress=False).rows
-    assert rows[0]["blocking"] == "joint1 velocity"
-    assert "velocity" not in rows[1]["blocking"]
+    assert rows[0]["status"] == "infeasible" and rows[0]["blocking"] == "joint1 velocity"
+    assert rows[1]["status"] == "ok" and rows[1]["blocking"] == "" and rows[1]["error"] == ""
 
 
 def test_cli_writes_table_and_maps_and_refuses_another_sweep(small, tmp_path, capsys):
@@ -310,3 +311,56 @@ def test_bad_scheduler_address_exits_2_and_writes_nothing(small, tmp_path, capsy
     err = capsys.readouterr().err
     assert err.startswith("dpct: error: not a Dask scheduler address: unknown address scheme")
     assert not out.exists()
+
+
+def test_peak_ratios_measure_each_side_against_its_own_bound():
+    inf = math.inf
+    values = np.array([[-0.2, 0.1, 3.0, 0.2], [0.25, -0.45, -1.0, -5.0]])
+    lo = np.array([-0.2, -0.6, -inf, -inf])
+    hi = np.array([0.5, 0.2, inf, 0.4])
+    # joint1: -0.2 on a -0.2 bound is 1 (not 0.2 / 0.5); joint2: max(0.1 / 0.2, -0.45 / -0.6);
+    # joint3: no finite bound; joint4: only hi = 0.4 is finite, 0.2 / 0.4.
+    np.testing.assert_allclose(peak_ratios(values, lo, hi), [1.0, 0.75, 0.0, 0.5])
+
+
+def test_asymmetric_limits_give_the_same_ratio_in_the_rows_and_the_summary():
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml").replace(n1=20, n2=40)
+    lo, hi = np.array([-0.5, -0.2]), np.array([0.6, 0.35])
+    base = base.replace(robot=base.robot.with_limits(torque=(lo, hi)))
+    row = sweep(SweepSpec(base, {"belt_speed": [0.2]}), workers=1, progress=False).rows[0]
+    plan = dpct.plan(base)
+    tau = plan.trajectory.tau
+    expected = np.maximum(tau / hi, tau / lo).max(axis=0)  # by hand: both bounds finite
+    assert row["status"] == "ok"
+    assert [row["torque_ratio_joint1"], row["torque_ratio_joint2"]] == pytest.approx(expected)
+    table = plan.summary().splitlines()
+    joint2 = next(line for line in table if line.startswith("joint2"))
+    assert joint2.split()[-2:] == ["-0.2/0.35", f"{expected[1]:.3f}"]
+
+
+def test_a_task_that_raises_gives_error_rows_without_a_new_pool(tmp_path, monkeypatch):
+    import concurrent.futures
+    import importlib
+    import pickle
+
+    sweep_module = importlib.import_module("dpct.sweep")  # dpct.sweep is also the function
+
+    pools = []
+
+    class Counted(concurrent.futures.ProcessPoolExecutor):
+        def __init__(self, *args, **kwargs):
+            pools.append(self)
+            super().__init__(*args, **kwargs)
+
+    def stale(cls, spec, simulate):  # a sweep pickled by another dpct: every task raises
+        return cls("stale", pickle.dumps(("0.0.0", spec, simulate)))
+
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", Counted)
+    monkeypatch.setattr(sweep_module._Payload, "of", classmethod(stale))
+    spec = SweepSpec.from_toml(write(tmp_path, SMALL.replace("step = 0.1", "step = 0.2")))
+    result = sweep(spec, workers=2, progress=False)
+    assert len(pools) == 1
+    assert [row["status"] for row in result.rows] == ["error"] * 4
+    for row in result.rows:
+        assert row["error"].startswith("internal error: the worker failed: RuntimeError: the "
+                                       "sweep comes from dpct 0.0.0")  # fmt: skip

@@ -13,49 +13,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import os
 import sys
-import tempfile
 import traceback
-from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
 from dpct import __version__
+from dpct.atomic import write_all as _write_all
 from dpct.errors import DpctError, InvalidInput
-
-
-def _write_all(outputs: dict[Path, Callable[[Path], None]]) -> None:
-    """Write every output to a temporary file beside it, then move them all into place."""
-    temporary: dict[Path, Path] = {}
-    try:
-        for path, write in outputs.items():
-            path = Path(path)
-            if not path.parent.is_dir():
-                raise InvalidInput(
-                    "the output directory does not exist",
-                    str(path),
-                    "create it or choose another path",
-                )
-            handle, name = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-            os.close(handle)
-            temporary[path] = Path(name)
-            write(Path(name))
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(name, 0o666 & ~umask)  # mkstemp makes it private; use the usual mode
-        for path, name in temporary.items():
-            os.replace(name, path)
-    except OSError as e:
-        raise InvalidInput(
-            f"cannot write the output: {e.strerror or e}",
-            str(e.filename or ""),
-            "check the path and its permissions",
-        ) from e
-    finally:
-        for name in temporary.values():
-            with contextlib.suppress(FileNotFoundError):
-                name.unlink()
 
 
 def _plan_outputs(
@@ -192,7 +157,11 @@ def _cmd_sweep(args) -> int:
         try:
             x, y = sweep_axes(spec, args.x, args.y)
         except ValueError as e:
-            raise InvalidInput(str(e), f"--x/--y for {args.sweep}", "name axes of the sweep") from e
+            raise InvalidInput(
+                str(e),
+                f"--x/--y for {args.sweep}",
+                "name one axis of the sweep, or two different ones",
+            ) from e
     elif args.x or args.y:
         raise InvalidInput("--x and --y choose the axes of the maps", "--x/--y", "add --plots")
     out = Path(args.out)

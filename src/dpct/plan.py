@@ -195,7 +195,11 @@ class Plan:
         self.trajectory.write_csv(path)
 
     def summary(self) -> str:
-        """A short human-readable table: settling time, cost, peak torque ratios, timing."""
+        """A short human-readable table: settling time, cost, peak torque ratios, timing.
+
+        The ratio of a joint is :func:`peak_ratios` of its torque: 1 means the torque reaches
+        one of its bounds. The limit column shows ``min/max`` when the bounds differ in size.
+        """
         robot = self.scenario.robot
         lines = []
         if self.scenario.objective == "tracking":
@@ -216,12 +220,45 @@ class Plan:
             f"{'joint':<16}{'peak |tau| [N m]':>18}{'limit':>10}{'ratio':>8}",
         ]
         lo, hi = robot.limits.bounds("torque")
+        ratios = peak_ratios(self.trajectory.tau, lo, hi)
         for i, name in enumerate(robot.joint_names):
-            limit = max(-lo[i], hi[i])
-            ratio = self.max_abs_torque[i] / limit if np.isfinite(limit) else 0.0
-            lines.append(f"{name:<16}{self.max_abs_torque[i]:>18.4f}{limit:>10.4g}{ratio:>8.3f}")
+            limit = f"{hi[i]:.4g}" if lo[i] == -hi[i] else f"{lo[i]:.3g}/{hi[i]:.3g}"
+            lines.append(f"{name:<16}{self.max_abs_torque[i]:>18.4f}{limit:>10}{ratios[i]:>8.3f}")
         lines += [f"note: {note}" for note in self.notes]
         return "\n".join(lines)
+
+
+def peak_ratios(values, lo, hi) -> np.ndarray:
+    """How close values come to their bounds, per joint: 1 means a bound is reached.
+
+    For each joint the ratio is the largest, over the samples, of v / hi (where hi > 0) and
+    v / lo (where lo < 0), so each side is measured against its own bound: τ = −0.2 N m
+    against bounds [−0.2, 0.5] N m gives 1, not 0.4. An infinite bound contributes 0; a joint
+    with no finite bound gets 0.
+
+    Args:
+        values: samples per joint, shape (K, n), in the bounds' unit (e.g. τ [N m]).
+        lo: lower bounds, shape (n,); −inf disables one.
+        hi: upper bounds, shape (n,); inf disables one.
+
+    Returns:
+        The ratios, shape (n,) (dimensionless).
+    """
+    values = np.asarray(values, dtype=float)
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    if values.ndim != 2 or lo.shape != (values.shape[1],) or hi.shape != lo.shape:
+        raise ValueError(
+            f"peak_ratios needs values (K, n) and bounds (n,), got {values.shape}, "
+            f"{lo.shape}, {hi.shape}"
+        )
+    ratios = np.zeros(values.shape[1])
+    if values.shape[0] == 0:
+        return ratios
+    for bound, use in ((hi, hi > 0), (lo, lo < 0)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            side = np.where(use, values / np.where(use, bound, 1.0), 0.0).max(axis=0)
+        ratios = np.maximum(ratios, side)
+    return ratios + 0.0  # no -0.0 from v / -inf
 
 
 def sample_times(tf: float, rate: float) -> np.ndarray:

@@ -28,7 +28,6 @@ import os
 import pickle
 import signal
 import sys
-import tempfile
 import time
 from collections import Counter, deque
 from collections.abc import Callable, Iterable
@@ -38,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from dpct import __version__
+from dpct.atomic import write_text
 from dpct.errors import (
     DpctError,
     IKFailed,
@@ -146,10 +146,12 @@ def columns(spec: SweepSpec, simulate: bool = False) -> tuple[str, ...]:
 
     ``point``, the axes, ``status``, ``error``, ``blocking``, then the plan's
     ``settling_time`` [s], ``cost``, ``window`` [s], ``dwell`` [s], the peak ratios
-    ``torque_ratio_<joint>`` = max|τ| / limit and ``velocity_ratio_<joint>`` = max|q̇| / limit,
-    the ``grid`` and ``jerk_method`` used; with ``simulate``, ``sim_settling_time`` [s],
-    ``sim_max_error`` and ``sim_max_error_after_settling`` [m], ``sim_torque_ratio_<joint>``
-    and ``sim_saturated_fraction``; last the timings of :data:`TIMING_COLUMNS` [s].
+    ``torque_ratio_<joint>`` of τ and ``velocity_ratio_<joint>`` of q̇ (each sample against
+    the bound on its own side, :func:`dpct.plan.peak_ratios`: 1 reaches a bound, 0 for a
+    joint without a finite bound), the ``grid`` and ``jerk_method`` used; with ``simulate``,
+    ``sim_settling_time`` [s], ``sim_max_error`` and ``sim_max_error_after_settling`` [m],
+    ``sim_torque_ratio_<joint>`` and ``sim_saturated_fraction``; last the timings of
+    :data:`TIMING_COLUMNS` [s].
     """
     joints = spec.base.robot.joint_names
     names = ["point", *spec.names, "status", "error", "blocking"]
@@ -278,11 +280,11 @@ def _blocking(error: DpctError) -> str:
     return ""
 
 
-def _ratios(values: np.ndarray, limits: tuple[np.ndarray, np.ndarray]) -> list[float | None]:
-    """max|value| / limit per joint; None where the limit is disabled."""
-    limit = np.maximum(-limits[0], limits[1])
-    peak = np.abs(values).max(axis=0)
-    return [float(p / m) if np.isfinite(m) else None for p, m in zip(peak, limit, strict=True)]
+def _ratios(values: np.ndarray, limits: tuple[np.ndarray, np.ndarray]) -> list[float]:
+    """The peak ratio per joint, each side against its own bound (:func:`peak_ratios`)."""
+    from dpct.plan import peak_ratios
+
+    return [float(r) for r in peak_ratios(values, *limits)]
 
 
 def _fill_plan(row: dict, result) -> None:
@@ -490,8 +492,10 @@ def _run_pool(
 ) -> str:
     """Plan the points on a local process pool.
 
-    At most ``_IN_FLIGHT`` tasks per worker are queued at once. If a worker dies (a crash in
-    native code, the kernel's OOM killer), the points that were in flight are rerun one at
+    At most ``_IN_FLIGHT`` tasks per worker are queued at once. A task that raises (a worker
+    that cannot load the sweep, say) gives its point an ``error`` row, and the pool goes on.
+    If a worker dies (a crash in native code, the kernel's OOM killer), the pool is broken:
+    it is shut down, its workers gone, and the points whose rows were lost are rerun one at
     a time in a new pool; one that kills its worker alone is recorded as an error.
     """
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -500,30 +504,43 @@ def _run_pool(
     payload = _Payload.of(spec, simulate)
     queue, suspects = deque(pending), deque()
     context = _pool_context()
+
+    def finish(future, index: int) -> bool:
+        """Record the row of a done task; False if its pool broke before it gave one."""
+        try:
+            row = future.result()
+        except BrokenProcessPool:
+            return False
+        except Exception as e:  # raised by the task itself, not a crash
+            message = f"internal error: the worker failed: {type(e).__name__}: {e}"
+            row = _error_row(spec, simulate, index, message)
+        record(row)
+        return True
+
     while queue or suspects:
         pool = ProcessPoolExecutor(workers, context, _init_worker, (payload,))
         in_flight: dict = {}  # future -> (point, whether it runs alone)
-        broken = False
         try:
             while queue or suspects or in_flight:
                 if suspects:  # alone in the pool, so that a crash names its point
                     if not in_flight:
-                        index = suspects.popleft()
-                        in_flight[pool.submit(_pool_task, index)] = (index, True)
+                        future = pool.submit(_pool_task, suspects[0])
+                        in_flight[future] = (suspects.popleft(), True)
                 else:
                     while queue and len(in_flight) < _IN_FLIGHT * workers:
-                        index = queue.popleft()
-                        in_flight[pool.submit(_pool_task, index)] = (index, False)
+                        future = pool.submit(_pool_task, queue[0])
+                        in_flight[future] = (queue.popleft(), False)
                 done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
-                for future in done:
-                    if future.exception() is None:
-                        record(future.result())
-                        del in_flight[future]
-                if any(future.done() for future in in_flight):
-                    raise BrokenProcessPool("a worker died")
+                for future in done:  # only these: others may finish while this loop runs
+                    if not finish(future, in_flight[future][0]):
+                        raise BrokenProcessPool("a worker died")
+                    del in_flight[future]
         except BrokenProcessPool:
-            broken = True
-            for index, alone in in_flight.values():
+            # A broken pool ends all its tasks; those that gave their row before keep it.
+            wait(in_flight, timeout=60)
+            for future, (index, alone) in in_flight.items():
+                if future.done() and finish(future, index):
+                    continue
                 if alone:
                     message = "internal error: the worker process died planning this point"
                     record(_error_row(spec, simulate, index, message))
@@ -532,22 +549,16 @@ def _run_pool(
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
             raise
-        pool.shutdown(wait=not broken, cancel_futures=True)
+        pool.shutdown(wait=True, cancel_futures=True)  # no old worker outlives its pool
     return f"a local pool of {workers} worker processes"
 
 
 def _connect(scheduler):
     """A ``distributed.Client`` for a scheduler address or client, and whether it is ours."""
-    try:
-        from distributed import Client
-        from distributed.comm import parse_address
-        from distributed.comm.registry import get_backend
-    except ImportError as e:
-        raise InvalidInput(
-            "--scheduler needs dask.distributed, which is not installed",
-            "import distributed",
-            "pip install distributed",
-        ) from e
+    from distributed import Client
+    from distributed.comm import parse_address
+    from distributed.comm.registry import get_backend
+
     if isinstance(scheduler, Client):
         return scheduler, False
     fix = "start it (dask scheduler), or check the address (e.g. tcp://10.0.0.5:8786)"
@@ -653,7 +664,7 @@ class _Table:
                     a.name: [list(v) if a.is_vector else v for v in a.values] for a in spec.axes
                 },
             }
-            _atomic_write(self.manifest, json.dumps(manifest, indent=1, allow_nan=True) + "\n")
+            write_text(self.manifest, json.dumps(manifest, indent=1, allow_nan=True) + "\n")
         if not self.path.exists():
             self.rewrite(())
         try:
@@ -781,26 +792,4 @@ class _Table:
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(self.names)
         writer.writerows(self._format(row) for row in rows)
-        _atomic_write(self.path, buffer.getvalue())
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    try:
-        handle, name = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        try:
-            with os.fdopen(handle, "w", encoding="utf-8", newline="") as file:
-                file.write(text)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(name, 0o666 & ~umask)
-            os.replace(name, path)
-        except BaseException:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(name)
-            raise
-    except OSError as e:
-        raise InvalidInput(
-            f"cannot write {path.name}: {e.strerror or e}",
-            str(path),
-            "check the path and its permissions",
-        ) from e
+        write_text(self.path, buffer.getvalue())
