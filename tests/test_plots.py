@@ -69,3 +69,88 @@ def test_comparison_figures(paper_plans, tmp_path):
     written = plots.save_comparison(paper_plans, tmp_path)
     assert len(written) == len(plots.COMPARISONS)
     assert all(path.read_bytes()[:8] == PNG for path in written)
+
+
+def _fake_sweep():
+    """A 4 x 3 x 2 sweep whose rows are made by hand, no planning. At torque_scale = 1 there
+    is one point per map letter; at torque_scale = 2 every point settles after 0.5 s."""
+    from dpct.scenario import Scenario
+    from dpct.sweep import SweepResult, columns
+    from dpct.sweep_spec import SweepSpec
+
+    base = Scenario.from_toml(EXAMPLES / "paper_case2.toml")
+    spec = SweepSpec(base, {"belt_speed": [0.1, 0.2, 0.3, 0.4], "part_offset": [0.05, 0.1, 0.2],
+                            "torque_scale": [1.0, 2.0]})  # fmt: skip
+    outcomes = [
+        ("ok", "", 0.83), ("ok", "", None),
+        ("infeasible", "joint1 torque; joint2 acceleration", None),
+        ("infeasible", "joint2 velocity; jerk", None), ("infeasible", "window", None),
+        ("infeasible", "joint1 position", None), ("infeasible", "reach", None),
+        ("infeasible", "singular", None), ("infeasible", "ik", None),
+        ("infeasible", "", None), ("invalid", "", None), ("error", "", None),
+    ]  # fmt: skip
+    rows = []
+    for index, values in spec.points():
+        status, blocking, settling = outcomes[index // 2] if index % 2 == 0 else ("ok", "", 0.5)
+        row = dict.fromkeys(columns(spec)) | values
+        row |= {"point": index, "status": status, "blocking": blocking, "error": ""}
+        row |= {"settling_time": settling, "cost": 1.0 if status == "ok" else None}
+        rows.append(row)
+    return SweepResult(spec, columns(spec), tuple(rows), (), 0.0, "by hand")
+
+
+#: The letters of the fake sweep's map at torque_scale = 1, by (belt speed, part offset)
+#: index: point 2 i is (i // 3, i % 3), the first axis varies slowest.
+LETTERS = {
+    (0, 0): "0.83", (0, 1): "–", (0, 2): "TA", (1, 0): "VJ", (1, 1): "W", (1, 2): "P",
+    (2, 0): "R", (2, 1): "S", (2, 2): "K", (3, 0): "?", (3, 1): "I", (3, 2): "E",
+}  # fmt: skip
+
+
+def _texts(fig) -> dict:
+    return {(round(t.get_position()[0]), round(t.get_position()[1])): t.get_text()
+            for t in fig.axes[0].texts}  # fmt: skip
+
+
+@pytest.mark.parametrize("quantity", plots.SWEEP_MAPS)
+def test_sweep_map_marks_each_point_with_its_letter(quantity):
+    import matplotlib.pyplot as plt
+
+    fig = plots.sweep_map(_fake_sweep(), quantity)  # x, y: the first two axes
+    try:
+        expected = dict(LETTERS)
+        if quantity == "cost":
+            expected[(0, 0)] = "1"  # the cost of the one settled point
+        elif quantity == "feasibility":
+            del expected[(0, 0)]  # a planned point is only a colour
+        assert _texts(fig) == expected
+        legend = sorted(t.get_text() for t in fig.legends[0].get_texts())
+        described = [f"{c}  {text}" for c, text in plots.SWEEP_LETTERS.items()]
+        assert legend == sorted(described + (["planned"] if quantity == "feasibility" else []))
+        assert "at torque_scale = 1" in fig.axes[0].get_title()
+    finally:
+        plt.close(fig)
+
+
+def test_sweep_map_checks_its_axes_and_at():
+    import matplotlib.pyplot as plt
+
+    from dpct.sweep_spec import SweepSpec
+
+    result = _fake_sweep()
+    with pytest.raises(ValueError, match="the sweep has no axis 'speed'"):
+        plots.sweep_map(result, x="speed")
+    with pytest.raises(ValueError, match="at: the sweep has no axis 'n1'"):
+        plots.sweep_map(result, at={"n1": 20})
+    with pytest.raises(ValueError, match="at: the axis 'part_offset' runs along the map"):
+        plots.sweep_map(result, at={"part_offset": 0.1})
+    with pytest.raises(ValueError, match=r"at: 3 is not a value of the axis 'torque_scale'; its"):
+        plots.sweep_map(result, at={"torque_scale": 3})
+    fig = plots.sweep_map(result, "settling_time", at={"torque_scale": 2})
+    assert set(_texts(fig)) == set(LETTERS) and set(_texts(fig).values()) == {"0.50"}
+    assert "at torque_scale = 2" in fig.axes[0].get_title()
+    plt.close(fig)
+    one = SweepSpec(result.spec.base, {"belt_speed": [0.1, 0.2]})
+    assert plots.sweep_axes(one) == plots.sweep_axes(one, x="belt_speed") == ("belt_speed", None)
+    with pytest.raises(ValueError, match="the sweep's only axis, 'belt_speed', is the map's y"):
+        plots.sweep_axes(one, y="belt_speed")

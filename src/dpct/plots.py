@@ -8,6 +8,7 @@ the settling instant that only a plan knows) and returns a ``matplotlib.figure.F
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -396,7 +397,7 @@ def sweep_axes(spec, x: str | None = None, y: str | None = None) -> tuple[str, s
     They are those given, else the first two axes that vary; y is None for a single axis.
 
     Raises:
-        ValueError: an axis is not in the sweep, or x equals y.
+        ValueError: an axis is not in the sweep, x equals y, or y takes the only axis.
     """
     for name in (x, y):
         if name is not None and name not in spec.names:
@@ -406,17 +407,54 @@ def sweep_axes(spec, x: str | None = None, y: str | None = None) -> tuple[str, s
     varying = [a.name for a in spec.axes if len(a.values) > 1] or list(spec.names)
     free = [n for n in varying + list(spec.names) if n not in (x, y)]
     if x is None:
+        if not free:
+            raise ValueError(
+                f"the sweep's only axis, {y!r}, is the map's y axis, which leaves no axis for x"
+            )
         x = free.pop(0)
     if y is None and len(spec.names) > 1:
         y = next((n for n in free if n != x), None)
     return x, y
 
 
+def _sweep_at(spec, x: str, y: str | None, at) -> dict:
+    """The ``at`` of :func:`sweep_map`, checked, with each value as its axis holds it."""
+    if at is None:
+        return {}
+    if not isinstance(at, Mapping):
+        raise ValueError(f"at must be a mapping {{axis: value}}, got {at!r}")
+    fixed = {}
+    for name, value in at.items():
+        if name not in spec.names:
+            raise ValueError(
+                f"at: the sweep has no axis {name!r}; its axes: {', '.join(spec.names)}"
+            )
+        if name in (x, y):
+            raise ValueError(f"at: the axis {name!r} runs along the map, it cannot be held fixed")
+        axis = spec.axis(name)
+        try:
+            wanted = np.asarray(value, dtype=float)
+            match = [v for v in axis.values if np.shape(v) == wanted.shape
+                     and np.allclose(v, wanted, rtol=1e-9, atol=0.0)]  # fmt: skip
+        except (TypeError, ValueError):
+            match = []
+        if not match:
+            values = ", ".join(axis.format(v) for v in axis.values[:8])
+            more = ", ..." if len(axis.values) > 8 else ""
+            raise ValueError(
+                f"at: {value!r} is not a value of the axis {name!r}; its values: {values}{more}"
+            )
+        fixed[name] = match[0]
+    return fixed
+
+
 def sweep_map(result, quantity: str = "settling_time", x=None, y=None, at=None):
     """A heat map of a sweep over two of its axes.
 
-    Failed points are grey, marked with letters for what blocks them
-    (:data:`SWEEP_LETTERS`): a kind of limit, a window too short, an IK failure.
+    Failed points are marked with letters for what blocks them (:data:`SWEEP_LETTERS`): a
+    kind of limit, a window too short, an IK failure. On the settling-time and cost maps they
+    are grey; on the feasibility map each letter has its own colour (the first one, when a
+    point has several).
 
     Args:
         result: a :class:`~dpct.sweep.SweepResult`.
@@ -425,6 +463,10 @@ def sweep_map(result, quantity: str = "settling_time", x=None, y=None, at=None):
         x: the axis along the map's x; default: the first axis that varies.
         y: the axis along its y; default: the next axis that varies.
         at: values of the other axes, ``{name: value}``; default: each one's first value.
+
+    Raises:
+        ValueError: an unknown map, an axis not in the sweep (see :func:`sweep_axes`), or an
+            ``at`` that names no other axis or gives a value that the axis does not have.
     """
     from matplotlib.patches import Patch
 
@@ -435,7 +477,8 @@ def sweep_map(result, quantity: str = "settling_time", x=None, y=None, at=None):
     x, y = sweep_axes(spec, x, y)
     x_axis = spec.axis(x)
     y_axis = spec.axis(y) if y is not None else None
-    fixed = {a.name: a.values[0] for a in spec.axes if a.name not in (x, y)} | dict(at or {})
+    fixed = {a.name: a.values[0] for a in spec.axes if a.name not in (x, y)}
+    fixed |= _sweep_at(spec, x, y, at)
     nx, ny = len(x_axis.values), len(y_axis.values) if y_axis else 1
     cells: dict[tuple[int, int], dict] = {}
     for row in result.rows:
@@ -468,7 +511,7 @@ def sweep_map(result, quantity: str = "settling_time", x=None, y=None, at=None):
         ax.pcolormesh(edges_x, edges_y, np.ma.masked_invalid(index), cmap=cmap, vmin=-0.5,
                       vmax=len(palette) - 0.5, edgecolors="white", linewidth=0.8)  # fmt: skip
         handles = [Patch(facecolor=palette[""], label="planned")]
-        present = {text[:1] for text in letters.ravel() if text}
+        present = {c for text in letters.ravel() for c in text}  # every letter drawn
         handles += [Patch(facecolor=palette[c], label=f"{c}  {SWEEP_LETTERS[c]}")
                     for c in palette if c in present]  # fmt: skip
     else:
