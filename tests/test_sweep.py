@@ -11,7 +11,7 @@ import dpct.planner
 from dpct.cli import main
 from dpct.plan import peak_ratios
 from dpct.sweep import TIMING_COLUMNS, sweep
-from dpct.sweep_spec import SweepSpec
+from dpct.sweep_spec import Axis, SweepSpec
 
 from conftest import EXAMPLES, PAPER_END, PAPER_START
 
@@ -248,6 +248,12 @@ def test_cli_writes_table_and_maps_and_refuses_another_sweep(small, tmp_path, ca
         ),
         (("[axes]", "seed = 3\n[axes]"), "seed"),
         ((str(CASE2), "missing.toml"), "base"),
+        # The arm's task is xy: a shift along z would change nothing (or fail the IK).
+        (("n1 = [20]", "n1 = [20]\nline_z = [0.0, 0.01]"), "axes.line_z"),
+        (("n1 = [20]", "n1 = [20]\nbase_z = [0.05]"), "axes.base_z"),
+        # 20 x 9500 is 1.8e9 DP edges, over the cap: refused before planning.
+        (("n2 = [40]", "n2 = [9000, 9500]"), "axes.n2"),
+        (("n1 = [20]", "n1 = [10001]"), "axes.n1"),
     ],
 )
 def test_bad_sweep_file_exits_2_naming_the_key(tmp_path, capsys, change, key):
@@ -313,6 +319,30 @@ def test_bad_scheduler_address_exits_2_and_writes_nothing(small, tmp_path, capsy
     assert not out.exists()
 
 
+def test_bad_axis_messages_name_the_task_and_the_grid():
+    base = dpct.Scenario.from_toml(CASE2)
+    with pytest.raises(dpct.InvalidInput) as caught:
+        SweepSpec(base, {"line_z": [0.0, 0.01]})
+    assert caught.value.exit_code == 2 and caught.value.key == "axes.line_z"
+    assert caught.value.what == "the task 'xy' does not control z, so the line cannot move along it"
+    with pytest.raises(dpct.InvalidInput) as caught:
+        SweepSpec(base, {"n2": [9000, 9500]})  # with the base's n1 = 50
+    assert caught.value.key == "axes.n2" and "50 x 9500 grid" in caught.value.what
+    with pytest.raises(dpct.InvalidInput) as caught:
+        SweepSpec(base, ["belt_speed"])
+    assert caught.value.key == "axes" and "must be Axis objects" in caught.value.what
+
+
+def test_axis_objects_are_validated_into_new_ones():
+    base = dpct.Scenario.from_toml(CASE2)
+    given = (Axis("belt_speed", [0.2, 0.1]), Axis("n1", [20.0]))
+    spec = SweepSpec(base, given)
+    assert given[0].values == [0.2, 0.1] and given[1].values == [20.0]  # left as they were
+    assert spec.axis("belt_speed").values == (0.2, 0.1) and spec.axis("n1").values == (20,)
+    assert spec.axes[0] is not given[0]
+    assert isinstance(spec.axis("n1").values[0], int)
+
+
 def test_peak_ratios_measure_each_side_against_its_own_bound():
     inf = math.inf
     values = np.array([[-0.2, 0.1, 3.0, 0.2], [0.25, -0.45, -1.0, -5.0]])
@@ -336,6 +366,78 @@ def test_asymmetric_limits_give_the_same_ratio_in_the_rows_and_the_summary():
     table = plan.summary().splitlines()
     joint2 = next(line for line in table if line.startswith("joint2"))
     assert joint2.split()[-2:] == ["-0.2/0.35", f"{expected[1]:.3f}"]
+
+
+def _reversed_line(base):
+    """Case 1 run from hand.end back to hand.start: the line runs along -x."""
+    return base.replace(
+        hand_start=base.hand_end,
+        hand_end=base.hand_start,
+        part_start=base.hand_end + np.array([0.1, 0.0, 0.0]),
+        belt_velocity=[-0.2, 0.0, 0.0],
+    )
+
+
+def _oblique_line(base):
+    """Case 1 with the line turned to run along (0.6, -0.8) from the same hand.start."""
+    start = base.hand_start
+    return base.replace(hand_end=start + 0.3 * np.array([0.6, -0.8, 0.0]),
+                        part_start=start - 0.1 * np.array([0.6, -0.8, 0.0]),
+                        belt_velocity=0.2 * np.array([0.6, -0.8, 0.0]))  # fmt: skip
+
+
+@pytest.mark.parametrize("turn", [_reversed_line, _oblique_line])
+def test_belt_speed_and_part_offset_follow_a_line_not_along_x(turn):
+    base = turn(dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml"))
+    u = (base.hand_end - base.hand_start) / np.linalg.norm(base.hand_end - base.hand_start)
+    spec = SweepSpec(base, {"belt_speed": [0.15], "part_offset": [0.05, 0.15],
+                            "line_y": [0.0, -0.02], "n1": [20], "n2": [40]})  # fmt: skip
+    result = sweep(spec, workers=1, progress=False)
+    for row in result.rows:
+        shift = np.array([0.0, row["line_y"], 0.0])
+        start = base.hand_start + shift
+        direct = base.replace(hand_start=start, hand_end=base.hand_end + shift,
+                              belt_velocity=0.15 * u, part_start=start - row["part_offset"] * u,
+                              n1=20, n2=40)  # fmt: skip
+        point = spec.scenario(spec.point(row["point"]))
+        for name in ("hand_start", "hand_end", "belt_velocity", "part_start"):
+            np.testing.assert_allclose(getattr(point, name), getattr(direct, name), atol=1e-15)
+        # The dimensionless x̃1(t0) of the scenario is -d / L: d is metres upstream.
+        assert point.part_offset == pytest.approx(-row["part_offset"] / 0.3)
+        assert row["status"] == "ok", row["error"]
+        plan = dpct.plan(direct)
+        assert row["cost"] == pytest.approx(plan.cost, rel=1e-12)
+        assert row["settling_time"] == pytest.approx(plan.settling_time, rel=1e-12)
+
+
+def test_refuses_a_changed_base_and_a_table_without_its_record(small, tmp_path, capsys):
+    path, out, _ = small
+    base = CASE2.read_text().replace('"../robots/', f'"{EXAMPLES.parent}/robots/')
+    (tmp_path / "base.toml").write_text(base.replace("torque = [0.5, 0.2]", "torque = [0.5, 0.25]"))
+    changed = write(tmp_path, SMALL.replace(str(CASE2), str(tmp_path / "base.toml")))
+    before = (out / "results.csv").read_text()
+    assert main(["sweep", str(changed), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("dpct: error: the results there were planned on another base scenario")
+    assert (out / "results.csv").read_text() == before
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(out / "results.csv", alone)
+    assert main(["sweep", str(path), "--out", str(alone)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dpct: error: results.csv is there without the sweep.json")
+    assert sorted(p.name for p in alone.iterdir()) == ["results.csv"]
+
+
+def test_maps_of_a_one_axis_sweep_need_an_x_axis(tmp_path, capsys):
+    path = write(tmp_path, f'base = "{CASE2}"\n[axes]\nbelt_speed = [0.1, 0.2]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--plots", "--y", "belt_speed"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("dpct: error: the sweep's only axis, 'belt_speed', is the map's y axis")
+    assert not out.exists()
 
 
 def test_a_task_that_raises_gives_error_rows_without_a_new_pool(tmp_path, monkeypatch):

@@ -17,13 +17,12 @@ Every value is validated when the spec is made; a bad one raises
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
 import os
 import pickle
 import tomllib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,7 +30,7 @@ import numpy as np
 
 from dpct import __version__
 from dpct.errors import InvalidScenario
-from dpct.scenario import MAX_GRID, Scenario
+from dpct.scenario import MAX_EDGES, Scenario, _count, _short
 
 #: Largest number of points in one sweep.
 MAX_POINTS = 100_000
@@ -52,6 +51,7 @@ AXES = {
     "n2": ("", "grid rows"),
 }
 _RANGE_KEYS = {"start", "stop", "num", "step"}
+_TRANSLATIONS = {f"{kind}_{c}" for kind in ("line", "base") for c in "xyz"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,17 +105,27 @@ class SweepSpec:
     - ``belt_speed`` v [m/s]: the belt velocity becomes v u.
     - ``part_offset`` d [m]: the part starts d upstream of the hand, part_start =
       hand.start − d u (after any translation). The base paper case has d = 0.1 m. A negative
-      d puts the part already on the line, ahead of the hand; d must exceed −L.
+      d puts the part already on the line, ahead of the hand; d must exceed −L. This is a
+      distance in metres, positive upstream; it is not :attr:`Scenario.part_offset
+      <dpct.scenario.Scenario.part_offset>`, the dimensionless path coordinate x̃1(t0) of
+      eq. 17, which is −d / L (the paper's case: d = 0.1 m on L = 0.3 m is x̃1(t0) = −1/3).
     - ``line_x``, ``line_y``, ``line_z`` [m]: the line is translated in the world: hand.start,
       hand.end and part_start move together. The arm stays where it is.
     - ``base_x``, ``base_y``, ``base_z`` [m]: the robot base is translated. Gravity is
       uniform, so this equals translating the line by the opposite vector, which is how it is
       done; both kinds may be given and add up (line − base).
+    - A translation axis along a coordinate that the robot's task does not control (``line_z``
+      for the task ``"xy"``) is refused: the plan could not follow it.
     - ``torque_scale``, ``velocity_scale``, ... (> 0): every joint's bounds of that kind,
       after any per-joint axis, are multiplied by the factor (a disabled bound stays so).
     - ``torque``, ``velocity``, ``acceleration``, ``jerk``: per-joint symmetric limits, one
       list of n values per point, as in the scenario's [limits] (inf disables one).
-    - ``n1``, ``n2``: the grid.
+    - ``n1``, ``n2``: the grid; the largest n1 x n2 of the sweep (with the base's size for
+      an axis not given) must stay within the scenario's cap on DP edges.
+
+    Every axis is checked when the spec is made, so a bad file fails before any planning.
+    What can only be seen on a point's own scenario (e.g. a window that needs too many dense
+    samples) gives that point the status ``invalid`` when it is planned.
 
     Attributes:
         base: the base scenario.
@@ -128,26 +138,36 @@ class SweepSpec:
     source: str = "<python>"
 
     def __post_init__(self) -> None:
-        axes = self.axes
-        if isinstance(axes, Mapping):
-            axes = tuple(
-                Axis(name, _values(name, value, self.base, self.source))
-                for name, value in axes.items()
-            )
-        axes = tuple(axes)
-        object.__setattr__(self, "axes", axes)
-        if not axes:
-            self._fail("axes", "the sweep has no axes", "give at least one axis under [axes]")
-        names = [axis.name for axis in axes]
-        for axis in axes:
-            if not isinstance(axis, Axis):
+        given = self.axes
+        if isinstance(given, Mapping):
+            given = [(name, value) for name, value in given.items()]
+        else:
+            if isinstance(given, Axis | str) or not isinstance(given, Iterable):
                 self._fail(
-                    "axes", f"must be Axis objects, got {axis!r}", "use dpct.sweep_spec.Axis"
+                    "axes",
+                    f"must be a mapping of name -> values or Axis objects, got {_short(given)}",
+                    "use {name: values} or a tuple of dpct.sweep_spec.Axis",
                 )
-            if names.count(axis.name) > 1:
-                self._fail(f"axes.{axis.name}", "the axis is given twice", "give it once")
-            values = _values(axis.name, list(axis.values), self.base, self.source)
-            object.__setattr__(axis, "values", values)
+            given = list(given)
+            for axis in given:
+                if not isinstance(axis, Axis):
+                    self._fail(
+                        "axes",
+                        f"must be Axis objects, got {_short(axis)}",
+                        "use dpct.sweep_spec.Axis",
+                    )
+            given = [(axis.name, axis.values) for axis in given]
+        if not given:
+            self._fail("axes", "the sweep has no axes", "give at least one axis under [axes]")
+        names = [name for name, _ in given]
+        for name in names:
+            if names.count(name) > 1:
+                self._fail(f"axes.{name}", "the axis is given twice", "give it once")
+        # New Axis objects: the caller's (frozen) ones are never changed.
+        axes = tuple(
+            Axis(name, _values(name, value, self.base, self.source)) for name, value in given
+        )
+        object.__setattr__(self, "axes", axes)
         if self.size > MAX_POINTS:
             shape = " x ".join(str(s) for s in self.shape)
             self._fail(
@@ -164,6 +184,37 @@ class SweepSpec:
                         "no belt",
                         "use a tracking base scenario, or remove the axis",
                     )
+        self._check_translations()
+        self._check_grid()
+
+    def _check_translations(self) -> None:
+        """A translation along a coordinate the task does not control would change nothing."""
+        robot = self.base.robot
+        for name in self.names:
+            kind, _, coordinate = name.partition("_")
+            if name in _TRANSLATIONS and "xyz".index(coordinate) not in robot.task_rows:
+                what = "line" if kind == "line" else "robot base"
+                self._fail(
+                    f"axes.{name}",
+                    f"the task {robot.task!r} does not control {coordinate}, so the {what} "
+                    "cannot move along it",
+                    f"remove the axis, or use a robot task that controls {coordinate}",
+                )
+
+    def _check_grid(self) -> None:
+        """Every grid of the sweep must be within the scenario's size caps (MAX_EDGES)."""
+        if "n1" not in self.names and "n2" not in self.names:
+            return
+        n1 = max(self.axis("n1").values) if "n1" in self.names else self.base.n1
+        n2 = max(self.axis("n2").values) if "n2" in self.names else self.base.n2
+        edges = n1 * (n2 + 1) ** 2
+        if edges > MAX_EDGES:
+            key = "axes.n2" if "n2" in self.names else "axes.n1"
+            self._fail(
+                key,
+                f"the {n1} x {n2} grid (n1 x n2) has {edges:.3g} edges, more than {MAX_EDGES:.0e}",
+                "use fewer rows (n2) or columns (n1)",
+            )
 
     def _fail(self, key: str, what: str, fix: str):
         raise InvalidScenario(key, what, fix, self.source)
@@ -197,19 +248,23 @@ class SweepSpec:
         raise KeyError(name)
 
     def point(self, index: int) -> dict:
-        """The axis values of point ``index``, as ``{name: value}``."""
-        if not 0 <= index < self.size:
-            raise IndexError(f"point {index} is not in a sweep of {self.size} points")
-        values = {}
-        for axis, position in zip(self.axes, np.unravel_index(index, self.shape), strict=True):
-            values[axis.name] = axis.values[int(position)]
-        return values
+        """The axis values of point ``index``, as ``{name: value}`` (row-major order)."""
+        if not (isinstance(index, int | np.integer) and 0 <= index < self.size):
+            raise IndexError(f"point {index!r} is not in a sweep of {self.size} points")
+        index = int(index)
+        positions = []
+        for size in reversed(self.shape):  # the last axis varies fastest
+            index, position = divmod(index, size)
+            positions.append(position)
+        return {
+            axis.name: axis.values[position]
+            for axis, position in zip(self.axes, reversed(positions), strict=True)
+        }
 
     def points(self) -> Iterator[tuple[int, dict]]:
-        """Every ``(index, values)``, in index order."""
-        product = itertools.product(*(axis.values for axis in self.axes))
-        for index, values in enumerate(product):
-            yield index, dict(zip(self.names, values, strict=True))
+        """Every ``(index, values)``, in index order (see :meth:`point`)."""
+        for index in range(self.size):
+            yield index, self.point(index)
 
     def scenario(self, values: Mapping) -> Scenario:
         """The base scenario with the axis values of one point applied (see the class doc).
@@ -346,11 +401,6 @@ def _digest(value) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _short(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
 def _is_number(value) -> bool:
     return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
 
@@ -405,10 +455,12 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
             if not _is_number(item):
                 fail(f"values must be numbers, got {_short(item)}")
         if name in ("n1", "n2"):
-            for item in values:
-                if not (float(item).is_integer() and 2 <= item <= MAX_GRID):
-                    fail(f"grid sizes must be integers in [2, {MAX_GRID}], got {_short(item)}")
-            values = [int(v) for v in values]
+            integral = [
+                v if isinstance(v, int) or not float(v).is_integer() else int(v) for v in values
+            ]
+            for item in integral:
+                _count(key, item, minimum=2, source=source)
+            values = [int(v) for v in integral]
         else:
             values = [float(v) for v in values]
             if not all(math.isfinite(v) for v in values):
