@@ -361,21 +361,8 @@ class Scenario:
             RobotLoadError, FrameNotFound, UnsupportedRobot, TaskMismatch: from the robot.
         """
         path = Path(path)
-        source = str(path)
-        if not path.is_file():
-            raise InvalidScenario(
-                "<file>", "the scenario file does not exist", "check the path", source
-            )
-        try:
-            with path.open("rb") as handle:
-                data = tomllib.load(handle)
-        except tomllib.TOMLDecodeError as e:
-            raise InvalidScenario("<file>", f"not valid TOML: {e}", "fix the syntax", source) from e
-        except (OSError, UnicodeDecodeError) as e:
-            raise InvalidScenario(
-                "<file>", f"cannot read the file: {e}", "check the file", source
-            ) from e
-        return cls.from_dict(data, base=path.parent, source=source)
+        data = read_toml(path, "scenario file")
+        return cls.from_dict(data, base=path.parent, source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict, base: str | os.PathLike = ".", source: str = "<dict>"):
@@ -433,6 +420,27 @@ class Scenario:
 
 
 # -------------------------------------------------------------------- helpers
+
+
+def read_toml(path: Path, what: str) -> dict:
+    """The table of a TOML file; a missing, unreadable or malformed file is InvalidScenario.
+
+    Args:
+        path: the file.
+        what: what the file is, for the message, e.g. ``"scenario file"``.
+    """
+    source = str(path)
+    if not path.is_file():
+        raise InvalidScenario("<file>", f"the {what} does not exist", "check the path", source)
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except tomllib.TOMLDecodeError as e:
+        raise InvalidScenario("<file>", f"not valid TOML: {e}", "fix the syntax", source) from e
+    except (OSError, UnicodeDecodeError) as e:
+        raise InvalidScenario(
+            "<file>", f"cannot read the file: {e}", "check the file", source
+        ) from e
 
 
 def _numeric_list(value) -> bool:

@@ -21,7 +21,6 @@ import json
 import math
 import os
 import pickle
-import tomllib
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +29,7 @@ import numpy as np
 
 from dpct import __version__
 from dpct.errors import InvalidScenario
-from dpct.scenario import MAX_EDGES, Scenario, _count, _short
+from dpct.scenario import MAX_EDGES, Scenario, _count, _short, read_toml
 
 #: Largest number of points in one sweep.
 MAX_POINTS = 100_000
@@ -331,21 +330,8 @@ class SweepSpec:
             RobotLoadError, FrameNotFound, UnsupportedRobot, TaskMismatch: from the robot.
         """
         path = Path(path)
-        source = str(path)
-        if not path.is_file():
-            raise InvalidScenario(
-                "<file>", "the sweep file does not exist", "check the path", source
-            )
-        try:
-            with path.open("rb") as handle:
-                data = tomllib.load(handle)
-        except tomllib.TOMLDecodeError as e:
-            raise InvalidScenario("<file>", f"not valid TOML: {e}", "fix the syntax", source) from e
-        except (OSError, UnicodeDecodeError) as e:
-            raise InvalidScenario(
-                "<file>", f"cannot read the file: {e}", "check the file", source
-            ) from e
-        return cls.from_dict(data, base=path.parent, source=source)
+        data = read_toml(path, "sweep file")
+        return cls.from_dict(data, base=path.parent, source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict, base: str | os.PathLike = ".", source: str = "<dict>"):
