@@ -342,45 +342,34 @@ def save_comparison(plans: dict, directory: str | os.PathLike, prefix: str = "")
 
 #: The heat maps of a sweep, by file stem ``map_<name>``.
 SWEEP_MAPS = ("settling_time", "cost", "feasibility")
+#: The marks of a sweep map: letter -> (blocking kind in the results table, or None; what
+#: the letter means; its colour on the feasibility map). "" is a planned point.
+_SWEEP_MARKS = {
+    "": (None, "planned", "#74c476"),
+    "T": ("torque", "torque limit", "#9e9ac8"),
+    "V": ("velocity", "velocity limit", "#6baed6"),
+    "A": ("acceleration", "acceleration limit", "#f2d35c"),
+    "J": ("jerk", "jerk limit", "#e7a1cf"),
+    "W": ("window", "window too short", "#fd9f4d"),
+    "P": ("position", "position limit on the line", "#b08d57"),
+    "R": ("reach", "line out of reach", "#737373"),
+    "S": ("singular", "singular line", "#a3a3a3"),
+    "K": ("ik", "IK failure", "#8c8c8c"),
+    "?": (None, "infeasible (other)", "#d0d0d0"),
+    "I": (None, "invalid point", "#bdbdbd"),
+    "E": (None, "internal error", "#e41a1c"),
+    "–": (None, "planned, never settles", "#c7e9c0"),
+}
 #: What each letter on a sweep map means.
-SWEEP_LETTERS = {
-    "T": "torque limit",
-    "V": "velocity limit",
-    "A": "acceleration limit",
-    "J": "jerk limit",
-    "W": "window too short",
-    "P": "position limit on the line",
-    "R": "line out of reach",
-    "S": "singular line",
-    "K": "IK failure",
-    "?": "infeasible (other)",
-    "I": "invalid point",
-    "E": "internal error",
-    "–": "planned, never settles",
-}
-#: The feasibility map's colour of each letter ("" is a planned point).
-_SWEEP_COLOURS = {
-    "": "#74c476",
-    "–": "#c7e9c0",
-    "W": "#fd9f4d",
-    "V": "#6baed6",
-    "T": "#9e9ac8",
-    "A": "#f2d35c",
-    "J": "#e7a1cf",
-    "P": "#b08d57",
-    "R": "#737373",
-    "S": "#a3a3a3",
-    "K": "#8c8c8c",
-    "?": "#d0d0d0",
-    "I": "#bdbdbd",
-    "E": "#e41a1c",
-}
+SWEEP_LETTERS = {letter: mark[1] for letter, mark in _SWEEP_MARKS.items() if letter}
+_SWEEP_COLOURS = {letter: mark[2] for letter, mark in _SWEEP_MARKS.items()}
+_KIND_LETTERS = {mark[0]: letter for letter, mark in _SWEEP_MARKS.items() if mark[0]}
 _SWEEP_LABELS = {"settling_time": "settling time [s]", "cost": "cost J (eq. 23)"}
 
 
 def _sweep_letters(row: dict) -> str:
     """The map letters of a point: what blocks it, or its status."""
-    from dpct.sweep import BLOCKING_LETTERS, blocking_kinds
+    from dpct.sweep import blocking_kinds
 
     if row["status"] == "ok":
         return "–" if row.get("settling_time") is None else ""
@@ -388,7 +377,7 @@ def _sweep_letters(row: dict) -> str:
         return "I"
     if row["status"] == "error":
         return "E"
-    return "".join(BLOCKING_LETTERS.get(k, "?") for k in blocking_kinds(row["blocking"])) or "?"
+    return "".join(_KIND_LETTERS.get(k, "?") for k in blocking_kinds(row["blocking"])) or "?"
 
 
 def sweep_axes(spec, x: str | None = None, y: str | None = None) -> tuple[str, str | None]:

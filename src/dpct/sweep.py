@@ -53,18 +53,6 @@ from dpct.sweep_spec import SweepSpec
 STATUSES = ("ok", "infeasible", "invalid", "error")
 #: Columns that hold wall times, which differ from run to run.
 TIMING_COLUMNS = ("solve_time", "point_time", "sim_wall_time")
-#: The kinds of blocking limit, with the letter that marks them on the maps.
-BLOCKING_LETTERS = {
-    "torque": "T",
-    "velocity": "V",
-    "acceleration": "A",
-    "jerk": "J",
-    "window": "W",
-    "position": "P",
-    "reach": "R",
-    "singular": "S",
-    "ik": "K",
-}
 _STRINGS = ("status", "error", "blocking", "grid", "jerk_method")
 #: How many tasks per worker the local pool holds at once (a crash affects only these).
 _IN_FLIGHT = 2
@@ -166,7 +154,7 @@ def columns(spec: SweepSpec, simulate: bool = False) -> tuple[str, ...]:
 
 
 def blocking_kinds(blocking: str) -> list[str]:
-    """The kinds of limit in a ``blocking`` entry; see :data:`BLOCKING_LETTERS`.
+    """The kinds of limit in a ``blocking`` entry (the maps mark each with a letter).
 
     For example ``"joint1 velocity; jerk"`` gives ``["velocity", "jerk"]``.
     """
