@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dpct.errors import BranchJump, JointLimitCrossed, SingularLine, Unreachable
+from dpct.errors import BranchJump, IKFailed, JointLimitCrossed, SingularLine, Unreachable
 from dpct.ik import IKResult, _solve, solve_ik, solve_ik_batch, task_error
 from dpct.line import Line
 from dpct.robot import Robot
@@ -438,22 +438,26 @@ def build_joint_path(
             "check that the line start is reachable and give a seed q0 near it",
         )
     first = tracer.at_solution(_wrap_into_limits(robot, first.q))
-    q, condition = np.empty((len(r), robot.n)), np.empty(len(r))
+    q = np.empty((len(r), robot.n))
     lo, hi = robot.limits.bounds("position")
     result, results = first, []
-    for i, ri in enumerate(r):
-        if i > 0:
-            result = tracer.step(r[i - 1], result, ri)
-        results.append(result)
-        q[i] = result.q
-        condition[i] = np.linalg.cond(result.jacobian)
-        if not condition[i] <= max_condition:
-            raise SingularLine(ri, line.point(ri), condition[i], _SINGULAR_FIX)
-        outside = np.flatnonzero((q[i] < lo - 1e-12) | (q[i] > hi + 1e-12))
-        if outside.size:
-            j = int(outside[0])
-            raise JointLimitCrossed(ri, line.point(ri), robot.joint_names[j], q[i, j], lo[j], hi[j])
+    try:
+        for i, ri in enumerate(r):
+            if i > 0:
+                result = tracer.step(r[i - 1], result, ri)
+            results.append(result)
+            q[i] = result.q
+            outside = np.flatnonzero((q[i] < lo - 1e-12) | (q[i] > hi + 1e-12))
+            if outside.size:
+                j = int(outside[0])
+                raise JointLimitCrossed(
+                    ri, line.point(ri), robot.joint_names[j], q[i, j], lo[j], hi[j]
+                )
+    except IKFailed:
+        _conditions(results, r, line, max_condition)  # a singular point before it comes first
+        raise
     jacobian = np.array([result.jacobian for result in results])
+    condition = _conditions(results, r, line, max_condition)
     # f'' from the samples' second differences, only to seed the stencil's IK
     guess = np.zeros_like(q)
     if len(r) >= 3:
@@ -463,6 +467,22 @@ def build_joint_path(
         _, dq[i], ddq[i] = tracer.derivatives(r[i], results[i])
     _check_free_coordinates(robot, line, r, q)
     return JointPath(robot, line, r, q, dq, ddq, condition, fd_step)
+
+
+def _conditions(results: list[IKResult], r: np.ndarray, line: Line, max_condition: float):
+    """Condition numbers of the task Jacobians of the solutions so far, in one batched call.
+
+    Raises:
+        SingularLine: at the first solution whose condition number exceeds max_condition.
+    """
+    if not results:
+        return np.empty(0)
+    condition = np.linalg.cond(np.array([result.jacobian for result in results]))
+    singular = np.flatnonzero(~(condition <= max_condition))
+    if singular.size:
+        i = int(singular[0])
+        raise SingularLine(r[i], line.point(r[i]), condition[i], _SINGULAR_FIX)
+    return condition
 
 
 def _check_free_coordinates(robot: Robot, line: Line, r: np.ndarray, q: np.ndarray) -> None:
