@@ -179,6 +179,24 @@ def test_replanning_with_a_reused_path_equals_planning_afresh(paper_plans):
     assert "reused the joint path" in " ".join(reused.notes)
 
 
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_replanning_at_the_same_belt_speed_reuses_the_edge_table(paper_plans, case):
+    """A part seen earlier on the same belt: same grid and limits, so the table is reused.
+
+    Case 2 refines its rows; the refined grid's table is the one reused.
+    """
+    earlier = paper_plans[case]
+    s = earlier.scenario
+    later = s.replace(part_start=s.part_start - 0.01 * s.line.direction)  # seen 1 cm earlier
+    fresh, reused = dpct.plan(later), dpct.plan(later, reuse=earlier)
+    assert reused.edge_table.masks is earlier.edge_table.masks
+    assert fresh.edge_table.masks is not earlier.edge_table.masks
+    np.testing.assert_array_equal(fresh.edge_table.masks, earlier.edge_table.masks)
+    np.testing.assert_array_equal(reused.rows, fresh.rows)
+    np.testing.assert_array_equal(reused.node_times, fresh.node_times)
+    assert reused.cost == fresh.cost and reused.settling_time == fresh.settling_time
+
+
 def test_reusing_a_plan_of_another_line_is_an_error(paper_plans):
     earlier = paper_plans["case1"]
     other = earlier.scenario.replace(hand_end=[-0.45, 1.732, 0.0])

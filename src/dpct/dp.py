@@ -458,6 +458,11 @@ def _exact_recursion(
     return best, first, pointers
 
 
+def _static_bounds(limits: Limits) -> np.ndarray:
+    """Minima and maxima of the static kinds, (6, n): torque, velocity, acceleration."""
+    return np.array([b for kind in STATIC_KINDS for b in limits.bounds(kind)], dtype=float)
+
+
 class EdgeTable:
     """Edge times, accelerations and the static feasibility of every edge of a grid.
 
@@ -479,17 +484,32 @@ class EdgeTable:
         with np.errstate(divide="ignore"):
             self.dt = np.where(speed_sum > 0, 2.0 * grid.dx1 / speed_sum, np.inf)
         self.rdd = (x2[None, :] ** 2 - x2[:, None] ** 2) / (2.0 * grid.dx1)
-        bounds = np.array([b for kind in STATIC_KINDS for b in limits.bounds(kind)])
+        bounds = _static_bounds(limits)
         self.masks, self.spans = _static_masks(
             np.ascontiguousarray(x2), self.dt, self.rdd,
             np.ascontiguousarray(dynamics.a), np.ascontiguousarray(dynamics.b),
             np.ascontiguousarray(dynamics.c), np.ascontiguousarray(dynamics.path.dq), bounds,
         )  # fmt: skip
 
-    def without_jerk(self) -> EdgeTable:
-        """The same table for the limits without jerk: the static masks do not change."""
+    def fits(self, grid: Grid, limits: Limits) -> bool:
+        """Whether this table is the one of ``grid`` under ``limits`` (same static bounds)."""
+        return (
+            np.array_equal(grid.x1, self.grid.x1)
+            and np.array_equal(grid.x2, self.grid.x2)
+            and grid.final_row == self.grid.final_row
+            and _static_bounds(limits).tobytes() == _static_bounds(self.limits).tobytes()
+        )
+
+    def with_limits(self, limits: Limits) -> EdgeTable:
+        """The same table under other limits with the same static bounds (e.g. another jerk).
+
+        Raises:
+            ValueError: the static bounds differ, so the masks would.
+        """
+        if not self.fits(self.grid, limits):
+            raise ValueError("the static bounds differ; build a new EdgeTable")
         table = copy.copy(self)
-        table.limits = self.limits.without("jerk")
+        table.limits = limits
         return table
 
     def acceleration(self, alpha: int) -> np.ndarray:

@@ -11,6 +11,7 @@ import numpy as np
 
 from dpct import __version__
 from dpct.batched_dynamics import BatchedDynamics
+from dpct.dp import EdgeTable
 from dpct.grid import Grid
 from dpct.joint_path import JointPath
 from dpct.path_dynamics import PathDynamics
@@ -41,6 +42,8 @@ class Plan:
         jerk_method: the jerk recursion that ran: ``"pointer"``, ``"exact"`` or ``"none"``.
         notes: what the planner did beyond the plain recursion, e.g. grid refinement.
         solve_time: wall time of IK, path dynamics and DP [s].
+        edge_table: the final grid's edge table (its masks take N1 R² bytes), kept so that
+            ``plan(..., reuse=this)`` can skip it; None for a plan built by hand.
     """
 
     scenario: Scenario
@@ -58,6 +61,7 @@ class Plan:
     jerk_method: str
     notes: tuple[str, ...]
     solve_time: float
+    edge_table: EdgeTable | None = None
 
     def __post_init__(self) -> None:
         size = self.grid.n1 + 1

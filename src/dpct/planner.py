@@ -62,7 +62,9 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
         reuse: an earlier plan on the same arm (same Pinocchio model, tip and task), line,
             seed q0 and n1, whose joint path and path dynamics are reused instead of solving
             the IK again: re-planning when only the part, the belt, the limits or the rows
-            change (e.g. at each conveyor encoder update).
+            change (e.g. at each conveyor encoder update). Its final edge table is reused
+            too wherever the grid and the static limits are the same (e.g. a part seen
+            later on a belt of the same speed).
 
     Returns:
         The plan, with its dense trajectory at ``scenario.rate``.
@@ -84,6 +86,7 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
         _check_reuse(scenario, reuse)
         path, dynamics = reuse.path, reuse.dynamics
         notes.append("reused the joint path and path dynamics of an earlier plan")
+    known = reuse.edge_table if reuse is not None else None
     _check_holding_torque(scenario, dynamics)
     tracking = (
         Tracking(scenario.part_offset, scenario.part_speed, scenario.window)
@@ -92,7 +95,7 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
     )
     limits = robot.limits
     for _ in range(6):
-        grid, solution, solve_notes = _solve(scenario, dynamics, limits, tracking)
+        grid, table, solution, solve_notes = _solve(scenario, dynamics, limits, tracking, known)
         tf = tracking.window if tracking else float(solution.times[-1])
         if tf * scenario.rate > MAX_SAMPLES:
             raise InvalidScenario("output.rate", f"the {tf:.4g} s plan at {scenario.rate:.4g} Hz "
@@ -123,7 +126,7 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
     return Plan(
         scenario, path, dynamics, grid, solution.rows, solution.times, tf,
         trajectory, settle, cost, solution.cost, solution.weight, solution.jerk_method,
-        tuple(notes + solve_notes), time.perf_counter() - started,
+        tuple(notes + solve_notes), time.perf_counter() - started, table,
     )  # fmt: skip
 
 
@@ -225,7 +228,14 @@ def _default_grid(scenario: Scenario, dynamics: PathDynamics, limits: Limits) ->
     return Grid.traverse(scenario.n1, scenario.n2, x2_max)
 
 
-def _refine_traverse(dynamics, limits, grid, solution, method):
+def _table(dynamics: PathDynamics, grid: Grid, limits: Limits, known: EdgeTable | None):
+    """The edge table of a grid: ``known`` (an earlier plan's) when it is this grid's."""
+    if known is not None and known.fits(grid, limits):
+        return known.with_limits(limits)
+    return EdgeTable(dynamics, grid, limits)
+
+
+def _refine_traverse(dynamics, limits, grid, table, solution, method, known):
     """Double the rows of a time-optimal traverse until its duration changes by < 0.5 %.
 
     Rounding the speed down to a row at every column makes the grid's traverse slower than
@@ -235,17 +245,18 @@ def _refine_traverse(dynamics, limits, grid, solution, method):
     while grid.n1 * (2 * (rows - 1) + 1) ** 2 <= REFINE_MAX_EDGES:
         rows = 2 * (rows - 1) + 1
         fine = Grid.traverse(grid.n1, rows - 1, grid.x2_max)
-        finer = EdgeTable(dynamics, fine, limits).solve(None, 0.0, method)
+        fine_table = _table(dynamics, fine, limits, known)
+        finer = fine_table.solve(None, 0.0, method)
         if finer is None:
             break
         change = duration - float(finer.times[-1])
-        grid, solution, duration = fine, finer, float(finer.times[-1])
+        grid, table, solution, duration = fine, fine_table, finer, float(finer.times[-1])
         if change <= TIME_TOLERANCE * duration:
             break
-    return grid, solution
+    return grid, table, solution
 
 
-def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list[str]]:
+def _solve(scenario, dynamics, limits, tracking, known=None):
     """Solve on the default grid; when it has no plan, refine the x2 rows before giving up.
 
     A coarse grid can block a feasible problem (DESIGN §2.1): near speed x2 a one-row change
@@ -253,9 +264,13 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
     forbid. So when the default grid has no plan, the planner tries the exact jerk recursion
     (small grids), then rows 4 and 16 times finer, under a tighter x2_max when a jerk-free
     plan shows how fast the hand needs to go.
+
+    Returns:
+        ``(grid, edge table, solution, notes)`` of the plan found. ``known`` is an earlier
+        plan's final edge table, used for its grid instead of a new one.
     """
     grid = _default_grid(scenario, dynamics, limits)
-    table = EdgeTable(dynamics, grid, limits)
+    table = _table(dynamics, grid, limits, known)
     jerk = limits.has("jerk")
     method = scenario.jerk_method if jerk else "pointer"
     methods = (
@@ -276,18 +291,20 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
                 ]
             )
             if tracking is None and name != "exact":  # the exact recursion costs N1 R³
-                fine, solution = _refine_traverse(dynamics, limits, grid, solution, name)
+                fine, table, solution = _refine_traverse(
+                    dynamics, limits, grid, table, solution, name, known
+                )
                 if fine is not grid:
                     notes.append(
                         f"refined the x2 rows from {grid.n2} to {fine.n2} until the traverse "
                         f"time changed by less than {TIME_TOLERANCE:.1%}"
                     )
                 grid = fine
-            return grid, solution, notes
+            return grid, table, solution, notes
         durations += [duration] if duration is not None else []
     free = None
     if jerk:  # how fast does a jerk-free plan go? It sets a tighter grid top.
-        free, _ = _fit_window(table.without_jerk(), tracking, "pointer")
+        free, _ = _fit_window(table.with_limits(limits.without("jerk")), tracking, "pointer")
     speed = tracking.speed if tracking else 0.0
     x2_max = grid.x2_max if free is None else max(1.2 * speed, 1.1 * grid.x2[free.rows].max())
     tried = [f"{grid.n1} x {grid.n2} ({', '.join(methods)})"]
@@ -301,13 +318,13 @@ def _solve(scenario, dynamics, limits, tracking) -> tuple[Grid, DPSolution, list
             if tracking
             else Grid.traverse(grid.n1, rows - 1, x2_max)
         )
-        solution, duration = _fit_window(
-            EdgeTable(dynamics, fine, limits), tracking, "pointer", scenario.timing
-        )
+        fine_table = _table(dynamics, fine, limits, known)
+        solution, duration = _fit_window(fine_table, tracking, "pointer", scenario.timing)
         tried.append(f"{fine.n1} x {fine.n2} under x2_max = {fine.x2_max:.4g}/s")
         if solution is not None:
             return (
                 fine,
+                fine_table,
                 solution,
                 [
                     f"the {grid.n1} x {grid.n2} grid had no plan; refined the x2 rows to "
