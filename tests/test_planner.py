@@ -177,6 +177,7 @@ def test_replanning_with_a_reused_path_equals_planning_afresh(paper_plans):
     assert reused.cost == fresh.cost and reused.settling_time == fresh.settling_time
     np.testing.assert_array_equal(reused.trajectory.tau, fresh.trajectory.tau)
     assert "reused the joint path" in " ".join(reused.notes)
+    assert "edge table" not in " ".join(reused.notes)  # a faster belt: another grid
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
@@ -190,6 +191,7 @@ def test_replanning_at_the_same_belt_speed_reuses_the_edge_table(paper_plans, ca
     later = s.replace(part_start=s.part_start - 0.01 * s.line.direction)  # seen 1 cm earlier
     fresh, reused = dpct.plan(later), dpct.plan(later, reuse=earlier)
     assert reused.edge_table.masks is earlier.edge_table.masks
+    assert "reused the earlier plan's edge table" in " ".join(reused.notes)
     assert fresh.edge_table.masks is not earlier.edge_table.masks
     np.testing.assert_array_equal(fresh.edge_table.masks, earlier.edge_table.masks)
     np.testing.assert_array_equal(reused.rows, fresh.rows)

@@ -121,6 +121,8 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
             scenario.source,
             "this is a bug in dpct; please report it with the scenario",
         )
+    if known is not None and table.masks is known.masks:
+        notes.append("reused the earlier plan's edge table (same grid and static limits)")
     settle = settling_time(scenario, trajectory) if tracking else None
     cost = tracking_cost(scenario, trajectory) if tracking else tf
     return Plan(
