@@ -119,9 +119,9 @@ def test_resume_computes_only_the_missing_points(small, tmp_path, monkeypatch):
     planned = []
     original = dpct.planner.plan
 
-    def spy(scenario):
+    def spy(scenario, **options):
         planned.append((float(scenario.belt_velocity[0]), float(scenario.part_start[0])))
-        return original(scenario)
+        return original(scenario, **options)
 
     monkeypatch.setattr(dpct.planner, "plan", spy)
     result = sweep(full.spec, partial, workers=1, progress=False)
@@ -140,14 +140,31 @@ def test_resume_computes_only_the_missing_points(small, tmp_path, monkeypatch):
     assert deterministic(again.rows) == deterministic(full.rows)
 
 
+def test_points_on_one_line_reuse_the_ik_of_the_point_before(small, tmp_path, monkeypatch):
+    """In one process every point after the first re-plans on the last plan's joint path
+    (the rows still equal direct plans, as test_rows_match_direct_plans_... checks)."""
+    _, _, full = small
+    reused = []
+    original = dpct.planner.plan
+
+    def spy(scenario, **options):
+        reused.append(options.get("reuse") is not None)
+        return original(scenario, **options)
+
+    monkeypatch.setattr(dpct.planner, "plan", spy)
+    result = sweep(full.spec, tmp_path / "again", workers=1, progress=False)
+    assert len(reused) == len(result.rows) and reused[1:] == [True] * (len(reused) - 1)
+    assert deterministic(result.rows) == deterministic(full.rows)
+
+
 def test_internal_errors_are_recorded_then_retried(tmp_path, monkeypatch, capsys):
     path = write(tmp_path, SMALL.replace("step = 0.1", "step = 0.2"))  # 0.1 and 0.3 m/s
     original = dpct.planner.plan
 
-    def broken(scenario):
+    def broken(scenario, **options):
         if scenario.belt_velocity[0] == 0.1 and scenario.part_start[0] == pytest.approx(-1.0):
             raise ZeroDivisionError("a bug")
-        return original(scenario)
+        return original(scenario, **options)
 
     monkeypatch.setattr(dpct.planner, "plan", broken)
     out = tmp_path / "out"

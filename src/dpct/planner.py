@@ -135,11 +135,14 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
 # -------------------------------------------------------------------- checks
 
 
-def _check_reuse(scenario: Scenario, earlier: Plan) -> None:
-    """The earlier plan's joint path must be this scenario's: same arm, line, seed and n1."""
+def reusable(scenario: Scenario, earlier: Plan) -> bool:
+    """Whether ``plan(scenario, reuse=earlier)`` may reuse the earlier plan's joint path.
+
+    It may when both have the same Pinocchio model (object), tip, task, line, seed q0 and n1.
+    """
     robot, other = scenario.robot, earlier.scenario.robot
     line, old = scenario.line, earlier.path.line
-    same = (
+    return bool(
         robot.model is other.model
         and (robot.tip, robot.task) == (other.tip, other.task)
         and np.array_equal(line.start, old.start)
@@ -149,7 +152,10 @@ def _check_reuse(scenario: Scenario, earlier: Plan) -> None:
         and (scenario.q0 is None) == (earlier.scenario.q0 is None)
         and (scenario.q0 is None or np.array_equal(scenario.q0, earlier.scenario.q0))
     )
-    if not same:
+
+
+def _check_reuse(scenario: Scenario, earlier: Plan) -> None:
+    if not reusable(scenario, earlier):
         raise InvalidInput(
             "the plan to reuse is for another arm, line, seed q0 or n1",
             scenario.source,

@@ -28,6 +28,7 @@ import os
 import pickle
 import signal
 import sys
+import threading
 import time
 from collections import Counter, deque
 from collections.abc import Callable, Iterable
@@ -184,6 +185,9 @@ class _Payload:
 
 
 _LOADED: dict[str, tuple[SweepSpec, bool]] = {}
+#: The last plan of this thread, reused by the next point where it can be. Per thread, as a
+#: plan's joint path holds a pinocchio Data that threads must not share.
+_LAST_PLAN = threading.local()
 
 
 def _load(payload: _Payload) -> tuple[SweepSpec, bool]:
@@ -226,7 +230,13 @@ def evaluate(spec: SweepSpec, simulate: bool, index: int) -> dict:
         scenario = spec.scenario(values)
         if scenario.objective == "tracking":
             row["window"] = scenario.window
-        result = planner.plan(scenario)  # looked up now: tests wrap it
+        # Points that share the arm, line, seed and n1 share the IK; those on the same belt
+        # speed and limits share the edge table too. The result equals a fresh plan.
+        earlier = getattr(_LAST_PLAN, "plan", None)
+        if earlier is not None and not planner.reusable(scenario, earlier):
+            earlier = None
+        result = planner.plan(scenario, reuse=earlier)  # looked up now: tests wrap it
+        _LAST_PLAN.plan = result
         _fill_plan(row, result)
         report = verify(result)
         if not report.ok:
