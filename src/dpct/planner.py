@@ -264,7 +264,9 @@ def _refine_traverse(dynamics, limits, grid, table, solution, method, known):
     return grid, table, solution
 
 
-def _solve(scenario, dynamics, limits, tracking, known=None):
+def _solve(
+    scenario, dynamics, limits, tracking, known=None
+) -> tuple[Grid, EdgeTable, DPSolution, list[str]]:
     """Solve on the default grid; when it has no plan, refine the x2 rows before giving up.
 
     A coarse grid can block a feasible problem (DESIGN §2.1): near speed x2 a one-row change
