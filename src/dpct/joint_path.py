@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import NoReturn
 
 import numpy as np
 
-from dpct.errors import BranchJump, IKFailed, JointLimitCrossed, SingularLine, Unreachable
-from dpct.ik import IKResult, _solve, solve_ik, solve_ik_batch, task_error
+from dpct import kinematics
+from dpct.errors import BranchJump, JointLimitCrossed, SingularLine, Unreachable
+from dpct.ik import IKResult, solve_ik, solve_ik_batch, task_error, writable
 from dpct.line import Line
 from dpct.robot import Robot
 
@@ -225,13 +227,17 @@ class JointPath:
         dq, ddq, ok_fd = tracer.batch_derivatives(r, q, jacobian, self.ddq[nearest])
         for k in np.flatnonzero(~(ok & ok_fd)):  # the careful way, point by point
             j = nearest[k]
-            start = tracer.at_solution(self.q[j])
-            q[k], dq[k], ddq[k] = tracer.derivatives(r[k], tracer.step(self.r[j], start, r[k]))
+            start = self.q[j], tracer.jacobian(self.r[j], self.q[j])
+            q[k], dq[k], ddq[k] = tracer.derivatives(r[k], *tracer.step(self.r[j], *start, r[k]))
         return q, dq, ddq
 
 
 class _Tracer:
-    """IK along a line: continuation with branch-jump checks and finite differences."""
+    """IK along a line: continuation with branch-jump checks and finite differences.
+
+    The continuation runs compiled (:func:`dpct.kinematics.advance` and
+    :func:`~dpct.kinematics.trace`); this class turns its failures into errors.
+    """
 
     def __init__(
         self,
@@ -247,14 +253,19 @@ class _Tracer:
         self.max_condition = max_condition
         self.max_joint_step = max_joint_step
         task = np.concatenate([line.delta, np.zeros(3)])
-        self.task_delta = task[list(robot.task_rows)]
+        self.task_delta = writable(task[list(robot.task_rows)])
+        #: the compiled continuation's arguments that stay fixed along the line
+        self.kernel_args = (
+            robot.chain.arrays,
+            writable(line.start),
+            writable(line.delta),
+            writable(line.rotation),
+            self.task_delta,
+            max_joint_step,
+        )
 
     def solve(self, r: float, seed: np.ndarray) -> IKResult:
         return solve_ik(self.robot, self.line.point(r), self.line.rotation, seed)
-
-    def tangent(self, result: IKResult) -> np.ndarray:
-        """Exact f'(r) from the task Jacobian, used as a predictor."""
-        return _solve(result.jacobian, self.task_delta)
 
     def batch(
         self, r, r_from, q_from, dq_from, ddq_from=0.0
@@ -309,65 +320,79 @@ class _Tracer:
         ddq = np.tensordot(_WEIGHTS[2], values, axes=1) / self.h**2
         return dq, ddq, ok.reshape(len(_CENTRAL), size).all(axis=0)
 
-    def at_solution(self, q: np.ndarray) -> IKResult:
-        """Wrap a known solution with its task Jacobian."""
-        error, jacobian = task_error(self.robot, q, np.zeros(3), self.line.rotation)
-        return IKResult(q, error, jacobian, True, 0)
+    def jacobian(self, r: float, q: np.ndarray) -> np.ndarray:
+        """The task Jacobian of a known solution q at r."""
+        return task_error(self.robot, q, self.line.point(r), self.line.rotation)[1]
 
-    def step(self, r_from: float, start: IKResult, r: float, depth: int = 0) -> IKResult:
-        """Continue the solution at r_from to r, halving the step while the branch may jump.
+    def step(
+        self, r_from: float, q: np.ndarray, jacobian: np.ndarray, r: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Continue the solution (q, jacobian) at r_from to r, halving the step as needed.
 
         A step is accepted when IK converges from the tangent predictor, the predicted joint
         step is at most ``max_joint_step``, and Newton's correction is at most a quarter of
         it: a correction of the order of the step itself means another branch was reached.
+
+        Returns:
+            ``(q, jacobian)`` at r.
+
+        Raises:
+            Unreachable, SingularLine, BranchJump: see :meth:`fail`.
         """
-        seed = start.q + self.tangent(start) * (r - r_from)
-        result = self.solve(r, seed)
-        predicted = float(np.max(np.abs(seed - start.q)))
-        correction = float(np.max(np.abs(result.q - seed))) if result.converged else np.inf
-        if correction <= 0.25 * predicted + 1e-9 and predicted <= self.max_joint_step:
-            return result
-        if depth >= 12:
-            point = self.line.point(r)
-            if not result.converged:
-                raise Unreachable(
-                    r,
-                    point,
-                    f"IK does not converge (residual {result.residual:.2e}): the point is "
-                    "out of the arm's reach",
-                    "move or shorten the line so that the arm can reach all of it",
-                )
-            # A step that keeps failing where the Jacobian is ill-conditioned is the edge of
-            # the workspace or a singularity, not a jump to another branch.
-            condition = float(np.linalg.cond(result.jacobian))
-            if condition > min(self.max_condition, _FAILING_STEP_CONDITION):
-                raise SingularLine(r, point, condition, _SINGULAR_FIX)
-            raise BranchJump(
+        status, q, jacobian, failure = kinematics.advance(
+            *self.kernel_args, r_from, writable(q), writable(jacobian), r
+        )
+        if status != kinematics.OK:
+            self.fail(status, failure, jacobian)
+        return q, jacobian
+
+    def fail(self, status: int, failure: np.ndarray, jacobian: np.ndarray) -> NoReturn:
+        """Raise the error of a failed continuation step.
+
+        Args:
+            status: the kernel's status code, not ``OK``.
+            failure: the failed step's target r, its IK residual and Newton's correction.
+            jacobian: the failed attempt's task Jacobian.
+        """
+        r, residual, correction = float(failure[0]), failure[1], failure[2]
+        point = self.line.point(r)
+        if status == kinematics.NOT_CONVERGED:
+            raise Unreachable(
                 r,
                 point,
-                f"IK continuation jumps by {correction:.3g} rad between neighbouring points",
-                "the line passes through a singularity; move the line or seed another branch",
+                f"IK does not converge (residual {residual:.2e}): the point is "
+                "out of the arm's reach",
+                "move or shorten the line so that the arm can reach all of it",
             )
-        middle = 0.5 * (r_from + r)
-        halfway = self.step(r_from, start, middle, depth + 1)
-        return self.step(middle, halfway, r, depth + 1)
+        # A step that keeps failing where the Jacobian is ill-conditioned is the edge of
+        # the workspace or a singularity, not a jump to another branch.
+        condition = float(np.linalg.cond(jacobian))
+        if status == kinematics.SINGULAR_START or condition > min(
+            self.max_condition, _FAILING_STEP_CONDITION
+        ):
+            raise SingularLine(r, point, condition, _SINGULAR_FIX)
+        raise BranchJump(
+            r,
+            point,
+            f"IK continuation jumps by {correction:.3g} rad between neighbouring points",
+            "the line passes through a singularity; move the line or seed another branch",
+        )
 
-    def derivatives(self, r: float, center: IKResult) -> tuple[np.ndarray, ...]:
-        """f, f' and f'' at r by five-point finite differences around a solution."""
+    def derivatives(self, r: float, q: np.ndarray, jacobian: np.ndarray) -> tuple[np.ndarray, ...]:
+        """f, f' and f'' at r by five-point finite differences around a solution q."""
         for offsets in (_CENTRAL, _FORWARD, _BACKWARD):
-            solutions = {0: center}
+            solutions = {0: (q, jacobian)}
             try:
                 # Continue outwards from the centre, one step h at a time.
                 for k in sorted(offsets, key=abs):
                     inner = k - int(np.sign(k))
-                    solutions[k] = self.step(r + inner * self.h, solutions[inner], r + k * self.h)
+                    solutions[k] = self.step(r + inner * self.h, *solutions[inner], r + k * self.h)
             except (Unreachable, BranchJump, SingularLine):
                 continue
-            values = [center.q] + [solutions[k].q for k in offsets]
-            values = np.array(values)
+            values = np.array([q] + [solutions[k][0] for k in offsets])
             dq = fd_weights(offsets, 1) @ values / self.h
             ddq = fd_weights(offsets, 2) @ values / self.h**2
-            return center.q, dq, ddq
+            return q, dq, ddq
         raise Unreachable(
             r,
             self.line.point(r),
@@ -437,47 +462,40 @@ def build_joint_path(
             f"IK from the seed q0 does not converge (residual {first.residual:.2e})",
             "check that the line start is reachable and give a seed q0 near it",
         )
-    first = tracer.at_solution(_wrap_into_limits(robot, first.q))
-    q = np.empty((len(r), robot.n))
+    q_first = _wrap_into_limits(robot, first.q)
+    status, reached, q, jacobian, failure = kinematics.trace(
+        *tracer.kernel_args, writable(r), q_first, writable(tracer.jacobian(r[0], q_first))
+    )
     lo, hi = robot.limits.bounds("position")
-    result, results = first, []
-    try:
-        for i, ri in enumerate(r):
-            if i > 0:
-                result = tracer.step(r[i - 1], result, ri)
-            results.append(result)
-            q[i] = result.q
-            outside = np.flatnonzero((q[i] < lo - 1e-12) | (q[i] > hi + 1e-12))
-            if outside.size:
-                j = int(outside[0])
-                raise JointLimitCrossed(
-                    ri, line.point(ri), robot.joint_names[j], q[i, j], lo[j], hi[j]
-                )
-    except IKFailed:
-        _conditions(results, r, line, max_condition)  # a singular point before it comes first
-        raise
-    jacobian = np.array([result.jacobian for result in results])
-    condition = _conditions(results, r, line, max_condition)
+    outside = np.argwhere((q[:reached] < lo - 1e-12) | (q[:reached] > hi + 1e-12))
+    if outside.size:
+        i, j = (int(k) for k in outside[0])
+        _conditions(jacobian[: i + 1], r, line, max_condition)  # a singular point first
+        raise JointLimitCrossed(r[i], line.point(r[i]), robot.joint_names[j], q[i, j], lo[j], hi[j])
+    if status != kinematics.OK:
+        _conditions(jacobian[:reached], r, line, max_condition)
+        tracer.fail(status, failure, jacobian[reached])
+    condition = _conditions(jacobian, r, line, max_condition)
     # f'' from the samples' second differences, only to seed the stencil's IK
     guess = np.zeros_like(q)
     if len(r) >= 3:
         guess = np.gradient(np.gradient(q, r, axis=0, edge_order=2), r, axis=0, edge_order=2)
     dq, ddq, accepted = tracer.batch_derivatives(r, q, jacobian, guess)
     for i in np.flatnonzero(~accepted):  # e.g. an end whose stencil leaves the workspace
-        _, dq[i], ddq[i] = tracer.derivatives(r[i], results[i])
+        _, dq[i], ddq[i] = tracer.derivatives(r[i], q[i], jacobian[i])
     _check_free_coordinates(robot, line, r, q)
     return JointPath(robot, line, r, q, dq, ddq, condition, fd_step)
 
 
-def _conditions(results: list[IKResult], r: np.ndarray, line: Line, max_condition: float):
-    """Condition numbers of the task Jacobians of the solutions so far, in one batched call.
+def _conditions(jacobian: np.ndarray, r: np.ndarray, line: Line, max_condition: float):
+    """Condition numbers of the task Jacobians (K, n, n) of the first K solutions.
 
     Raises:
         SingularLine: at the first solution whose condition number exceeds max_condition.
     """
-    if not results:
+    if not len(jacobian):
         return np.empty(0)
-    condition = np.linalg.cond(np.array([result.jacobian for result in results]))
+    condition = np.linalg.cond(jacobian)
     singular = np.flatnonzero(~(condition <= max_condition))
     if singular.size:
         i = int(singular[0])
@@ -495,17 +513,18 @@ def _check_free_coordinates(robot: Robot, line: Line, r: np.ndarray, q: np.ndarr
     free = [i for i in range(3) if i not in robot.task_rows]
     if not free:
         return
-    for i, ri in enumerate(r):
-        tip = robot.tip_placement(q[i]).translation
-        point = line.point(ri)
-        gap = np.abs(tip[free] - point[free])
-        if gap.max() > _FREE_TOLERANCE:
-            axis = free[int(np.argmax(gap))]
-            name = "xyz"[axis]
-            raise Unreachable(
-                ri,
-                point,
-                f"the tip is at {name} = {tip[axis]:.12g} m there, not on the line at "
-                f"{name} = {point[axis]:.12g} m, and task {robot.task!r} does not control {name}",
-                f"put the line where the arm's tip is in {name}, or use a task that controls it",
-            )
+    tips, points = kinematics.tip_positions(robot.chain.arrays, writable(q)), line.point(r)
+    gaps = np.abs(tips[:, free] - points[:, free])
+    off = np.flatnonzero(~(gaps.max(axis=1) <= _FREE_TOLERANCE))
+    if off.size:
+        i = int(off[0])
+        tip, point = tips[i], points[i]
+        axis = free[int(np.argmax(gaps[i]))]
+        name = "xyz"[axis]
+        raise Unreachable(
+            r[i],
+            point,
+            f"the tip is at {name} = {tip[axis]:.12g} m there, not on the line at "
+            f"{name} = {point[axis]:.12g} m, and task {robot.task!r} does not control {name}",
+            f"put the line where the arm's tip is in {name}, or use a task that controls it",
+        )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import os
 import tempfile
 import xml.etree.ElementTree as ET
@@ -20,6 +21,7 @@ from dpct.errors import (
     TaskMismatch,
     UnsupportedRobot,
 )
+from dpct.kinematics import Chain
 from dpct.limits import Limits
 
 #: Names of the six task coordinates, in world axes: position, then rotation vector.
@@ -263,6 +265,11 @@ class Robot:
     def n(self) -> int:
         """Number of joints."""
         return self.model.nv
+
+    @functools.cached_property
+    def chain(self) -> Chain:
+        """The tip's kinematic chain for the compiled kernels of :mod:`dpct.kinematics`."""
+        return Chain.from_model(self.model, self.tip_id, self.task_rows)
 
     def tip_placement(self, q: np.ndarray) -> pin.SE3:
         """Placement of the tip frame in the world for joint positions ``q`` (n,) [rad]."""

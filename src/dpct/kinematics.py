@@ -1,0 +1,614 @@
+"""Compiled kinematics of the arm's chain: tip placement, task error, IK and continuation.
+
+Pinocchio evaluates one configuration per Python call, a few microseconds each with the
+bindings' overhead, and the IK along a line needs about two thousand of them. These numba
+kernels run the same forward kinematics, the damped Newton IK of :mod:`dpct.ik` and the
+continuation of :mod:`dpct.joint_path` in compiled loops, about a hundred nanoseconds per
+evaluation. The chain is read from the Pinocchio model (:meth:`Chain.from_model`) and checked
+against Pinocchio's ``computeFrameJacobian``, ``log3`` and ``Jlog3`` in
+``tests/test_kinematics.py``. Dynamics stay with Pinocchio.
+
+Conventions follow :func:`dpct.ik.task_error`: the error is ``[p - p_d, log3(R R_d^T)]`` in
+world axes, its Jacobian the tip's LOCAL_WORLD_ALIGNED Jacobian with the rotation rows
+multiplied by ``Jlog3(R R_d^T)^T``, both restricted to the task's rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import pinocchio as pin
+
+#: Status codes of :func:`advance` and :func:`trace`.
+OK, NOT_CONVERGED, JUMPED, SINGULAR_START = 0, 1, 2, 3
+#: Step halvings of the continuation before a step counts as failed (as in ``_Tracer.step``).
+_MAX_DEPTH = 12
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """The arm's kinematic tree as arrays for the compiled kernels.
+
+    Joint i (0-based, Pinocchio's joint i + 1) moves coordinate i of q.
+
+    Attributes:
+        parents: parent joint of each joint, -1 for the base (n,).
+        rotations: rotation of each joint's placement in its parent's frame (n, 3, 3).
+        translations: translation of each joint's placement in its parent's frame (n, 3) [m].
+        axes: unit axis of each joint in its own frame (n, 3).
+        prismatic: whether each joint is prismatic, else revolute (n,).
+        support: whether each joint moves the tip (n,).
+        tip_joint: the joint the tip frame is fixed to, -1 for the base.
+        tip_rotation: the tip frame's rotation in that joint's frame (3, 3).
+        tip_translation: the tip frame's translation in that joint's frame (3,) [m].
+        rows: the task's rows of the 6-vector [position, rotation] (m,).
+    """
+
+    parents: np.ndarray
+    rotations: np.ndarray
+    translations: np.ndarray
+    axes: np.ndarray
+    prismatic: np.ndarray
+    support: np.ndarray
+    tip_joint: int
+    tip_rotation: np.ndarray
+    tip_translation: np.ndarray
+    rows: np.ndarray
+
+    @classmethod
+    def from_model(cls, model: pin.Model, tip_id: int, rows: tuple[int, ...]) -> Chain:
+        """Read the chain of a model of 1-DoF revolute and prismatic joints.
+
+        Args:
+            model: the Pinocchio model, its joints all with nq = nv = 1.
+            tip_id: the tip frame's id.
+            rows: the task's rows of [position, rotation], e.g. (0, 1) for ``"xy"``.
+        """
+        n = model.nv
+        parents = np.empty(n, dtype=np.int64)
+        rotations, translations = np.empty((n, 3, 3)), np.empty((n, 3))
+        axes, prismatic = np.empty((n, 3)), np.empty(n, dtype=np.bool_)
+        for joint in list(model.joints)[1:]:
+            i = joint.idx_v
+            if joint.idx_q != i or joint.nq != 1 or joint.nv != 1:
+                raise ValueError(f"joint {model.names[joint.id]!r} is not a 1-DoF joint")
+            parent = model.parents[joint.id]
+            parents[i] = model.joints[parent].idx_v if parent > 0 else -1
+            placement = model.jointPlacements[joint.id]
+            rotations[i], translations[i] = placement.rotation, placement.translation
+            data = joint.createData()
+            joint.calc(data, np.zeros(model.nq))
+            subspace = np.asarray(data.S, dtype=float).reshape(6)  # [linear, angular]
+            prismatic[i] = not np.any(subspace[3:])
+            axes[i] = subspace[:3] if prismatic[i] else subspace[3:]
+        frame = model.frames[tip_id]
+        tip_joint = model.joints[frame.parentJoint].idx_v if frame.parentJoint > 0 else -1
+        support = np.zeros(n, dtype=np.bool_)
+        j = tip_joint
+        while j >= 0:
+            support[j] = True
+            j = parents[j]
+        return cls(
+            parents,
+            rotations,
+            translations,
+            axes,
+            prismatic,
+            support,
+            tip_joint,
+            np.array(frame.placement.rotation),
+            np.array(frame.placement.translation),
+            np.array(rows, dtype=np.int64),
+        )
+
+    @property
+    def arrays(self) -> tuple:
+        """The chain as the tuple the kernels take."""
+        return (
+            self.parents,
+            self.rotations,
+            self.translations,
+            self.axes,
+            self.prismatic,
+            self.support,
+            self.tip_joint,
+            self.tip_rotation,
+            self.tip_translation,
+            self.rows,
+        )
+
+
+# ------------------------------------------------------------------ small dense algebra
+
+
+@numba.njit(cache=True, inline="always")
+def _solve(matrix, rhs, out, work) -> bool:
+    """Solve matrix @ out = rhs by Gaussian elimination with partial pivoting (n <= 6).
+
+    ``work`` is an (n, n + 1) scratch array. False, with ``out`` undefined, for an exactly
+    singular matrix (LAPACK's dgesv criterion).
+    """
+    n = len(rhs)
+    for i in range(n):
+        for j in range(n):
+            work[i, j] = matrix[i, j]
+        work[i, n] = rhs[i]
+    for k in range(n):
+        pivot = k
+        for i in range(k + 1, n):
+            if abs(work[i, k]) > abs(work[pivot, k]):
+                pivot = i
+        if work[pivot, k] == 0.0:
+            return False
+        if pivot != k:
+            for j in range(k, n + 1):
+                work[k, j], work[pivot, j] = work[pivot, j], work[k, j]
+        for i in range(k + 1, n):
+            factor = work[i, k] / work[k, k]
+            for j in range(k, n + 1):
+                work[i, j] -= factor * work[k, j]
+    for i in range(n - 1, -1, -1):
+        total = work[i, n]
+        for j in range(i + 1, n):
+            total -= work[i, j] * out[j]
+        out[i] = total / work[i, i]
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _max_abs(x) -> float:
+    """Largest |x|, NaN if any entry is NaN (as numpy's max)."""
+    best = 0.0
+    for value in x:
+        if value != value:
+            return np.nan
+        best = max(best, abs(value))
+    return best
+
+
+@numba.njit(cache=True, inline="always")
+def log3(rotation, out) -> None:
+    """The rotation vector ω with exp([ω]×) = rotation, |ω| <= π, written into out (3,)."""
+    r = rotation
+    vx, vy, vz = 0.5 * (r[2, 1] - r[1, 2]), 0.5 * (r[0, 2] - r[2, 0]), 0.5 * (r[1, 0] - r[0, 1])
+    sine = np.sqrt(vx * vx + vy * vy + vz * vz)
+    cosine = 0.5 * (r[0, 0] + r[1, 1] + r[2, 2] - 1.0)
+    theta = np.arctan2(sine, cosine)
+    if theta < np.pi - 1e-2:
+        factor = 1.0 + theta * theta / 6.0 if theta < 1e-4 else theta / sine  # θ / sin θ
+        out[0], out[1], out[2] = factor * vx, factor * vy, factor * vz
+        return
+    # Near π the antisymmetric part vanishes: the axis a comes from R + Rᵀ = 2 c I + 2 (1 - c) a aᵀ.
+    scale = 1.0 - cosine
+    k = 0
+    for i in range(1, 3):
+        if r[i, i] > r[k, k]:
+            k = i
+    axis = np.empty(3)
+    axis[k] = np.sqrt(max((r[k, k] - cosine) / scale, 0.0))
+    for i in range(3):
+        if i != k:
+            axis[i] = 0.5 * (r[i, k] + r[k, i]) / (scale * axis[k])
+    # the antisymmetric part is sin θ a, which fixes the sign of a
+    theta_sign = -1.0 if axis[0] * vx + axis[1] * vy + axis[2] * vz < 0.0 else 1.0
+    norm = np.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
+    for i in range(3):
+        out[i] = theta_sign * theta * axis[i] / norm
+
+
+@numba.njit(cache=True, inline="always")
+def jlog3(omega, out) -> None:
+    """Pinocchio's Jlog3 at the rotation exp([ω]×): the inverse right Jacobian of SO(3).
+
+    ``I + [ω]×/2 + (1/θ² - (1 + cos θ) / (2 θ sin θ)) [ω]×²``, written into out (3, 3).
+    """
+    theta2 = omega[0] ** 2 + omega[1] ** 2 + omega[2] ** 2
+    theta = np.sqrt(theta2)
+    if theta < 0.1:  # the series, where the closed form cancels (truncation ~1e-16)
+        beta = 1.0 / 12.0 + theta2 * (1.0 / 720.0 + theta2 * (1.0 / 30240.0 + theta2 / 1209600.0))
+    else:
+        beta = 1.0 / theta2 - (1.0 + np.cos(theta)) / (2.0 * theta * np.sin(theta))
+    wx, wy, wz = omega[0], omega[1], omega[2]
+    # [ω]×² = ω ωᵀ - θ² I
+    out[0, 0], out[0, 1], out[0, 2] = 1.0, -0.5 * wz, 0.5 * wy
+    out[1, 0], out[1, 1], out[1, 2] = 0.5 * wz, 1.0, -0.5 * wx
+    out[2, 0], out[2, 1], out[2, 2] = -0.5 * wy, 0.5 * wx, 1.0
+    for i in range(3):
+        for j in range(3):
+            out[i, j] += beta * (omega[i] * omega[j] - (theta2 if i == j else 0.0))
+
+
+# ------------------------------------------------------------------ forward kinematics
+
+
+@numba.njit(cache=True)
+def _workspace(chain):
+    """Scratch arrays of one kinematics evaluation."""
+    n = len(chain[0])
+    return (
+        np.empty((n, 3, 3)),  # joint rotations in the world
+        np.empty((n, 3)),  # joint positions in the world
+        np.empty((6, n)),  # tip Jacobian
+        np.empty((3, 3)),  # tip rotation
+        np.empty(3),  # tip position
+        np.empty(6),  # 6-vector error
+        np.empty((3, 3)),  # relative rotation, then Jlog3
+        np.empty(3),  # log3
+        np.empty((3, 3)),  # a joint's rotation in its parent's frame
+        np.empty((3, 3)),  # a joint's own rotation
+        np.empty(3),  # a joint's own translation, then a joint's world axis
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _forward(chain, q, work) -> None:
+    """Joint and tip placements in the world at q, into work[0], work[1], work[3], work[4]."""
+    parents, rotations, translations, axes, prismatic = (
+        chain[0],
+        chain[1],
+        chain[2],
+        chain[3],
+        chain[4],
+    )
+    tip_joint, tip_rotation, tip_translation = chain[6], chain[7], chain[8]
+    world_r, world_p = work[0], work[1]
+    local, joint, shift = work[8], work[9], work[10]
+    for i in range(len(parents)):
+        ax, ay, az = axes[i, 0], axes[i, 1], axes[i, 2]
+        shift[:] = 0.0
+        if prismatic[i]:
+            for a in range(3):
+                for b in range(3):
+                    local[a, b] = rotations[i, a, b]
+            for a in range(3):
+                shift[a] = q[i] * (
+                    rotations[i, a, 0] * ax + rotations[i, a, 1] * ay + rotations[i, a, 2] * az
+                )
+        else:  # R = placement · (I + sin q [a]× + (1 - cos q) [a]×²)
+            s, c = np.sin(q[i]), np.cos(q[i])
+            v = 1.0 - c
+            joint[0, 0], joint[0, 1], joint[0, 2] = (
+                c + v * ax * ax,
+                v * ax * ay - s * az,
+                v * ax * az + s * ay,
+            )
+            joint[1, 0], joint[1, 1], joint[1, 2] = (
+                v * ay * ax + s * az,
+                c + v * ay * ay,
+                v * ay * az - s * ax,
+            )
+            joint[2, 0], joint[2, 1], joint[2, 2] = (
+                v * az * ax - s * ay,
+                v * az * ay + s * ax,
+                c + v * az * az,
+            )
+            for a in range(3):
+                for b in range(3):
+                    local[a, b] = (
+                        rotations[i, a, 0] * joint[0, b]
+                        + rotations[i, a, 1] * joint[1, b]
+                        + rotations[i, a, 2] * joint[2, b]
+                    )
+        parent = parents[i]
+        for a in range(3):
+            offset = translations[i, a] + shift[a]
+            if parent < 0:
+                world_p[i, a] = offset
+                for b in range(3):
+                    world_r[i, a, b] = local[a, b]
+        if parent >= 0:
+            for a in range(3):
+                total = world_p[parent, a]
+                for b in range(3):
+                    total += world_r[parent, a, b] * (translations[i, b] + shift[b])
+                world_p[i, a] = total
+                for b in range(3):
+                    world_r[i, a, b] = (
+                        world_r[parent, a, 0] * local[0, b]
+                        + world_r[parent, a, 1] * local[1, b]
+                        + world_r[parent, a, 2] * local[2, b]
+                    )
+    tip_r, tip_p = work[3], work[4]
+    for a in range(3):
+        if tip_joint < 0:
+            tip_p[a] = tip_translation[a]
+            for b in range(3):
+                tip_r[a, b] = tip_rotation[a, b]
+        else:
+            total = world_p[tip_joint, a]
+            for b in range(3):
+                total += world_r[tip_joint, a, b] * tip_translation[b]
+                tip_r[a, b] = (
+                    world_r[tip_joint, a, 0] * tip_rotation[0, b]
+                    + world_r[tip_joint, a, 1] * tip_rotation[1, b]
+                    + world_r[tip_joint, a, 2] * tip_rotation[2, b]
+                )
+            tip_p[a] = total
+
+
+@numba.njit(cache=True, inline="always")
+def _jacobian(chain, work) -> None:
+    """The tip's LOCAL_WORLD_ALIGNED Jacobian into work[2], after :func:`_forward`."""
+    axes, prismatic, support = chain[3], chain[4], chain[5]
+    world_r, world_p, jac, tip_p, w = work[0], work[1], work[2], work[4], work[10]
+    for j in range(len(support)):
+        if not support[j]:
+            for a in range(6):
+                jac[a, j] = 0.0
+            continue
+        for a in range(3):
+            w[a] = world_r[j, a, 0] * axes[j, 0] + world_r[j, a, 1] * axes[j, 1]
+            w[a] += world_r[j, a, 2] * axes[j, 2]
+        if prismatic[j]:
+            for a in range(3):
+                jac[a, j] = w[a]
+                jac[3 + a, j] = 0.0
+        else:
+            dx, dy, dz = (
+                tip_p[0] - world_p[j, 0],
+                tip_p[1] - world_p[j, 1],
+                tip_p[2] - world_p[j, 2],
+            )
+            jac[0, j] = w[1] * dz - w[2] * dy
+            jac[1, j] = w[2] * dx - w[0] * dz
+            jac[2, j] = w[0] * dy - w[1] * dx
+            for a in range(3):
+                jac[3 + a, j] = w[a]
+
+
+@numba.njit(cache=True, inline="always")
+def _task_error(chain, q, position, rotation, error, jacobian, work) -> None:
+    """The task error (m,) and its Jacobian (m, n) at q, into error and jacobian."""
+    rows = chain[9]
+    _forward(chain, q, work)
+    _jacobian(chain, work)
+    jac, tip_r, tip_p, full = work[2], work[3], work[4], work[5]
+    for a in range(3):
+        full[a] = tip_p[a] - position[a]
+    if rows[len(rows) - 1] >= 3:
+        relative, omega = work[6], work[7]
+        for a in range(3):
+            for b in range(3):
+                relative[a, b] = (
+                    tip_r[a, 0] * rotation[b, 0]
+                    + tip_r[a, 1] * rotation[b, 1]
+                    + tip_r[a, 2] * rotation[b, 2]
+                )
+        log3(relative, omega)
+        jlog3(omega, relative)  # relative now holds Jlog3
+        for a in range(3):
+            full[3 + a] = omega[a]
+        for j in range(jac.shape[1]):
+            w0, w1, w2 = jac[3, j], jac[4, j], jac[5, j]
+            for a in range(3):  # Jlog3ᵀ · angular column
+                jac[3 + a, j] = relative[0, a] * w0 + relative[1, a] * w1 + relative[2, a] * w2
+    for k in range(len(rows)):
+        error[k] = full[rows[k]]
+        for j in range(jac.shape[1]):
+            jacobian[k, j] = jac[rows[k], j]
+
+
+@numba.njit(cache=True)
+def task_errors(chain, q, positions, rotation):
+    """:func:`dpct.ik.task_error` at many configurations.
+
+    Args:
+        chain: :attr:`Chain.arrays`.
+        q: joint positions (K, n) [rad].
+        positions: target tip positions (K, 3) [m].
+        rotation: target tip orientation (3, 3).
+
+    Returns:
+        ``(errors (K, m), jacobians (K, m, n))``.
+    """
+    size, n = q.shape
+    m = len(chain[9])
+    errors, jacobians = np.empty((size, m)), np.empty((size, m, n))
+    work = _workspace(chain)
+    for k in range(size):
+        _task_error(chain, q[k], positions[k], rotation, errors[k], jacobians[k], work)
+    return errors, jacobians
+
+
+@numba.njit(cache=True)
+def tip_positions(chain, q):
+    """Tip positions at many configurations (K, n) [rad] → (K, 3) [m]."""
+    out = np.empty((q.shape[0], 3))
+    work = _workspace(chain)
+    for k in range(q.shape[0]):
+        _forward(chain, q[k], work)
+        out[k] = work[4]
+    return out
+
+
+# ------------------------------------------------------------------ IK
+
+
+@numba.njit(cache=True)
+def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work):
+    """:func:`dpct.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``."""
+    n = len(seed)
+    q[:] = seed
+    _task_error(chain, q, position, rotation, error, jac, work)
+    cost = np.dot(error, error)
+    damping = 0.0
+    step, trial = np.empty(n), np.empty(n)
+    trial_error, trial_jac = np.empty(n), np.empty((n, n))
+    normal, rhs, scratch = np.empty((n, n)), np.empty(n), np.empty((n, n + 1))
+    for iteration in range(max_iterations):
+        residual = _max_abs(error)
+        if residual <= tol:
+            # One more Newton step from a converged iterate lands at round-off.
+            if _solve(jac, error, step, scratch):
+                trial[:] = q - step
+                _task_error(chain, trial, position, rotation, trial_error, trial_jac, work)
+                if _max_abs(trial_error) <= residual:
+                    q[:], error[:], jac[:] = trial, trial_error, trial_jac
+            return True, iteration + 1
+        if damping == 0.0:
+            rhs[:] = -error
+            solved = _solve(jac, rhs, step, scratch)
+        else:
+            normal[:] = jac.T @ jac
+            for i in range(n):
+                normal[i, i] += damping
+            rhs[:] = -(jac.T @ error)
+            solved = _solve(normal, rhs, step, scratch)
+        if not solved:
+            damping = max(damping, 1e-6)
+            continue
+        trial[:] = q + step
+        _task_error(chain, trial, position, rotation, trial_error, trial_jac, work)
+        trial_cost = np.dot(trial_error, trial_error)
+        if trial_cost < cost:
+            q[:], error[:], jac[:] = trial, trial_error, trial_jac
+            cost = trial_cost
+            damping = 0.0 if damping < 1e-9 else damping * 0.1
+        else:
+            damping = max(damping * 10.0, 1e-6)
+            if damping > 1e8:
+                break
+    return _max_abs(error) <= tol, max_iterations
+
+
+@numba.njit(cache=True)
+def solve_ik(chain, position, rotation, seed, tol, max_iterations):
+    """:func:`dpct.ik.solve_ik`: ``(q, error, jacobian, converged, iterations)``."""
+    n = len(seed)
+    q, error, jac = np.empty(n), np.empty(n), np.empty((n, n))
+    converged, iterations = _solve_ik(
+        chain, position, rotation, seed, tol, max_iterations, q, error, jac, _workspace(chain)
+    )
+    return q, error, jac, converged, iterations
+
+
+@numba.njit(cache=True)
+def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
+    """:func:`dpct.ik.solve_ik_batch`: Newton from good seeds, point by point.
+
+    Each point takes Newton steps until one from a converged iterate (the polish) or
+    ``max_iterations + 1`` steps; a NaN error or a singular Jacobian stops that point.
+
+    Returns:
+        ``(q (K, n), jacobian (K, n, n), converged (K,))``.
+    """
+    size, n = seeds.shape
+    q = seeds.copy()
+    jacobians = np.empty((size, n, n))
+    converged = np.zeros(size, dtype=np.bool_)
+    error, rhs, step = np.empty(n), np.empty(n), np.empty(n)
+    scratch = np.empty((n, n + 1))
+    work = _workspace(chain)
+    for k in range(size):
+        _task_error(chain, q[k], positions[k], rotation, error, jacobians[k], work)
+        for _ in range(max_iterations + 1):
+            residual = _max_abs(error)
+            rhs[:] = -error
+            if residual != residual or not _solve(jacobians[k], rhs, step, scratch):
+                break
+            q[k] += step
+            _task_error(chain, q[k], positions[k], rotation, error, jacobians[k], work)
+            if residual <= tol:  # that step polished a converged point
+                break
+        converged[k] = _max_abs(error) <= tol
+    return q, jacobians, converged
+
+
+# ------------------------------------------------------------------ continuation along a line
+
+
+@numba.njit(cache=True)
+def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to, out):
+    """Continue the solution (q, jac) at r_from to r_to, as ``_Tracer.step`` does.
+
+    A step is accepted when IK converges from the tangent predictor, the predicted joint step
+    is at most max_joint_step and Newton's correction at most a quarter of it; a failed step
+    is halved, up to ``_MAX_DEPTH`` times. On success q and jac hold the solution at r_to.
+
+    ``out`` (4,) receives, for a failed step, its target r, the IK residual and Newton's
+    correction; jac then holds the failed attempt's Jacobian.
+
+    Returns:
+        ``OK``, ``NOT_CONVERGED``, ``JUMPED`` or ``SINGULAR_START`` (no tangent at r_from).
+    """
+    n = len(q)
+    targets, depths = np.empty(_MAX_DEPTH + 2), np.empty(_MAX_DEPTH + 2, dtype=np.int64)
+    targets[0], depths[0], top = r_to, 0, 1
+    tangent, seed, scratch = np.empty(n), np.empty(n), np.empty((n, n + 1))
+    new_q, error, new_jac = np.empty(n), np.empty(n), np.empty((n, n))
+    point = np.empty(3)
+    work = _workspace(chain)
+    current = r_from
+    while top > 0:
+        target, depth = targets[top - 1], depths[top - 1]
+        if not _solve(jac, task_delta, tangent, scratch):
+            out[0] = current
+            return SINGULAR_START
+        predicted = 0.0
+        for i in range(n):
+            seed[i] = q[i] + tangent[i] * (target - current)
+            predicted = max(predicted, abs(seed[i] - q[i]))
+        for a in range(3):
+            point[a] = start[a] + target * delta[a]
+        converged, _ = _solve_ik(
+            chain, point, rotation, seed, 1e-12, 60, new_q, error, new_jac, work
+        )
+        correction = _max_abs(new_q - seed) if converged else np.inf
+        if correction <= 0.25 * predicted + 1e-9 and predicted <= max_joint_step:
+            q[:], jac[:] = new_q, new_jac
+            current = target
+            top -= 1
+        elif depth >= _MAX_DEPTH:
+            jac[:] = new_jac
+            out[0], out[1], out[2] = target, _max_abs(error), correction
+            return JUMPED if converged else NOT_CONVERGED
+        else:
+            depths[top - 1] = depth + 1
+            targets[top], depths[top] = 0.5 * (current + target), depth + 1
+            top += 1
+    return OK
+
+
+@numba.njit(cache=True)
+def advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to):
+    """:func:`_advance` on copies: ``(status, q, jacobian, failure (4,))``."""
+    q, jac, out = q.copy(), jac.copy(), np.zeros(4)
+    status = _advance(
+        chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to, out
+    )
+    return status, q, jac, out
+
+
+@numba.njit(cache=True)
+def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0):
+    """Continue the solution (q0, jac0) at r[0] along all of r.
+
+    Returns:
+        ``(status, index, q (N, n), jacobian (N, n, n), failure (4,))``: on failure, index is
+        the first r not reached and rows from it on are undefined; see :func:`_advance`.
+    """
+    size, n = len(r), len(q0)
+    q, jacobians, out = np.empty((size, n)), np.empty((size, n, n)), np.zeros(4)
+    q[0], jacobians[0] = q0, jac0
+    current, current_jac = q0.copy(), jac0.copy()
+    for i in range(1, size):
+        status = _advance(
+            chain,
+            start,
+            delta,
+            rotation,
+            task_delta,
+            max_joint_step,
+            r[i - 1],
+            current,
+            current_jac,
+            r[i],
+            out,
+        )
+        if status != OK:
+            jacobians[i] = current_jac
+            return status, i, q, jacobians, out
+        q[i], jacobians[i] = current, current_jac
+    return OK, size, q, jacobians, out
