@@ -57,3 +57,23 @@ def test_scalar_state_equation_recovers_the_path_acceleration(paths, name):
     a, b, c, d = dynamics.scalar(rd)
     recovered = (b * rd**2 + c) / a + np.einsum("ki,ki->k", d, torque)
     np.testing.assert_allclose(recovered, rdd, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["planar2", "ur5"])
+def test_coefficients_match_crba_and_rnea_term_by_term(paths, name):
+    """a = M f' with M from CRBA, b = M f'' + C(q, f') f', c = g(q), each on its own."""
+    path = paths[name]
+    dynamics = build_path_dynamics(path)
+    model = path.robot.model
+    data = model.createData()
+    for k in range(len(path.r)):
+        q, f1, f2 = path.q[k], path.dq[k], path.ddq[k]
+        mass = pin.crba(model, data, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        gravity = pin.computeGeneralizedGravity(model, data, q)
+        coriolis = pin.computeCoriolisMatrix(model, data, q, f1) @ f1
+        scale = max(np.abs(dynamics.c).max(), 1.0)
+        np.testing.assert_allclose(dynamics.a[k], mass @ f1, atol=1e-10 * scale)
+        np.testing.assert_allclose(dynamics.b[k], mass @ f2 + coriolis, atol=1e-10 * scale)
+        np.testing.assert_allclose(dynamics.c[k], gravity, atol=1e-12 * scale)
+        np.testing.assert_allclose(dynamics.mass_matrix[k], mass, atol=1e-14)

@@ -5,16 +5,23 @@ On the path q = f(r), the joint torques are affine in r̈ and ṙ² (eq. 14):
     u(r, ṙ, r̈) = a(r) r̈ + b(r) ṙ² + c(r),
     a = M f',   b = M f'' + C(q, f') f',   c = g(q),
 
-with M from CRBA and C(q, f') f' + g = RNEA(q, f', 0). Projecting (14) on (M f')ᵀ gives the
-paper's scalar state equation (16b), kept in :meth:`PathDynamics.scalar`.
+from one batched RNEA call per coefficient: since RNEA(q, v, a) = M(q) a + C(q, v) v + g(q),
+
+    c = RNEA(q, 0, 0),   a = RNEA(q, 0, f') - c,   b = RNEA(q, f', f'') - c.
+
+That is M f' without forming M; CRBA's M (:attr:`PathDynamics.mass_matrix`) is computed only
+for the paper's scalar state equation (16b), the projection of (14) on (M f')ᵀ, kept in
+:meth:`PathDynamics.scalar`. ``tests/test_path_dynamics.py`` checks a against CRBA's M f'.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
+from dpct.batched_dynamics import BatchedDynamics
 from dpct.joint_path import JointPath
 
 
@@ -27,14 +34,12 @@ class PathDynamics:
         a: M f', shape (N, n) [N m s^2] (per unit r̈).
         b: M f'' + C(q, f') f', shape (N, n) [N m s^2] (per unit ṙ²).
         c: g(q), shape (N, n) [N m].
-        mass_matrix: M(q), shape (N, n, n) [kg m^2].
     """
 
     path: JointPath
     a: np.ndarray
     b: np.ndarray
     c: np.ndarray
-    mass_matrix: np.ndarray
 
     def __post_init__(self) -> None:
         size, n = self.path.q.shape
@@ -44,8 +49,11 @@ class PathDynamics:
                 raise ValueError(f"PathDynamics.{name} has shape {value.shape}, expected {shape}")
             value.setflags(write=False)
             object.__setattr__(self, name, value)
-        if np.shape(self.mass_matrix) != (size, n, n):
-            raise ValueError("PathDynamics.mass_matrix must have shape (N, n, n)")
+
+    @functools.cached_property
+    def mass_matrix(self) -> np.ndarray:
+        """M(q) at every sample, from CRBA, shape (N, n, n) [kg m^2]."""
+        return np.array([self.path.robot.mass_matrix(q) for q in self.path.q])
 
     @property
     def r(self) -> np.ndarray:
@@ -89,7 +97,7 @@ class PathDynamics:
 
 
 def build_path_dynamics(path: JointPath) -> PathDynamics:
-    """Compute a, b and c along a joint path with CRBA and RNEA.
+    """Compute a, b and c along a joint path with three batched RNEA calls.
 
     Args:
         path: the joint path, with f' and f'' at its samples.
@@ -97,16 +105,10 @@ def build_path_dynamics(path: JointPath) -> PathDynamics:
     Returns:
         The path dynamics at the same samples.
     """
-    robot = path.robot
-    size, n = path.q.shape
-    a, b, c = np.empty((size, n)), np.empty((size, n)), np.empty((size, n))
-    mass = np.empty((size, n, n))
-    zero = np.zeros(n)
-    for k in range(size):
-        q, f1, f2 = path.q[k], path.dq[k], path.ddq[k]
-        mass[k] = robot.mass_matrix(q)
-        c[k] = robot.gravity(q)
-        a[k] = mass[k] @ f1
-        # RNEA(q, f', 0) = C(q, f') f' + g(q).
-        b[k] = mass[k] @ f2 + robot.rnea(q, f1, zero) - c[k]
-    return PathDynamics(path, a, b, c, mass)
+    dynamics = BatchedDynamics(path.robot.model)
+    q, zero = np.ascontiguousarray(path.q), np.zeros_like(path.q)
+    a, b, c = np.empty_like(zero), np.empty_like(zero), np.empty_like(zero)
+    dynamics.inverse(q, zero, zero, c)  # g(q)
+    dynamics.inverse(q, zero, np.ascontiguousarray(path.dq), a)  # M f' + g
+    dynamics.inverse(q, np.ascontiguousarray(path.dq), np.ascontiguousarray(path.ddq), b)
+    return PathDynamics(path, a - c, b - c, c)
