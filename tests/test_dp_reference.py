@@ -25,6 +25,19 @@ CASES = {
     "case 2, 50 x 400": ("paper_case2.toml", 50, 400, {}),
     "case 2, 20 x 60 (infeasible jerk)": ("paper_case2.toml", 20, 60, {}),
     "ur5, 100 x 200": ("ur5_tool_down.toml", 100, 200, {}),
+    # torque alone, tight and asymmetric: the tables built from the band's ends (one interval)
+    "ur5 torque only, 60 x 150": (
+        "ur5_tool_down.toml",
+        60,
+        150,
+        {
+            "torque": (
+                [-30.0, -110.0, -40.0, -8.0, -8.0, -8.0],
+                [40.0, 60.0, 50.0, 10.0, 10.0, 10.0],
+            ),
+            "velocity": ([-np.inf] * 6, [np.inf] * 6),
+        },
+    ),
     # acceleration binds (24), asymmetric torque and velocity bounds: every band of the table
     "ur5 all limits, 60 x 150": (
         "ur5_tool_down.toml",

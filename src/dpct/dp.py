@@ -181,7 +181,7 @@ def _quadratic_hull(p, q, r, lower, upper):
     return low, high
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _band(alpha, beta, x2, dx1, rdd_row, a, b, c, f1, bounds, limited):
     """End rows [first, stop) outside which an edge out of (α, β) breaks a limit at a point.
 
@@ -246,6 +246,13 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
     acceleration minima and maxima. ``spans`` (N1, R, 2) holds, for each node, the rows
     [first, stop) from its first to its last feasible edge, so that the recursions visit only
     those. Only the rows that :func:`_band` keeps are checked.
+
+    Under torque limits alone the feasible end rows of a node are one interval: the torque
+    at the segment's start, middle and end is affine in r̈, so the extrema of the quadratic
+    through them are convex and concave in r̈, and r̈ grows with the end row. Then only the
+    band's ends are checked, inwards to the first and last feasible rows, and the rows between
+    them are feasible. The velocity check (through a square root) and (24) (a quadratic in
+    the end speed) have no such property, so with them every row of the band is checked.
     """
     n1 = (a.shape[0] - 1) // 2
     size, n = x2.shape[0], a.shape[1]
@@ -257,46 +264,60 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
             limited[kind, i] = np.isfinite(bounds[2 * kind, i]) or np.isfinite(
                 bounds[2 * kind + 1, i]
             )
+    interval = not (limited[1].any() or limited[2].any())
+
+    def edge_ok(alpha, beta, gamma):
+        """The full static check of edge (α, β) → (α+1, γ): torque, velocity and (24)."""
+        duration = dt[beta, gamma]
+        if not np.isfinite(duration):
+            return False
+        s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
+        sq_start = x2[beta] * x2[beta]
+        sq_end = x2[gamma] * x2[gamma]
+        sq_middle = 0.5 * (sq_start + sq_end)
+        acc = rdd[beta, gamma]
+        for i in range(n):
+            if limited[0, i]:
+                low, high = _segment_extrema(
+                    a[s, i] * acc + b[s, i] * sq_start + c[s, i],
+                    a[m, i] * acc + b[m, i] * sq_middle + c[m, i],
+                    a[e, i] * acc + b[e, i] * sq_end + c[e, i],
+                )
+                if low < bounds[0, i] or high > bounds[1, i]:
+                    return False
+            if limited[1, i]:
+                low, high = _segment_extrema(
+                    f1[s, i] * x2[beta], f1[m, i] * np.sqrt(sq_middle), f1[e, i] * x2[gamma]
+                )
+                if low < bounds[2, i] or high > bounds[3, i]:
+                    return False
+            if limited[2, i]:
+                accel = (f1[e, i] * x2[gamma] - f1[s, i] * x2[beta]) / duration
+                if accel < bounds[4, i] or accel > bounds[5, i]:
+                    return False
+        return True
+
     dx1 = 1.0 / n1
     for alpha in range(n1):
-        s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
         for beta in range(size):
-            sq_start = x2[beta] * x2[beta]
             first, stop = _band(alpha, beta, x2, dx1, rdd[beta], a, b, c, f1, bounds, limited)
             lowest, highest = size, -1
-            for gamma in range(first, stop):
-                duration = dt[beta, gamma]
-                if not np.isfinite(duration):
-                    continue
-                sq_end = x2[gamma] * x2[gamma]
-                sq_middle = 0.5 * (sq_start + sq_end)
-                acc = rdd[beta, gamma]
-                ok = True
-                for i in range(n):
-                    if limited[0, i]:
-                        low, high = _segment_extrema(
-                            a[s, i] * acc + b[s, i] * sq_start + c[s, i],
-                            a[m, i] * acc + b[m, i] * sq_middle + c[m, i],
-                            a[e, i] * acc + b[e, i] * sq_end + c[e, i],
-                        )
-                        if low < bounds[0, i] or high > bounds[1, i]:
-                            ok = False
-                            break
-                    if limited[1, i]:
-                        low, high = _segment_extrema(
-                            f1[s, i] * x2[beta], f1[m, i] * np.sqrt(sq_middle), f1[e, i] * x2[gamma]
-                        )
-                        if low < bounds[2, i] or high > bounds[3, i]:
-                            ok = False
-                            break
-                    if limited[2, i]:
-                        accel = (f1[e, i] * x2[gamma] - f1[s, i] * x2[beta]) / duration
-                        if accel < bounds[4, i] or accel > bounds[5, i]:
-                            ok = False
-                            break
-                if ok:
-                    masks[alpha, beta, gamma] = True
-                    lowest, highest = min(lowest, gamma), max(highest, gamma)
+            if interval:
+                lowest = first
+                while lowest < stop and not edge_ok(alpha, beta, lowest):
+                    lowest += 1
+                highest = stop - 1
+                while highest > lowest and not edge_ok(alpha, beta, highest):
+                    highest -= 1
+                if lowest >= stop:
+                    lowest, highest = size, -1
+                for gamma in range(lowest, highest + 1):
+                    masks[alpha, beta, gamma] = np.isfinite(dt[beta, gamma])
+            else:
+                for gamma in range(first, stop):
+                    if edge_ok(alpha, beta, gamma):
+                        masks[alpha, beta, gamma] = True
+                        lowest, highest = min(lowest, gamma), max(highest, gamma)
             if highest >= 0:
                 spans[alpha, beta, 0], spans[alpha, beta, 1] = lowest, highest + 1
     return masks, spans
