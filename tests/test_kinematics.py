@@ -60,7 +60,8 @@ def _check_against_pinocchio(model, tip_id, rows, rng, count=20):
     q = rng.uniform(-2.5, 2.5, (count, model.nv))
     positions = rng.normal(size=(count, 3))
     rotation = pin.exp3(rng.normal(size=3))
-    errors, jacobians = kinematics.task_errors(chain.arrays, q, positions, rotation)
+    target = chain.target_rotation(rotation)  # None for a position task
+    errors, jacobians = kinematics.task_errors(chain.arrays, q, positions, target)
     data = model.createData()
     for k in range(count):
         expected = _pinocchio_task_error(model, tip_id, rows, q[k], positions[k], rotation)

@@ -60,8 +60,9 @@ def task_error(
     Returns:
         ``(error (n,), jacobian (n, n))``.
     """
+    chain = robot.chain
     errors, jacobians = kinematics.task_errors(
-        robot.chain.arrays, writable(q)[None], writable(position)[None], writable(rotation)
+        chain.arrays, writable(q)[None], writable(position)[None], chain.target_rotation(rotation)
     )
     return errors[0], jacobians[0]
 
@@ -96,7 +97,7 @@ def solve_ik(
     q, error, jacobian, converged, iterations = kinematics.solve_ik(
         robot.chain.arrays,
         writable(position),
-        writable(rotation),
+        robot.chain.target_rotation(rotation),
         writable(q_seed),
         tol,
         max_iterations,
@@ -133,7 +134,7 @@ def solve_ik_batch(
     return kinematics.solve_ik_batch(
         robot.chain.arrays,
         writable(positions),
-        writable(rotation),
+        robot.chain.target_rotation(rotation),
         writable(seeds),
         tol,
         max_iterations,

@@ -259,7 +259,7 @@ class _Tracer:
             robot.chain.arrays,
             writable(line.start),
             writable(line.delta),
-            writable(line.rotation),
+            robot.chain.target_rotation(line.rotation),
             self.task_delta,
             max_joint_step,
         )

@@ -103,6 +103,16 @@ class Chain:
             np.array(rows, dtype=np.int64),
         )
 
+    def target_rotation(self, rotation: np.ndarray) -> np.ndarray | None:
+        """The target orientation as the kernels take it: None when the task has none.
+
+        Args:
+            rotation: the target orientation (3, 3).
+        """
+        if self.rows[-1] < 3:
+            return None
+        return np.require(rotation, np.float64, ("C", "W"))
+
     @property
     def arrays(self) -> tuple:
         """The chain as the tuple the kernels take."""
@@ -186,16 +196,16 @@ def log3(rotation, out) -> None:
     for i in range(1, 3):
         if r[i, i] > r[k, k]:
             k = i
-    axis = np.empty(3)
+    axis = out  # the axis first, scaled to ω below
     axis[k] = np.sqrt(max((r[k, k] - cosine) / scale, 0.0))
     for i in range(3):
         if i != k:
             axis[i] = 0.5 * (r[i, k] + r[k, i]) / (scale * axis[k])
     # the antisymmetric part is sin θ a, which fixes the sign of a
     theta_sign = -1.0 if axis[0] * vx + axis[1] * vy + axis[2] * vz < 0.0 else 1.0
-    norm = np.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
+    factor = theta_sign * theta / np.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
     for i in range(3):
-        out[i] = theta_sign * theta * axis[i] / norm
+        out[i] = factor * axis[i]
 
 
 @numba.njit(cache=True, inline="always")
@@ -257,7 +267,7 @@ def _forward(chain, q, work) -> None:
     local, joint, shift = work[8], work[9], work[10]
     for i in range(len(parents)):
         ax, ay, az = axes[i, 0], axes[i, 1], axes[i, 2]
-        shift[:] = 0.0
+        shift[0], shift[1], shift[2] = 0.0, 0.0, 0.0
         if prismatic[i]:
             for a in range(3):
                 for b in range(3):
@@ -359,31 +369,41 @@ def _jacobian(chain, work) -> None:
 
 
 @numba.njit(cache=True, inline="always")
+def _rotation_error(tip_r, rotation, full, jac, relative, omega) -> None:
+    """The rotation rows: full[3:] = log3(R R_d^T), jac[3:] = Jlog3(R R_d^T)^T jac[3:]."""
+    for a in range(3):
+        for b in range(3):
+            relative[a, b] = (
+                tip_r[a, 0] * rotation[b, 0]
+                + tip_r[a, 1] * rotation[b, 1]
+                + tip_r[a, 2] * rotation[b, 2]
+            )
+    log3(relative, omega)
+    jlog3(omega, relative)  # relative now holds Jlog3
+    for a in range(3):
+        full[3 + a] = omega[a]
+    for j in range(jac.shape[1]):
+        w0, w1, w2 = jac[3, j], jac[4, j], jac[5, j]
+        for a in range(3):  # Jlog3ᵀ · angular column
+            jac[3 + a, j] = relative[0, a] * w0 + relative[1, a] * w1 + relative[2, a] * w2
+
+
+@numba.njit(cache=True, inline="always")
 def _task_error(chain, q, position, rotation, error, jacobian, work) -> None:
-    """The task error (m,) and its Jacobian (m, n) at q, into error and jacobian."""
+    """The task error (m,) and its Jacobian (m, n) at q, into error and jacobian.
+
+    ``rotation`` is None for a task without rotation rows (:attr:`Chain.target_rotation`):
+    the kernels are then compiled without the rotation code, which would otherwise slow
+    every evaluation about threefold.
+    """
     rows = chain[9]
     _forward(chain, q, work)
     _jacobian(chain, work)
     jac, tip_r, tip_p, full = work[2], work[3], work[4], work[5]
     for a in range(3):
         full[a] = tip_p[a] - position[a]
-    if rows[len(rows) - 1] >= 3:
-        relative, omega = work[6], work[7]
-        for a in range(3):
-            for b in range(3):
-                relative[a, b] = (
-                    tip_r[a, 0] * rotation[b, 0]
-                    + tip_r[a, 1] * rotation[b, 1]
-                    + tip_r[a, 2] * rotation[b, 2]
-                )
-        log3(relative, omega)
-        jlog3(omega, relative)  # relative now holds Jlog3
-        for a in range(3):
-            full[3 + a] = omega[a]
-        for j in range(jac.shape[1]):
-            w0, w1, w2 = jac[3, j], jac[4, j], jac[5, j]
-            for a in range(3):  # Jlog3ᵀ · angular column
-                jac[3 + a, j] = relative[0, a] * w0 + relative[1, a] * w1 + relative[2, a] * w2
+    if rotation is not None:  # compiled away for position tasks, which pass None
+        _rotation_error(tip_r, rotation, full, jac, work[6], work[7])
     for k in range(len(rows)):
         error[k] = full[rows[k]]
         for j in range(jac.shape[1]):
@@ -398,7 +418,7 @@ def task_errors(chain, q, positions, rotation):
         chain: :attr:`Chain.arrays`.
         q: joint positions (K, n) [rad].
         positions: target tip positions (K, 3) [m].
-        rotation: target tip orientation (3, 3).
+        rotation: target tip orientation (3, 3), or None (:meth:`Chain.target_rotation`).
 
     Returns:
         ``(errors (K, m), jacobians (K, m, n))``.
@@ -427,28 +447,42 @@ def tip_positions(chain, q):
 
 
 @numba.njit(cache=True)
-def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work):
+def _ik_workspace(n):
+    """Scratch arrays of one IK solve with n joints."""
+    return (
+        np.empty(n),  # step
+        np.empty(n),  # trial
+        np.empty(n),  # trial error
+        np.empty((n, n)),  # trial Jacobian
+        np.empty((n, n)),  # normal matrix
+        np.empty(n),  # right-hand side
+        np.empty((n, n + 1)),  # elimination
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik):
     """:func:`dpct.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``."""
     n = len(seed)
     q[:] = seed
     _task_error(chain, q, position, rotation, error, jac, work)
     cost = np.dot(error, error)
     damping = 0.0
-    step, trial = np.empty(n), np.empty(n)
-    trial_error, trial_jac = np.empty(n), np.empty((n, n))
-    normal, rhs, scratch = np.empty((n, n)), np.empty(n), np.empty((n, n + 1))
+    step, trial, trial_error, trial_jac, normal, rhs, scratch = ik
     for iteration in range(max_iterations):
         residual = _max_abs(error)
         if residual <= tol:
             # One more Newton step from a converged iterate lands at round-off.
             if _solve(jac, error, step, scratch):
-                trial[:] = q - step
+                for i in range(n):
+                    trial[i] = q[i] - step[i]
                 _task_error(chain, trial, position, rotation, trial_error, trial_jac, work)
                 if _max_abs(trial_error) <= residual:
                     q[:], error[:], jac[:] = trial, trial_error, trial_jac
             return True, iteration + 1
         if damping == 0.0:
-            rhs[:] = -error
+            for i in range(n):
+                rhs[i] = -error[i]
             solved = _solve(jac, rhs, step, scratch)
         else:
             normal[:] = jac.T @ jac
@@ -459,7 +493,8 @@ def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, ja
         if not solved:
             damping = max(damping, 1e-6)
             continue
-        trial[:] = q + step
+        for i in range(n):
+            trial[i] = q[i] + step[i]
         _task_error(chain, trial, position, rotation, trial_error, trial_jac, work)
         trial_cost = np.dot(trial_error, trial_error)
         if trial_cost < cost:
@@ -478,8 +513,9 @@ def solve_ik(chain, position, rotation, seed, tol, max_iterations):
     """:func:`dpct.ik.solve_ik`: ``(q, error, jacobian, converged, iterations)``."""
     n = len(seed)
     q, error, jac = np.empty(n), np.empty(n), np.empty((n, n))
+    work, ik = _workspace(chain), _ik_workspace(n)
     converged, iterations = _solve_ik(
-        chain, position, rotation, seed, tol, max_iterations, q, error, jac, _workspace(chain)
+        chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik
     )
     return q, error, jac, converged, iterations
 
@@ -502,14 +538,17 @@ def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
     scratch = np.empty((n, n + 1))
     work = _workspace(chain)
     for k in range(size):
-        _task_error(chain, q[k], positions[k], rotation, error, jacobians[k], work)
+        qk, jk, target = q[k], jacobians[k], positions[k]
+        _task_error(chain, qk, target, rotation, error, jk, work)
         for _ in range(max_iterations + 1):
             residual = _max_abs(error)
-            rhs[:] = -error
-            if residual != residual or not _solve(jacobians[k], rhs, step, scratch):
+            for i in range(n):
+                rhs[i] = -error[i]
+            if residual != residual or not _solve(jk, rhs, step, scratch):
                 break
-            q[k] += step
-            _task_error(chain, q[k], positions[k], rotation, error, jacobians[k], work)
+            for i in range(n):
+                qk[i] += step[i]
+            _task_error(chain, qk, target, rotation, error, jk, work)
             if residual <= tol:  # that step polished a converged point
                 break
         converged[k] = _max_abs(error) <= tol
@@ -520,7 +559,23 @@ def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
 
 
 @numba.njit(cache=True)
-def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to, out):
+def _step_workspace(n):
+    """Scratch arrays of one continuation step with n joints."""
+    return (
+        np.empty(_MAX_DEPTH + 2),  # targets
+        np.empty(_MAX_DEPTH + 2, dtype=np.int64),  # their depths
+        np.empty(n),  # tangent
+        np.empty(n),  # seed
+        np.empty(n),  # new solution
+        np.empty(n),  # its error
+        np.empty((n, n)),  # its Jacobian
+        np.empty(3),  # target point
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to, out,
+             work, ik, steps):  # fmt: skip
     """Continue the solution (q, jac) at r_from to r_to, as ``_Tracer.step`` does.
 
     A step is accepted when IK converges from the tangent predictor, the predicted joint step
@@ -534,12 +589,9 @@ def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, 
         ``OK``, ``NOT_CONVERGED``, ``JUMPED`` or ``SINGULAR_START`` (no tangent at r_from).
     """
     n = len(q)
-    targets, depths = np.empty(_MAX_DEPTH + 2), np.empty(_MAX_DEPTH + 2, dtype=np.int64)
+    targets, depths, tangent, seed, new_q, error, new_jac, point = steps
+    scratch = ik[6]
     targets[0], depths[0], top = r_to, 0, 1
-    tangent, seed, scratch = np.empty(n), np.empty(n), np.empty((n, n + 1))
-    new_q, error, new_jac = np.empty(n), np.empty(n), np.empty((n, n))
-    point = np.empty(3)
-    work = _workspace(chain)
     current = r_from
     while top > 0:
         target, depth = targets[top - 1], depths[top - 1]
@@ -553,9 +605,13 @@ def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, 
         for a in range(3):
             point[a] = start[a] + target * delta[a]
         converged, _ = _solve_ik(
-            chain, point, rotation, seed, 1e-12, 60, new_q, error, new_jac, work
+            chain, point, rotation, seed, 1e-12, 60, new_q, error, new_jac, work, ik
         )
-        correction = _max_abs(new_q - seed) if converged else np.inf
+        correction = np.inf
+        if converged:
+            correction = 0.0
+            for i in range(n):
+                correction = max(correction, abs(new_q[i] - seed[i]))
         if correction <= 0.25 * predicted + 1e-9 and predicted <= max_joint_step:
             q[:], jac[:] = new_q, new_jac
             current = target
@@ -575,8 +631,23 @@ def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, 
 def advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to):
     """:func:`_advance` on copies: ``(status, q, jacobian, failure (4,))``."""
     q, jac, out = q.copy(), jac.copy(), np.zeros(4)
+    n = len(q)
+    work, ik, steps = _workspace(chain), _ik_workspace(n), _step_workspace(n)
     status = _advance(
-        chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to, out
+        chain,
+        start,
+        delta,
+        rotation,
+        task_delta,
+        max_joint_step,
+        r_from,
+        q,
+        jac,
+        r_to,
+        out,
+        work,
+        ik,
+        steps,
     )
     return status, q, jac, out
 
@@ -593,20 +664,12 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
     q, jacobians, out = np.empty((size, n)), np.empty((size, n, n)), np.zeros(4)
     q[0], jacobians[0] = q0, jac0
     current, current_jac = q0.copy(), jac0.copy()
+    work, ik, steps = _workspace(chain), _ik_workspace(n), _step_workspace(n)
     for i in range(1, size):
         status = _advance(
-            chain,
-            start,
-            delta,
-            rotation,
-            task_delta,
-            max_joint_step,
-            r[i - 1],
-            current,
-            current_jac,
-            r[i],
-            out,
-        )
+            chain, start, delta, rotation, task_delta, max_joint_step, r[i - 1], current,
+            current_jac, r[i], out, work, ik, steps,
+        )  # fmt: skip
         if status != OK:
             jacobians[i] = current_jac
             return status, i, q, jacobians, out
