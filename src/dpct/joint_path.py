@@ -27,6 +27,7 @@ import functools
 from dataclasses import dataclass
 from typing import NoReturn
 
+import numba
 import numpy as np
 
 from dpct import kinematics
@@ -84,6 +85,29 @@ def fd_weights(offsets: tuple[int, ...], order: int) -> np.ndarray:
 
 #: Weights of the central five-point stencil for f' and f'', at offsets (0, *_CENTRAL).
 _WEIGHTS = {order: fd_weights(_CENTRAL, order) for order in (1, 2)}
+
+
+@numba.njit(cache=True)
+def _evaluate_quintics(samples, coefficients, r):
+    """f, f' and f'' of the per-interval quintics (N - 1, 6, n) at r (K,); see interpolate."""
+    size, n = len(r), coefficients.shape[2]
+    q, dq, ddq = np.empty((size, n)), np.empty((size, n)), np.empty((size, n))
+    last = len(samples) - 2
+    for k in range(size):
+        i = min(max(np.searchsorted(samples, r[k], side="right") - 1, 0), last)
+        width = samples[i + 1] - samples[i]
+        s = (r[k] - samples[i]) / width
+        for j in range(n):
+            c = coefficients[i, :, j]
+            f, f1, f2 = c[5], 5.0 * c[5], 20.0 * c[5]
+            for p in range(4, -1, -1):
+                f = f * s + c[p]
+                if p >= 1:
+                    f1 = f1 * s + p * c[p]
+                if p >= 2:
+                    f2 = f2 * s + p * (p - 1) * c[p]
+            q[k, j], dq[k, j], ddq[k, j] = f, f1 / width, f2 / (width * width)
+    return q, dq, ddq
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +168,7 @@ class JointPath:
         ]
         coefficients = np.einsum("bp,bin->ipn", _HERMITE5, np.stack(ends))
         coefficients[:, 0] += self.q[:-1]
-        return coefficients
+        return np.ascontiguousarray(coefficients)
 
     def interpolate(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The quintic Hermite interpolant of the samples' f, f' and f'' (C², no IK).
@@ -156,18 +180,7 @@ class JointPath:
             ``(q, dq, ddq)``, each (K, n): f(r), f'(r), f''(r) [rad].
         """
         r = np.atleast_1d(np.asarray(r, dtype=float))
-        i = self._interval(r)
-        width = (self.r[i + 1] - self.r[i])[:, None]
-        s = (r[:, None] - self.r[i][:, None]) / width
-        c = self._quintics[i]  # (K, 6, n)
-        f, f1, f2 = c[:, 5], 5 * c[:, 5], 20 * c[:, 5]
-        for p in (4, 3, 2, 1, 0):
-            f = f * s + c[:, p]
-            if p >= 1:
-                f1 = f1 * s + p * c[:, p]
-            if p >= 2:
-                f2 = f2 * s + p * (p - 1) * c[:, p]
-        return f, f1 / width, f2 / width**2
+        return _evaluate_quintics(writable(self.r), self._quintics, writable(r))
 
     @functools.cached_property
     def interpolation_error(self) -> np.ndarray:

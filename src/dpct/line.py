@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,12 +33,14 @@ class Line:
         if self.length <= 0.0:
             raise ValueError("Line: start and end coincide")
 
-    @property
+    @functools.cached_property
     def delta(self) -> np.ndarray:
         """x_h(tf) - x_h(t0), shape (3,) [m]."""
-        return self.end - self.start
+        delta = self.end - self.start
+        delta.setflags(write=False)
+        return delta
 
-    @property
+    @functools.cached_property
     def length(self) -> float:
         """L = |x_h(tf) - x_h(t0)| [m]."""
         return float(np.linalg.norm(self.end - self.start))

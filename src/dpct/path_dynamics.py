@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dpct.batched_dynamics import BatchedDynamics
 from dpct.joint_path import JointPath
 
 
@@ -105,7 +104,7 @@ def build_path_dynamics(path: JointPath) -> PathDynamics:
     Returns:
         The path dynamics at the same samples.
     """
-    dynamics = BatchedDynamics(path.robot.model)
+    dynamics = path.robot.batched
     q, zero = np.ascontiguousarray(path.q), np.zeros_like(path.q)
     a, b, c = np.empty_like(zero), np.empty_like(zero), np.empty_like(zero)
     dynamics.inverse(q, zero, zero, c)  # g(q)

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct import __version__
-from dpct.batched_dynamics import BatchedDynamics
 from dpct.dp import EdgeTable
 from dpct.grid import Grid
 from dpct.joint_path import JointPath
@@ -323,7 +322,7 @@ def sample_path(scenario: Scenario, path: JointPath, t: np.ndarray, r, rd, rdd) 
     qd = f1 * rd[:, None]
     qdd = f1 * rdd[:, None] + f2 * (rd**2)[:, None]
     tau = np.empty_like(q)
-    BatchedDynamics(path.robot.model).inverse(q, qd, qdd, tau)
+    path.robot.batched.inverse(q, qd, qdd, tau)
     # q is f(r) to INTERPOLATION_TOLERANCE, so the tip is on the line to ~1e-9 m (verify
     # checks it by forward kinematics)
     hand = path.line.point(r)

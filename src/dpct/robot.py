@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from dpct.batched_dynamics import BatchedDynamics
 from dpct.errors import (
     FrameNotFound,
     InvalidInput,
@@ -265,6 +266,16 @@ class Robot:
     def n(self) -> int:
         """Number of joints."""
         return self.model.nv
+
+    @functools.cached_property
+    def batched(self) -> BatchedDynamics:
+        """Batched RNEA and ABA of the model on one thread, built once per Robot."""
+        return BatchedDynamics(self.model)
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("batched", None)  # a Pinocchio ModelPool does not pickle
+        return state
 
     @functools.cached_property
     def chain(self) -> Chain:

@@ -8,6 +8,7 @@ Python. Every value is validated when the scenario is made; a bad one raises
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import tomllib
@@ -278,7 +279,7 @@ class Scenario:
             return self.robot.tip_placement(self.q0).rotation
         return np.eye(3)
 
-    @property
+    @functools.cached_property
     def line(self) -> Line:
         """The hand's tracking line."""
         return Line(self.hand_start, self.hand_end, self.rotation)
