@@ -187,11 +187,12 @@ def _dense_excess(trajectory, limits: Limits) -> dict:
     excess = {}
     for kind, values in (("torque", trajectory.tau), ("velocity", trajectory.qd)):
         lo, hi = limits.bounds(kind)
-        with np.errstate(invalid="ignore"):
-            over = np.maximum((values - hi) / np.abs(hi), (lo - values) / np.abs(lo))
-        worst = np.nanmax(np.where(np.isfinite(over), over, -np.inf), axis=0)
-        for j in np.flatnonzero(worst > DENSE_TOLERANCE):
-            excess[(kind, int(j))] = float(worst[j])
+        with np.errstate(invalid="ignore"):  # inf / inf, NaN, for an unbounded side
+            over = np.fmax(
+                (values.max(axis=0) - hi) / np.abs(hi), (lo - values.min(axis=0)) / np.abs(lo)
+            )
+        for j in np.flatnonzero(np.nan_to_num(over, nan=-np.inf) > DENSE_TOLERANCE):
+            excess[(kind, int(j))] = float(over[j])
     return excess
 
 
