@@ -179,6 +179,30 @@ def _max_abs(x) -> float:
 
 
 @numba.njit(cache=True, inline="always")
+def _copy(source, target) -> None:
+    """target[:] = source for vectors; numba's slice assignment costs about 300 ns."""
+    for i in range(len(source)):
+        target[i] = source[i]
+
+
+@numba.njit(cache=True, inline="always")
+def _copy2(source, target) -> None:
+    """target[:] = source for matrices, as :func:`_copy`."""
+    for i in range(source.shape[0]):
+        for j in range(source.shape[1]):
+            target[i, j] = source[i, j]
+
+
+@numba.njit(cache=True, inline="always")
+def _squared_norm(x) -> float:
+    """Σ x², without the BLAS call of np.dot (costly for a few entries)."""
+    total = 0.0
+    for value in x:
+        total += value * value
+    return total
+
+
+@numba.njit(cache=True, inline="always")
 def log3(rotation, out) -> None:
     """The rotation vector ω with exp([ω]×) = rotation, |ω| <= π, written into out (3,)."""
     r = rotation
@@ -439,7 +463,7 @@ def tip_positions(chain, q):
     work = _workspace(chain)
     for k in range(q.shape[0]):
         _forward(chain, q[k], work)
-        out[k] = work[4]
+        _copy(work[4], out[k])
     return out
 
 
@@ -462,43 +486,60 @@ def _ik_workspace(n):
 
 @numba.njit(cache=True, inline="always")
 def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik):
-    """:func:`dpct.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``."""
+    """:func:`dpct.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``.
+
+    Each iteration evaluates one trial point at one place in the loop: numba then keeps the
+    inlined kinematics free of reference counting, which a call in a branch would add.
+    """
     n = len(seed)
-    q[:] = seed
+    _copy(seed, q)
     _task_error(chain, q, position, rotation, error, jac, work)
-    cost = np.dot(error, error)
+    cost = _squared_norm(error)
     damping = 0.0
     step, trial, trial_error, trial_jac, normal, rhs, scratch = ik
     for iteration in range(max_iterations):
         residual = _max_abs(error)
-        if residual <= tol:
+        polish = residual <= tol
+        if polish:
             # One more Newton step from a converged iterate lands at round-off.
-            if _solve(jac, error, step, scratch):
-                for i in range(n):
-                    trial[i] = q[i] - step[i]
-                _task_error(chain, trial, position, rotation, trial_error, trial_jac, work)
-                if _max_abs(trial_error) <= residual:
-                    q[:], error[:], jac[:] = trial, trial_error, trial_jac
-            return True, iteration + 1
-        if damping == 0.0:
+            solved = _solve(jac, error, step, scratch)
             for i in range(n):
-                rhs[i] = -error[i]
-            solved = _solve(jac, rhs, step, scratch)
+                trial[i] = q[i] - step[i]
         else:
-            normal[:] = jac.T @ jac
+            if damping == 0.0:
+                for i in range(n):
+                    rhs[i] = -error[i]
+                solved = _solve(jac, rhs, step, scratch)
+            else:
+                for i in range(n):  # Jᵀ J + damping I and -Jᵀ e, small enough for loops
+                    rhs[i] = 0.0
+                    for j in range(n):
+                        normal[i, j] = damping if i == j else 0.0
+                    for k in range(n):
+                        rhs[i] -= jac[k, i] * error[k]
+                        for j in range(n):
+                            normal[i, j] += jac[k, i] * jac[k, j]
+                solved = _solve(normal, rhs, step, scratch)
             for i in range(n):
-                normal[i, i] += damping
-            rhs[:] = -(jac.T @ error)
-            solved = _solve(normal, rhs, step, scratch)
+                trial[i] = q[i] + step[i]
+        if not solved:
+            for i in range(n):
+                trial[i] = q[i]
+        _task_error(chain, trial, position, rotation, trial_error, trial_jac, work)
+        if polish:
+            if solved and _max_abs(trial_error) <= residual:
+                _copy(trial, q)
+                _copy(trial_error, error)
+                _copy2(trial_jac, jac)
+            return True, iteration + 1
         if not solved:
             damping = max(damping, 1e-6)
             continue
-        for i in range(n):
-            trial[i] = q[i] + step[i]
-        _task_error(chain, trial, position, rotation, trial_error, trial_jac, work)
-        trial_cost = np.dot(trial_error, trial_error)
+        trial_cost = _squared_norm(trial_error)
         if trial_cost < cost:
-            q[:], error[:], jac[:] = trial, trial_error, trial_jac
+            _copy(trial, q)
+            _copy(trial_error, error)
+            _copy2(trial_jac, jac)
             cost = trial_cost
             damping = 0.0 if damping < 1e-9 else damping * 0.1
         else:
@@ -613,11 +654,12 @@ def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, 
             for i in range(n):
                 correction = max(correction, abs(new_q[i] - seed[i]))
         if correction <= 0.25 * predicted + 1e-9 and predicted <= max_joint_step:
-            q[:], jac[:] = new_q, new_jac
+            _copy(new_q, q)
+            _copy2(new_jac, jac)
             current = target
             top -= 1
         elif depth >= _MAX_DEPTH:
-            jac[:] = new_jac
+            _copy2(new_jac, jac)
             out[0], out[1], out[2] = target, _max_abs(error), correction
             return JUMPED if converged else NOT_CONVERGED
         else:
@@ -671,7 +713,8 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
             current_jac, r[i], out, work, ik, steps,
         )  # fmt: skip
         if status != OK:
-            jacobians[i] = current_jac
+            _copy2(current_jac, jacobians[i])
             return status, i, q, jacobians, out
-        q[i], jacobians[i] = current, current_jac
+        _copy(current, q[i])
+        _copy2(current_jac, jacobians[i])
     return OK, size, q, jacobians, out
