@@ -194,6 +194,17 @@ def _copy2(source, target) -> None:
 
 
 @numba.njit(cache=True, inline="always")
+def _accepted(converged, predicted, correction, max_joint_step) -> bool:
+    """Whether a continuation step is accepted (``_Tracer.step``).
+
+    IK converged from the predictor, the predicted joint step is at most max_joint_step and
+    Newton's correction at most a quarter of it: a correction of the step's own size means
+    another branch was reached.
+    """
+    return converged and correction <= 0.25 * predicted + 1e-9 and predicted <= max_joint_step
+
+
+@numba.njit(cache=True, inline="always")
 def _squared_norm(x) -> float:
     """Σ x², without the BLAS call of np.dot (costly for a few entries)."""
     total = 0.0
@@ -600,6 +611,32 @@ def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
 
 
 @numba.njit(cache=True)
+def continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step):
+    """Continue many solutions at once: Newton from predictor seeds, then the step criterion.
+
+    Args:
+        chain: :attr:`Chain.arrays`.
+        positions: target tip positions (K, 3) [m].
+        rotation: the target orientation (3, 3), or None (:meth:`Chain.target_rotation`).
+        q_from: the solutions continued from (K, n) [rad].
+        seeds: the predictors (K, n) [rad].
+        max_joint_step: largest predicted joint step accepted [rad].
+
+    Returns:
+        ``(q (K, n), jacobian (K, n, n), accepted (K,))``; see :func:`_accepted`.
+    """
+    q, jacobians, converged = solve_ik_batch(chain, positions, rotation, seeds, 1e-12, 8)
+    accepted = np.empty(len(q), dtype=np.bool_)
+    for k in range(len(q)):
+        predicted, correction = 0.0, 0.0
+        for i in range(q.shape[1]):
+            predicted = max(predicted, abs(seeds[k, i] - q_from[k, i]))
+            correction = max(correction, abs(q[k, i] - seeds[k, i]))
+        accepted[k] = _accepted(converged[k], predicted, correction, max_joint_step)
+    return q, jacobians, accepted
+
+
+@numba.njit(cache=True)
 def _step_workspace(n):
     """Scratch arrays of one continuation step with n joints."""
     return (
@@ -653,7 +690,7 @@ def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, 
             correction = 0.0
             for i in range(n):
                 correction = max(correction, abs(new_q[i] - seed[i]))
-        if correction <= 0.25 * predicted + 1e-9 and predicted <= max_joint_step:
+        if _accepted(converged, predicted, correction, max_joint_step):
             _copy(new_q, q)
             _copy2(new_jac, jac)
             current = target

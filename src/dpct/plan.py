@@ -342,7 +342,8 @@ def tracking_errors(scenario: Scenario, trajectory: Trajectory) -> tuple[np.ndar
     axes = [i for i in scenario.robot.task_rows if i < 3]
     position = trajectory.hand[:, axes] - trajectory.part[:, axes]
     velocity = trajectory.hand_velocity[:, axes] - scenario.belt_velocity[axes]
-    return np.linalg.norm(position, axis=1), np.linalg.norm(velocity, axis=1)
+    # column by column: norm(axis=1) of a (K, 3) array is several times slower
+    return tuple(np.sqrt(sum(column**2 for column in x.T)) for x in (position, velocity))
 
 
 def first_settled(t, position, velocity, position_tol: float, velocity_tol: float):
