@@ -253,8 +253,8 @@ class JointPath:
 class _Tracer:
     """IK along a line: continuation with branch-jump checks and finite differences.
 
-    The continuation runs compiled (:func:`dpct.kinematics.advance` and
-    :func:`~dpct.kinematics.trace`); this class turns its failures into errors.
+    The continuation runs compiled (:func:`dpct.kinematics.trace`); this class turns its
+    failures into errors.
     """
 
     def __init__(
@@ -354,12 +354,12 @@ class _Tracer:
         Raises:
             Unreachable, SingularLine, BranchJump: see :meth:`fail`.
         """
-        status, q, jacobian, failure = kinematics.advance(
-            *self.kernel_args, r_from, writable(q), writable(jacobian), r
+        status, _, q, jacobian, failure = kinematics.trace(
+            *self.kernel_args, np.array([r_from, r]), writable(q), writable(jacobian)
         )
         if status != kinematics.OK:
-            self.fail(status, failure, jacobian)
-        return q, jacobian
+            self.fail(status, failure, jacobian[1])
+        return q[1], jacobian[1]
 
     def fail(self, status: int, failure: np.ndarray, jacobian: np.ndarray) -> NoReturn:
         """Raise the error of a failed continuation step.

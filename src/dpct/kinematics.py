@@ -21,7 +21,7 @@ import numba
 import numpy as np
 import pinocchio as pin
 
-#: Status codes of :func:`advance` and :func:`trace`.
+#: Status codes of :func:`trace`.
 OK, NOT_CONVERGED, JUMPED, SINGULAR_START = 0, 1, 2, 3
 #: Step halvings of the continuation before a step counts as failed (as in ``_Tracer.step``).
 _MAX_DEPTH = 12
@@ -423,7 +423,7 @@ def _rotation_error(tip_r, rotation, full, jac, relative, omega) -> None:
             jac[3 + a, j] = relative[0, a] * w0 + relative[1, a] * w1 + relative[2, a] * w2
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _task_error(chain, q, position, rotation, error, jacobian, work) -> None:
     """The task error (m,) and its Jacobian (m, n) at q, into error and jacobian.
 
@@ -495,7 +495,7 @@ def _ik_workspace(n):
     )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik):
     """:func:`dpct.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``.
 
@@ -651,7 +651,7 @@ def _step_workspace(n):
     )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to, out,
              work, ik, steps):  # fmt: skip
     """Continue the solution (q, jac) at r_from to r_to, as ``_Tracer.step`` does.
@@ -704,31 +704,6 @@ def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, 
             targets[top], depths[top] = 0.5 * (current + target), depth + 1
             top += 1
     return OK
-
-
-@numba.njit(cache=True)
-def advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to):
-    """:func:`_advance` on copies: ``(status, q, jacobian, failure (4,))``."""
-    q, jac, out = q.copy(), jac.copy(), np.zeros(4)
-    n = len(q)
-    work, ik, steps = _workspace(chain), _ik_workspace(n), _step_workspace(n)
-    status = _advance(
-        chain,
-        start,
-        delta,
-        rotation,
-        task_delta,
-        max_joint_step,
-        r_from,
-        q,
-        jac,
-        r_to,
-        out,
-        work,
-        ik,
-        steps,
-    )
-    return status, q, jac, out
 
 
 @numba.njit(cache=True)
