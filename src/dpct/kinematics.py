@@ -133,7 +133,7 @@ class Chain:
 # ------------------------------------------------------------------ small dense algebra
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _solve(matrix, rhs, out, work) -> bool:
     """Solve matrix @ out = rhs by Gaussian elimination with partial pivoting (n <= 6).
 
@@ -213,7 +213,7 @@ def _squared_norm(x) -> float:
     return total
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def log3(rotation, out) -> None:
     """The rotation vector ω with exp([ω]×) = rotation, |ω| <= π, written into out (3,)."""
     r = rotation
@@ -243,7 +243,7 @@ def log3(rotation, out) -> None:
         out[i] = factor * axis[i]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def jlog3(omega, out) -> None:
     """Pinocchio's Jlog3 at the rotation exp([ω]×): the inverse right Jacobian of SO(3).
 
@@ -403,7 +403,7 @@ def _jacobian(chain, work) -> None:
                 jac[3 + a, j] = w[a]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _rotation_error(tip_r, rotation, full, jac, relative, omega) -> None:
     """The rotation rows: full[3:] = log3(R R_d^T), jac[3:] = Jlog3(R R_d^T)^T jac[3:]."""
     for a in range(3):
