@@ -41,9 +41,13 @@ def _segment_extrema(start, middle, end):
     curvature = 2.0 * start - 4.0 * middle + 2.0 * end
     slope = -3.0 * start + 4.0 * middle - end
     with np.errstate(divide="ignore", invalid="ignore"):
-        at = -slope / (2.0 * curvature)
         peak = start - slope**2 / (4.0 * curvature)
-    inside = (at > 0.0) & (at < 1.0) & np.isfinite(peak)
+    # the vertex -slope / (2 curvature) lies strictly inside (0, 1)
+    inside = np.where(
+        curvature > 0.0,
+        (-slope > 0.0) & (-slope < 2.0 * curvature),
+        (slope > 0.0) & (slope < -2.0 * curvature),
+    )
     low = np.minimum(start, end)
     high = np.maximum(start, end)
     low = np.where(inside & (curvature > 0), np.minimum(low, peak), low)

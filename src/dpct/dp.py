@@ -124,15 +124,18 @@ def _edge_cost(x1, x2_from, half_rdd, duration, start, tracking, part, weight):
 
 @numba.njit(cache=True)
 def _segment_extrema(start, middle, end):
-    """Min and max over [0, 1] of the quadratic through (0, start), (½, middle), (1, end)."""
+    """Min and max over [0, 1] of the quadratic through (0, start), (½, middle), (1, end).
+
+    The vertex lies at s = -slope / (2 curvature); it is tested for 0 < s < 1 without the
+    division, which the edge table's inner loop would pay four times per joint.
+    """
     low, high = min(start, end), max(start, end)
     curvature = 2.0 * start - 4.0 * middle + 2.0 * end
-    if curvature != 0.0:
-        slope = -3.0 * start + 4.0 * middle - end
-        at = -slope / (2.0 * curvature)
-        if 0.0 < at < 1.0:
-            peak = start - slope * slope / (4.0 * curvature)
-            low, high = min(low, peak), max(high, peak)
+    slope = -3.0 * start + 4.0 * middle - end
+    inside = 0.0 < -slope < 2.0 * curvature if curvature > 0.0 else 0.0 < slope < -2.0 * curvature
+    if inside:
+        peak = start - slope * slope / (4.0 * curvature)
+        low, high = min(low, peak), max(high, peak)
     return low, high
 
 
@@ -275,6 +278,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
         sq_start = x2[beta] * x2[beta]
         sq_end = x2[gamma] * x2[gamma]
         sq_middle = 0.5 * (sq_start + sq_end)
+        speed_middle = np.sqrt(sq_middle)
         acc = rdd[beta, gamma]
         for i in range(n):
             if limited[0, i]:
@@ -287,7 +291,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
                     return False
             if limited[1, i]:
                 low, high = _segment_extrema(
-                    f1[s, i] * x2[beta], f1[m, i] * np.sqrt(sq_middle), f1[e, i] * x2[gamma]
+                    f1[s, i] * x2[beta], f1[m, i] * speed_middle, f1[e, i] * x2[gamma]
                 )
                 if low < bounds[2, i] or high > bounds[3, i]:
                     return False
