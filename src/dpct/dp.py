@@ -185,60 +185,26 @@ def _quadratic_hull(p, q, r, lower, upper):
 
 
 @numba.njit(cache=True, inline="always")
-def _band(alpha, beta, x2, dx1, rdd_row, a, b, c, f1, bounds, limited):
-    """End rows [first, stop) outside which an edge out of (α, β) breaks a limit at a point.
+def _search_from(table, row, value, hint, right):
+    """``np.searchsorted(table[row], value, side)`` of an increasing row, walking from a hint.
 
-    With r̈ the segment's acceleration, x2² at its middle and end is x2_β² + Δx1 r̈ and
-    x2_β² + 2 Δx1 r̈, so the torque (14) at the start, middle and end is affine in r̈, and
-    so is the square of the speed that the velocity limits bound there. The acceleration (24)
-    is a quadratic in the end speed. Each limit at each point keeps one interval of r̈ (for
-    (24), one that holds the feasible set), and r̈ grows with the end row. The rows are widened by
-    one each way against round-off; the full check still runs on every row inside them.
+    The band's ends move by about a row from one node to the next, so walking from the
+    previous node's answer takes a step or two where a bisection takes log2 R mispredicted
+    ones. The row is indexed in place: a row view would cost reference counting per node.
     """
-    s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
-    sq = x2[beta] * x2[beta]
-    low, high = -np.inf, np.inf
-    for i in range(a.shape[1]):
-        if limited[0, i]:
-            for point, k in ((s, 0.0), (m, 1.0), (e, 2.0)):
-                slope = a[point, i] + k * dx1 * b[point, i]
-                value = b[point, i] * sq + c[point, i]
-                low, high = _keep(low, high, slope, value, bounds[0, i], bounds[1, i])
-        if limited[1, i]:
-            for point, k in ((m, 1.0), (e, 2.0)):
-                # f1 v within the bounds, for the speed v >= 0 there: an interval of v²
-                slope = f1[point, i]
-                if slope == 0.0:
-                    continue
-                v_low, v_high = bounds[2, i] / slope, bounds[3, i] / slope
-                if slope < 0.0:
-                    v_low, v_high = v_high, v_low
-                if v_high < 0.0:
-                    return 0, 0
-                low = max(low, (max(v_low, 0.0) ** 2 - sq) / (k * dx1))
-                high = min(high, (v_high**2 - sq) / (k * dx1))
-        if limited[2, i]:
-            # (24) with Δt = 2 Δx1 / (x2_β + v) is a quadratic in the end speed v
-            scale = 0.5 / dx1
-            v_low, v_high = _quadratic_hull(
-                f1[e, i] * scale,
-                (f1[e, i] - f1[s, i]) * x2[beta] * scale,
-                -f1[s, i] * sq * scale,
-                bounds[4, i],
-                bounds[5, i],
-            )
-            if v_low > v_high:
-                return 0, 0
-            low = max(low, (v_low**2 - sq) / (2.0 * dx1))
-            high = min(high, (v_high**2 - sq) / (2.0 * dx1))
-    size = rdd_row.shape[0]
-    if low > high:
-        return 0, 0
-    first = max(np.searchsorted(rdd_row, low) - 1, 0) if np.isfinite(low) else 0
-    stop = (
-        min(np.searchsorted(rdd_row, high, side="right") + 1, size) if np.isfinite(high) else size
-    )
-    return first, stop
+    size = table.shape[1]
+    i = min(max(hint, 0), size)
+    if right:
+        while i > 0 and table[row, i - 1] > value:
+            i -= 1
+        while i < size and table[row, i] <= value:
+            i += 1
+    else:
+        while i > 0 and table[row, i - 1] >= value:
+            i -= 1
+        while i < size and table[row, i] < value:
+            i += 1
+    return i
 
 
 @numba.njit(cache=True)
@@ -248,7 +214,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
     ``a, b, c, f1`` are sampled at r = j / (2 N1); ``bounds`` is (6, n): torque, velocity and
     acceleration minima and maxima. ``spans`` (N1, R, 2) holds, for each node, the rows
     [first, stop) from its first to its last feasible edge, so that the recursions visit only
-    those. Only the rows that :func:`_band` keeps are checked.
+    those. Only the rows that ``band`` keeps are checked.
 
     Under torque limits alone the feasible end rows of a node are one interval: the torque
     at the segment's start, middle and end is affine in r̈, so the extrema of the quadratic
@@ -268,6 +234,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
                 bounds[2 * kind + 1, i]
             )
     interval = not (limited[1].any() or limited[2].any())
+    dx1 = 1.0 / n1
 
     def edge_ok(alpha, beta, gamma):
         """The full static check of edge (α, β) → (α+1, γ): torque, velocity and (24)."""
@@ -301,10 +268,73 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
                     return False
         return True
 
-    dx1 = 1.0 / n1
+    def band(alpha, beta, hint_first, hint_stop):
+        """End rows [first, stop) outside which an edge out of (α, β) breaks a limit at a point.
+
+        With r̈ the segment's acceleration, x2² at its middle and end is x2_β² + Δx1 r̈ and
+        x2_β² + 2 Δx1 r̈, so the torque (14) at the start, middle and end is affine in r̈,
+        and so is the square of the speed that the velocity limits bound there. The
+        acceleration (24) is a quadratic in the end speed. Each limit at each point keeps one
+        interval of r̈ (for (24), one that holds the feasible set), and r̈ grows with the end
+        row. The rows are widened by one each way against round-off; the full check still
+        runs on every row inside them. The hints are the previous node's (first, stop), where
+        the row search starts. A closure, like ``edge_ok``: a function taking these arrays
+        would pay reference counting on every call.
+        """
+        s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
+        sq = x2[beta] * x2[beta]
+        low, high = -np.inf, np.inf
+        for i in range(n):
+            if limited[0, i]:
+                for point, k in ((s, 0.0), (m, 1.0), (e, 2.0)):
+                    slope = a[point, i] + k * dx1 * b[point, i]
+                    value = b[point, i] * sq + c[point, i]
+                    low, high = _keep(low, high, slope, value, bounds[0, i], bounds[1, i])
+            if limited[1, i]:
+                for point, k in ((m, 1.0), (e, 2.0)):
+                    # f1 v within the bounds, for the speed v >= 0 there: an interval of v²
+                    slope = f1[point, i]
+                    if slope == 0.0:
+                        continue
+                    v_low, v_high = bounds[2, i] / slope, bounds[3, i] / slope
+                    if slope < 0.0:
+                        v_low, v_high = v_high, v_low
+                    if v_high < 0.0:
+                        return 0, 0
+                    low = max(low, (max(v_low, 0.0) ** 2 - sq) / (k * dx1))
+                    high = min(high, (v_high**2 - sq) / (k * dx1))
+            if limited[2, i]:
+                # (24) with Δt = 2 Δx1 / (x2_β + v) is a quadratic in the end speed v
+                scale = 0.5 / dx1
+                v_low, v_high = _quadratic_hull(
+                    f1[e, i] * scale,
+                    (f1[e, i] - f1[s, i]) * x2[beta] * scale,
+                    -f1[s, i] * sq * scale,
+                    bounds[4, i],
+                    bounds[5, i],
+                )
+                if v_low > v_high:
+                    return 0, 0
+                low = max(low, (v_low**2 - sq) / (2.0 * dx1))
+                high = min(high, (v_high**2 - sq) / (2.0 * dx1))
+        if low > high:
+            return 0, 0
+        first = (
+            max(_search_from(rdd, beta, low, hint_first + 1, False) - 1, 0)
+            if np.isfinite(low)
+            else 0
+        )
+        stop = (
+            min(_search_from(rdd, beta, high, hint_stop - 1, True) + 1, size)
+            if np.isfinite(high)
+            else size
+        )
+        return first, stop
+
     for alpha in range(n1):
+        first, stop = 0, size
         for beta in range(size):
-            first, stop = _band(alpha, beta, x2, dx1, rdd[beta], a, b, c, f1, bounds, limited)
+            first, stop = band(alpha, beta, first, stop)
             lowest, highest = size, -1
             if interval:
                 lowest = first
