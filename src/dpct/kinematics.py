@@ -4,9 +4,9 @@ Pinocchio evaluates one configuration per Python call, a few microseconds each w
 bindings' overhead, and the IK along a line needs about two thousand of them. These numba
 kernels are the forward kinematics, the damped Newton IK behind :mod:`dpct.ik` and the
 continuation behind :mod:`dpct.joint_path`, in compiled loops: 0.1 µs per evaluation of the
-two-link arm's task error, 0.3 µs for a UR5 pose. The chain is read from the Pinocchio model (:meth:`Chain.from_model`) and checked
-against Pinocchio's ``computeFrameJacobian``, ``log3`` and ``Jlog3`` in
-``tests/test_kinematics.py``. Dynamics stay with Pinocchio.
+two-link arm's task error, 0.3 µs for a UR5 pose. The chain is read from the Pinocchio model
+(:meth:`Chain.from_model`) and checked against Pinocchio's ``computeFrameJacobian``, ``log3``
+and ``Jlog3`` in ``tests/test_kinematics.py``. Dynamics stay with Pinocchio.
 
 Conventions follow :func:`dpct.ik.task_error`: the error is ``[p - p_d, log3(R R_d^T)]`` in
 world axes, its Jacobian the tip's LOCAL_WORLD_ALIGNED Jacobian with the rotation rows
