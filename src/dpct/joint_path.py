@@ -306,21 +306,26 @@ class _Tracer:
         )
 
     def batch_derivatives(
-        self, r, q, jacobian, ddq_guess
+        self, r, q, jacobian, ddq_guess=None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Central five-point f' and f'' at many solutions at once.
 
         Args:
-            r: path parameters (K,).
+            r: increasing path parameters (K,).
             q: the solutions there (K, n) [rad].
             jacobian: their task Jacobians (K, n, n).
-            ddq_guess: an estimate of f'' there, for the stencil's seeds (K, n) [rad].
+            ddq_guess: an estimate of f'' there, for the stencil's seeds (K, n) [rad];
+                by default the differences of the exact tangents J⁻¹ ṗ along r.
 
         Returns:
             ``(dq, ddq, accepted)``; the points not accepted need :meth:`derivatives`.
         """
         size = len(r)
         tangent = np.linalg.solve(jacobian, np.broadcast_to(self.task_delta, q.shape)[..., None])
+        if ddq_guess is None:
+            ddq_guess = np.zeros_like(q)
+            if size >= 3:
+                ddq_guess = np.gradient(tangent[..., 0], r, axis=0, edge_order=2)
         offsets = np.repeat(np.array(_CENTRAL, dtype=float) * self.h, size)
         points, _, ok = self.batch(
             np.tile(r, len(_CENTRAL)) + offsets,
@@ -491,11 +496,7 @@ def build_joint_path(
         _conditions(jacobian[:reached], r, line, max_condition)
         tracer.fail(status, failure, jacobian[reached])
     condition = _conditions(jacobian, r, line, max_condition)
-    # f'' from the samples' second differences, only to seed the stencil's IK
-    guess = np.zeros_like(q)
-    if len(r) >= 3:
-        guess = np.gradient(np.gradient(q, r, axis=0, edge_order=2), r, axis=0, edge_order=2)
-    dq, ddq, accepted = tracer.batch_derivatives(r, q, jacobian, guess)
+    dq, ddq, accepted = tracer.batch_derivatives(r, q, jacobian)
     for i in np.flatnonzero(~accepted):  # e.g. an end whose stencil leaves the workspace
         _, dq[i], ddq[i] = tracer.derivatives(r[i], q[i], jacobian[i])
     _check_free_coordinates(robot, line, r, q)
@@ -510,7 +511,12 @@ def _conditions(jacobian: np.ndarray, r: np.ndarray, line: Line, max_condition: 
     """
     if not len(jacobian):
         return np.empty(0)
-    condition = np.linalg.cond(jacobian)
+    # the 2-norm condition number from the eigenvalues of JᵀJ: half the cost of the SVD,
+    # and exact enough (relative error ~ eps cond²) below max_condition
+    eigenvalues = np.linalg.eigvalsh(np.einsum("kji,kjl->kil", jacobian, jacobian))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        condition = np.sqrt(eigenvalues[:, -1] / eigenvalues[:, 0])
+    condition[~(eigenvalues[:, 0] > 0.0)] = np.inf  # singular
     singular = np.flatnonzero(~(condition <= max_condition))
     if singular.size:
         i = int(singular[0])
