@@ -153,3 +153,22 @@ def test_prismatic_joint_is_supported(tmp_path):
 def test_unknown_example():
     with pytest.raises(RobotLoadError, match=r"use one of:.*ur5"):
         Robot.from_example("ur55", "tool0", "pose")
+
+
+def test_batched_dynamics_are_per_thread_and_survive_pickling(planar2):
+    import pickle
+    import threading
+
+    main = planar2.batched
+    assert planar2.batched is main
+    other = []
+    thread = threading.Thread(target=lambda: other.append(planar2.batched))
+    thread.start()
+    thread.join()
+    assert other[0] is not main  # a ModelPool is not shared between threads
+    clone = pickle.loads(pickle.dumps(planar2))  # the pools are dropped, not pickled
+    q = np.array([[0.3, 0.5]])
+    tau = np.empty_like(q)
+    clone.batched.inverse(q, 2 * q, 3 * q, tau)
+    data = planar2.model.createData()
+    np.testing.assert_allclose(tau[0], pin.rnea(planar2.model, data, q[0], 2 * q[0], 3 * q[0]))

@@ -7,6 +7,7 @@ import dataclasses
 import functools
 import os
 import tempfile
+import threading
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -267,14 +268,21 @@ class Robot:
         """Number of joints."""
         return self.model.nv
 
-    @functools.cached_property
+    @property
     def batched(self) -> BatchedDynamics:
-        """Batched RNEA and ABA of the model on one thread, built once per Robot."""
-        return BatchedDynamics(self.model)
+        """Batched RNEA and ABA of the model on one thread, built once per Robot and thread.
+
+        One per calling thread: a ModelPool's data must not be shared by concurrent calls.
+        """
+        pools = self.__dict__.setdefault("_batched", {})
+        thread = threading.get_ident()
+        if thread not in pools:
+            pools[thread] = BatchedDynamics(self.model)
+        return pools[thread]
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state.pop("batched", None)  # a Pinocchio ModelPool does not pickle
+        state.pop("_batched", None)  # a Pinocchio ModelPool does not pickle
         return state
 
     @functools.cached_property
