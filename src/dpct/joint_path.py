@@ -83,8 +83,9 @@ def fd_weights(offsets: tuple[int, ...], order: int) -> np.ndarray:
     return weights
 
 
-#: Weights of the central five-point stencil for f' and f'', at offsets (0, *_CENTRAL).
-_WEIGHTS = {order: fd_weights(_CENTRAL, order) for order in (1, 2)}
+#: Weights of the central five-point stencil for f' and f'' (rows), at offsets (0, *_CENTRAL),
+#: the order :func:`dpct.kinematics.stencil` takes them in.
+_STENCIL_WEIGHTS = np.array([fd_weights(_CENTRAL, order) for order in (1, 2)])
 
 
 def _row_max(x: np.ndarray) -> np.ndarray:
@@ -315,30 +316,17 @@ class _Tracer:
             q: the solutions there (K, n) [rad].
             jacobian: their task Jacobians (K, n, n).
             ddq_guess: an estimate of f'' there, for the stencil's seeds (K, n) [rad];
-                by default the differences of the exact tangents J⁻¹ ṗ along r.
+                by default the central differences of the exact tangents J⁻¹ ṗ along r.
 
         Returns:
             ``(dq, ddq, accepted)``; the points not accepted need :meth:`derivatives`.
         """
-        size = len(r)
-        tangent = np.linalg.solve(jacobian, np.broadcast_to(self.task_delta, q.shape)[..., None])
-        if ddq_guess is None:
-            ddq_guess = np.zeros_like(q)
-            if size >= 3:
-                ddq_guess = np.gradient(tangent[..., 0], r, axis=0, edge_order=2)
-        offsets = np.repeat(np.array(_CENTRAL, dtype=float) * self.h, size)
-        points, _, ok = self.batch(
-            np.tile(r, len(_CENTRAL)) + offsets,
-            np.tile(r, len(_CENTRAL)),
-            np.tile(q, (len(_CENTRAL), 1)),
-            np.tile(tangent[..., 0], (len(_CENTRAL), 1)),
-            np.tile(ddq_guess, (len(_CENTRAL), 1)),
-        )
-        values = np.concatenate([q[None], points.reshape(len(_CENTRAL), size, -1)])
-        # values: (5, K, n) at offsets (0, *_CENTRAL)
-        dq = np.tensordot(_WEIGHTS[1], values, axes=1) / self.h
-        ddq = np.tensordot(_WEIGHTS[2], values, axes=1) / self.h**2
-        return dq, ddq, ok.reshape(len(_CENTRAL), size).all(axis=0)
+        estimate = ddq_guess is None
+        guess = np.empty_like(q) if estimate else writable(ddq_guess)
+        return kinematics.stencil(
+            *self.kernel_args, writable(r), writable(q), writable(jacobian), self.h,
+            _STENCIL_WEIGHTS, guess, estimate,
+        )  # fmt: skip
 
     def jacobian(self, r: float, q: np.ndarray) -> np.ndarray:
         """The task Jacobian of a known solution q at r."""

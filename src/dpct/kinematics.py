@@ -730,3 +730,70 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
         _copy(current, q[i])
         _copy2(current_jac, jacobians[i])
     return OK, size, q, jacobians, out
+
+
+@numba.njit(cache=True)
+def stencil(chain, start, delta, rotation, task_delta, max_joint_step, r, q, jac, h, weights,
+            ddq_guess, estimate):  # fmt: skip
+    """Five-point central f' and f'' at solutions, by one batched continuation to the stencil.
+
+    Each stencil point r + k h (k = -2, -1, 1, 2) is continued from the solution at r with the
+    predictor q + f' δ + f'' δ² / 2, f' = J⁻¹ ṗ exact and f'' from ``ddq_guess``.
+
+    Args:
+        chain: :attr:`Chain.arrays`.
+        start: the line's start (3,) [m].
+        delta: the line's end minus its start (3,) [m].
+        rotation: the target orientation (3, 3), or None (:meth:`Chain.target_rotation`).
+        task_delta: the task rows of [delta, 0] (m,), so that f' = J⁻¹ task_delta.
+        max_joint_step: largest predicted joint step accepted [rad].
+        r: path parameters, increasing (K,).
+        q: the solutions there (K, n) [rad].
+        jac: their task Jacobians (K, n, n).
+        h: the stencil's step in r.
+        weights: the stencil's weights for f' and f'' at offsets (0, -2, -1, 1, 2), (2, 5).
+        ddq_guess: an estimate of f'' (K, n) [rad], for the predictor.
+        estimate: replace ddq_guess by the differences of the exact f' along r.
+
+    Returns:
+        ``(dq (K, n), ddq (K, n), accepted (K,))``; see :func:`_accepted`.
+    """
+    size, n = q.shape
+    tangent, scratch = np.empty((size, n)), np.empty((n, n + 1))
+    for k in range(size):
+        _solve(jac[k], task_delta, tangent[k], scratch)
+    guess = ddq_guess
+    if estimate:
+        guess = np.zeros((size, n))
+        for k in range(size):
+            lo, hi = max(k - 1, 0), min(k + 1, size - 1)
+            if hi > lo:
+                for i in range(n):
+                    guess[k, i] = (tangent[hi, i] - tangent[lo, i]) / (r[hi] - r[lo])
+    offsets = (-2.0, -1.0, 1.0, 2.0)
+    points, seeds, origins = (
+        np.empty((4 * size, 3)),
+        np.empty((4 * size, n)),
+        np.empty((4 * size, n)),
+    )
+    for j in range(4):
+        step = offsets[j] * h
+        for k in range(size):
+            row = j * size + k
+            for a in range(3):
+                points[row, a] = start[a] + (r[k] + step) * delta[a]
+            for i in range(n):
+                origins[row, i] = q[k, i]
+                seeds[row, i] = q[k, i] + tangent[k, i] * step + 0.5 * guess[k, i] * step * step
+    values, _, ok = continue_batch(chain, points, rotation, origins, seeds, max_joint_step)
+    dq, ddq = np.empty((size, n)), np.empty((size, n))
+    accepted = np.empty(size, dtype=np.bool_)
+    for k in range(size):
+        accepted[k] = ok[k] and ok[size + k] and ok[2 * size + k] and ok[3 * size + k]
+        for i in range(n):
+            first, second = weights[0, 0] * q[k, i], weights[1, 0] * q[k, i]
+            for j in range(4):
+                first += weights[0, j + 1] * values[j * size + k, i]
+                second += weights[1, j + 1] * values[j * size + k, i]
+            dq[k, i], ddq[k, i] = first / h, second / (h * h)
+    return dq, ddq, accepted
