@@ -7,6 +7,7 @@ import math
 import os
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from dpct import __version__
@@ -286,25 +287,32 @@ def path_state(grid: Grid, rows: np.ndarray, node_times: np.ndarray, t):
         ``(r, ṙ [1/s], r̈ [1/s^2])``, each shaped like t.
     """
     t = np.asarray(t, dtype=float)
-    rd = grid.x2[rows]
-    rdd = np.diff(rd) / np.diff(node_times)
-    segment = np.clip(np.searchsorted(node_times, t, side="right") - 1, 0, grid.n1 - 1)
-    tau = np.clip(t - node_times[segment], 0.0, None)
-    r = grid.x1[segment] + rd[segment] * tau + 0.5 * rdd[segment] * tau**2
-    speed = rd[segment] + rdd[segment] * tau
-    accel = rdd[segment]
-    after = t > node_times[-1]
-    r, speed, accel = (
-        np.where(after, 1.0, r),
-        np.where(after, rd[-1], speed),
-        np.where(after, 0.0, accel),
+    state = _path_state(
+        np.ascontiguousarray(grid.x1),
+        np.ascontiguousarray(grid.x2[rows]),
+        np.ascontiguousarray(node_times, dtype=float),
+        np.ascontiguousarray(t).reshape(-1),
     )
-    moving = t >= node_times[0]
-    return (
-        np.where(moving, np.clip(r, 0.0, 1.0), 0.0),
-        np.where(moving, speed, 0.0),
-        np.where(moving, accel, 0.0),
-    )
+    return tuple(value.reshape(t.shape) for value in state)
+
+
+@numba.njit(cache=True)
+def _path_state(x1, rd, node_times, t):  # pragma: no cover - compiled
+    """:func:`path_state` on the nodes' positions x1, speeds rd and times, at times t."""
+    n1 = len(x1) - 1
+    r, speed, accel = np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t))
+    for k in range(len(t)):
+        if t[k] < node_times[0]:
+            continue  # at rest before the motion starts
+        if t[k] > node_times[n1]:
+            r[k], speed[k] = 1.0, rd[n1]  # on at the last node's speed
+            continue
+        segment = min(max(np.searchsorted(node_times, t[k], side="right") - 1, 0), n1 - 1)
+        rdd = (rd[segment + 1] - rd[segment]) / (node_times[segment + 1] - node_times[segment])
+        tau = max(t[k] - node_times[segment], 0.0)
+        position = x1[segment] + rd[segment] * tau + 0.5 * rdd * tau**2
+        r[k], speed[k], accel[k] = min(max(position, 0.0), 1.0), rd[segment] + rdd * tau, rdd
+    return r, speed, accel
 
 
 def sample_path(scenario: Scenario, path: JointPath, t: np.ndarray, r, rd, rdd) -> Trajectory:
