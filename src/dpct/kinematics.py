@@ -499,8 +499,8 @@ def _ik_workspace(n):
 def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik):
     """:func:`dpct.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``.
 
-    Each iteration evaluates one trial point at one place in the loop: numba then keeps the
-    inlined kinematics free of reference counting, which a call in a branch would add.
+    Each iteration evaluates one trial point, the Newton or damped step or, once converged,
+    the polishing step, at a single call site.
     """
     n = len(seed)
     _copy(seed, q)
