@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct import kinematics
+from dpct.kinematics import writable
 from dpct.robot import Robot
 
 
@@ -32,14 +33,6 @@ class IKResult:
     def residual(self) -> float:
         """Largest |error| [m or rad]."""
         return float(np.abs(self.error).max())
-
-
-def writable(x) -> np.ndarray:
-    """A C-contiguous, writable float64 view or copy of x, the one array type the kernels take.
-
-    Read-only inputs (e.g. a Line's arrays) would otherwise compile the kernels a second time.
-    """
-    return np.require(x, np.float64, ("C", "W"))
 
 
 def task_error(

@@ -32,7 +32,8 @@ import numpy as np
 
 from dpct import kinematics
 from dpct.errors import BranchJump, JointLimitCrossed, SingularLine, Unreachable
-from dpct.ik import IKResult, solve_ik, solve_ik_batch, task_error, writable
+from dpct.ik import IKResult, solve_ik, solve_ik_batch, task_error
+from dpct.kinematics import writable
 from dpct.line import Line
 from dpct.robot import Robot
 

@@ -27,6 +27,14 @@ OK, NOT_CONVERGED, JUMPED, SINGULAR_START = 0, 1, 2, 3
 _MAX_DEPTH = 12
 
 
+def writable(x) -> np.ndarray:
+    """A C-contiguous, writable float64 view or copy of x, the one array type the kernels take.
+
+    Read-only inputs (e.g. a Line's arrays) would otherwise compile the kernels a second time.
+    """
+    return np.require(x, np.float64, ("C", "W"))
+
+
 @dataclass(frozen=True, eq=False)
 class Chain:
     """The arm's kinematic tree as arrays for the compiled kernels.
@@ -111,7 +119,7 @@ class Chain:
         """
         if self.rows[-1] < 3:
             return None
-        return np.require(rotation, np.float64, ("C", "W"))
+        return writable(rotation)
 
     @property
     def arrays(self) -> tuple:
