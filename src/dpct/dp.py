@@ -439,8 +439,13 @@ def _exact_recursion(
 ):  # pragma: no cover - compiled
     """Backward recursion on states (α, β_prev, β): every pair of segments meets the jerk limit.
 
+    The state arrays are indexed [β, β_prev], so that the scan over the predecessors β_prev
+    of a node (α, β), the innermost loop, runs along memory; it visits only the rows
+    [first, stop) that hold every predecessor, and reads their accelerations (24), computed
+    once per node rather than once per edge out of it.
+
     Returns the root's cost, its first row, and the pointers (N1, R, R) from state
-    (α, β_prev, β) to the next row γ.
+    (α, β_prev, β), stored at [α, β, β_prev], to the next row γ.
     """
     n1, size = masks.shape[0], x2.shape[0]
     n = f1.shape[1]
@@ -448,54 +453,67 @@ def _exact_recursion(
     inf = np.inf
     cost = np.full((size, size), inf)
     times = np.zeros((size, size))
-    cost[:, final_row] = 0.0
-    times[:, final_row] = window if tracking else 0.0
+    cost[final_row, :] = 0.0
+    times[final_row, :] = window if tracking else 0.0
     pointers = np.zeros((n1, size, size), dtype=np.int32)
     new_cost = np.empty((size, size))
     new_times = np.zeros((size, size))
     acc = np.empty(n)
+    before = np.empty((size, 2), dtype=np.int64)  # rows [first, stop) of a node's predecessors
+    before_acc = np.empty((size, n))  # (24) of each edge (α-1, β_prev) → (α, β), for one β
     for alpha in range(n1 - 1, 0, -1):
         new_cost[:, :] = inf
+        before[:, 0], before[:, 1] = size, 0
+        for beta_prev in range(size):
+            for beta in range(spans[alpha - 1, beta_prev, 0], spans[alpha - 1, beta_prev, 1]):
+                if masks[alpha - 1, beta_prev, beta]:
+                    before[beta, 0] = min(before[beta, 0], beta_prev)
+                    before[beta, 1] = max(before[beta, 1], beta_prev + 1)
         for beta in range(size):
+            first, stop = before[beta, 0], before[beta, 1]
+            if first >= stop:
+                continue  # no predecessor: no state (α, ·, β)
+            for beta_prev in range(first, stop):
+                for i in range(n):
+                    before_acc[beta_prev, i] = (
+                        f1[alpha, i] * x2[beta] - f1[alpha - 1, i] * x2[beta_prev]
+                    ) / dt[beta_prev, beta]
             for gamma in range(spans[alpha, beta, 0], spans[alpha, beta, 1]):
                 if not masks[alpha, beta, gamma]:
                     continue
                 duration = dt[beta, gamma]
-                tail = cost[beta, gamma]
+                tail = cost[gamma, beta]
                 if tail == inf:
                     continue
-                start = times[beta, gamma] - duration
+                start = times[gamma, beta] - duration
                 edge = _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, gamma], duration, start,
                                   tracking, part, weight)  # fmt: skip
                 total = edge + tail
                 for i in range(n):
                     acc[i] = (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / duration
-                for beta_prev in range(size):
-                    if total >= new_cost[beta_prev, beta] or not masks[alpha - 1, beta_prev, beta]:
+                for beta_prev in range(first, stop):
+                    if total >= new_cost[beta, beta_prev] or not masks[alpha - 1, beta_prev, beta]:
                         continue
-                    before = dt[beta_prev, beta]
+                    half = 0.5 * (dt[beta_prev, beta] + duration)
                     ok = True
                     for i in range(n):
-                        prev_acc = (
-                            f1[alpha, i] * x2[beta] - f1[alpha - 1, i] * x2[beta_prev]
-                        ) / before
-                        jerk = (acc[i] - prev_acc) / (0.5 * (before + duration))
+                        jerk = (acc[i] - before_acc[beta_prev, i]) / half
                         if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
                             ok = False
                             break
                     if ok:
-                        new_cost[beta_prev, beta] = total
-                        new_times[beta_prev, beta] = start
-                        pointers[alpha, beta_prev, beta] = gamma
-        cost[:, :] = new_cost
-        times[:, :] = new_times
+                        new_cost[beta, beta_prev] = total
+                        new_times[beta, beta_prev] = start
+                        pointers[alpha, beta, beta_prev] = gamma
+        cost, new_cost = new_cost, cost
+        times, new_times = new_times, times
     # Root: from rest, with a virtual previous segment at rest.
     best, first = inf, -1
     for gamma in range(spans[0, 0, 0], spans[0, 0, 1]):
-        if not masks[0, 0, gamma] or cost[0, gamma] == inf:
+        if not masks[0, 0, gamma] or cost[gamma, 0] == inf:
             continue
         duration = dt[0, gamma]
-        start = times[0, gamma] - duration
+        start = times[gamma, 0] - duration
         if tracking and start < 0.0:
             continue
         edge = _edge_cost(x1[0], x2[0], 0.5 * rdd[0, gamma], duration, start, tracking, part,
@@ -508,8 +526,8 @@ def _exact_recursion(
             if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
                 ok = False
                 break
-        if ok and edge + cost[0, gamma] < best:
-            best, first = edge + cost[0, gamma], gamma
+        if ok and edge + cost[gamma, 0] < best:
+            best, first = edge + cost[gamma, 0], gamma
     return best, first, pointers
 
 
@@ -606,7 +624,7 @@ class EdgeTable:
                 return None
             path[1] = first
             for alpha in range(1, grid.n1):
-                path[alpha + 1] = pointers[alpha, path[alpha - 1], path[alpha]]
+                path[alpha + 1] = pointers[alpha, path[alpha], path[alpha - 1]]
         else:
             cost, pointers = _pointer_recursion(*args, jerk, tracking is not None, part, weight)
             if not np.isfinite(cost):
