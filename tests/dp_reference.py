@@ -36,23 +36,25 @@ def _segment_cost(position, speed, half_rdd, dt):
     return first + second
 
 
-def _segment_extrema(start, middle, end):
-    """Min and max over [0, 1] of the quadratic through (0, start), (½, middle), (1, end)."""
+def _within(start, middle, end, lower, upper):
+    """Whether the quadratic through (0, start), (½, middle), (1, end) stays in [lower, upper].
+
+    The ends, and a vertex strictly inside (0, 1): a minimum (positive curvature) at or
+    above lower, a maximum (negative curvature) at or below upper. The vertex value
+    start - slope² / (4 curvature) is compared as 4 curvature (start - bound) >= slope².
+    """
     curvature = 2.0 * start - 4.0 * middle + 2.0 * end
     slope = -3.0 * start + 4.0 * middle - end
-    with np.errstate(divide="ignore", invalid="ignore"):
-        peak = start - slope**2 / (4.0 * curvature)
-    # the vertex -slope / (2 curvature) lies strictly inside (0, 1)
     inside = np.where(
         curvature > 0.0,
         (-slope > 0.0) & (-slope < 2.0 * curvature),
         (slope > 0.0) & (slope < -2.0 * curvature),
     )
-    low = np.minimum(start, end)
-    high = np.maximum(start, end)
-    low = np.where(inside & (curvature > 0), np.minimum(low, peak), low)
-    high = np.where(inside & (curvature < 0), np.maximum(high, peak), high)
-    return low, high
+    bound = np.where(curvature > 0.0, lower, upper)
+    with np.errstate(invalid="ignore"):  # 0 * inf where the curvature is 0 (not inside)
+        vertex = 4.0 * curvature * (start - bound) >= slope**2
+    ends = (np.minimum(start, end) >= lower) & (np.maximum(start, end) <= upper)
+    return ends & (~inside | vertex)
 
 
 class ReferenceTable(EdgeTable):
@@ -84,19 +86,21 @@ class ReferenceTable(EdgeTable):
         with np.errstate(invalid="ignore"):
             for i in range(limits.n):
                 if np.isfinite(lo_u[i]) or np.isfinite(hi_u[i]):
-                    low, high = _segment_extrema(
+                    mask &= _within(
                         a[start, i] * rdd + b[start, i] * sq_start + c[start, i],
                         a[middle, i] * rdd + b[middle, i] * sq_middle + c[middle, i],
                         a[end, i] * rdd + b[end, i] * sq_end + c[end, i],
+                        lo_u[i],
+                        hi_u[i],
                     )
-                    mask &= (low >= lo_u[i]) & (high <= hi_u[i])
                 if np.isfinite(lo_v[i]) or np.isfinite(hi_v[i]):
-                    low, high = _segment_extrema(
+                    mask &= _within(
                         np.broadcast_to(f1[start, i] * np.sqrt(sq_start), mask.shape),
                         f1[middle, i] * np.sqrt(sq_middle),
                         np.broadcast_to(f1[end, i] * np.sqrt(sq_end), mask.shape),
+                        lo_v[i],
+                        hi_v[i],
                     )
-                    mask &= (low >= lo_v[i]) & (high <= hi_v[i])
             if limits.has("acceleration"):
                 acc = self.acceleration(alpha)
                 mask &= np.all((acc >= lo_a[:, None, None]) & (acc <= hi_a[:, None, None]), axis=0)

@@ -1,7 +1,7 @@
 import numpy as np
 from scipy.integrate import quad
 
-from dpct.dp import Tracking, _segment_cost, _segment_extrema
+from dpct.dp import Tracking, _segment_cost, _within
 
 
 def test_segment_cost_is_the_integral_of_19():
@@ -26,12 +26,16 @@ def test_dwell_cost_is_the_integral_at_rest():
     assert np.isclose(tracking.dwell_cost(np.array(t)), expected, rtol=1e-13)
 
 
-def test_segment_extrema_bound_the_quadratic():
+def test_within_is_the_bound_check_of_the_quadratic_over_the_segment():
     rng = np.random.default_rng(7)
-    start, middle, end = rng.normal(size=(3, 500))
-    low, high = np.array([_segment_extrema(*abc) for abc in zip(start, middle, end, strict=True)]).T
-    s = np.linspace(0, 1, 2001)[:, None]
+    start, middle, end = rng.normal(size=(3, 2000))
+    lower, upper = -rng.uniform(0.0, 2.0, 2000), rng.uniform(0.0, 2.0, 2000)
+    s = np.linspace(0, 1, 20001)[:, None]
     # The quadratic through (0, start), (1/2, middle), (1, end), in Lagrange form.
     values = start * (2 * s - 1) * (s - 1) - middle * 4 * s * (s - 1) + end * s * (2 * s - 1)
-    np.testing.assert_allclose(values.min(axis=0), low, atol=1e-6)
-    np.testing.assert_allclose(values.max(axis=0), high, atol=1e-6)
+    low, high = values.min(axis=0), values.max(axis=0)
+    expected = (low >= lower) & (high <= upper)
+    clear = np.minimum(np.abs(low - lower), np.abs(high - upper)) > 1e-6  # no sampling tie
+    got = np.array([_within(*v) for v in zip(start, middle, end, lower, upper, strict=True)])
+    assert clear.sum() > 1900 and 0.2 < expected.mean() < 0.8
+    np.testing.assert_array_equal(got[clear], expected[clear])

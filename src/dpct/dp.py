@@ -122,21 +122,25 @@ def _edge_cost(x1, x2_from, half_rdd, duration, start, tracking, part, weight):
     return error + weight * duration
 
 
-@numba.njit(cache=True)
-def _segment_extrema(start, middle, end):
-    """Min and max over [0, 1] of the quadratic through (0, start), (½, middle), (1, end).
+@numba.njit(cache=True, inline="always")
+def _within(start, middle, end, lower, upper):
+    """Whether the quadratic through (0, start), (½, middle), (1, end) keeps within bounds.
 
-    The vertex lies at s = -slope / (2 curvature); it is tested for 0 < s < 1 without the
-    division, which the edge table's inner loop would pay four times per joint.
+    It must stay in [lower, upper] over [0, 1]. Besides the ends, only a vertex strictly
+    inside (0, 1) counts: a minimum, at or above lower, where the curvature is positive, and
+    a maximum, at or below upper, where it is negative. Both tests are written without a
+    division, as 4 curvature (start - bound) >= slope², and without a branch, so that the
+    edge table's loop over end rows, which inlines this, compiles to vector instructions.
     """
-    low, high = min(start, end), max(start, end)
     curvature = 2.0 * start - 4.0 * middle + 2.0 * end
-    slope = -3.0 * start + 4.0 * middle - end
-    inside = 0.0 < -slope < 2.0 * curvature if curvature > 0.0 else 0.0 < slope < -2.0 * curvature
-    if inside:
-        peak = start - slope * slope / (4.0 * curvature)
-        low, high = min(low, peak), max(high, peak)
-    return low, high
+    slope = -3.0 * start + 4.0 * middle - end  # the vertex is at s = -slope / (2 curvature)
+    inside = ((curvature > 0.0) & (-slope > 0.0) & (-slope < 2.0 * curvature)) | (
+        (curvature < 0.0) & (slope > 0.0) & (slope < -2.0 * curvature)
+    )
+    bound = lower if curvature > 0.0 else upper
+    vertex = 4.0 * curvature * (start - bound) >= slope * slope
+    ends = (start >= lower) & (start <= upper) & (end >= lower) & (end <= upper)
+    return ends & ((not inside) | vertex)
 
 
 @numba.njit(cache=True)
@@ -207,7 +211,7 @@ def _search_from(table, row, value, hint, right):
     return i
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compiled
     """Static feasibility of every edge (α, β) → (α+1, γ): masks (N1, R, R), and spans.
 
@@ -236,37 +240,51 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
     interval = not (limited[1].any() or limited[2].any())
     dx1 = 1.0 / n1
 
-    def edge_ok(alpha, beta, gamma):
-        """The full static check of edge (α, β) → (α+1, γ): torque, velocity and (24)."""
-        duration = dt[beta, gamma]
-        if not np.isfinite(duration):
-            return False
+    ok = np.empty(size, dtype=np.bool_)  # the check of one node's edges, by end row
+    speed_limited = limited[1].any()
+    speed_middle = np.empty(size)  # the path speed at the middle of each of those edges
+
+    def check(alpha, beta, first, stop):
+        """The full static check of the edges (α, β) → (α+1, γ), γ in [first, stop), into ok.
+
+        Torque, velocity and (24). Each limit is one pass over the end rows without a branch,
+        which compiles to vector instructions. The end rows are unsigned: numba wraps a
+        negative signed index around, and that test in the loop blocks the vectorisation.
+        """
         s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
         sq_start = x2[beta] * x2[beta]
-        sq_end = x2[gamma] * x2[gamma]
-        sq_middle = 0.5 * (sq_start + sq_end)
-        speed_middle = np.sqrt(sq_middle)
-        acc = rdd[beta, gamma]
+        rows = range(np.uint64(first), np.uint64(stop))
+        for g in rows:
+            ok[g] = np.isfinite(dt[beta, g])
+        if speed_limited:
+            for g in rows:
+                speed_middle[g] = np.sqrt(0.5 * (sq_start + x2[g] * x2[g]))
         for i in range(n):
             if limited[0, i]:
-                low, high = _segment_extrema(
-                    a[s, i] * acc + b[s, i] * sq_start + c[s, i],
-                    a[m, i] * acc + b[m, i] * sq_middle + c[m, i],
-                    a[e, i] * acc + b[e, i] * sq_end + c[e, i],
-                )
-                if low < bounds[0, i] or high > bounds[1, i]:
-                    return False
+                for g in rows:
+                    acc = rdd[beta, g]
+                    sq_end = x2[g] * x2[g]
+                    sq_middle = 0.5 * (sq_start + sq_end)
+                    ok[g] &= _within(
+                        a[s, i] * acc + b[s, i] * sq_start + c[s, i],
+                        a[m, i] * acc + b[m, i] * sq_middle + c[m, i],
+                        a[e, i] * acc + b[e, i] * sq_end + c[e, i],
+                        bounds[0, i],
+                        bounds[1, i],
+                    )
             if limited[1, i]:
-                low, high = _segment_extrema(
-                    f1[s, i] * x2[beta], f1[m, i] * speed_middle, f1[e, i] * x2[gamma]
-                )
-                if low < bounds[2, i] or high > bounds[3, i]:
-                    return False
+                for g in rows:
+                    ok[g] &= _within(
+                        f1[s, i] * x2[beta],
+                        f1[m, i] * speed_middle[g],
+                        f1[e, i] * x2[g],
+                        bounds[2, i],
+                        bounds[3, i],
+                    )
             if limited[2, i]:
-                accel = (f1[e, i] * x2[gamma] - f1[s, i] * x2[beta]) / duration
-                if accel < bounds[4, i] or accel > bounds[5, i]:
-                    return False
-        return True
+                for g in rows:
+                    accel = (f1[e, i] * x2[g] - f1[s, i] * x2[beta]) / dt[beta, g]
+                    ok[g] &= (accel >= bounds[4, i]) & (accel <= bounds[5, i])
 
     def band(alpha, beta, hint_first, hint_stop):
         """End rows [first, stop) outside which an edge out of (α, β) breaks a limit at a point.
@@ -278,7 +296,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
         interval of r̈ (for (24), one that holds the feasible set), and r̈ grows with the end
         row. The rows are widened by one each way against round-off; the full check still
         runs on every row inside them. The hints are the previous node's (first, stop), where
-        the row search starts. A closure, like ``edge_ok``: a function taking these arrays
+        the row search starts. A closure, like ``check``: a function taking these arrays
         would pay reference counting on every call.
         """
         s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
@@ -338,20 +356,33 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
             lowest, highest = size, -1
             if interval:
                 lowest = first
-                while lowest < stop and not edge_ok(alpha, beta, lowest):
+                while lowest < stop:
+                    check(alpha, beta, lowest, lowest + 1)
+                    if ok[lowest]:
+                        break
                     lowest += 1
                 highest = stop - 1
-                while highest > lowest and not edge_ok(alpha, beta, highest):
+                while highest > lowest:
+                    check(alpha, beta, highest, highest + 1)
+                    if ok[highest]:
+                        break
                     highest -= 1
                 if lowest >= stop:
                     lowest, highest = size, -1
                 for gamma in range(lowest, highest + 1):
                     masks[alpha, beta, gamma] = np.isfinite(dt[beta, gamma])
             else:
+                check(alpha, beta, first, stop)
                 for gamma in range(first, stop):
-                    if edge_ok(alpha, beta, gamma):
-                        masks[alpha, beta, gamma] = True
-                        lowest, highest = min(lowest, gamma), max(highest, gamma)
+                    masks[alpha, beta, gamma] = ok[gamma]
+                lowest = first
+                while lowest < stop and not ok[lowest]:
+                    lowest += 1
+                highest = stop - 1
+                while highest >= lowest and not ok[highest]:
+                    highest -= 1
+                if lowest >= stop:
+                    lowest, highest = size, -1
             if highest >= 0:
                 spans[alpha, beta, 0], spans[alpha, beta, 1] = lowest, highest + 1
     return masks, spans
