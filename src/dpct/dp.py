@@ -388,13 +388,18 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
     return masks, spans
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _pointer_recursion(
     masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part, weight
 ):  # pragma: no cover - compiled
     """Backward recursion with one label per node (Steps 1–12); the pointer jerk variant.
 
     ``part`` is (x̃1(t0), x̃2, tf − t0). Returns the root's cost and the pointers (N1, R).
+
+    For each node, one pass without a branch prices every edge, which numba vectorises (over
+    unsigned rows: the wrap-around of a negative index would block it). The node's label is
+    then the first smallest total whose edge meets the jerk limit with its successor's
+    optimal edge, the paper's Step 9b.
     """
     n1, size = masks.shape[0], x2.shape[0]
     n = f1.shape[1]
@@ -405,58 +410,83 @@ def _pointer_recursion(
     cost[final_row] = 0.0
     times[final_row] = window if tracking else 0.0
     pointers = np.zeros((n1, size), dtype=np.int64)
-    next_acc = np.zeros((size, n))
+    next_acc = np.zeros((n, size))  # (24) of each node's optimal edge, by joint
     next_dt = np.full(size, inf)
     new_cost = np.empty(size)
     new_times = np.empty(size)
-    new_acc = np.zeros((size, n))
+    new_acc = np.zeros((n, size))
     new_dt = np.empty(size)
-    acc = np.empty(n)
+    totals = np.empty(size)  # the cost through each edge out of one node, by end row
+
+    def acceleration(alpha, beta, gamma, i):
+        """Joint i's acceleration (24) on edge (α, β) → (α+1, γ)."""
+        return (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / dt[beta, gamma]
+
+    def edge_jerk_ok(alpha, beta, gamma, has_next):
+        """Whether edge (α, β) → (α+1, γ) meets the jerk limit with γ's optimal edge."""
+        duration = dt[beta, gamma]
+        for i in range(n):
+            acc = acceleration(alpha, beta, gamma, i)
+            if has_next:
+                jerk = (next_acc[i, gamma] - acc) / (0.5 * (duration + next_dt[gamma]))
+                if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
+                    return False
+            if alpha == 0:
+                jerk = acc / duration  # from rest with zero acceleration
+                if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
+                    return False
+        return True
+
     for alpha in range(n1 - 1, -1, -1):
         rows = size if alpha > 0 else 1
         has_next = alpha < n1 - 1
+        root = tracking and alpha == 0  # the dwell before the motion counts, and t0 bounds it
         new_cost[:] = inf
         for beta in range(rows):
-            best, best_gamma, best_start = inf, -1, 0.0
-            for gamma in range(spans[alpha, beta, 0], spans[alpha, beta, 1]):
-                if not masks[alpha, beta, gamma] or cost[gamma] == inf:
-                    continue
-                duration = dt[beta, gamma]
-                start = times[gamma] - duration
-                if tracking and alpha == 0 and start < 0.0:
-                    continue
-                edge = _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, gamma], duration, start,
+            first, stop = spans[alpha, beta, 0], spans[alpha, beta, 1]
+            ends = range(np.uint64(first), np.uint64(stop))
+            for g in ends:
+                duration = dt[beta, g]
+                start = times[g] - duration
+                edge = _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, g], duration, start,
                                   tracking, part, weight)  # fmt: skip
-                if tracking and alpha == 0:
+                if root:
                     edge += _dwell_cost(offset, speed, start)
-                total = edge + cost[gamma]
-                if total >= best:
+                usable = masks[alpha, beta, g] & (cost[g] != inf) & ((not root) | (start >= 0.0))
+                totals[g] = edge + cost[g] if usable else inf
+            # The first smallest total whose edge meets the jerk limit: the argmin, checked,
+            # and dropped if it fails; after a few failures, one vectorised pass per joint
+            # drops every failing edge, so that a node costs at most a few scans.
+            for tries in range(5):
+                best, best_gamma = inf, -1
+                for gamma in range(first, stop):
+                    if totals[gamma] < best:
+                        best, best_gamma = totals[gamma], gamma
+                if best_gamma < 0 or not use_jerk or tries == 4:
+                    break
+                if tries < 3:
+                    if edge_jerk_ok(alpha, beta, best_gamma, has_next):
+                        break
+                    totals[best_gamma] = inf
                     continue
-                if use_jerk:
-                    ok = True
-                    for i in range(n):
-                        acc[i] = (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / duration
-                        if has_next:
-                            jerk = (next_acc[gamma, i] - acc[i]) / (
-                                0.5 * (duration + next_dt[gamma])
-                            )
-                            if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
-                                ok = False
-                                break
-                        if alpha == 0:
-                            jerk = acc[i] / duration  # from rest with zero acceleration
-                            if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
-                                ok = False
-                                break
-                    if not ok:
-                        continue
-                    new_acc[beta, :] = acc
-                best, best_gamma, best_start = total, gamma, start
+                for i in range(n):
+                    low, high = jerk_bounds[0, i], jerk_bounds[1, i]
+                    for g in ends:
+                        duration = dt[beta, g]
+                        acc = acceleration(alpha, beta, g, i)
+                        jerk = (next_acc[i, g] - acc) / (0.5 * (duration + next_dt[g]))
+                        bad = has_next & ((jerk < low) | (jerk > high))
+                        jerk = acc / duration  # from rest with zero acceleration
+                        bad |= (alpha == 0) & ((jerk < low) | (jerk > high))
+                        totals[g] = inf if bad else totals[g]
             new_cost[beta] = best
-            new_times[beta] = best_start
             pointers[alpha, beta] = max(best_gamma, 0)
             if best_gamma >= 0:
-                new_dt[beta] = dt[beta, best_gamma]
+                duration = dt[beta, best_gamma]
+                new_times[beta] = times[best_gamma] - duration
+                new_dt[beta] = duration
+                for i in range(n if use_jerk else 0):
+                    new_acc[i, beta] = acceleration(alpha, beta, best_gamma, i)
         cost[:] = new_cost
         times[:] = new_times
         next_acc[:, :] = new_acc
