@@ -52,24 +52,63 @@ class Grid:
         """Top row speed [1/s]."""
         return float(self.x2[-1])
 
+    @property
+    def spacing(self) -> str:
+        """``"speed"`` when the rows are uniform in x2 (the paper's grid), ``"square"`` when
+        they are uniform in x2², else ``"custom"``."""
+        for name, values in (("speed", self.x2), ("square", self.x2**2)):
+            steps = np.diff(values)
+            if np.allclose(steps, steps[0], rtol=1e-9, atol=0.0):
+                return name
+        return "custom"
+
     @classmethod
-    def tracking(cls, n1: int, n2: int, x2_max: float, part_speed: float) -> Grid:
+    def tracking(
+        cls, n1: int, n2: int, x2_max: float, part_speed: float, spacing: str = "speed"
+    ) -> Grid:
         """A grid with the part speed x̃2 exactly on row Nt < N2.
 
-        Nt is the row nearest to x̃2 N2 / x2_max, kept in [1, N2 - 1]; the row step is then
-        x̃2 / Nt, so the top row lands within half a step of the requested x2_max.
+        Nt is the row nearest to where x̃2 falls among N2 rows up to x2_max, kept in
+        [1, N2 - 1]; the rows then step by x̃2 / Nt (``"speed"``) or their squares by
+        x̃2² / Nt (``"square"``), so the top row lands within about half a step of the
+        requested x2_max.
 
         Args:
             n1: columns N1.
             n2: row divisions N2.
             x2_max: requested top row [1/s], above the part speed.
             part_speed: x̃2 [1/s].
+            spacing: ``"speed"``, rows uniform in x2 (the paper's), or ``"square"``, rows
+                uniform in x2², on which the edges' r̈ = Δ(x2²) / (2 Δx1) take the same
+                steps at every speed.
         """
-        target = int(np.clip(round(n2 * part_speed / x2_max), 1, n2 - 1))
-        step = part_speed / target
-        return cls(np.linspace(0.0, 1.0, n1 + 1), step * np.arange(n2 + 1), target)
+        power = _power(spacing)
+        target = int(np.clip(round(n2 * (part_speed / x2_max) ** power), 1, n2 - 1))
+        if power == 1:
+            rows = part_speed / target * np.arange(n2 + 1)
+        else:
+            rows = part_speed * np.sqrt(np.arange(n2 + 1) / target)
+        return cls(np.linspace(0.0, 1.0, n1 + 1), rows, target)
 
     @classmethod
-    def traverse(cls, n1: int, n2: int, x2_max: float) -> Grid:
-        """A uniform grid for the rest-to-rest traverse, ending at rest (row 0)."""
-        return cls(np.linspace(0.0, 1.0, n1 + 1), np.linspace(0.0, x2_max, n2 + 1), 0)
+    def traverse(cls, n1: int, n2: int, x2_max: float, spacing: str = "speed") -> Grid:
+        """A grid for the rest-to-rest traverse, ending at rest (row 0).
+
+        Args:
+            n1: columns N1.
+            n2: row divisions N2.
+            x2_max: top row [1/s].
+            spacing: as in :meth:`tracking`.
+        """
+        if _power(spacing) == 1:
+            rows = np.linspace(0.0, x2_max, n2 + 1)
+        else:
+            rows = x2_max * np.sqrt(np.arange(n2 + 1) / n2)
+        return cls(np.linspace(0.0, 1.0, n1 + 1), rows, 0)
+
+
+def _power(spacing: str) -> int:
+    """The power of x2 in which the rows are uniform."""
+    if spacing not in ("speed", "square"):
+        raise ValueError(f"Grid spacing must be 'speed' or 'square', not {spacing!r}")
+    return 1 if spacing == "speed" else 2

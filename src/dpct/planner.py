@@ -320,15 +320,17 @@ def _solve(
     speed = tracking.speed if tracking else 0.0
     x2_max = grid.x2_max if free is None else max(1.2 * speed, 1.1 * grid.x2[free.rows].max())
     tried = [f"{grid.n1} x {grid.n2} ({', '.join(methods)})"]
-    rows = len(grid.x2)
-    # Finer rows run the pointer recursion: the exact one costs N1 R³. A scenario that asks
-    # for the exact recursion gets it, on its own grid only.
-    while method != "exact" and grid.n1 * (2 * (rows - 1) + 1) ** 2 <= REFINE_MAX_EDGES:
-        rows = 2 * (rows - 1) + 1
+    rows = 2 * grid.n2 + 1
+    if free is not None and jerk:
+        peak = max(speed, float(grid.x2[free.rows].max()))
+        rows = max(rows, _jerk_rows(dynamics, limits, grid.dx1, peak, x2_max))
+    # Finer rows, uniform in x2², run the pointer recursion: the exact one costs N1 R³. A
+    # scenario that asks for the exact recursion gets it, on its own grid only.
+    while method != "exact" and grid.n1 * rows**2 <= REFINE_MAX_EDGES:
         fine = (
-            Grid.tracking(grid.n1, rows - 1, x2_max, speed)
+            Grid.tracking(grid.n1, rows - 1, x2_max, speed, "square")
             if tracking
-            else Grid.traverse(grid.n1, rows - 1, x2_max)
+            else Grid.traverse(grid.n1, rows - 1, x2_max, "square")
         )
         fine_table = _table(dynamics, fine, limits, known)
         solution, duration = _fit_window(fine_table, tracking, "pointer", scenario.timing)
@@ -340,10 +342,11 @@ def _solve(
                 solution,
                 [
                     f"the {grid.n1} x {grid.n2} grid had no plan; refined the x2 rows to "
-                    f"{fine.n2} under x2_max = {fine.x2_max:.4g}/s"
+                    f"{fine.n2}, uniform in x2², under x2_max = {fine.x2_max:.4g}/s"
                 ],
             )
         durations += [duration] if duration is not None else []
+        rows = (3 * rows) // 2
     if free is not None:
         # Without the jerk limit there is a plan: the jerk limit or the grid blocks. A
         # one-row speed change over a column changes r̈ by about (2β + 1) δ² / (2 Δx1) in a
@@ -362,6 +365,31 @@ def _solve(
     if durations:
         raise WindowTooShort(tracking.window, min(durations), scenario.source)
     raise _infeasible(scenario, dynamics, grid, limits, tracking)
+
+
+def _jerk_rows(dynamics: PathDynamics, limits: Limits, dx1: float, speed: float, x2_max):
+    """Rows, uniform in x2² up to x2_max, fine enough for the jerk limit at a path speed.
+
+    On such rows an edge's r̈ = Δ(x2²) / (2 Δx1) moves in steps of ε = Δ(x2²) / (2 Δx1) at
+    every speed. Near the path speed v a segment lasts about Δx1 / v, so a one-step change
+    of r̈ from one segment to the next changes joint i's acceleration (24) by about
+    |f'_i| ε, a jerk of |f'_i| ε v / Δx1, which must not exceed the limit J_i: that needs
+    Δ(x2²) <= 2 J_i Δx1² / (|f'_i| v), i.e. x2_max² / Δ(x2²) rows.
+
+    Args:
+        dynamics: the path dynamics (for f').
+        limits: the limits, with a jerk limit.
+        dx1: the column spacing Δx1.
+        speed: the path speed v where the hand must change speed smoothly [1/s].
+        x2_max: the top row [1/s].
+    """
+    lo, hi = limits.bounds("jerk")
+    bound = np.minimum(-lo, hi)
+    f1 = np.max(np.abs(dynamics.path.dq), axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.nan_to_num(f1 / bound, nan=0.0, posinf=np.inf)
+    rows = float(np.max(ratio)) * speed * x2_max**2 / (2.0 * dx1**2)
+    return int(np.ceil(min(rows, 1e9))) + 1
 
 
 def _fit_window(table: EdgeTable, tracking, method: str, timing: str = "node"):
