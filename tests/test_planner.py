@@ -237,3 +237,21 @@ def test_dense_excess_sees_either_side_of_a_one_sided_bound():
     qd = np.array([[0.5, -0.5], [0.9, -0.9]])  # within
     excess = _dense_excess(SimpleNamespace(tau=tau, qd=qd), limits)
     assert excess == {("torque", 0): 0.5, ("torque", 1): 0.5}
+
+
+def test_case2_refines_to_rows_uniform_in_x2_squared(paper_plans):
+    """Case 2's jerk limit needs finer rows. Rows uniform in x2² give every speed the same
+    steps of r̈; as many rows uniform in x2 leave no path within the window."""
+    from dpct.dp import EdgeTable, Tracking
+    from dpct.grid import Grid
+    from dpct.planner import _fit_window
+
+    result = paper_plans["case2"]
+    grid, scenario = result.grid, result.scenario
+    assert grid.spacing == "square" and "uniform in x2²" in " ".join(result.notes)
+    assert dpct.verify(result).ok
+    tracking = Tracking(scenario.part_offset, scenario.part_speed, scenario.window)
+    uniform = Grid.tracking(grid.n1, grid.n2, grid.x2_max, scenario.part_speed)
+    table = EdgeTable(result.dynamics, uniform, scenario.robot.limits)
+    solution, duration = _fit_window(table, tracking, "pointer")
+    assert solution is None and duration > scenario.window

@@ -494,16 +494,16 @@ def _pointer_recursion(
     return cost[0], pointers
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _exact_recursion(
     masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, tracking, part, weight
 ):  # pragma: no cover - compiled
     """Backward recursion on states (α, β_prev, β): every pair of segments meets the jerk limit.
 
-    The state arrays are indexed [β, β_prev], so that the scan over the predecessors β_prev
-    of a node (α, β), the innermost loop, runs along memory; it visits only the rows
-    [first, stop) that hold every predecessor, and reads their accelerations (24), computed
-    once per node rather than once per edge out of it.
+    The state arrays are indexed [β, β_prev], so that the scans over the predecessors β_prev
+    of a node (α, β), the innermost loops, run along memory. They visit only the rows
+    [first, stop) that hold every predecessor, read the predecessors' edges, computed once
+    per node rather than once per edge out of it, and do not branch, so numba vectorises them.
 
     Returns the root's cost, its first row, and the pointers (N1, R, R) from state
     (α, β_prev, β), stored at [α, β, β_prev], to the next row γ.
@@ -519,9 +519,13 @@ def _exact_recursion(
     pointers = np.zeros((n1, size, size), dtype=np.int32)
     new_cost = np.empty((size, size))
     new_times = np.zeros((size, size))
-    acc = np.empty(n)
     before = np.empty((size, 2), dtype=np.int64)  # rows [first, stop) of a node's predecessors
-    before_acc = np.empty((size, n))  # (24) of each edge (α-1, β_prev) → (α, β), for one β
+    # for one node (α, β), by predecessor row β_prev: whether the edge (α-1, β_prev) → (α, β)
+    # exists, its duration, its accelerations (24), and whether a new label beats the old
+    before_ok = np.empty(size, dtype=np.bool_)
+    before_dt = np.empty(size)
+    before_acc = np.empty((n, size))
+    better = np.empty(size, dtype=np.bool_)
     for alpha in range(n1 - 1, 0, -1):
         new_cost[:, :] = inf
         before[:, 0], before[:, 1] = size, 0
@@ -534,11 +538,17 @@ def _exact_recursion(
             first, stop = before[beta, 0], before[beta, 1]
             if first >= stop:
                 continue  # no predecessor: no state (α, ·, β)
-            for beta_prev in range(first, stop):
-                for i in range(n):
-                    before_acc[beta_prev, i] = (
-                        f1[alpha, i] * x2[beta] - f1[alpha - 1, i] * x2[beta_prev]
-                    ) / dt[beta_prev, beta]
+            # unsigned rows, so that numba vectorises the loops over them (the wrap-around of
+            # a negative index would block it)
+            preds = range(np.uint64(first), np.uint64(stop))
+            for p in preds:
+                before_ok[p] = masks[alpha - 1, p, beta]
+                before_dt[p] = dt[p, beta]
+            for i in range(n):
+                for p in preds:
+                    before_acc[i, p] = (f1[alpha, i] * x2[beta] - f1[alpha - 1, i] * x2[p]) / dt[
+                        p, beta
+                    ]
             for gamma in range(spans[alpha, beta, 0], spans[alpha, beta, 1]):
                 if not masks[alpha, beta, gamma]:
                     continue
@@ -550,22 +560,19 @@ def _exact_recursion(
                 edge = _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, gamma], duration, start,
                                   tracking, part, weight)  # fmt: skip
                 total = edge + tail
+                for p in preds:
+                    better[p] = before_ok[p] & (total < new_cost[beta, p])
                 for i in range(n):
-                    acc[i] = (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / duration
-                for beta_prev in range(first, stop):
-                    if total >= new_cost[beta, beta_prev] or not masks[alpha - 1, beta_prev, beta]:
-                        continue
-                    half = 0.5 * (dt[beta_prev, beta] + duration)
-                    ok = True
-                    for i in range(n):
-                        jerk = (acc[i] - before_acc[beta_prev, i]) / half
-                        if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
-                            ok = False
-                            break
-                    if ok:
-                        new_cost[beta, beta_prev] = total
-                        new_times[beta, beta_prev] = start
-                        pointers[alpha, beta, beta_prev] = gamma
+                    acc = (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / duration
+                    low, high = jerk_bounds[0, i], jerk_bounds[1, i]
+                    for p in preds:
+                        jerk = (acc - before_acc[i, p]) / (0.5 * (before_dt[p] + duration))
+                        better[p] &= not ((jerk < low) | (jerk > high))
+                for p in preds:
+                    if better[p]:
+                        new_cost[beta, p] = total
+                        new_times[beta, p] = start
+                        pointers[alpha, beta, p] = gamma
         cost, new_cost = new_cost, cost
         times, new_times = new_times, times
     # Root: from rest, with a virtual previous segment at rest.

@@ -54,8 +54,10 @@ class Grid:
 
     @property
     def spacing(self) -> str:
-        """``"speed"`` when the rows are uniform in x2 (the paper's grid), ``"square"`` when
-        they are uniform in x2², else ``"custom"``."""
+        """How the rows are spaced: ``"speed"``, ``"square"`` or ``"custom"``.
+
+        ``"speed"``: uniform in x2 (the paper's grid); ``"square"``: uniform in x2².
+        """
         for name, values in (("speed", self.x2), ("square", self.x2**2)):
             steps = np.diff(values)
             if np.allclose(steps, steps[0], rtol=1e-9, atol=0.0):

@@ -178,6 +178,7 @@ class Plan:
                     "n2": self.grid.n2,
                     "x2_max": self.grid.x2_max,
                     "final_row": self.grid.final_row,
+                    "spacing": self.grid.spacing,
                 },
                 "jerk_method": self.jerk_method,
                 "time_weight": self.weight,
@@ -219,7 +220,8 @@ class Plan:
         lines += [
             f"solve time      {self.solve_time * 1e3:.1f} ms",
             f"grid            {self.grid.n1} x {self.grid.n2}, x2_max = {self.grid.x2_max:.4g}/s,"
-            f" jerk: {self.jerk_method}",
+            + (" rows uniform in x2²," if self.grid.spacing == "square" else "")
+            + f" jerk: {self.jerk_method}",
             "",
             f"{'joint':<16}{'peak |tau| [N m]':>18}{'limit':>10}{'ratio':>8}",
         ]
