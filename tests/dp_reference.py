@@ -69,6 +69,10 @@ class ReferenceTable(EdgeTable):
             self.dt = np.where(speed_sum > 0, 2.0 * grid.dx1 / speed_sum, np.inf)
         self.rdd = (x2[None, :] ** 2 - x2[:, None] ** 2) / (2.0 * grid.dx1)
         self.masks = np.array([self._static_mask(dynamics, a) for a in range(grid.n1)])
+        reached = np.arange(len(x2)) == 0  # only nodes that a path from rest reaches have edges
+        for mask in self.masks:
+            mask[~reached] = False
+            reached = mask.any(axis=0)
 
     def _static_mask(self, dynamics: PathDynamics, alpha: int) -> np.ndarray:
         limits, grid = self.limits, self.grid

@@ -218,7 +218,8 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
     ``a, b, c, f1`` are sampled at r = j / (2 N1); ``bounds`` is (6, n): torque, velocity and
     acceleration minima and maxima. ``spans`` (N1, R, 2) holds, for each node, the rows
     [first, stop) from its first to its last feasible edge, so that the recursions visit only
-    those. Only the rows that ``band`` keeps are checked.
+    those. Only the nodes that a path from rest at (0, 0) reaches have edges, and only the
+    rows that ``band`` keeps are checked.
 
     Under torque limits alone the feasible end rows of a node are one interval: the torque
     at the segment's start, middle and end is affine in r̈, so the extrema of the quadratic
@@ -349,9 +350,13 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
         )
         return first, stop
 
+    reached = np.zeros((n1 + 1, size), dtype=np.bool_)
+    reached[0, 0] = True  # the motion starts at rest
     for alpha in range(n1):
         first, stop = 0, size
         for beta in range(size):
+            if not reached[alpha, beta]:
+                continue  # no path from rest passes here
             first, stop = band(alpha, beta, first, stop)
             lowest, highest = size, -1
             if interval:
@@ -385,6 +390,8 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
                     lowest, highest = size, -1
             if highest >= 0:
                 spans[alpha, beta, 0], spans[alpha, beta, 1] = lowest, highest + 1
+                for gamma in range(lowest, highest + 1):
+                    reached[alpha + 1, gamma] |= masks[alpha, beta, gamma]
     return masks, spans
 
 
