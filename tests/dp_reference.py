@@ -28,12 +28,10 @@ def _segment_cost(position, speed, half_rdd, dt):
     speed errors at the segment's start and C = r̈ / 2 (the part has no acceleration).
     """
     a, b, c, t = position, speed, half_rdd, dt
-    t2 = t * t
-    t3 = t2 * t
-    first = a * a * t + a * b * t2 + (b * b + 2 * a * c) * t3 / 3 + b * c * t2 * t2 / 2
-    first += c * c * t3 * t2 / 5
-    second = b * b * t + 2 * b * c * t2 + 4 * c * c * t3 / 3
-    return first + second
+    # by powers of τ: (a² + b²) τ + (a b + 2 b c) τ² + (b² + 2 a c + 4 c²) τ³ / 3
+    # + b c τ⁴ / 2 + c² τ⁵ / 5, in Horner form without a division
+    inner = (b * b + 2.0 * a * c + 4.0 * c * c) * (1.0 / 3.0) + t * (0.5 * b * c + 0.2 * c * c * t)
+    return t * (a * a + b * b + t * (a * b + 2.0 * b * c + t * inner))
 
 
 def _within(start, middle, end, lower, upper):

@@ -97,12 +97,10 @@ def _segment_cost(position, speed, half_rdd, dt):
     Compiled; it takes scalars or arrays of one shape.
     """
     a, b, c, t = position, speed, half_rdd, dt
-    t2 = t * t
-    t3 = t2 * t
-    first = a * a * t + a * b * t2 + (b * b + 2 * a * c) * t3 / 3 + b * c * t2 * t2 / 2
-    first += c * c * t3 * t2 / 5
-    second = b * b * t + 2 * b * c * t2 + 4 * c * c * t3 / 3
-    return first + second
+    # by powers of τ: (a² + b²) τ + (a b + 2 b c) τ² + (b² + 2 a c + 4 c²) τ³ / 3
+    # + b c τ⁴ / 2 + c² τ⁵ / 5, in Horner form without a division
+    inner = (b * b + 2.0 * a * c + 4.0 * c * c) * (1.0 / 3.0) + t * (0.5 * b * c + 0.2 * c * c * t)
+    return t * (a * a + b * b + t * (a * b + 2.0 * b * c + t * inner))
 
 
 @numba.njit(cache=True)
@@ -403,10 +401,10 @@ def _pointer_recursion(
 
     ``part`` is (x̃1(t0), x̃2, tf − t0). Returns the root's cost and the pointers (N1, R).
 
-    For each node, one pass without a branch prices every edge, which numba vectorises (over
-    unsigned rows: the wrap-around of a negative index would block it). The node's label is
-    then the first smallest total whose edge meets the jerk limit with its successor's
-    optimal edge, the paper's Step 9b.
+    For each node, one pass prices every edge and one pass per joint drops the edges whose
+    jerk with the successor's optimal edge breaks the limit (the paper's Step 9b); numba
+    vectorises both, over unsigned rows (the wrap-around of a negative index would block
+    it). The node's label is then the first smallest total.
     """
     n1, size = masks.shape[0], x2.shape[0]
     n = f1.shape[1]
@@ -429,21 +427,6 @@ def _pointer_recursion(
         """Joint i's acceleration (24) on edge (α, β) → (α+1, γ)."""
         return (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / dt[beta, gamma]
 
-    def edge_jerk_ok(alpha, beta, gamma, has_next):
-        """Whether edge (α, β) → (α+1, γ) meets the jerk limit with γ's optimal edge."""
-        duration = dt[beta, gamma]
-        for i in range(n):
-            acc = acceleration(alpha, beta, gamma, i)
-            if has_next:
-                jerk = (next_acc[i, gamma] - acc) / (0.5 * (duration + next_dt[gamma]))
-                if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
-                    return False
-            if alpha == 0:
-                jerk = acc / duration  # from rest with zero acceleration
-                if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
-                    return False
-        return True
-
     for alpha in range(n1 - 1, -1, -1):
         rows = size if alpha > 0 else 1
         has_next = alpha < n1 - 1
@@ -461,31 +444,22 @@ def _pointer_recursion(
                     edge += _dwell_cost(offset, speed, start)
                 usable = masks[alpha, beta, g] & (cost[g] != inf) & ((not root) | (start >= 0.0))
                 totals[g] = edge + cost[g] if usable else inf
-            # The first smallest total whose edge meets the jerk limit: the argmin, checked,
-            # and dropped if it fails; after a few failures, one vectorised pass per joint
-            # drops every failing edge, so that a node costs at most a few scans.
-            for tries in range(5):
-                best, best_gamma = inf, -1
-                for gamma in range(first, stop):
-                    if totals[gamma] < best:
-                        best, best_gamma = totals[gamma], gamma
-                if best_gamma < 0 or not use_jerk or tries == 4:
-                    break
-                if tries < 3:
-                    if edge_jerk_ok(alpha, beta, best_gamma, has_next):
-                        break
-                    totals[best_gamma] = inf
-                    continue
-                for i in range(n):
-                    low, high = jerk_bounds[0, i], jerk_bounds[1, i]
-                    for g in ends:
-                        duration = dt[beta, g]
+            for i in range(n if use_jerk else 0):  # drop the edges that break the jerk limit
+                low, high = jerk_bounds[0, i], jerk_bounds[1, i]
+                for g in ends:
+                    if has_next:  # with the successor's optimal edge
                         acc = acceleration(alpha, beta, g, i)
-                        jerk = (next_acc[i, g] - acc) / (0.5 * (duration + next_dt[g]))
-                        bad = has_next & ((jerk < low) | (jerk > high))
-                        jerk = acc / duration  # from rest with zero acceleration
-                        bad |= (alpha == 0) & ((jerk < low) | (jerk > high))
-                        totals[g] = inf if bad else totals[g]
+                        jerk = (next_acc[i, g] - acc) / (0.5 * (dt[beta, g] + next_dt[g]))
+                        if jerk < low or jerk > high:
+                            totals[g] = inf
+                    if alpha == 0:  # from rest with zero acceleration
+                        jerk = acceleration(alpha, beta, g, i) / dt[beta, g]
+                        if jerk < low or jerk > high:
+                            totals[g] = inf
+            best, best_gamma = inf, -1
+            for gamma in range(first, stop):
+                if totals[gamma] < best:
+                    best, best_gamma = totals[gamma], gamma
             new_cost[beta] = best
             pointers[alpha, beta] = max(best_gamma, 0)
             if best_gamma >= 0:
