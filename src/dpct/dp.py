@@ -375,8 +375,12 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
                 for gamma in range(lowest, highest + 1):
                     masks[alpha, beta, gamma] = np.isfinite(dt[beta, gamma])
             else:
+                # whole vectors of four rows: the check is exact on any row, and a short
+                # remainder would run scalar
+                first = max(0, min(first, stop - 4))
+                stop = min(size, first + (stop - first + 3) // 4 * 4)
                 check(alpha, beta, first, stop)
-                for gamma in range(first, stop):
+                for gamma in range(np.uint64(first), np.uint64(stop)):
                     masks[alpha, beta, gamma] = ok[gamma]
                 lowest = first
                 while lowest < stop and not ok[lowest]:
@@ -388,7 +392,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
                     lowest, highest = size, -1
             if highest >= 0:
                 spans[alpha, beta, 0], spans[alpha, beta, 1] = lowest, highest + 1
-                for gamma in range(lowest, highest + 1):
+                for gamma in range(np.uint64(lowest), np.uint64(highest + 1)):
                     reached[alpha + 1, gamma] |= masks[alpha, beta, gamma]
     return masks, spans
 
