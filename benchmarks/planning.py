@@ -99,19 +99,21 @@ def dp_case(sc: dpct.Scenario, grid: Grid, dynamics, repeats: int, reference: bo
 
 
 def exact_jerk(repeats: int) -> list[dict]:
-    """Both jerk recursions (DESIGN §2.4) on paper case 2, on the rows the planner refines to
-    (its x2_max): DP recursion alone, and the NumPy reference of the exact one up to 200 rows.
+    """Both jerk recursions (DESIGN §2.4) on paper case 2, on rows like those the planner
+    refines to (its x2_max and spacing): DP recursion alone, and the NumPy reference of the
+    exact one up to 200 rows.
     """
     sc = scenario("paper_case2.toml", 50, 100)
     r = np.linspace(0.0, 1.0, 2 * sc.n1 + 1)
     dynamics = dpct.build_path_dynamics(dpct.build_joint_path(sc.robot, sc.line, r, sc.q0))
-    x2_max = dpct.plan(sc).grid.x2_max
+    refined = dpct.plan(sc).grid
+    x2_max, spacing = refined.x2_max, refined.spacing
     tracking = Tracking(sc.part_offset, sc.part_speed, sc.window)
     rows = []
     for n2 in (100, 200, 400):
-        grid = Grid.tracking(sc.n1, n2, x2_max, sc.part_speed)
+        grid = Grid.tracking(sc.n1, n2, x2_max, sc.part_speed, spacing)
         table = EdgeTable(dynamics, grid, sc.robot.limits)
-        row = {"n1": sc.n1, "n2": n2, "x2_max": x2_max}
+        row = {"n1": sc.n1, "n2": n2, "x2_max": x2_max, "spacing": spacing}
         for method in ("pointer", "exact"):
             solution = table.solve(tracking, 0.0, method)
             row[f"{method}_cost"] = None if solution is None else solution.cost
@@ -200,7 +202,11 @@ def report(results: dict) -> str:
         stages = row["profile"]
         cells = " | ".join(f"{1e3 * stages[f'{k} seconds']:.1f}" for k in STAGES)
         lines.append(f"| {name} | {1e3 * stages['total_seconds']:.1f} | {cells} |")
-    lines += ["", "Jerk recursions, paper case 2 (recursion alone, the refined x2_max):", ""]
+    lines += [
+        "",
+        "Jerk recursions, paper case 2 (recursion alone, the refined x2_max and spacing):",
+        "",
+    ]
     for row in results["exact_jerk"]:
         extra = (f", NumPy reference {1e3 * row['reference_seconds']:.0f} ms "
                  f"({row['speedup']:.0f}x)" if "reference_seconds" in row else "")  # fmt: skip

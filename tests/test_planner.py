@@ -255,3 +255,22 @@ def test_case2_refines_to_rows_uniform_in_x2_squared(paper_plans):
     table = EdgeTable(result.dynamics, uniform, scenario.robot.limits)
     solution, duration = _fit_window(table, tracking, "pointer")
     assert solution is None and duration > scenario.window
+
+
+def test_time_weight_is_the_smallest_that_fits_the_window(paper_plans):
+    """Case 2 with the part seen 1 % of the line later needs λ > 0: a 2 % smaller λ leaves no
+    path that starts at or after t0. ``attempt``'s latest start says so by its sign."""
+    from dpct.dp import Tracking
+
+    earlier = paper_plans["case2"]
+    s = earlier.scenario
+    moved = dpct.plan(s.replace(part_start=s.part_start + 0.01 * s.line.delta), reuse=earlier)
+    assert moved.weight > 0.0
+    m = moved.scenario
+    tracking = Tracking(m.part_offset, m.part_speed, m.window)
+    table = moved.edge_table
+    solution, latest = table.attempt(tracking, moved.weight)
+    assert solution is not None and latest >= solution.times[0] >= 0.0
+    np.testing.assert_array_equal(solution.rows, moved.rows)
+    smaller, latest = table.attempt(tracking, 0.98 * moved.weight)
+    assert smaller is None and latest < 0.0
