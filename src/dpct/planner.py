@@ -274,8 +274,10 @@ def _solve(
     A coarse grid can block a feasible problem (DESIGN §2.1): near speed x2 a one-row change
     of speed over one column needs r̈ ≈ (2β + 1) δ² / (2 Δx1), which torque or jerk limits may
     forbid. So when the default grid has no plan, the planner tries the exact jerk recursion
-    (small grids), then rows 4 and 16 times finer, under a tighter x2_max when a jerk-free
-    plan shows how fast the hand needs to go.
+    (small grids), then finer rows, uniform in x2² so that r̈ takes the same steps at every
+    speed: as many as :func:`_jerk_rows` says the jerk limit needs when a jerk-free plan
+    shows how fast the hand goes (and under a tighter x2_max), else twice the rows, and 1.5
+    times more after each grid without a plan.
 
     Returns:
         ``(grid, edge table, solution, notes)`` of the plan found. ``known`` is an earlier
@@ -347,6 +349,8 @@ def _solve(
             )
         durations += [duration] if duration is not None else []
         rows = (3 * rows) // 2
+    if jerk and free is None and len(tried) > 1:  # does the finest grid plan without jerk?
+        free, _ = _fit_window(fine_table.with_limits(limits.without("jerk")), tracking, "pointer")
     if free is not None:
         # Without the jerk limit there is a plan: the jerk limit or the grid blocks. A
         # one-row speed change over a column changes r̈ by about (2β + 1) δ² / (2 Δx1) in a
