@@ -274,3 +274,14 @@ def test_time_weight_is_the_smallest_that_fits_the_window(paper_plans):
     np.testing.assert_array_equal(solution.rows, moved.rows)
     smaller, latest = table.attempt(tracking, 0.98 * moved.weight)
     assert smaller is None and latest < 0.0
+
+
+def test_too_many_columns_for_the_jerk_limit_name_it():
+    """Case 2 at n1 = 200: the jerk limit would need about 16 times the rows of n1 = 50
+    (they grow like n1²), more than the edge cap allows. Without the jerk limit it plans."""
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case2.toml").replace(n1=200)
+    with pytest.raises(Infeasible) as info:
+        dpct.plan(scenario)
+    assert info.value.blocking == ["jerk"] and "grow like n1 squared" in str(info.value)
+    free = scenario.replace(robot=scenario.robot.with_limits(jerk=[float("inf")] * 2))
+    assert dpct.verify(dpct.plan(free)).ok
