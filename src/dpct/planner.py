@@ -294,7 +294,10 @@ def _solve(
     )
     durations = []  # durations of the fastest paths that were too slow for the window
     for name in methods:
-        solution, duration = _fit_window(table, tracking, name, scenario.timing)
+        # after the pointer recursion has failed here, the exact one most likely fails too
+        solution, duration = _fit_window(
+            table, tracking, name, scenario.timing, fastest_first=name != methods[0]
+        )
         if solution is not None:
             notes = (
                 []
@@ -396,11 +399,16 @@ def _jerk_rows(dynamics: PathDynamics, limits: Limits, dx1: float, speed: float,
     return int(np.ceil(min(rows, 1e9))) + 1
 
 
-def _fit_window(table: EdgeTable, tracking, method: str, timing: str = "node"):
+def _fit_window(
+    table: EdgeTable, tracking, method: str, timing: str = "node", fastest_first: bool = False
+):
     """The optimal path that starts at or after t0, with λ searched for when needed (§2.5).
 
     With ``timing = "exact"`` the recursion carries time in its state and drops every path
-    that would start before t0 itself, so no λ is needed.
+    that would start before t0 itself, so no λ is needed. ``fastest_first`` solves for the
+    fastest path first, which saves the λ = 0 solve when even that path is too long (the
+    likely outcome where another recursion has already failed on this grid) and costs one
+    more solve when a plan fits at λ = 0.
 
     Returns:
         ``(solution, None)`` on success; ``(None, duration)`` when paths exist but the
@@ -409,6 +417,19 @@ def _fit_window(table: EdgeTable, tracking, method: str, timing: str = "node"):
     """
     if tracking is None:
         return table.solve(None, 0.0, method), None
+
+    def fastest_path():  # the time-optimal path to the final node, if it fits the window
+        fastest = table.solve(None, 0.0, method)
+        if fastest is None:
+            return None, None
+        duration = float(fastest.times[-1] - fastest.times[0])
+        return (fastest, None) if duration <= tracking.window else (None, duration)
+
+    early = fastest_first and timing != "exact"
+    if early:
+        fastest, duration = fastest_path()
+        if fastest is None:
+            return None, duration
     latest = -np.inf
     if timing == "exact":
         try:
@@ -420,12 +441,10 @@ def _fit_window(table: EdgeTable, tracking, method: str, timing: str = "node"):
         solution, latest = table.attempt(tracking, 0.0, method)
     if solution is not None:
         return solution, None
-    fastest = table.solve(None, 0.0, method)  # the time-optimal path to the final node
-    if fastest is None:
-        return None, None
-    duration = float(fastest.times[-1] - fastest.times[0])
-    if duration > tracking.window:
-        return None, duration
+    if not early:
+        fastest, duration = fastest_path()
+        if fastest is None:
+            return None, duration
     # The smallest λ whose paths fit: where g(λ), the latest start of a root edge, reaches
     # t0. A bracket, then false position on g with the Illinois rule, so that both ends close
     # in. g is piecewise constant in λ: when trials on both sides of the bracket repeat its
