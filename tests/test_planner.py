@@ -258,8 +258,8 @@ def test_case2_refines_to_rows_uniform_in_x2_squared(paper_plans):
 
 
 def test_time_weight_is_the_smallest_that_fits_the_window(paper_plans):
-    """Case 2 with the part seen 1 % of the line later needs λ > 0: a 2 % smaller λ leaves no
-    path that starts at or after t0. ``attempt``'s latest start says so by its sign."""
+    """Case 2 with the part seen 1 % of the line later needs λ > 0: the plan is the
+    recursion's path at that λ, and a 2 % smaller λ leaves no path that starts at t0 or later."""
     from dpct.dp import Tracking
 
     earlier = paper_plans["case2"]
@@ -268,12 +268,10 @@ def test_time_weight_is_the_smallest_that_fits_the_window(paper_plans):
     assert moved.weight > 0.0
     m = moved.scenario
     tracking = Tracking(m.part_offset, m.part_speed, m.window)
-    table = moved.edge_table
-    solution, latest = table.attempt(tracking, moved.weight)
-    assert solution is not None and latest >= solution.times[0] >= 0.0
+    solution = moved.edge_table.solve(tracking, moved.weight)
+    assert solution is not None and solution.times[0] >= 0.0
     np.testing.assert_array_equal(solution.rows, moved.rows)
-    smaller, latest = table.attempt(tracking, 0.98 * moved.weight)
-    assert smaller is None and latest < 0.0
+    assert moved.edge_table.solve(tracking, 0.98 * moved.weight) is None
 
 
 def test_too_many_columns_for_the_jerk_limit_name_it():

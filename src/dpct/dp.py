@@ -403,9 +403,7 @@ def _pointer_recursion(
 ):  # pragma: no cover - compiled
     """Backward recursion with one label per node (Steps 1–12); the pointer jerk variant.
 
-    ``part`` is (x̃1(t0), x̃2, tf − t0). Returns the root's cost, the pointers (N1, R), and
-    for tracking the latest start [s] among the root's edges that reach the final node within
-    the limits, before t0 bounds it (negative when none starts at or after t0).
+    ``part`` is (x̃1(t0), x̃2, tf − t0). Returns the root's cost and the pointers (N1, R).
 
     For each node, one pass prices every edge and one pass per joint drops the edges whose
     jerk with the successor's optimal edge breaks the limit (the paper's Step 9b); numba
@@ -428,7 +426,6 @@ def _pointer_recursion(
     new_acc = np.zeros((n, size))
     new_dt = np.empty(size)
     totals = np.empty(size)  # the cost through each edge out of one node, by end row
-    latest = -inf  # the latest start among the root's edges, before t0 bounds it
 
     def acceleration(alpha, beta, gamma, i):
         """Joint i's acceleration (24) on edge (α, β) → (α+1, γ)."""
@@ -449,7 +446,7 @@ def _pointer_recursion(
                                   tracking, part, weight)  # fmt: skip
                 if root:
                     edge += _dwell_cost(offset, speed, start)
-                usable = masks[alpha, beta, g] & (cost[g] != inf)
+                usable = masks[alpha, beta, g] & (cost[g] != inf) & ((not root) | (start >= 0.0))
                 totals[g] = edge + cost[g] if usable else inf
             for i in range(n if use_jerk else 0):  # drop the edges that break the jerk limit
                 low, high = jerk_bounds[0, i], jerk_bounds[1, i]
@@ -463,12 +460,6 @@ def _pointer_recursion(
                         jerk = acceleration(alpha, beta, g, i) / dt[beta, g]
                         if jerk < low or jerk > high:
                             totals[g] = inf
-            for gamma in range(first, stop if root else first):  # t0 bounds the start
-                start = times[gamma] - dt[beta, gamma]
-                if totals[gamma] < inf:
-                    latest = max(latest, start)
-                if start < 0.0:
-                    totals[gamma] = inf
             best, best_gamma = inf, -1
             for gamma in range(first, stop):
                 if totals[gamma] < best:
@@ -485,7 +476,7 @@ def _pointer_recursion(
         times[:] = new_times
         next_acc[:, :] = new_acc
         next_dt[:] = new_dt
-    return cost[0], pointers, latest
+    return cost[0], pointers
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -499,9 +490,8 @@ def _exact_recursion(
     [first, stop) that hold every predecessor, read the predecessors' edges, computed once
     per node rather than once per edge out of it, and do not branch, so numba vectorises them.
 
-    Returns the root's cost, its first row, the pointers (N1, R, R) from state
-    (α, β_prev, β), stored at [α, β, β_prev], to the next row γ, and the latest start of a
-    root edge, as :func:`_pointer_recursion`.
+    Returns the root's cost, its first row, and the pointers (N1, R, R) from state
+    (α, β_prev, β), stored at [α, β, β_prev], to the next row γ.
     """
     n1, size = masks.shape[0], x2.shape[0]
     n = f1.shape[1]
@@ -571,30 +561,27 @@ def _exact_recursion(
         cost, new_cost = new_cost, cost
         times, new_times = new_times, times
     # Root: from rest, with a virtual previous segment at rest.
-    best, first, latest = inf, -1, -inf
+    best, first = inf, -1
     for gamma in range(spans[0, 0, 0], spans[0, 0, 1]):
         if not masks[0, 0, gamma] or cost[gamma, 0] == inf:
             continue
         duration = dt[0, gamma]
         start = times[gamma, 0] - duration
-        ok = True
-        for i in range(n):
-            jerk = (f1[1, i] * x2[gamma] - f1[0, i] * x2[0]) / duration / duration
-            if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
-                ok = False
-                break
-        if not ok:
-            continue
-        latest = max(latest, start)
         if tracking and start < 0.0:
             continue
         edge = _edge_cost(x1[0], x2[0], 0.5 * rdd[0, gamma], duration, start, tracking, part,
                           weight)  # fmt: skip
         if tracking:
             edge += _dwell_cost(offset, speed, start)
-        if edge + cost[gamma, 0] < best:
+        ok = True
+        for i in range(n):
+            jerk = (f1[1, i] * x2[gamma] - f1[0, i] * x2[0]) / duration / duration
+            if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
+                ok = False
+                break
+        if ok and edge + cost[gamma, 0] < best:
             best, first = edge + cost[gamma, 0], gamma
-    return best, first, pointers, latest
+    return best, first, pointers
 
 
 def _static_bounds(limits: Limits) -> np.ndarray:
@@ -673,19 +660,6 @@ class EdgeTable:
             The optimal path, or None when no path reaches the final node (for tracking:
             none that starts at or after t0).
         """
-        return self.attempt(tracking, weight, jerk_method)[0]
-
-    def attempt(
-        self, tracking: Tracking | None, weight: float = 0.0, jerk_method: str = "pointer"
-    ) -> tuple[DPSolution | None, float]:
-        """:meth:`solve`, and how late the latest path could start.
-
-        Returns:
-            ``(solution, latest)``: the solution or None, as :meth:`solve` gives, and for
-            tracking the latest start [s] from t0 among the first edges of the recursion's
-            paths to the final node, before t0 bounds it. It is negative when every such
-            path would start before t0, and -inf when none reaches the final node.
-        """
         grid = self.grid
         jerk = self.limits.has("jerk")
         part = (
@@ -698,24 +672,20 @@ class EdgeTable:
                 self.f1, jerk_bounds)  # fmt: skip
         path = np.zeros(grid.n1 + 1, dtype=np.int64)
         if jerk and jerk_method == "exact":
-            cost, first, pointers, latest = _exact_recursion(
-                *args, tracking is not None, part, weight
-            )
+            cost, first, pointers = _exact_recursion(*args, tracking is not None, part, weight)
             if not np.isfinite(cost):
-                return None, float(latest)
+                return None
             path[1] = first
             for alpha in range(1, grid.n1):
                 path[alpha + 1] = pointers[alpha, path[alpha], path[alpha - 1]]
         else:
-            cost, pointers, latest = _pointer_recursion(
-                *args, jerk, tracking is not None, part, weight
-            )
+            cost, pointers = _pointer_recursion(*args, jerk, tracking is not None, part, weight)
             if not np.isfinite(cost):
-                return None, float(latest)
+                return None
             for alpha in range(grid.n1):
                 path[alpha + 1] = pointers[alpha, path[alpha]]
         method = "none" if not jerk else jerk_method
-        return self._solution(path, float(cost), weight, method, tracking), float(latest)
+        return self._solution(path, float(cost), weight, method, tracking)
 
     def _solution(self, path, cost, weight, jerk_method, tracking):
         dt = self.dt[path[:-1], path[1:]]

@@ -402,7 +402,7 @@ def _jerk_rows(dynamics: PathDynamics, limits: Limits, dx1: float, speed: float,
 def _fit_window(
     table: EdgeTable, tracking, method: str, timing: str = "node", fastest_first: bool = False
 ):
-    """The optimal path that starts at or after t0, with λ searched for when needed (§2.5).
+    """The optimal path that starts at or after t0, with λ bisected when needed (§2.5).
 
     With ``timing = "exact"`` the recursion carries time in its state and drops every path
     that would start before t0 itself, so no λ is needed. ``fastest_first`` solves for the
@@ -430,7 +430,6 @@ def _fit_window(
         fastest, duration = fastest_path()
         if fastest is None:
             return None, duration
-    latest = -np.inf
     if timing == "exact":
         try:
             solution = solve_timed(table, tracking)
@@ -438,51 +437,32 @@ def _fit_window(
             raise InvalidScenario("grid.timing", f"the exact timing cannot run here: {e}",
                                   "use timing = \"node\" or a coarser grid") from e  # fmt: skip
     else:
-        solution, latest = table.attempt(tracking, 0.0, method)
+        solution = table.solve(tracking, 0.0, method)
     if solution is not None:
         return solution, None
     if not early:
         fastest, duration = fastest_path()
         if fastest is None:
             return None, duration
-    # The smallest λ whose paths fit: where g(λ), the latest start of a root edge, reaches
-    # t0. A bracket, then false position on g with the Illinois rule, so that both ends close
-    # in. g is piecewise constant in λ: when trials on both sides of the bracket repeat its
-    # ends' values, the bracket holds one step of g, and narrowing it changes nothing.
-    low, g_low = 0.0, latest
-    high = 1e-3
-    best, g_high = table.attempt(tracking, high, method)
+    low, high = 0.0, 1e-3
+    best = table.solve(tracking, high, method)
     while best is None and high < 1e9:
-        low, g_low = high, g_high
-        high *= 4.0
-        best, g_high = table.attempt(tracking, high, method)
+        low, high = high, high * 4.0
+        best = table.solve(tracking, high, method)
     if best is None:  # only time counts: take the fastest path itself, started late
         shift = tracking.window - fastest.times[-1]
         return DPSolution(
             fastest.rows, fastest.times + shift, np.inf, np.inf, fastest.jerk_method
         ), None
-    ends = [g_low, g_high]  # g at the bracket's ends (the weights below are the Illinois ones)
-    flat = [False, False]  # a trial inside the bracket gave the same g as that end
-    kept = 0  # which end the last trial replaced: 0 the low one, 1 the high one
     for _ in range(40):
-        width = high - low
-        if width <= 1e-3 * high or all(flat):
+        if high - low <= 1e-3 * high:
             break
         middle = 0.5 * (low + high)
-        if np.isfinite(g_low) and g_high > g_low:
-            middle = high - g_high * width / (g_high - g_low)
-            middle = min(max(middle, low + 0.01 * width), high - 0.01 * width)
-        trial, g = table.attempt(tracking, middle, method)
-        side = 0 if trial is None else 1
-        flat[side] |= g == ends[side]
-        ends[side] = g
-        if side == 0:
-            low, g_low = middle, g
+        trial = table.solve(tracking, middle, method)
+        if trial is None:
+            low = middle
         else:
-            high, g_high, best = middle, g, trial
-        if side == kept:  # the same end twice: halve the other end's weight
-            g_low, g_high = (g_low, 0.5 * g_high) if side == 0 else (0.5 * g_low, g_high)
-        kept = side
+            high, best = middle, trial
     return best, None
 
 
