@@ -3,7 +3,8 @@
 Two sweeps:
 
 - ``example``: ``examples/sweep_belt_speed.toml``, 11 x 11 points on the paper's case 2
-  (about 2/3 of them plan, the rest are infeasible: window too short or joint1 velocity).
+  (about 2/3 of them plan, the rest are infeasible: window too short, jerk limit or joint1
+  velocity).
 - ``trivial``: 400 points that fail at once (a belt so slow that the window would need more
   than 10^7 dense samples): no planning, so its time per point is the engine's own
   overhead: dispatch, pickling the row back, appending it to the table.
