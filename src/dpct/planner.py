@@ -374,7 +374,9 @@ def _solve(
     raise _infeasible(scenario, dynamics, grid, limits, tracking)
 
 
-def _jerk_rows(dynamics: PathDynamics, limits: Limits, dx1: float, speed: float, x2_max):
+def _jerk_rows(
+    dynamics: PathDynamics, limits: Limits, dx1: float, speed: float, x2_max: float
+) -> int:
     """Rows, uniform in x2² up to x2_max, fine enough for the jerk limit at a path speed.
 
     On such rows an edge's r̈ = Δ(x2²) / (2 Δx1) moves in steps of ε = Δ(x2²) / (2 Δx1) at
