@@ -340,9 +340,28 @@ PAPER_CASE2 = {
 }
 
 
+#: Found by the thorough profile: the hand rides 10 % faster than a 0.01 m/s belt, so its velocity
+#: error is the 1 mm/s tolerance itself, and the re-check by forward kinematics put it 9e-15
+#: above: verify now allows round-off on the settling tolerances, as on the limits.
+AT_THE_SETTLING_TOLERANCE = PAPER_CASE2 | {
+    "hand_start": np.array([0.375, 0.0, 0.0]),
+    "hand_end": np.array([0.39484395334458655, 0.00249349466770455, 0.0]),
+    "belt_speed": 0.01,
+    "part_offset": 0.0,
+    "q0": np.array([-1.3821799406194926, 2.764359881238985]),
+    "torque": 0.01,
+    "velocity": np.inf,
+    "acceleration": np.inf,
+    "jerk": np.inf,
+    "n1": 8,
+    "n2": 10,
+}
+
+
 @SETTINGS
 @given(spec=planar2_specs())
 @example(spec=PAPER_CASE2)
+@example(spec=AT_THE_SETTLING_TOLERANCE)
 @example(spec=PAPER_CASE2 | {"objective": "time", "no_conveyor": True})
 def test_planar2_plans_verify_or_raise_dpct_error(planar2, spec):
     plan_outcome("planar2", lambda: build_scenario(planar2, spec))

@@ -213,11 +213,14 @@ def verify(plan) -> VerificationReport:
             )
         )
         after = traj.t >= (plan.settling_time if settled else traj.t[-1])
+        # the planner settles on the line's kinematics, this re-check on forward kinematics:
+        # an error at the tolerance itself may differ between them by round-off
+        slack = 1.0 + RELATIVE_TOLERANCE
         checks.append(
             _check(
                 "position error after settling",
                 position[after].max(),
-                scenario.settle_position_tol,
+                scenario.settle_position_tol * slack,
                 "m",
             )
         )
@@ -225,7 +228,7 @@ def verify(plan) -> VerificationReport:
             _check(
                 "velocity error after settling",
                 velocity[after].max(),
-                scenario.settle_velocity_tol,
+                scenario.settle_velocity_tol * slack,
                 "m/s",
             )
         )
