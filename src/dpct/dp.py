@@ -121,6 +121,15 @@ def _edge_cost(x1, x2_from, half_rdd, duration, start, tracking, part, weight):
 
 
 @numba.njit(cache=True, inline="always")
+def _acceleration(f1, x2, dt, alpha, beta, gamma, i):
+    """Joint i's acceleration (24) on edge (α, β) → (α+1, γ) [rad/s²].
+
+    From the node velocities f'(x1) x2, with ``f1`` f' at the columns, (N1 + 1, n).
+    """
+    return (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / dt[beta, gamma]
+
+
+@numba.njit(cache=True, inline="always")
 def _within(start, middle, end, lower, upper):
     """Whether the quadratic through (0, start), (½, middle), (1, end) keeps within bounds.
 
@@ -427,9 +436,8 @@ def _pointer_recursion(
     new_dt = np.empty(size)
     totals = np.empty(size)  # the cost through each edge out of one node, by end row
 
-    def acceleration(alpha, beta, gamma, i):
-        """Joint i's acceleration (24) on edge (α, β) → (α+1, γ)."""
-        return (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / dt[beta, gamma]
+    def acceleration(alpha, beta, gamma, i):  # a closure: no array arguments to count
+        return _acceleration(f1, x2, dt, alpha, beta, gamma, i)
 
     for alpha in range(n1 - 1, -1, -1):
         rows = size if alpha > 0 else 1
@@ -531,9 +539,7 @@ def _exact_recursion(
                 before_dt[p] = dt[p, beta]
             for i in range(n):
                 for p in preds:
-                    before_acc[i, p] = (f1[alpha, i] * x2[beta] - f1[alpha - 1, i] * x2[p]) / dt[
-                        p, beta
-                    ]
+                    before_acc[i, p] = _acceleration(f1, x2, dt, alpha - 1, p, beta, i)
             for gamma in range(spans[alpha, beta, 0], spans[alpha, beta, 1]):
                 if not masks[alpha, beta, gamma]:
                     continue
@@ -548,7 +554,7 @@ def _exact_recursion(
                 for p in preds:
                     better[p] = before_ok[p] & (total < new_cost[beta, p])
                 for i in range(n):
-                    acc = (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / duration
+                    acc = _acceleration(f1, x2, dt, alpha, beta, gamma, i)
                     low, high = jerk_bounds[0, i], jerk_bounds[1, i]
                     for p in preds:
                         jerk = (acc - before_acc[i, p]) / (0.5 * (before_dt[p] + duration))
@@ -575,7 +581,7 @@ def _exact_recursion(
             edge += _dwell_cost(offset, speed, start)
         ok = True
         for i in range(n):
-            jerk = (f1[1, i] * x2[gamma] - f1[0, i] * x2[0]) / duration / duration
+            jerk = _acceleration(f1, x2, dt, 0, 0, gamma, i) / duration  # from rest
             if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
                 ok = False
                 break

@@ -58,7 +58,7 @@ import math
 import numba
 import numpy as np
 
-from dpct.dp import DPSolution, EdgeTable, Tracking, _dwell_cost, _segment_cost
+from dpct.dp import DPSolution, EdgeTable, Tracking, _acceleration, _dwell_cost, _segment_cost
 
 
 @numba.njit(cache=True)
@@ -155,9 +155,9 @@ def _timed_kernel(
                         step = dt[gamma, delta]
                         label_dt[count] = step
                         for i in range(n):
-                            label_acc[count, i] = (
-                                f1[alpha + 2, i] * x2[delta] - f1[alpha + 1, i] * x2[gamma]
-                            ) / step
+                            label_acc[count, i] = _acceleration(
+                                f1, x2, dt, alpha + 1, gamma, delta, i
+                            )
                     count += 1
         first_label[size] = count
         if count == 0:
@@ -178,7 +178,7 @@ def _timed_kernel(
                 if use_jerk:
                     ok = True
                     for i in range(n):
-                        acc[i] = (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / step
+                        acc[i] = _acceleration(f1, x2, dt, alpha, beta, gamma, i)
                         if alpha == 0:  # from rest with zero acceleration
                             jerk = acc[i] / step
                             ok &= jerk >= jerk_lo[i] and jerk <= jerk_hi[i]
