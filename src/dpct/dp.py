@@ -436,9 +436,6 @@ def _pointer_recursion(
     new_dt = np.empty(size)
     totals = np.empty(size)  # the cost through each edge out of one node, by end row
 
-    def acceleration(alpha, beta, gamma, i):  # a closure: no array arguments to count
-        return _acceleration(f1, x2, dt, alpha, beta, gamma, i)
-
     for alpha in range(n1 - 1, -1, -1):
         rows = size if alpha > 0 else 1
         has_next = alpha < n1 - 1
@@ -459,13 +456,13 @@ def _pointer_recursion(
             for i in range(n if use_jerk else 0):  # drop the edges that break the jerk limit
                 low, high = jerk_bounds[0, i], jerk_bounds[1, i]
                 for g in ends:
+                    acc = _acceleration(f1, x2, dt, alpha, beta, g, i)
                     if has_next:  # with the successor's optimal edge
-                        acc = acceleration(alpha, beta, g, i)
                         jerk = (next_acc[i, g] - acc) / (0.5 * (dt[beta, g] + next_dt[g]))
                         if jerk < low or jerk > high:
                             totals[g] = inf
                     if alpha == 0:  # from rest with zero acceleration
-                        jerk = acceleration(alpha, beta, g, i) / dt[beta, g]
+                        jerk = acc / dt[beta, g]
                         if jerk < low or jerk > high:
                             totals[g] = inf
             best, best_gamma = inf, -1
@@ -479,7 +476,7 @@ def _pointer_recursion(
                 new_times[beta] = times[best_gamma] - duration
                 new_dt[beta] = duration
                 for i in range(n if use_jerk else 0):
-                    new_acc[i, beta] = acceleration(alpha, beta, best_gamma, i)
+                    new_acc[i, beta] = _acceleration(f1, x2, dt, alpha, beta, best_gamma, i)
         cost[:] = new_cost
         times[:] = new_times
         next_acc[:, :] = new_acc
