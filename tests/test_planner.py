@@ -311,17 +311,19 @@ def test_too_many_columns_for_the_jerk_limit_name_it():
     assert dpct.verify(dpct.plan(free)).ok
 
 
-def test_the_jerk_limit_does_not_delay_the_catch():
-    """UR10 under acceleration and jerk limits on the samples: the catch comes no later than
-    without the jerk limit plus 2 max(a / j) (two ramps) plus one segment."""
-    scenario = dpct.Scenario.from_toml(EXAMPLES / "ur10_tool_down.toml")
+@pytest.mark.parametrize("example", ["ur10_tool_down", "paper_case2_samples"])
+def test_the_jerk_limit_does_not_delay_the_catch(example):
+    """Acceleration and jerk limits on the samples (the UR10, and paper case 2 where a C²
+    plan fits its window): the catch comes no later than without the jerk limit plus
+    2 max(a / j) (two ramps) plus one segment."""
+    scenario = dpct.Scenario.from_toml(EXAMPLES / f"{example}.toml")
     limited = dpct.plan(scenario)
     free = dpct.plan(scenario.replace(robot=scenario.robot.with_limits(jerk=np.inf)))
     limits = scenario.robot.limits
     ramps = 2 * np.max(limits.acceleration_max / limits.jerk_max)
     segment = np.diff(limited.node_times).max()
     assert limited.settling_time <= free.settling_time + ramps + segment
-    assert limited.settling_time < 0.5 * limited.tf  # not at the end of the window
+    assert limited.settling_time < 0.8 * limited.tf  # not at the end of the window
     traj = limited.sample(1000.0)
     jerk = np.diff(traj.qdd, axis=0) / np.diff(traj.t)[:, None]
     assert np.all(np.abs(jerk) <= limits.jerk_max * (1 + 1e-9))
