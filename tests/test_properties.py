@@ -371,10 +371,8 @@ def test_planar2_plans_verify_or_raise_dpct_error(planar2, spec):
 @given(spec=planar2_specs())
 @example(spec=PAPER_CASE2)
 def test_planar2_catch_never_settles_later_than_tracking(planar2, spec):
-    """Where a tracking plan exists, the catch of the same scenario exists too, and it
-    settles no later, to one output sample (the settling time's resolution) plus what a
-    wider smoothing window adds (1.5 times the difference): the DP's catch is earlier, but a
-    path that changes speed harder may need a wider window for the jerk limit."""
+    """Where a tracking plan exists, the catch of the same scenario exists too and
+    settles no later, to one output sample (the settling time's resolution)."""
     try:
         tracking = dpct.plan(build_scenario(planar2, spec | {"objective": "tracking"}))
     except DpctError as error:
@@ -382,9 +380,13 @@ def test_planar2_catch_never_settles_later_than_tracking(planar2, spec):
         record("catch vs tracking", f"no tracking plan: {type(error).__name__}")
         return
     catch = dpct.plan(tracking.scenario.replace(objective="catch"))
-    wider = 1.5 * max(catch.smoothing - tracking.smoothing, 0.0)
-    assert catch.settling_time <= tracking.settling_time + wider + 1.0 / spec["rate"]
-    record("catch vs tracking", "both planned")
+    assert catch.settling_time <= tracking.settling_time + 1.0 / spec["rate"]
+    won = (
+        "the tracking plan's catch"
+        if any("the tracking plan" in note for note in catch.notes)
+        else "the longest ride"
+    )
+    record("catch vs tracking", f"both planned, {won}")
 
 
 # -------------------------------------------------------------------- UR5 scenarios

@@ -92,6 +92,8 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
     scenario, seed_note = resolve_seed(scenario)
     try:
         result = _plan(scenario, reuse)
+        if scenario.objective == "catch":
+            result = _earlier_catch(scenario, result, reuse)
     except DpctError:
         if scenario.objective != "catch":
             raise
@@ -102,21 +104,39 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
         result = dataclasses.replace(result, scenario=scenario, notes=(*result.notes, note))
     if seed_note:
         result = dataclasses.replace(result, notes=(seed_note, *result.notes))
-    grid_jerk = scenario.check == "nodes" and scenario.robot.limits.has("jerk")
-    if scenario.objective != "catch" or reuse is not None or grid_jerk:
-        return result
-    # The catch lands on a column: twice the columns may catch up to half a column earlier.
-    # (Not with the jerk (25) on the grid, whose rows would have to grow like n1².)
-    finer = scenario.replace(n1=2 * scenario.n1)
-    try:
-        other = _plan(finer, None) if finer.n1 * (finer.n2 + 1) ** 2 <= MAX_EDGES else None
-    except DpctError:
-        other = None
-    if other is not None and other.settling_time < result.settling_time:
-        note = f"planned the catch on {finer.n1} columns too, where it came earlier"
-        # the plan of the scenario given; its grid (solver.grid) says what it ran on
-        result = dataclasses.replace(other, scenario=scenario, notes=(*other.notes, note))
     return dataclasses.replace(result, solve_time=time.perf_counter() - started)
+
+
+def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None) -> Plan:
+    """The earliest of the catch plan and two other candidates, each planned in full.
+
+    - Twice the columns: the catch lands on a column, so it may come up to half a column
+      earlier (not with the jerk (25) on the grid, whose rows would have to grow like n1²).
+    - On the samples, the scenario's tracking plan: the longest ride changes speed hardest,
+      so the jerk limit may widen its smoothing window more than the gentler tracking
+      path's, and the window's ramps can give back more than the longer ride gained.
+    """
+    candidates = []
+    grid_jerk = scenario.check == "nodes" and scenario.robot.limits.has("jerk")
+    finer = scenario.replace(n1=2 * scenario.n1)
+    if reuse is None and not grid_jerk and finer.n1 * (finer.n2 + 1) ** 2 <= MAX_EDGES:
+        note = f"planned the catch on {finer.n1} columns too, where it came earlier"
+        candidates.append((finer, None, note))  # solver.grid says what it ran on
+    if scenario.check == "samples" and result.smoothing > SMOOTHING:
+        note = (
+            f"the tracking plan, smoothed over {{w:.3g}} s rather than {result.smoothing:.3g} s, "
+            "caught earlier than the longest ride"
+        )
+        candidates.append((scenario.replace(objective="tracking"), reuse, note))
+    for candidate, earlier, note in candidates:
+        try:
+            other = _plan(candidate, earlier)
+        except DpctError:
+            continue
+        if other.settling_time < result.settling_time:
+            note = note.format(w=other.smoothing)
+            result = dataclasses.replace(other, scenario=scenario, notes=(*other.notes, note))
+    return result
 
 
 def _plan(scenario: Scenario, reuse: Plan | None) -> Plan:
