@@ -142,9 +142,43 @@ def test_floating_base_is_rejected(tmp_path):
         Robot.from_urdf(_one_joint_urdf(tmp_path, "floating"), "tip", "pose")
 
 
-def test_continuous_joint_is_rejected(tmp_path):
-    with pytest.raises(UnsupportedRobot, match="continuous joint becomes revolute"):
-        Robot.from_urdf(_one_joint_urdf(tmp_path, "continuous"), "tip", "x")
+def test_continuous_joint_is_an_angle_without_position_limits(tmp_path):
+    robot = Robot.from_urdf(_one_joint_urdf(tmp_path, "continuous"), "tip", "rz")
+    assert robot.model.nq == robot.model.nv == 1 and robot.periodic.tolist() == [True]
+    lo, hi = robot.limits.bounds("position")
+    assert lo[0] == -np.inf and hi[0] == np.inf and robot.limits.velocity_max[0] == 1.0
+    assert any("continuous joint j planned as revolute" in note for note in robot.notes)
+
+
+def test_kinova_continuous_joints_match_pinocchios_own_model():
+    """Pinocchio's Kinova model keeps (cos θ, sin θ) for its three continuous joints; dpct's
+    one angle each gives the same placements, mass matrix and inverse dynamics."""
+    import example_robot_data
+
+    original = example_robot_data.load("kinova").model
+    robot = Robot.from_example("kinova", "j2s6s200_end_effector", "pose")
+    assert (original.nq, original.nv, robot.model.nq) == (9, 6, 6)
+    assert robot.periodic.tolist() == [True, False, False, True, False, True]
+    data, ours = original.createData(), robot.model.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        theta, v, a = rng.uniform(-4, 4, 6), rng.normal(size=6), rng.normal(size=6)
+        q = pin.neutral(original)
+        for k, joint in enumerate(list(original.joints)[1:]):
+            pair = (np.cos(theta[k]), np.sin(theta[k])) if joint.nq == 2 else (theta[k],)
+            q[joint.idx_q : joint.idx_q + joint.nq] = pair
+        np.testing.assert_allclose(
+            pin.rnea(robot.model, ours, theta, v, a), pin.rnea(original, data, q, v, a), atol=1e-12
+        )
+        np.testing.assert_allclose(
+            pin.crba(robot.model, ours, theta), pin.crba(original, data, q), atol=1e-12
+        )
+        pin.framesForwardKinematics(original, data, q)
+        np.testing.assert_allclose(
+            robot.tip_placement(theta).homogeneous,
+            data.oMf[original.getFrameId("j2s6s200_end_effector")].homogeneous,
+            atol=1e-12,
+        )
 
 
 def test_prismatic_joint_is_supported(tmp_path):

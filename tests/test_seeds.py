@@ -58,3 +58,27 @@ def test_no_branch_is_unreachable_and_bad_words_are_named():
     with pytest.raises(InvalidScenario) as info:
         base.replace(q0="best")
     assert info.value.key == "robot.q0"
+
+
+def test_kinova_branches_are_distinct_modulo_2pi_and_plan():
+    """The Kinova's continuous joints read the same posture 2π further on: the branches are
+    distinct modulo 2π, start within [-π, π) on those joints, reach hand.start (FK), and the
+    example plans, passes verify and writes one angle per joint."""
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "kinova_continuous.toml")
+    robot = scenario.robot
+    branches = find_branches(scenario)
+    assert len(branches) >= 2
+    data = robot.model.createData()
+    for k, branch in enumerate(branches):
+        periodic = branch.q0[robot.periodic]
+        assert np.all((-np.pi <= periodic) & (periodic < np.pi))
+        pin.framesForwardKinematics(robot.model, data, branch.q0)
+        tip = data.oMf[robot.tip_id].translation
+        np.testing.assert_allclose(tip, scenario.hand_start, atol=1e-8)
+        for other in branches[:k]:
+            gap = np.abs(branch.q0 - other.q0)
+            gap[robot.periodic] = np.abs(np.angle(np.exp(1j * gap[robot.periodic])))
+            assert gap.max() > 1e-3
+    plan = dpct.plan(scenario)
+    assert dpct.verify(plan).ok
+    assert plan.trajectory.q.shape[1] == 6 and len(plan.to_dict()["scenario"]["robot"]["q0"]) == 6

@@ -78,7 +78,7 @@ class FrameNotFound(InvalidInput):
 
 
 class UnsupportedRobot(InvalidInput):
-    """The robot has a joint dpct cannot plan for (floating base, multi-DoF, continuous)."""
+    """The robot has a joint dpct cannot plan for (a floating base or a multi-DoF joint)."""
 
 
 class TaskMismatch(InvalidInput):

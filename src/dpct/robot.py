@@ -92,7 +92,10 @@ def _last_line(text: str) -> str:
 
 
 def _check_joints(model: pin.Model, source: str) -> None:
-    """Reject a floating base and joints other than 1-DoF revolute or prismatic ones."""
+    """Reject a floating base and joints other than 1-DoF revolute or prismatic ones.
+
+    Continuous joints have been made revolute by :func:`_continuous_as_revolute` before.
+    """
     for joint in list(model.joints)[1:]:
         kind = joint.shortname()
         name = model.names[joint.id]
@@ -107,9 +110,76 @@ def _check_joints(model: pin.Model, source: str) -> None:
                 f"joint {name!r} is of type {kind.removeprefix('JointModel')}, "
                 "which dpct does not support",
                 source,
-                "use revolute or prismatic joints (a continuous joint becomes revolute "
-                "with position limits)",
+                "use revolute, continuous or prismatic joints",
             )
+
+
+#: Pinocchio's continuous (unbounded revolute) joints, (cos θ, sin θ) in q, and the revolute
+#: joint of the same axis that dpct plans them as.
+_CONTINUOUS = {
+    "JointModelRUBX": lambda joint: pin.JointModelRX(),
+    "JointModelRUBY": lambda joint: pin.JointModelRY(),
+    "JointModelRUBZ": lambda joint: pin.JointModelRZ(),
+    "JointModelRevoluteUnboundedUnaligned": lambda joint: pin.JointModelRevoluteUnaligned(
+        joint.extract().axis
+    ),
+}
+
+
+def _continuous_as_revolute(model: pin.Model) -> tuple[pin.Model, tuple[str, ...]]:
+    """The model with each continuous joint made revolute without position limits.
+
+    A continuous joint's configuration in Pinocchio is (cos θ, sin θ), two coordinates for
+    one velocity; dpct's joint paths, limits and outputs are one angle θ [rad] per joint, which
+    then runs freely past ±π. The tree, inertias, frames, effort and velocity limits, armature
+    and friction are kept as they are.
+
+    Returns:
+        The model (``model`` itself without continuous joints) and those joints' names.
+    """
+    kinds = [joint.shortname() for joint in model.joints]
+    if not any(kind in _CONTINUOUS for kind in kinds[1:]):
+        return model, ()
+    new = pin.Model()
+    new.name, new.gravity = model.name, model.gravity
+    for j in range(1, model.njoints):
+        joint, kind = model.joints[j], kinds[j]
+        v = slice(joint.idx_v, joint.idx_v + joint.nv)
+        q = slice(joint.idx_q, joint.idx_q + joint.nq)
+        if kind in _CONTINUOUS:
+            joint, lo, hi = _CONTINUOUS[kind](joint), np.full(1, -np.inf), np.full(1, np.inf)
+        else:
+            lo, hi = model.lowerPositionLimit[q], model.upperPositionLimit[q]
+        new.addJoint(model.parents[j], joint, model.jointPlacements[j], model.names[j],
+                     model.effortLimit[v], model.velocityLimit[v], lo, hi)  # fmt: skip
+        new.appendBodyToJoint(j, model.inertias[j], pin.SE3.Identity())
+    for name in ("armature", "friction", "damping", "rotorInertia", "rotorGearRatio"):
+        setattr(new, name, getattr(model, name).copy())
+    for frame in list(model.frames)[1:]:  # frame 0, the universe, every model has
+        new.addFrame(pin.Frame(frame), False)
+    continuous = tuple(model.names[j] for j in range(1, model.njoints) if kinds[j] in _CONTINUOUS)
+    return new, continuous
+
+
+def _continuous_note(names: tuple[str, ...]) -> tuple[str, ...]:
+    if not names:
+        return ()
+    return (
+        f"continuous joint{'s' if len(names) > 1 else ''} {', '.join(names)} planned as "
+        "revolute without position limits: one angle each [rad], free to pass ±π",
+    )
+
+
+def _angles(model: pin.Model, q: np.ndarray) -> np.ndarray:
+    """A configuration of ``model`` with one angle per continuous joint [rad].
+
+    That is how :func:`_continuous_as_revolute` plans it.
+    """
+    out = []
+    for joint in list(model.joints)[1:]:
+        part = q[joint.idx_q : joint.idx_q + joint.nq]
+        out.extend([np.arctan2(part[1], part[0])] if joint.nq == 2 else part)
+    return np.array(out, dtype=float)
 
 
 #: Words in a joint's name that mark a gripper's joint, the first to lock.
@@ -153,10 +223,7 @@ def _locked(model: pin.Model, lock, source: str) -> tuple[pin.Model, tuple[tuple
                 "give a value within the joint's limits",
                 source,
             )
-        if joint.nq == 2:  # a continuous joint: (cos, sin) of the angle
-            q_ref[joint.idx_q : joint.idx_q + 2] = np.cos(value), np.sin(value)
-        else:
-            q_ref[joint.idx_q] = value
+        q_ref[joint.idx_q] = value
         ids.append(model.getJointId(name))
         locks.append((name, float(value)))
     return pin.buildReducedModel(model, ids, q_ref), tuple(locks)
@@ -379,9 +446,11 @@ class Robot:
                     str(path), f"Pinocchio cannot read the URDF: {reason}", "fix the file"
                 ) from e
         dirs = tuple(str(d) for d in (package_dirs or ()))
+        model, continuous = _continuous_as_revolute(model)
         model, locks = _locked(model, lock, str(path))
         model, tool, record = _with_tcp(model, tip, tcp, str(path))
         limits, notes = _urdf_limits(model, str(path))
+        notes = _continuous_note(continuous) + notes
         return cls(model, tool, task, limits, path, dirs, str(path), notes, locks, record)
 
     @classmethod
@@ -412,16 +481,18 @@ class Robot:
         source = f"example-robot-data:{name}"
         urdf = Path(loader.df_path).resolve()
         package_dirs = (str(Path(loader.model_path).resolve().parents[1]),)
-        model, locks = _locked(loader.robot.model, lock, source)
+        model, continuous = _continuous_as_revolute(loader.robot.model)
+        shipped = _angles(loader.robot.model, np.asarray(loader.robot.q0, dtype=float))
+        model, locks = _locked(model, lock, source)
         model, tool, record = _with_tcp(model, tip, tcp, source)
         limits, notes = _urdf_limits(model, source)
+        notes = _continuous_note(continuous) + notes
         if name.split("_")[0] not in urdf.stem:  # e.g. "ur3" loads ur5_robot.urdf
             notes += (
                 f"example-robot-data's {name!r} loads {urdf.name} ({type(loader).__name__}); "
                 "dpct plans the model it loaded",
             )
-        shipped = np.asarray(loader.robot.q0, dtype=float)
-        posture = shipped if not locks and shipped.shape == (model.nq,) == (model.nv,) else None
+        posture = shipped if not locks and shipped.shape == (model.nq,) else None
         return cls(
             model, tool, task, limits, urdf, package_dirs, source, notes, locks, record, posture
         )
@@ -441,6 +512,16 @@ class Robot:
         return dataclasses.replace(self, limits=self.limits.replace(**kinds))
 
     # ---------------------------------------------------------------- kinematics and dynamics
+
+    @functools.cached_property
+    def periodic(self) -> np.ndarray:
+        """Which joints are revolute without position limits, shape (n,).
+
+        Their angle matters only modulo 2π, as for the continuous joints.
+        """
+        lo, hi = self.limits.bounds("position")
+        revolute = [joint.shortname().startswith("JointModelR") for joint in self.model.joints]
+        return np.array(revolute[1:]) & ~np.isfinite(lo) & ~np.isfinite(hi)
 
     @property
     def n(self) -> int:

@@ -4,8 +4,8 @@ A nonredundant arm reaches a point in a few postures (elbow up or down, wrist fl
 dpct follows one of them along the line from a seed q0. With ``q0 = "auto"`` it tries
 deterministic restarts, spread over the position limits (and an example robot's own seed
 posture first), keeps those whose IK follows the whole line without a singularity, a branch
-jump or a position limit, merges those that start in the same posture, and picks the best
-conditioned.
+jump or a position limit, merges those that start in the same posture (angles modulo 2π on
+joints without position limits), and picks the best conditioned.
 """
 
 from __future__ import annotations
@@ -51,9 +51,12 @@ def find_branches(scenario: Scenario) -> tuple[Branch, ...]:
             path = build_joint_path(robot, line, r, seed)
         except DpctError:
             continue
-        if any(np.max(np.abs(path.q[0] - b.q0)) < 1e-3 for b in found):
+        q0 = path.q[0].copy()
+        # a joint without position limits reads the same posture 2π further on
+        q0[robot.periodic] = np.remainder(q0[robot.periodic] + np.pi, 2.0 * np.pi) - np.pi
+        if any(np.max(np.abs(q0 - b.q0)) < 1e-3 for b in found):
             continue
-        found.append(Branch(path.q[0].copy(), float(path.condition.max())))
+        found.append(Branch(q0, float(path.condition.max())))
     return tuple(sorted(found, key=lambda b: b.max_condition))
 
 
