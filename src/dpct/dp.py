@@ -109,6 +109,39 @@ class DPSolution:
     jerk_method: str
 
 
+@dataclass(frozen=True, eq=False)
+class Tails:
+    """The optimal tails of a tracking recursion from every row of one column.
+
+    Attributes:
+        table: the edge table; its ``start`` is the column.
+        cost: the cost to go from each row, with the λ term, shape (R,); inf where no path
+            reaches the final node.
+        times: each row's node time from t0 on its tail, shape (R,) [s].
+        acceleration: (24) of each row's first edge, by joint, shape (n, R) [rad/s²].
+        duration: each row's first edge's duration, shape (R,) [s].
+        pointers: the recursion's pointers, shape (N1, R).
+        weight: the λ that was used [1/s].
+    """
+
+    table: EdgeTable
+    cost: np.ndarray
+    times: np.ndarray
+    acceleration: np.ndarray
+    duration: np.ndarray
+    pointers: np.ndarray
+    weight: float
+
+    def rows(self, row: int) -> np.ndarray:
+        """The rows of the tail from ``row`` at the start column to the end, (N1 + 1 − start,)."""
+        start, n1 = self.table.start, self.table.grid.n1
+        path = np.zeros(n1 + 1 - start, dtype=np.int64)
+        path[0] = row
+        for k, alpha in enumerate(range(start, n1)):
+            path[k + 1] = self.pointers[alpha, path[k]]
+        return path
+
+
 @numba.njit(cache=True)
 def _segment_cost(position, speed, half_rdd, dt):
     """∫₀^Δt (x1 − x̃1)² + (x2 − x̃2)² dτ over a segment of constant r̈, in closed form.
@@ -245,14 +278,15 @@ def _search_from(table, row, value, hint, right):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compiled
+def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start):  # pragma: no cover - compiled
     """Static feasibility of every edge (α, β) → (α+1, γ): masks (N1, R, R), and spans.
 
     ``a, b, c, f1`` are sampled at r = j / (2 N1); ``bounds`` is (6, n): torque, velocity and
     acceleration minima and maxima. ``spans`` (N1, R, 2) holds, for each node, the rows
     [first, stop) from its first to its last feasible edge, so that the recursions visit only
-    those. Only the nodes that a path from rest at (0, 0) reaches have edges, and only the
-    rows that ``band`` keeps are checked.
+    those. Only the nodes that a path from rest at (0, 0) reaches have edges, or, with
+    ``start`` > 0, those that a path from any row of column ``start`` reaches (a re-plan from
+    a moving state); and only the rows that ``band`` keeps are checked.
 
     Under torque limits alone the feasible end rows of a node are one interval: the torque
     at the segment's start, middle and end is affine in r̈, so the extrema of the quadratic
@@ -384,8 +418,11 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
         return first, stop
 
     reached = np.zeros((n1 + 1, size), dtype=np.bool_)
-    reached[0, 0] = True  # the motion starts at rest
-    for alpha in range(n1):
+    if start == 0:
+        reached[0, 0] = True  # the motion starts at rest
+    else:
+        reached[start, :] = True  # a moving start joins this column at any row
+    for alpha in range(start, n1):
         first, stop = 0, size
         for beta in range(size):
             if not reached[alpha, beta]:
@@ -434,11 +471,27 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds):  # pragma: no cover - compi
 
 @numba.njit(cache=True, error_model="numpy")
 def _pointer_recursion(
-    masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part, weight
+    masks,
+    spans,
+    dt,
+    rdd,
+    x1,
+    x2,
+    final_row,
+    f1,
+    jerk_bounds,
+    use_jerk,
+    tracking,
+    part,
+    weight,
+    last,
 ):  # pragma: no cover - compiled
     """Backward recursion with one label per node (Steps 1–12); the pointer jerk variant.
 
-    ``part`` is (x̃1(t0), x̃2, tf − t0). Returns the root's cost and the pointers (N1, R).
+    ``part`` is (x̃1(t0), x̃2, tf − t0). The recursion runs back to column ``last``: 0 for a
+    plan from rest, where only the root (0, 0) counts. Returns, for every row of that column,
+    the cost to go, the node's time, the (24) accelerations (n, R) and duration of its
+    optimal edge; and the pointers (N1, R).
 
     For each node, one pass prices every edge and one pass per joint drops the edges whose
     jerk with the successor's optimal edge breaks the limit (the paper's Step 9b); numba
@@ -462,7 +515,7 @@ def _pointer_recursion(
     new_dt = np.empty(size)
     totals = np.empty(size)  # the cost through each edge out of one node, by end row
 
-    for alpha in range(n1 - 1, -1, -1):
+    for alpha in range(n1 - 1, last - 1, -1):
         rows = size if alpha > 0 else 1
         has_next = alpha < n1 - 1
         root = tracking and alpha == 0  # the dwell before the motion counts, and t0 bounds it
@@ -507,7 +560,7 @@ def _pointer_recursion(
         times[:] = new_times
         next_acc[:, :] = new_acc
         next_dt[:] = new_dt
-    return cost[0], pointers
+    return cost, times, next_acc, next_dt, pointers
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -628,6 +681,8 @@ class EdgeTable:
         limits: the limits to meet.
         check: ``"nodes"``, the acceleration in the discrete form (24), or ``"samples"``,
             the acceleration f' r̈ + f'' ṙ² over each whole segment, like the torque.
+        start: the column paths start from: 0, from rest at (0, 0); else any row of that
+            column, for a re-plan from a moving state (:meth:`tails`).
 
     Attributes:
         ride: the last ``ride`` columns keep the final row (:meth:`riding`); 0 here.
@@ -635,7 +690,12 @@ class EdgeTable:
     """
 
     def __init__(
-        self, dynamics: PathDynamics, grid: Grid, limits: Limits, check: str = "nodes"
+        self,
+        dynamics: PathDynamics,
+        grid: Grid,
+        limits: Limits,
+        check: str = "nodes",
+        start: int = 0,
     ) -> None:
         if len(dynamics.r) != 2 * grid.n1 + 1 or not np.allclose(dynamics.r[::2], grid.x1):
             raise ValueError("dynamics must be sampled at r = j / (2 N1), j = 0..2 N1")
@@ -644,6 +704,7 @@ class EdgeTable:
         self.grid = grid
         self.limits = limits
         self.check = check
+        self.start = int(start)
         self.ride = 0
         self.base = self
         self._ridden: dict[int, EdgeTable] = {}
@@ -667,6 +728,7 @@ class EdgeTable:
         self.masks, self.spans = _static_masks(
             np.ascontiguousarray(x2), self.dt, self.rdd, np.ascontiguousarray(a),
             np.ascontiguousarray(b), np.ascontiguousarray(c), np.ascontiguousarray(f1), bounds,
+            self.start,
         )  # fmt: skip
 
     def riding(self, columns: int) -> EdgeTable:
@@ -694,6 +756,7 @@ class EdgeTable:
         """Whether this table is the one of ``grid`` under ``limits`` (same static bounds)."""
         return (
             check == self.check
+            and self.start == 0
             and np.array_equal(grid.x1, self.grid.x1)
             and np.array_equal(grid.x2, self.grid.x2)
             and grid.final_row == self.grid.final_row
@@ -720,6 +783,21 @@ class EdgeTable:
         qd_to = self.f1[alpha + 1][:, None, None] * x2[None, None, :]
         with np.errstate(invalid="ignore"):
             return (qd_to - qd_from) / self.dt[None]
+
+    def tails(self, tracking: Tracking, weight: float = 0.0) -> Tails:
+        """The optimal tails from every row of the start column to the final node.
+
+        The pointer recursion (with its jerk variant under a jerk limit) run back to column
+        ``start`` only: a re-plan from a moving state joins one of these tails there.
+        """
+        jerk = self.limits.has("jerk")
+        jerk_bounds = np.array(self.limits.bounds("jerk"))
+        grid = self.grid
+        cost, times, acc, dt, pointers = _pointer_recursion(
+            self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, grid.final_row,
+            self.f1, jerk_bounds, jerk, True, tracking.part, weight, self.start,
+        )  # fmt: skip
+        return Tails(self, cost, times, acc, dt, pointers, weight)
 
     def solve(
         self, tracking: Tracking | None, weight: float = 0.0, jerk_method: str = "pointer"
@@ -750,7 +828,10 @@ class EdgeTable:
             for alpha in range(1, grid.n1):
                 path[alpha + 1] = pointers[alpha, path[alpha], path[alpha - 1]]
         else:
-            cost, pointers = _pointer_recursion(*args, jerk, tracking is not None, part, weight)
+            cost, _, _, _, pointers = _pointer_recursion(
+                *args, jerk, tracking is not None, part, weight, 0
+            )
+            cost = cost[0]
             if not np.isfinite(cost):
                 return None
             for alpha in range(grid.n1):

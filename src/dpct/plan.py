@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import os
@@ -22,22 +21,25 @@ from dpct.trajectory import Trajectory
 
 @dataclass(frozen=True, eq=False)
 class Plan:
-    """A planned motion from rest at x_h(t0) along the line.
+    """A planned motion along the line, from rest at x_h(t0) or, re-planned, from a state.
 
-    The hand rests at r = 0 until ``dwell``, then follows the DP path: one segment of
+    The hand rests at r = 0 until ``dwell``, then follows its nodes: one segment of
     constant r̈ between consecutive nodes, smoothed in time by moving averages over
     ``smoothing`` seconds and half that (:mod:`dpct.motion`) so that r̈ and r⃛ are
-    continuous; with
-    ``smoothing = 0`` (``check = "nodes"``) r̈ steps at every node.
+    continuous; with ``smoothing = 0`` (``check = "nodes"``) r̈ steps at every node. A
+    re-plan (:func:`dpct.replan`) keeps the nodes of the plan it came from up to its splice
+    and covers [``start_time``, tf].
 
     Attributes:
         scenario: the problem.
         path: the joint path, sampled at the columns and the segment middles.
         dynamics: the path dynamics at the same samples.
-        grid: the phase-plane grid the path lives on.
-        rows: the path's row at each column, shape (N1 + 1,).
-        node_times: node times from t0, shape (N1 + 1,) [s]; node_times[0] is when the DP
-            path leaves rest, 0.75 ``smoothing`` after the smoothed motion does.
+        grid: the phase-plane grid the DP ran on.
+        rows: the DP path's row at each column from the one it started at (0 from rest) to
+            N1, shape (N1 + 1 − start column,).
+        motion: the nodes (r, ṙ and their times from t0) and the smoothing window; its first
+            node is when the unsmoothed motion leaves rest, 0.75 ``smoothing`` after the
+            smoothed one does.
         tf: end of the plan [s]: the window for tracking, the traverse time for ``time``.
         trajectory: the dense trajectory at the scenario's rate.
         settling_time: first instant after which the hand stays on the part, or None [s].
@@ -49,8 +51,10 @@ class Plan:
         solve_time: wall time of IK, path dynamics and DP [s].
         edge_table: the final grid's edge table (its masks take N1 R² bytes), kept so that
             ``plan(..., reuse=this)`` can skip it; None for a plan built by hand.
-        smoothing: the window w of the first moving average of r(t) (the second's is w/2)
-            [s]; 0 for none.
+        start_time: where the plan's trajectory starts, from t0 [s]: 0 from rest, the
+            splice for a re-plan.
+        origin: a re-plan's start state, the (q, q̇, q̈) of the plan it came from at
+            ``start_time`` [rad, rad/s, rad/s²]; None from rest.
     """
 
     scenario: Scenario
@@ -58,7 +62,7 @@ class Plan:
     dynamics: PathDynamics
     grid: Grid
     rows: np.ndarray
-    node_times: np.ndarray
+    motion: Motion
     tf: float
     trajectory: Trajectory
     settling_time: float | None
@@ -69,33 +73,28 @@ class Plan:
     notes: tuple[str, ...]
     solve_time: float
     edge_table: EdgeTable | None = None
-    smoothing: float = 0.0
+    start_time: float = 0.0
+    origin: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __post_init__(self) -> None:
-        size = self.grid.n1 + 1
-        for name in ("rows", "node_times"):
-            value = np.asarray(getattr(self, name))
-            if value.shape != (size,):
-                raise ValueError(f"Plan.{name} has shape {value.shape}, expected ({size},)")
-            value.setflags(write=False)
-            object.__setattr__(self, name, value)
+        rows = np.asarray(self.rows)
+        if rows.ndim != 1 or not 1 <= len(rows) <= self.grid.n1 + 1:
+            raise ValueError(f"Plan.rows has shape {rows.shape}, expected at most "
+                             f"({self.grid.n1 + 1},)")  # fmt: skip
+        rows.setflags(write=False)
+        object.__setattr__(self, "rows", rows)
 
     # ---------------------------------------------------------------- nodes and segments
 
-    @functools.cached_property
-    def motion(self) -> Motion:
-        """The plan's r(t): its nodes, smoothed over ``smoothing``."""
-        return Motion(self.grid.x1, self.node_rd, self.node_times, self.smoothing)
+    @property
+    def smoothing(self) -> float:
+        """The window w of the first moving average of r(t), the second's w/2 [s]; 0: none."""
+        return self.motion.width
 
     @property
     def dwell(self) -> float:
-        """Time at rest before moving [s]."""
-        return max(self.motion.start, 0.0)
-
-    @property
-    def start_time(self) -> float:
-        """Where the plan's clock starts, in seconds from t0 [s]."""
-        return 0.0
+        """Time at rest from ``start_time`` before moving [s]; 0 for a moving start."""
+        return max(self.motion.start - self.start_time, 0.0)
 
     @property
     def duration(self) -> float:
@@ -103,24 +102,29 @@ class Plan:
         return float(self.tf) - self.start_time
 
     @property
+    def node_times(self) -> np.ndarray:
+        """Node times from t0, shape (K,) [s]."""
+        return self.motion.times
+
+    @property
     def node_r(self) -> np.ndarray:
-        """x1 at the nodes, shape (N1 + 1,)."""
-        return self.grid.x1
+        """x1 at the nodes, shape (K,)."""
+        return self.motion.x1
 
     @property
     def node_rd(self) -> np.ndarray:
-        """x2 at the nodes, shape (N1 + 1,) [1/s]."""
-        return self.grid.x2[self.rows]
+        """x2 at the nodes, shape (K,) [1/s]."""
+        return self.motion.rd
 
     @property
     def node_q(self) -> np.ndarray:
-        """Joint positions at the nodes, shape (N1 + 1, n) [rad]."""
-        return self.path.q[::2]
+        """Joint positions at the nodes, shape (K, n) [rad]."""
+        return self.path.at(self.node_r)[0]
 
     @property
     def node_qd(self) -> np.ndarray:
-        """Joint velocities f'(x1) x2 at the nodes, shape (N1 + 1, n) [rad/s]."""
-        return self.path.dq[::2] * self.node_rd[:, None]
+        """Joint velocities f'(x1) x2 at the nodes, shape (K, n) [rad/s]."""
+        return self.path.at(self.node_r)[1] * self.node_rd[:, None]
 
     @property
     def segment_dt(self) -> np.ndarray:
@@ -171,7 +175,7 @@ class Plan:
         return q, qd, qdd
 
     def sample(self, rate: float | None = None) -> Trajectory:
-        """Sample the plan densely on [0, tf].
+        """Sample the plan densely on [start_time, tf].
 
         q = f(r(t)) from :meth:`JointPath.at` (the interpolant checked against exact IK);
         q̇ = f' ṙ, q̈ = f' r̈ + f'' ṙ², q⃛ = f' r⃛ + 3 f'' ṙ r̈ + f‴ ṙ³ and
@@ -180,7 +184,7 @@ class Plan:
         Args:
             rate: samples per second [Hz]; defaults to the scenario's output rate.
         """
-        t = sample_times(self.tf, self.scenario.rate if rate is None else rate)
+        t = sample_times(self.tf, self.scenario.rate if rate is None else rate, self.start_time)
         return sample_path(self.scenario, self.path, t, *self.motion.state(t))
 
     # ---------------------------------------------------------------- output
@@ -204,6 +208,7 @@ class Plan:
             },
             "scenario": self.scenario.to_dict(),
             "t0": 0.0,
+            "start_time": float(self.start_time),
             "tf": float(self.tf),
             "settling_time": self.settling_time,
             "dwell": self.dwell,
@@ -346,9 +351,9 @@ def peak_ratios(values, lo, hi) -> np.ndarray:
     return ratios + 0.0  # no -0.0 from v / -inf
 
 
-def sample_times(tf: float, rate: float) -> np.ndarray:
-    """Times k / rate on [0, tf], with tf itself as the last sample [s]."""
-    t = np.arange(math.floor(tf * rate + 1e-9) + 1) / float(rate)
+def sample_times(tf: float, rate: float, start: float = 0.0) -> np.ndarray:
+    """Times start + k / rate on [start, tf], with tf itself as the last sample [s]."""
+    t = start + np.arange(math.floor((tf - start) * rate + 1e-9) + 1) / float(rate)
     return np.append(t, tf) if tf - t[-1] > 1e-9 else t
 
 

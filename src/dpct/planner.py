@@ -178,7 +178,7 @@ def _plan(scenario: Scenario, reuse: Plan | None) -> Plan:
                 "between its segments (25)"
             )
     grid, table, solution, motion, checked, solve_notes = found
-    times, width, tf = motion.times, motion.width, float(checked.t[-1])
+    tf = float(checked.t[-1])
     if known is not None and table.base.masks is known.base.masks:
         notes.append("reused the earlier plan's edge table (same grid and static limits)")
     settle = settling_time(scenario, checked) if tracking else None
@@ -190,10 +190,10 @@ def _plan(scenario: Scenario, reuse: Plan | None) -> Plan:
     )  # fmt: skip
     return Plan(
         scenario=scenario, path=path, dynamics=dynamics, grid=grid, rows=solution.rows,
-        node_times=times, tf=tf, trajectory=trajectory, settling_time=settle, cost=cost,
+        motion=motion, tf=tf, trajectory=trajectory, settling_time=settle, cost=cost,
         dp_cost=solution.cost, weight=solution.weight, jerk_method=solution.jerk_method,
         notes=tuple(notes + solve_notes), solve_time=time.perf_counter() - started,
-        edge_table=table, smoothing=width,
+        edge_table=table,
     )  # fmt: skip
 
 

@@ -164,13 +164,21 @@ def verify(plan) -> VerificationReport:
             )
         )
 
-    # Start at rest at x_h(t0).
-    start_error = np.linalg.norm(hand[0] - line.start)
-    checks.append(_check("starts at x_h(t0)", start_error, LINE_TOLERANCE, "m"))
-    checks.append(_check("starts at rest", np.abs(traj.qd[0]).max(), 1e-12, "rad/s"))
-    if samples:
-        checks.append(_check("starts with qdd = 0", np.abs(traj.qdd[0]).max(), 1e-9, "rad/s^2"))
-    checks.append(_check("starts at t0 or later", -plan.dwell, 0.0, "s"))
+    if plan.origin is None:  # from rest at x_h(t0)
+        start_error = np.linalg.norm(hand[0] - line.start)
+        checks.append(_check("starts at x_h(t0)", start_error, LINE_TOLERANCE, "m"))
+        checks.append(_check("starts at rest", np.abs(traj.qd[0]).max(), 1e-12, "rad/s"))
+        if samples:
+            checks.append(_check("starts with qdd = 0", np.abs(traj.qdd[0]).max(), 1e-9, "rad/s^2"))
+        checks.append(_check("starts at t0 or later", -plan.dwell, 0.0, "s"))
+    else:  # a re-plan: from the state of the plan it came from, at its start time
+        q, qd, qdd = plan.origin
+        at = f"t = {traj.t[0]:.6g} s"
+        checks.append(_check("starts at the splice time", abs(traj.t[0] - plan.start_time),
+                             1e-12, "s", at))  # fmt: skip
+        for name, value, unit in (("q", q, "rad"), ("qd", qd, "rad/s"), ("qdd", qdd, "rad/s^2")):
+            error = np.abs(getattr(traj, name)[0] - value).max()
+            checks.append(_check(f"starts from the splice state ({name})", error, 1e-9, unit, at))
 
     # Dynamics: τ = RNEA(q, q̇, q̈), and q̇ = dq/dt.
     scale = np.maximum(np.abs(tau).max(axis=0), 1e-12)
