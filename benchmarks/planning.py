@@ -68,8 +68,8 @@ STAGES = {
     # the continuous-time stage: the smoothed r(t) and the checks of jerk and torque rate
     "smoothing and checks": (
         ("motion.py", "state"),
-        ("planner.py", "_dense_excess"),
-        ("planner.py", "_rate_ratio"),
+        ("dense.py", "excess"),
+        ("dense.py", "rate_ratio"),
     ),
 }
 

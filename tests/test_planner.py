@@ -253,15 +253,15 @@ def test_dense_excess_sees_either_side_of_a_one_sided_bound():
     """A bound unlimited on one side still catches an excess on the other."""
     from types import SimpleNamespace
 
+    from dpct.dense import excess as dense_excess
     from dpct.limits import Limits
-    from dpct.planner import _dense_excess
 
     limits = Limits.unlimited(2).replace(
         torque=([-1.0, -np.inf], [np.inf, 2.0]), velocity=([-np.inf, -1.0], [1.0, np.inf])
     )
     tau = np.array([[-1.5, 1.0], [0.0, 3.0]])  # joint 0 50 % below -1, joint 1 50 % above 2
     qd = np.array([[0.5, -0.5], [0.9, -0.9]])  # within
-    excess = _dense_excess(SimpleNamespace(tau=tau, qd=qd), limits)
+    excess = dense_excess(SimpleNamespace(tau=tau, qd=qd), limits)
     assert excess == {("torque", 0): 0.5, ("torque", 1): 0.5}
 
 

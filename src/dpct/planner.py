@@ -37,6 +37,7 @@ import time
 
 import numpy as np
 
+from dpct import dense
 from dpct.dp import DPSolution, EdgeTable, Tracking
 from dpct.dp_timed import solve_timed
 from dpct.errors import DpctError, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
@@ -46,7 +47,7 @@ from dpct.limits import CHECK_RATE, UNITS, Limits
 from dpct.max_velocity import reachable_speed
 from dpct.motion import Motion, lead
 from dpct.path_dynamics import PathDynamics, build_path_dynamics
-from dpct.plan import Plan, peak_ratios, sample_path, sample_times, settling_time, tracking_cost
+from dpct.plan import Plan, sample_path, sample_times, settling_time, tracking_cost
 from dpct.scenario import MAX_EDGES, MAX_SAMPLES, Scenario
 from dpct.seeds import resolve_seed
 
@@ -58,8 +59,6 @@ REFINE_MAX_EDGES = 1.5e8
 CATCH_MAX_EDGES = 1e7
 #: Relative change of the traverse time under which row refinement stops (time mode).
 TIME_TOLERANCE = 5e-3
-#: Relative excess over a limit that the dense check tolerates (round-off).
-DENSE_TOLERANCE = 1e-9
 #: The smoothing window w without a jerk or torque-rate limit [s]: r̈ then ramps between
 #: the DP's segments in 50 ms, a jerk of at most the spread of q̈ over 50 ms divided by 50 ms.
 SMOOTHING = 0.05
@@ -229,12 +228,12 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, check_rate
                                   "lower the rate", scenario.source)  # fmt: skip
         t = sample_times(tf, check_rate)
         checked = sample_path(scenario, path, t, *motion.state(t))
-        excess = _dense_excess(checked, robot.limits, smooth)
-        ratio = _rate_ratio(checked, robot.limits) if smooth else 0.0
-        if not excess and ratio <= 1.0 + DENSE_TOLERANCE:
+        excess = dense.excess(checked, robot.limits, smooth)
+        ratio = dense.rate_ratio(checked, robot.limits) if smooth else 0.0
+        if not excess and ratio <= 1.0 + dense.TOLERANCE:
             return grid, table, solution, motion, checked, notes + solve_notes
         if excess:
-            limits = _tighten(limits, excess)
+            limits = dense.tighten(limits, excess)
             notes.append(
                 "tightened "
                 + ", ".join(
@@ -243,13 +242,13 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, check_rate
                 + " after a dense sample exceeded it"
                 + (" in the smoothed motion" if smooth else " between segment checks")
             )
-        if ratio > 1.0 + DENSE_TOLERANCE:
+        if ratio > 1.0 + dense.TOLERANCE:
             notes.append(
                 f"widened the smoothing window from {width:.3g} s to {width * ratio * 1.05:.3g} s "
                 f"for the jerk and torque rate limits ({ratio:.3g} times them at {width:.3g} s)"
             )
             width *= ratio * 1.05
-    over = "jerk or torque rate" if ratio > 1.0 + DENSE_TOLERANCE else "torque or velocity"
+    over = "jerk or torque rate" if ratio > 1.0 + dense.TOLERANCE else "torque or velocity"
     raise Infeasible(
         f"the dense trajectory still exceeds a {over} limit after {MAX_ROUNDS} rounds of "
         "smoothing and tightening",
@@ -307,54 +306,6 @@ def _check_holding_torque(scenario: Scenario, dynamics: PathDynamics) -> None:
             "raise the torque limit or move the line where gravity loads the arm less",
             [f"{name} torque"],
         )
-
-
-def _dense_excess(trajectory, limits: Limits, acceleration: bool = False) -> dict:
-    """Relative excess of each (kind, joint) over its limit on the dense samples.
-
-    The acceleration counts with ``acceleration`` (``check = "samples"``); with
-    ``check = "nodes"`` it holds in the discrete form (24) instead.
-    """
-    excess = {}
-    kinds = [("torque", trajectory.tau), ("velocity", trajectory.qd)]
-    for kind, values in kinds + ([("acceleration", trajectory.qdd)] if acceleration else []):
-        lo, hi = limits.bounds(kind)
-        # column by column: a reduction along axis 0 of a (K, n) array is 5x slower here
-        low = np.array([column.min() for column in values.T])
-        high = np.array([column.max() for column in values.T])
-        with np.errstate(invalid="ignore"):  # inf / inf, NaN, for an unbounded side
-            over = np.fmax((high - hi) / np.abs(hi), (lo - low) / np.abs(lo))
-        for j in np.flatnonzero(np.nan_to_num(over, nan=-np.inf) > DENSE_TOLERANCE):
-            excess[(kind, int(j))] = float(over[j])
-    return excess
-
-
-def _rate_ratio(trajectory, limits: Limits) -> float:
-    """Largest ratio of the jerk or torque rate on the samples to its limit (0: unlimited).
-
-    The jerk is both q⃛ itself and the finite difference of q̈ between samples; the torque
-    rate, the finite difference of τ.
-    """
-    dt = np.diff(trajectory.t)[:, None]
-    ratio = 0.0
-    for kind, values in (
-        ("jerk", trajectory.qddd),
-        ("jerk", np.diff(trajectory.qdd, axis=0) / dt),
-        ("torque_rate", np.diff(trajectory.tau, axis=0) / dt),
-    ):
-        if limits.has(kind) and len(values):
-            ratio = max(ratio, float(peak_ratios(values, *limits.bounds(kind)).max()))
-    return ratio
-
-
-def _tighten(limits: Limits, excess: dict) -> Limits:
-    for (kind, j), e in excess.items():
-        lo, hi = (np.array(b) for b in limits.bounds(kind))
-        factor = 1.0 - 2.0 * e - 1e-9
-        lo[j] *= factor
-        hi[j] *= factor
-        limits = limits.replace(**{kind: (lo, hi)})
-    return limits
 
 
 # -------------------------------------------------------------------- solving

@@ -1,0 +1,66 @@
+"""The dense-sample checks of a planned motion, and the tightening they call for.
+
+A plan held on its samples (``check = "samples"``) is checked at max(output rate, 1 kHz):
+torque, velocity and acceleration against their limits (:func:`excess`), and the jerk and
+torque rate against theirs (:func:`rate_ratio`). A limit that a sample passes is tightened
+in the DP by the excess (:func:`tighten`) and the motion planned again.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dpct.limits import Limits
+from dpct.plan import peak_ratios
+
+#: Relative excess over a limit that the dense check tolerates (round-off).
+TOLERANCE = 1e-9
+
+
+def excess(trajectory, limits: Limits, acceleration: bool = False) -> dict:
+    """Relative excess of each (kind, joint) over its limit on the dense samples.
+
+    The acceleration counts with ``acceleration`` (``check = "samples"``); with
+    ``check = "nodes"`` it holds in the discrete form (24) instead.
+    """
+    excess = {}
+    kinds = [("torque", trajectory.tau), ("velocity", trajectory.qd)]
+    for kind, values in kinds + ([("acceleration", trajectory.qdd)] if acceleration else []):
+        lo, hi = limits.bounds(kind)
+        # column by column: a reduction along axis 0 of a (K, n) array is 5x slower here
+        low = np.array([column.min() for column in values.T])
+        high = np.array([column.max() for column in values.T])
+        with np.errstate(invalid="ignore"):  # inf / inf, NaN, for an unbounded side
+            over = np.fmax((high - hi) / np.abs(hi), (lo - low) / np.abs(lo))
+        for j in np.flatnonzero(np.nan_to_num(over, nan=-np.inf) > TOLERANCE):
+            excess[(kind, int(j))] = float(over[j])
+    return excess
+
+
+def rate_ratio(trajectory, limits: Limits) -> float:
+    """Largest ratio of the jerk or torque rate on the samples to its limit (0: unlimited).
+
+    The jerk is both q⃛ itself and the finite difference of q̈ between samples; the torque
+    rate, the finite difference of τ.
+    """
+    dt = np.diff(trajectory.t)[:, None]
+    ratio = 0.0
+    for kind, values in (
+        ("jerk", trajectory.qddd),
+        ("jerk", np.diff(trajectory.qdd, axis=0) / dt),
+        ("torque_rate", np.diff(trajectory.tau, axis=0) / dt),
+    ):
+        if limits.has(kind) and len(values):
+            ratio = max(ratio, float(peak_ratios(values, *limits.bounds(kind)).max()))
+    return ratio
+
+
+def tighten(limits: Limits, excess: dict) -> Limits:
+    """The limits narrowed by twice each (kind, joint)'s relative excess (and round-off)."""
+    for (kind, j), e in excess.items():
+        lo, hi = (np.array(b) for b in limits.bounds(kind))
+        factor = 1.0 - 2.0 * e - 1e-9
+        lo[j] *= factor
+        hi[j] *= factor
+        limits = limits.replace(**{kind: (lo, hi)})
+    return limits
