@@ -35,6 +35,7 @@ from dpct.max_velocity import max_velocity_curve
 from dpct.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.plan import Plan
 from dpct.planner import plan
+from dpct.replan import replan, stop
 from dpct.replay import ReplayInfo, replay
 from dpct.robot import Robot
 from dpct.scenario import Scenario, SimulationSettings
@@ -80,8 +81,10 @@ __all__ = [
     "build_path_dynamics",
     "max_velocity_curve",
     "plan",
+    "replan",
     "replay",
     "simulate",
+    "stop",
     "sweep",
     "verify",
 ]

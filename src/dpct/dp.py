@@ -111,15 +111,18 @@ class DPSolution:
 
 @dataclass(frozen=True, eq=False)
 class Tails:
-    """The optimal tails of a tracking recursion from every row of one column.
+    """The optimal tails of a tracking recursion from the nodes of the later columns.
+
+    Only the columns from the table's ``start`` on have tails.
 
     Attributes:
-        table: the edge table; its ``start`` is the column.
-        cost: the cost to go from each row, with the λ term, shape (R,); inf where no path
-            reaches the final node.
-        times: each row's node time from t0 on its tail, shape (R,) [s].
-        acceleration: (24) of each row's first edge, by joint, shape (n, R) [rad/s²].
-        duration: each row's first edge's duration, shape (R,) [s].
+        table: the edge table.
+        cost: the cost to go from each node, with the λ term, shape (N1 + 1, R); inf where
+            no path reaches the final node.
+        times: each node's time from t0 on its tail, shape (N1 + 1, R) [s].
+        acceleration: (24) of each node's first edge, by joint, shape (N1 + 1, n, R)
+            [rad/s²].
+        duration: each node's first edge's duration, shape (N1 + 1, R) [s].
         pointers: the recursion's pointers, shape (N1, R).
         weight: the λ that was used [1/s].
     """
@@ -132,12 +135,12 @@ class Tails:
     pointers: np.ndarray
     weight: float
 
-    def rows(self, row: int) -> np.ndarray:
-        """The rows of the tail from ``row`` at the start column to the end, (N1 + 1 − start,)."""
-        start, n1 = self.table.start, self.table.grid.n1
-        path = np.zeros(n1 + 1 - start, dtype=np.int64)
+    def rows(self, column: int, row: int) -> np.ndarray:
+        """The rows of the tail from node (column, row) to the end, (N1 + 1 − column,)."""
+        n1 = self.table.grid.n1
+        path = np.zeros(n1 + 1 - column, dtype=np.int64)
         path[0] = row
-        for k, alpha in enumerate(range(start, n1)):
+        for k, alpha in enumerate(range(column, n1)):
             path[k + 1] = self.pointers[alpha, path[k]]
         return path
 
@@ -278,15 +281,16 @@ def _search_from(table, row, value, hint, right):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start):  # pragma: no cover - compiled
+def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):  # pragma: no cover
     """Static feasibility of every edge (α, β) → (α+1, γ): masks (N1, R, R), and spans.
 
     ``a, b, c, f1`` are sampled at r = j / (2 N1); ``bounds`` is (6, n): torque, velocity and
     acceleration minima and maxima. ``spans`` (N1, R, 2) holds, for each node, the rows
     [first, stop) from its first to its last feasible edge, so that the recursions visit only
     those. Only the nodes that a path from rest at (0, 0) reaches have edges, or, with
-    ``start`` > 0, those that a path from any row of column ``start`` reaches (a re-plan from
-    a moving state); and only the rows that ``band`` keeps are checked.
+    ``start`` > 0, those that a path from the rows ``start_rows`` (R,) of column ``start``
+    reaches (a re-plan from a moving state); and only the rows that ``band`` keeps are
+    checked.
 
     Under torque limits alone the feasible end rows of a node are one interval: the torque
     at the segment's start, middle and end is affine in r̈, so the extrema of the quadratic
@@ -421,7 +425,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start):  # pragma: no cover 
     if start == 0:
         reached[0, 0] = True  # the motion starts at rest
     else:
-        reached[start, :] = True  # a moving start joins this column at any row
+        reached[start, :] = start_rows  # a moving start joins this column at these rows
     for alpha in range(start, n1):
         first, stop = 0, size
         for beta in range(size):
@@ -489,9 +493,10 @@ def _pointer_recursion(
     """Backward recursion with one label per node (Steps 1–12); the pointer jerk variant.
 
     ``part`` is (x̃1(t0), x̃2, tf − t0). The recursion runs back to column ``last``: 0 for a
-    plan from rest, where only the root (0, 0) counts. Returns, for every row of that column,
-    the cost to go, the node's time, the (24) accelerations (n, R) and duration of its
-    optimal edge; and the pointers (N1, R).
+    plan from rest, where only the root (0, 0) counts. Returns, for every node of the
+    columns from ``last`` on, the cost to go (N1 + 1, R), the node's time (N1 + 1, R), and
+    the (24) accelerations (N1 + 1, n, R) and duration (N1 + 1, R) of its optimal edge; and
+    the pointers (N1, R).
 
     For each node, one pass prices every edge and one pass per joint drops the edges whose
     jerk with the successor's optimal edge breaks the limit (the paper's Step 9b); numba
@@ -514,6 +519,9 @@ def _pointer_recursion(
     new_acc = np.zeros((n, size))
     new_dt = np.empty(size)
     totals = np.empty(size)  # the cost through each edge out of one node, by end row
+    all_cost, all_times = np.full((n1 + 1, size), inf), np.zeros((n1 + 1, size))
+    all_acc, all_dt = np.zeros((n1 + 1, n, size)), np.full((n1 + 1, size), inf)
+    all_cost[n1], all_times[n1] = cost, times
 
     for alpha in range(n1 - 1, last - 1, -1):
         rows = size if alpha > 0 else 1
@@ -560,7 +568,9 @@ def _pointer_recursion(
         times[:] = new_times
         next_acc[:, :] = new_acc
         next_dt[:] = new_dt
-    return cost, times, next_acc, next_dt, pointers
+        all_cost[alpha], all_times[alpha] = cost, times
+        all_acc[alpha], all_dt[alpha] = next_acc, next_dt
+    return all_cost, all_times, all_acc, all_dt, pointers
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -666,6 +676,230 @@ def _exact_recursion(
     return best, first, pointers
 
 
+@numba.njit(cache=True)
+def _segment_ok(alpha, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compiled
+    """The static check of one segment from (α, v0) to (α+1, v1) at any speeds [1/s].
+
+    As :func:`_static_masks` checks the grid's edges: the torque-like rows (a, b, c) over
+    the whole segment, the velocity at its ends and middle, and (24) where it is bounded.
+    """
+    n1 = (a.shape[0] - 1) // 2
+    dx1 = 1.0 / n1
+    if v0 + v1 <= 0.0:
+        return False
+    acc = (v1 * v1 - v0 * v0) / (2.0 * dx1)
+    duration = 2.0 * dx1 / (v0 + v1)
+    s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
+    sq0, sq1 = v0 * v0, v1 * v1
+    sqm = 0.5 * (sq0 + sq1)
+    vm = np.sqrt(sqm)
+    for i in range(a.shape[1]):
+        if not _within(
+            a[s, i] * acc + b[s, i] * sq0 + c[s, i],
+            a[m, i] * acc + b[m, i] * sqm + c[m, i],
+            a[e, i] * acc + b[e, i] * sq1 + c[e, i],
+            bounds[0, i],
+            bounds[1, i],
+        ):
+            return False
+        if not _within(f1[s, i] * v0, f1[m, i] * vm, f1[e, i] * v1, bounds[2, i], bounds[3, i]):
+            return False
+        accel = (f1[e, i] * v1 - f1[s, i] * v0) / duration
+        if accel < bounds[4, i] or accel > bounds[5, i]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _forward_recursion(
+    masks,
+    spans,
+    dt,
+    rdd,
+    x1,
+    x2,
+    f1,
+    jerk_bounds,
+    use_jerk,
+    part,
+    weight,
+    first,
+    start_cost,
+    start_time,
+    start_acc,
+    start_dt,
+):  # pragma: no cover - compiled
+    """The forward recursion from labelled nodes of column ``first``: one label a node.
+
+    Each node keeps the least cost to come from the start, the time it is reached (from
+    t0, on the true clock of its path) and its last edge's (24) and duration, for the jerk
+    (25) with the next edge under ``use_jerk``. Column ``first`` is labelled by
+    ``start_*`` (R,), (n, R); inf cost where the start cannot reach.
+
+    Returns:
+        ``(cost, time, acceleration, duration, parent)``: (N1 + 1, R), (N1 + 1, R),
+        (N1 + 1, n, R), (N1 + 1, R) and (N1 + 1, R), the parent's row.
+    """
+    n1, size, n = masks.shape[0], x2.shape[0], f1.shape[1]
+    inf = np.inf
+    cost, times = np.full((n1 + 1, size), inf), np.zeros((n1 + 1, size))
+    acc, durations = np.zeros((n1 + 1, n, size)), np.zeros((n1 + 1, size))
+    parent = np.zeros((n1 + 1, size), dtype=np.int64)
+    cost[first], times[first] = start_cost, start_time
+    acc[first], durations[first] = start_acc, start_dt
+    for alpha in range(first, n1):
+        for beta in range(size):
+            here = cost[alpha, beta]
+            if here == inf:
+                continue
+            for g in range(spans[alpha, beta, 0], spans[alpha, beta, 1]):
+                if not masks[alpha, beta, g]:
+                    continue
+                duration = dt[beta, g]
+                total = here + _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, g], duration,
+                                          times[alpha, beta], True, part, weight)  # fmt: skip
+                if total >= cost[alpha + 1, g]:
+                    continue
+                ok = True
+                for i in range(n if use_jerk else 0):
+                    a = _acceleration(f1, x2, dt, alpha, beta, g, i)
+                    spacing = 0.5 * (duration + durations[alpha, beta])
+                    if durations[alpha, beta] == 0.0:  # from rest: (25) from zero acceleration
+                        spacing = duration
+                    jerk = (a - acc[alpha, i, beta]) / spacing
+                    if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
+                        ok = False
+                        break
+                if not ok:
+                    continue
+                cost[alpha + 1, g] = total
+                times[alpha + 1, g] = times[alpha, beta] + duration
+                durations[alpha + 1, g] = duration
+                parent[alpha + 1, g] = beta
+                for i in range(n):
+                    acc[alpha + 1, i, g] = _acceleration(f1, x2, dt, alpha, beta, g, i)
+    return cost, times, acc, durations, parent
+
+
+@numba.njit(cache=True)
+def _run_ok(alpha, columns, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compiled
+    """:func:`_segment_ok` over ``columns`` columns from α at one constant r̈, v0 → v1."""
+    if columns == 1:
+        return _segment_ok(alpha, v0, v1, a, b, c, f1, bounds)
+    sq0, step = v0 * v0, (v1 * v1 - v0 * v0) / columns
+    for k in range(columns):
+        low, high = sq0 + k * step, sq0 + (k + 1) * step
+        if low < 0.0 or high < 0.0:
+            return False
+        if not _segment_ok(alpha + k, np.sqrt(low), np.sqrt(high), a, b, c, f1, bounds):
+            return False
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _meet(
+    forward_cost,
+    forward_time,
+    forward_acc,
+    forward_dt,
+    tail_cost,
+    tail_time,
+    tail_acc,
+    tail_dt,
+    x1,
+    x2,
+    f1_columns,
+    a,
+    b,
+    c,
+    f1,
+    bounds,
+    jerk_bounds,
+    use_jerk,
+    part,
+    weight,
+    first,
+    last,
+    halves,
+    spans,
+):  # pragma: no cover - compiled
+    """The least-cost meeting of a forward label (α, β) and a tail (α + 2h, γ).
+
+    For h in ``halves`` (columns), α ≥ first and α + 2h ≤ last: two runs of constant r̈ of h columns
+    each, through (α + h, v) at the one speed v that makes them last exactly from the
+    label's time to the tail's. Only the tails within 2h times the change of x2² that one
+    edge of (α, β) may make (its ``spans``) are tried.
+
+    Returns:
+        ``(cost, α, β, γ, v, h)``; cost inf when no meeting meets the limits.
+    """
+    size, n = x2.shape[0], f1_columns.shape[1]
+    dx1 = x1[1] - x1[0]
+    square = x2 * x2
+    best, best_alpha, best_beta, best_gamma, best_v, best_h = np.inf, -1, -1, -1, 0.0, 0
+    for h in halves:
+        span = h * dx1
+        for alpha in range(first, last - 2 * h + 1):
+            end = alpha + 2 * h
+            for beta in range(size):
+                start = forward_cost[alpha, beta]
+                if start == np.inf:
+                    continue
+                v0, t0 = x2[beta], forward_time[alpha, beta]
+                low, high = spans[alpha, beta, 0], spans[alpha, beta, 1]
+                if high <= low:
+                    continue
+                reach_low = square[beta] + 2 * h * (square[low] - square[beta])
+                reach_high = square[beta] + 2 * h * (square[high - 1] - square[beta])
+                g_low = np.searchsorted(square, reach_low)
+                g_high = min(np.searchsorted(square, reach_high, side="right"), size)
+                for g in range(g_low, g_high):
+                    if tail_cost[end, g] == np.inf:
+                        continue
+                    d = tail_time[end, g] - t0
+                    if d <= 0.0:
+                        continue
+                    v2 = x2[g]
+                    qb = d * (v0 + v2) - 4.0 * span
+                    qc = d * v0 * v2 - 2.0 * span * (v0 + v2)
+                    disc = qb * qb - 4.0 * d * qc
+                    if disc < 0.0:
+                        continue
+                    v = (-qb + np.sqrt(disc)) / (2.0 * d)
+                    if v < 0.0 or v0 + v <= 0.0 or v + v2 <= 0.0:
+                        continue
+                    dt1, dt2 = 2.0 * span / (v0 + v), 2.0 * span / (v + v2)
+                    edge1 = _edge_cost(x1[alpha], v0, 0.25 * (v * v - v0 * v0) / span, dt1,
+                                       t0, True, part, weight)  # fmt: skip
+                    edge2 = _edge_cost(x1[alpha + h], v, 0.25 * (v2 * v2 - v * v) / span, dt2,
+                                       t0 + dt1, True, part, weight)  # fmt: skip
+                    total = start + edge1 + edge2 + tail_cost[end, g]
+                    if total >= best:
+                        continue
+                    if not (_run_ok(alpha, h, v0, v, a, b, c, f1, bounds)
+                            and _run_ok(alpha + h, h, v, v2, a, b, c, f1, bounds)):  # fmt: skip
+                        continue
+                    ok = True
+                    for i in range(n if use_jerk else 0):  # (24) of each run, (25) between
+                        acc1 = (f1_columns[alpha + h, i] * v - f1_columns[alpha, i] * v0) / dt1
+                        acc2 = (f1_columns[end, i] * v2 - f1_columns[alpha + h, i] * v) / dt2
+                        before = forward_dt[alpha, beta]
+                        spacing = 0.5 * (dt1 + before) if before > 0.0 else dt1
+                        after = 0.5 * (dt2 + tail_dt[end, g])
+                        jerks = ((acc1 - forward_acc[alpha, i, beta]) / spacing,
+                                 (acc2 - acc1) / (0.5 * (dt1 + dt2)),
+                                 (tail_acc[end, i, g] - acc2) / after)  # fmt: skip
+                        for jerk in jerks:
+                            if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
+                                ok = False
+                        if not ok:
+                            break
+                    if ok:
+                        best, best_alpha, best_beta, best_gamma = total, alpha, beta, g
+                        best_v, best_h = v, h
+    return best, best_alpha, best_beta, best_gamma, best_v, best_h
+
+
 def _static_bounds(limits: Limits) -> np.ndarray:
     """Minima and maxima of the static kinds, (6, n): torque, velocity, acceleration."""
     return np.array([b for kind in STATIC_KINDS for b in limits.bounds(kind)], dtype=float)
@@ -681,8 +915,9 @@ class EdgeTable:
         limits: the limits to meet.
         check: ``"nodes"``, the acceleration in the discrete form (24), or ``"samples"``,
             the acceleration f' r̈ + f'' ṙ² over each whole segment, like the torque.
-        start: the column paths start from: 0, from rest at (0, 0); else any row of that
-            column, for a re-plan from a moving state (:meth:`tails`).
+        start: the column paths start from: 0, from rest at (0, 0); else the rows
+            ``start_rows`` (R,) of that column (all by default), for a re-plan from a moving
+            state (:meth:`tails`).
 
     Attributes:
         ride: the last ``ride`` columns keep the final row (:meth:`riding`); 0 here.
@@ -696,6 +931,7 @@ class EdgeTable:
         limits: Limits,
         check: str = "nodes",
         start: int = 0,
+        start_rows: np.ndarray | None = None,
     ) -> None:
         if len(dynamics.r) != 2 * grid.n1 + 1 or not np.allclose(dynamics.r[::2], grid.x1):
             raise ValueError("dynamics must be sampled at r = j / (2 N1), j = 0..2 N1")
@@ -725,10 +961,12 @@ class EdgeTable:
             extra[0:2] = bounds[4:6]  # the acceleration bounds on the new rows' "torque"
             bounds = np.hstack([bounds, extra])
             bounds[4:6] = unbounded[4:6]  # and no (24)
+        # the static checks' coefficients, for edges off the rows (:meth:`meet`)
+        self.checks = tuple(np.ascontiguousarray(v) for v in (a, b, c, f1, bounds))
         self.masks, self.spans = _static_masks(
             np.ascontiguousarray(x2), self.dt, self.rdd, np.ascontiguousarray(a),
             np.ascontiguousarray(b), np.ascontiguousarray(c), np.ascontiguousarray(f1), bounds,
-            self.start,
+            self.start, np.ones(len(x2), np.bool_) if start_rows is None else start_rows,
         )  # fmt: skip
 
     def riding(self, columns: int) -> EdgeTable:
@@ -752,11 +990,14 @@ class EdgeTable:
             base._ridden[columns] = table
         return base._ridden[columns]
 
-    def fits(self, grid: Grid, limits: Limits, check: str = "nodes") -> bool:
-        """Whether this table is the one of ``grid`` under ``limits`` (same static bounds)."""
+    def fits(self, grid: Grid, limits: Limits, check: str = "nodes", start: int = 0) -> bool:
+        """Whether this table is the one of ``grid`` under ``limits`` (same static bounds).
+
+        It must have the edges of paths from column ``start`` on (a re-plan's).
+        """
         return (
             check == self.check
-            and self.start == 0
+            and self.start <= start
             and np.array_equal(grid.x1, self.grid.x1)
             and np.array_equal(grid.x2, self.grid.x2)
             and grid.final_row == self.grid.final_row
@@ -785,10 +1026,10 @@ class EdgeTable:
             return (qd_to - qd_from) / self.dt[None]
 
     def tails(self, tracking: Tracking, weight: float = 0.0) -> Tails:
-        """The optimal tails from every row of the start column to the final node.
+        """The optimal tails from every node of the columns from ``start`` on.
 
         The pointer recursion (with its jerk variant under a jerk limit) run back to column
-        ``start`` only: a re-plan from a moving state joins one of these tails there.
+        ``start`` only: a re-plan from a moving state joins one of these tails.
         """
         jerk = self.limits.has("jerk")
         jerk_bounds = np.array(self.limits.bounds("jerk"))
@@ -798,6 +1039,34 @@ class EdgeTable:
             self.f1, jerk_bounds, jerk, True, tracking.part, weight, self.start,
         )  # fmt: skip
         return Tails(self, cost, times, acc, dt, pointers, weight)
+
+    def forward(self, tracking: Tracking, weight: float, first: int, start) -> tuple:
+        """The forward recursion from labels of column ``first``; see :func:`_forward_recursion`.
+
+        Args:
+            tracking: the part.
+            weight: λ [1/s].
+            first: the labelled column.
+            start: ``(cost (R,), time (R,) [s], acceleration (n, R), duration (R,) [s])``.
+        """
+        jerk = self.limits.has("jerk")
+        grid = self.grid
+        return _forward_recursion(
+            self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, self.f1,
+            np.array(self.limits.bounds("jerk")), jerk, tracking.part, weight, first,
+            *(np.ascontiguousarray(v, dtype=float) for v in start),
+        )  # fmt: skip
+
+    def meet(self, forward: tuple, tails: Tails, tracking: Tracking, first: int, last: int,
+             halves=(1, 2, 4)):  # fmt: skip
+        """The least-cost meeting of forward labels and tails; see :func:`_meet`."""
+        a, b, c, f1, bounds = self.checks
+        return _meet(
+            *forward[:4], tails.cost, tails.times, tails.acceleration, tails.duration,
+            self.grid.x1, self.grid.x2, self.f1, a, b, c, f1, bounds,
+            np.array(self.limits.bounds("jerk")), self.limits.has("jerk"), tracking.part,
+            tails.weight, first, last, np.array(halves, dtype=np.int64), self.spans,
+        )  # fmt: skip
 
     def solve(
         self, tracking: Tracking | None, weight: float = 0.0, jerk_method: str = "pointer"
@@ -831,7 +1100,7 @@ class EdgeTable:
             cost, _, _, _, pointers = _pointer_recursion(
                 *args, jerk, tracking is not None, part, weight, 0
             )
-            cost = cost[0]
+            cost = cost[0, 0]
             if not np.isfinite(cost):
                 return None
             for alpha in range(grid.n1):

@@ -66,7 +66,7 @@ SMOOTHING = 0.05
 MAX_ROUNDS = 10
 
 
-def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
+def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -> Plan:
     """Plan the catch-and-track motion (or the time-optimal traverse) of a scenario.
 
     Args:
@@ -77,6 +77,9 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
             change (e.g. at each conveyor encoder update). Its final edge table is reused
             too wherever the grid and the static limits are the same (e.g. a part seen
             later on a belt of the same speed).
+        start: the earliest time the hand may leave rest, from t0 [s]: the plan's
+            ``start_time``, where its trajectory begins (a re-plan of an arm still at rest,
+            :func:`dpct.replan`). 0 by default.
 
     Returns:
         The plan, with its dense trajectory at ``scenario.rate``.
@@ -89,16 +92,21 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
     """
     started = time.perf_counter()
     scenario, seed_note = resolve_seed(scenario)
+    start = float(start)
+    if not (np.isfinite(start) and 0.0 <= start < (scenario.window if scenario.tracks_part
+                                                      else np.inf)):  # fmt: skip
+        raise InvalidInput(f"start = {start!r} s is outside the plan's window", "plan start",
+                           "give a start time from t0 within the window")  # fmt: skip
     try:
-        result = _plan(scenario, reuse)
+        result = _plan(scenario, reuse, start)
         if scenario.objective == "catch":
-            result = _earlier_catch(scenario, result, reuse)
+            result = _earlier_catch(scenario, result, reuse, start)
     except DpctError:
         if scenario.objective != "catch":
             raise
         # Riding with the part longer can leave the smoothing's jerk rounds no path where
         # the tracking plan's own catch still fits: plan that, and say so.
-        result = _plan(scenario.replace(objective="tracking"), reuse)
+        result = _plan(scenario.replace(objective="tracking"), reuse, start)
         note = "the catch search found no plan; this is the tracking plan's catch"
         result = dataclasses.replace(result, scenario=scenario, notes=(*result.notes, note))
     if seed_note:
@@ -106,7 +114,7 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None) -> Plan:
     return dataclasses.replace(result, solve_time=time.perf_counter() - started)
 
 
-def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None) -> Plan:
+def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None, start: float) -> Plan:
     """The earliest of the catch plan and two other candidates, each planned in full.
 
     - Twice the columns: the catch lands on a column, so it may come up to half a column
@@ -129,7 +137,7 @@ def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None) -> Plan
         candidates.append((scenario.replace(objective="tracking"), reuse, note))
     for candidate, earlier, note in candidates:
         try:
-            other = _plan(candidate, earlier)
+            other = _plan(candidate, earlier, start)
         except DpctError:
             continue
         if other.settling_time < result.settling_time:
@@ -138,7 +146,7 @@ def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None) -> Plan
     return result
 
 
-def _plan(scenario: Scenario, reuse: Plan | None) -> Plan:
+def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
     """:func:`plan` on the scenario's own grid."""
     started = time.perf_counter()
     robot = scenario.robot
@@ -158,6 +166,8 @@ def _plan(scenario: Scenario, reuse: Plan | None) -> Plan:
         if scenario.tracks_part
         else None
     )
+    if start and tracking is not None:  # plan on a clock from ``start``, then shift it back
+        tracking = tracking.delayed(start)
     check_rate = max(scenario.rate, CHECK_RATE) if scenario.check == "samples" else scenario.rate
     if scenario.check == "nodes":
         found = _rounds(scenario, path, dynamics, robot.limits, tracking, known, 0.0, check_rate)
@@ -177,14 +187,18 @@ def _plan(scenario: Scenario, reuse: Plan | None) -> Plan:
                 "between its segments (25)"
             )
     grid, table, solution, motion, checked, solve_notes = found
+    if start:
+        motion = Motion(motion.x1, motion.rd, motion.times + start, motion.width)
+        t = sample_times(start + float(checked.t[-1]), check_rate, start)
+        checked = sample_path(scenario, path, t, *motion.state(t))
     tf = float(checked.t[-1])
     if known is not None and table.base.masks is known.base.masks:
         notes.append("reused the earlier plan's edge table (same grid and static limits)")
     settle = settling_time(scenario, checked) if tracking else None
-    cost = tracking_cost(scenario, checked) if tracking else tf
+    cost = tracking_cost(scenario, checked) if tracking else tf - start
     trajectory = (
         checked if check_rate == scenario.rate else sample_path(
-            scenario, path, (t := sample_times(tf, scenario.rate)), *motion.state(t)
+            scenario, path, (t := sample_times(tf, scenario.rate, start)), *motion.state(t)
         )
     )  # fmt: skip
     return Plan(
@@ -192,7 +206,7 @@ def _plan(scenario: Scenario, reuse: Plan | None) -> Plan:
         motion=motion, tf=tf, trajectory=trajectory, settling_time=settle, cost=cost,
         dp_cost=solution.cost, weight=solution.weight, jerk_method=solution.jerk_method,
         notes=tuple(notes + solve_notes), solve_time=time.perf_counter() - started,
-        edge_table=table,
+        edge_table=table, start_time=start,
     )  # fmt: skip
 
 

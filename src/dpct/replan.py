@@ -1,0 +1,691 @@
+"""Re-planning from a moving state (:func:`replan`), and stopping (:func:`stop`).
+
+**The splice.** A plan's r(t) is its unsmoothed nodes averaged over [t − 0.75 w, t + 0.75 w]
+(:mod:`dpct.motion`). A re-plan at t keeps those nodes up to the anchor t + 0.75 w and goes on
+from the unsmoothed state there, r and ṙ exactly. The same average of the joined nodes then
+equals the old motion at every instant up to t, with its r̈ and r⃛, and is C² after it: the old
+nodes between t and the anchor are the jerk history that the smoothed motion needs. With
+``check = "nodes"`` (w = 0) the anchor is the first node at or after t, so that the discrete
+forms (24)–(25) see whole segments.
+
+**The join.** The new DP runs on a grid with the new part speed as a row, from every row of the
+first column at least half a column past the anchor (:meth:`EdgeTable.tails`). Two segments
+of constant r̈ join the anchor state to one of those rows through the middle position at a
+free speed v. Their duration 2Δ/(ṙ_a + v) + 2Δ/(v + x2_j) falls monotonically to 0 as v grows,
+so one v makes the join arrive exactly when that row's tail leaves, on the t0 clock: no
+dwell and no rounding of the start state. The row with the least join cost plus tail cost
+among those whose join meets the limits is taken; where none does at λ = 0, λ moves away
+from 0 either way until one does: a faster tail (λ > 0) leaves later, a slower one (λ < 0)
+earlier.
+
+**Stopping.** :func:`stop` keeps the nodes up to the anchor likewise, then decelerates at the
+largest rate the torque and acceleration limits allow (scaled back where a dense sample
+objects), with the jerk limit's ramp of r̈ under ``check = "nodes"``, to rest on the line.
+
+**A belt that (nearly) stops.** When the observed belt speed is below
+:data:`STOPPED_SPEED`, or the part would take more than :data:`HORIZON` windows of the
+original plan to reach ``hand.end``, :func:`replan` returns :func:`stop`'s plan with a note:
+the hand comes to rest on the line and waits for the next re-plan.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from dpct import dense, planner
+from dpct.dp import EdgeTable, Tracking
+from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
+from dpct.grid import Grid
+from dpct.limits import CHECK_RATE, Limits
+from dpct.motion import Motion, lead
+from dpct.plan import (
+    Plan,
+    peak_ratios,
+    sample_path,
+    sample_times,
+    settling_time,
+    tracking_cost,
+)
+
+#: How far an observed part may lie off the line before it is refused [m].
+OFF_LINE = 5e-3
+#: How far the observed belt velocity may point off the line [rad] (1°).
+BELT_ANGLE = math.radians(1.0)
+#: Below this belt speed [m/s] the belt counts as stopped: the hand stops too.
+STOPPED_SPEED = 1e-4
+#: A part that takes more than this many of the original plan's windows to reach hand.end
+#: counts as stopped too.
+HORIZON = 10.0
+#: Rounds of tightening before a re-plan gives up.
+MAX_ROUNDS = 8
+#: Values of λ (after 0) a re-plan tries before it gives up on fitting the window.
+MAX_WEIGHTS = 24
+
+
+def replan(
+    plan: Plan,
+    t: float,
+    *,
+    part_position=None,
+    belt_velocity=None,
+) -> Plan:
+    """Plan again from the state of ``plan`` at ``t``, for the part as observed then.
+
+    The new plan's trajectory equals ``plan.at_time`` at ``t`` (q, q̇ and q̈), is C² across
+    the splice (with ``check = "samples"``), keeps the line, the limits, the objective, the
+    grid settings, the joint path and the path dynamics, and ends when the predicted part
+    reaches ``hand.end``. Its clock is the old one: seconds from t0.
+
+    Args:
+        plan: the plan being executed (a plan from rest, or a re-plan).
+        t: the splice time on the plan's clock, in [plan.start_time, plan.tf] [s].
+        part_position: the part as observed at ``t``, (3,) [m]; projected onto the line.
+            Defaults to the plan's prediction.
+        belt_velocity: the belt's velocity now, (3,) [m/s], along the line within 1°.
+            Defaults to the plan's.
+
+    Returns:
+        The re-plan, with ``start_time = t`` and ``origin`` the old plan's state at ``t``.
+        For a belt that (nearly) stops: :func:`stop`'s plan, with a note.
+
+    Raises:
+        InvalidInput: ``t`` outside the plan, a part more than 5 mm off the line, a belt
+            velocity across the line or not finite, or a plan without a part.
+        WindowTooShort: the part leaves the line before the hand can catch it from here.
+        Infeasible: no motion from this state reaches the part within the limits.
+    """
+    started = time.perf_counter()
+    t = _splice_time(plan, t)
+    scenario = plan.scenario
+    if not scenario.tracks_part:
+        raise InvalidInput("a time-optimal traverse has no part to re-plan for", "replan",
+                           "use dpct.stop, or plan a tracking scenario")  # fmt: skip
+    position, velocity = _observation(plan, t, part_position, belt_velocity)
+    speed = float(np.linalg.norm(velocity))
+    remaining = float((scenario.hand_end - position) @ scenario.line.direction)
+    if speed < STOPPED_SPEED or remaining > HORIZON * scenario.window * speed:
+        halted = stop(plan, t)
+        note = (
+            f"the belt runs at {speed:.3g} m/s, too slow to catch the part within "
+            f"{HORIZON:g} windows: the hand stops at r = {halted.trajectory.r[-1]:.4f} and "
+            "waits for the next re-plan"
+        )
+        return dataclasses.replace(halted, notes=(*halted.notes, note))
+    try:
+        moved = scenario.replace(part_start=position - t * velocity, belt_velocity=velocity)
+    except InvalidScenario as e:  # e.g. the part already past hand.end
+        raise WindowTooShort(0.0, np.inf, f"replan at t = {t:.6g} s: {e.what}") from None
+    if moved.window <= t:
+        raise WindowTooShort(0.0, np.inf, f"replan at t = {t:.6g} s: the part has left the line")
+    if np.array_equal(position, scenario.part_position(t)) and np.array_equal(
+        velocity, scenario.belt_velocity
+    ):
+        return _continued(plan, t, started)
+    anchor = _anchor(plan, t)
+    if anchor.kept == 0:  # the arm has not left rest: a plan from rest, not before t
+        fresh = planner.plan(moved, reuse=plan, start=t)
+        return dataclasses.replace(fresh, notes=(
+            f"re-planned at t = {t:.6g} s, before the arm left rest: a plan from rest that "
+            "starts no earlier", *fresh.notes))  # fmt: skip
+    check_rate = max(moved.rate, CHECK_RATE) if moved.check == "samples" else moved.rate
+    robot = moved.robot
+    smooth = plan.smoothing > 0.0
+    # jerk and torque rate held by the smoothing on the samples, by (25) on the nodes
+    limits = robot.limits.without("jerk") if smooth else robot.limits
+    notes = []
+    for _ in range(MAX_ROUNDS):
+        route = _route(moved, plan, limits, anchor)
+        motion = _joined_motion(plan, anchor, route)
+        times = sample_times(moved.window, check_rate, t)
+        checked = sample_path(moved, plan.path, times, *motion.state(times))
+        excess = dense.excess(checked, robot.limits, smooth)
+        ratio = dense.rate_ratio(checked, robot.limits) if smooth else 0.0
+        if not excess and ratio <= 1.0 + dense.TOLERANCE:
+            break
+        limits = dense.tighten(limits, excess) if excess else limits
+        if ratio > 1.0 + dense.TOLERANCE:  # the window is the old plan's: calm the DP instead
+            limits = _calmer(limits, checked, ratio)
+        notes.append(
+            "tightened the limits after a dense sample exceeded them"
+            + (f" (jerk or torque rate {ratio:.3g} times the limit)" if ratio > 1.0 else "")
+        )
+    else:
+        raise Infeasible(
+            f"the re-planned motion still exceeds a limit after {MAX_ROUNDS} rounds of tightening",
+            f"replan at t = {t:.6g} s",
+            "re-plan a little later, or relax the limits",
+            ["jerk" if ratio > 1.0 else "torque"],
+        )
+    trajectory = checked if check_rate == moved.rate else sample_path(
+        moved, plan.path, (ts := sample_times(moved.window, moved.rate, t)), *motion.state(ts)
+    )  # fmt: skip
+    return Plan(
+        scenario=moved, path=plan.path, dynamics=plan.dynamics, grid=route.grid,
+        rows=route.rows, motion=motion, tf=float(moved.window), trajectory=trajectory,
+        settling_time=settling_time(moved, checked), cost=tracking_cost(moved, checked),
+        dp_cost=route.cost, weight=route.weight, jerk_method=plan.jerk_method,
+        notes=(f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
+               f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s)", *notes),
+        solve_time=time.perf_counter() - started, edge_table=route.table, start_time=t,
+        origin=plan.at_time(t),
+    )  # fmt: skip
+
+
+def _continued(plan: Plan, t: float, started: float) -> Plan:
+    """The plan itself from t on: the part is where it predicted."""
+    scenario = plan.scenario
+    rate = max(scenario.rate, CHECK_RATE) if scenario.check == "samples" else scenario.rate
+    checked = sample_path(scenario, plan.path, (ts := sample_times(plan.tf, rate, t)),
+                          *plan.motion.state(ts))  # fmt: skip
+    trajectory = checked if rate == scenario.rate else sample_path(
+        scenario, plan.path, (ts := sample_times(plan.tf, scenario.rate, t)),
+        *plan.motion.state(ts),
+    )  # fmt: skip
+    return dataclasses.replace(
+        plan, trajectory=trajectory, settling_time=settling_time(scenario, checked),
+        cost=tracking_cost(scenario, checked), start_time=t, origin=plan.at_time(t),
+        notes=(f"re-planned at t = {t:.6g} s: the part is where the plan predicted, so the "
+               "plan goes on unchanged", *plan.notes),
+        solve_time=time.perf_counter() - started,
+    )  # fmt: skip
+
+
+# -------------------------------------------------------------------- inputs
+
+
+def _splice_time(plan: Plan, t) -> float:
+    try:
+        t = float(t)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"t must be a time in seconds, got {t!r}", "replan",
+                           "give t on the plan's clock") from None  # fmt: skip
+    if not plan.start_time <= t <= plan.tf:
+        raise InvalidInput(
+            f"t = {t:.6g} s is outside the plan's [{plan.start_time:.6g}, {plan.tf:.6g}] s",
+            "replan", "give a time within the plan",
+        )  # fmt: skip
+    return t
+
+
+def _observation(plan: Plan, t: float, part_position, belt_velocity):
+    """The part's position at t on the line, and the belt's velocity, both checked."""
+    scenario = plan.scenario
+    line = scenario.line
+    if belt_velocity is None:
+        velocity = np.array(scenario.belt_velocity, dtype=float)
+    else:
+        velocity = _vector(belt_velocity, "belt_velocity")
+        speed = float(np.linalg.norm(velocity))
+        if speed >= STOPPED_SPEED:
+            angle = math.acos(float(np.clip(velocity @ line.direction / speed, -1.0, 1.0)))
+            if angle > BELT_ANGLE:
+                raise InvalidInput(
+                    f"the belt velocity points {math.degrees(angle):.3g} deg off the line",
+                    "replan belt_velocity",
+                    "give a velocity along the line, from hand.start to hand.end",
+                )
+            velocity = speed * line.direction
+    if part_position is None:
+        position = scenario.part_position(t)
+    else:
+        observed = _vector(part_position, "part_position")
+        along = float((observed - line.start) @ line.direction)
+        position = line.start + along * line.direction
+        off = float(np.linalg.norm(observed - position))
+        if off > OFF_LINE:
+            raise InvalidInput(
+                f"the part observed at {observed.tolist()} m is {off * 1e3:.3g} mm off the "
+                f"line (at most {OFF_LINE * 1e3:g} mm)",
+                "replan part_position",
+                "check the measurement or the line",
+            )
+    return position, velocity
+
+
+def _vector(value, name: str) -> np.ndarray:
+    try:
+        vector = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        vector = np.full(0, np.nan)
+    if vector.shape != (3,) or not np.all(np.isfinite(vector)):
+        raise InvalidInput(f"{name} must be 3 finite numbers, got {value!r}", f"replan {name}",
+                           "give x, y, z [m or m/s]")  # fmt: skip
+    return vector
+
+
+# -------------------------------------------------------------------- the splice
+
+
+@dataclasses.dataclass(frozen=True)
+class _Anchor:
+    """Where the new motion leaves the old one: the old nodes kept, and the state there.
+
+    Attributes:
+        kept: how many of the old nodes come before it.
+        time: its time from t0 [s].
+        r: its path parameter.
+        rd: its path speed [1/s].
+        rdd: the old segment's r̈ up to it [1/s²]; 0 from rest.
+        dt: that segment's duration up to it [s]; 0 from rest.
+        acceleration: its (24) joint accelerations, (n,) [rad/s²]; 0 from rest.
+    """
+
+    kept: int
+    time: float
+    r: float
+    rd: float
+    rdd: float
+    dt: float
+    acceleration: np.ndarray
+
+
+def _anchor(plan: Plan, t: float) -> _Anchor:
+    motion = plan.motion
+    times = motion.times
+    n = plan.scenario.robot.n
+    if motion.width > 0.0:
+        at = t + lead(motion.width)
+    else:  # the first node at or after t, so that (24)-(25) see whole segments
+        k = int(np.searchsorted(times, t - 1e-12))
+        at = float(times[k]) if k < len(times) else t
+    kept = int(np.searchsorted(times, at - 1e-12))
+    if kept == 0:  # still at rest
+        return _Anchor(0, at, 0.0, 0.0, 0.0, 0.0, np.zeros(n))
+    r, rd, _, _ = Motion(motion.x1, motion.rd, times).state(at)
+    r, rd, dt = float(r), float(rd), at - float(times[kept - 1])
+    f1 = plan.path.at(np.array([motion.x1[kept - 1], r]))[1]
+    acceleration = (f1[1] * rd - f1[0] * motion.rd[kept - 1]) / dt
+    rdd = (rd - float(motion.rd[kept - 1])) / dt
+    return _Anchor(kept, at, r, rd, rdd, dt, acceleration)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Join:
+    """The two segments from the anchor to a tail: the middle node, and the cost."""
+
+    middle: float
+    speed: float
+    cost: float
+
+
+@dataclasses.dataclass(frozen=True)
+class _Route:
+    """A re-planned route: the grid it ran on, its nodes past the anchor, and its cost.
+
+    Attributes:
+        grid: the grid.
+        table: its edge table.
+        rows: the DP rows from the first column past the anchor to N1, with the meeting's
+            middle node's row replaced by the nearest (its speed is ``nodes[1]``).
+        nodes: ``(x1, rd, times)`` of the route's nodes after the anchor.
+        cost: its DP cost, with the λ term.
+        weight: λ [1/s].
+    """
+
+    grid: Grid
+    table: EdgeTable
+    rows: np.ndarray
+    nodes: tuple[np.ndarray, np.ndarray, np.ndarray]
+    cost: float
+    weight: float
+
+
+def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
+    """The least-cost route from the anchor state to the part, meeting a DP tail exactly.
+
+    A forward recursion labels the nodes past the anchor with their true times from the
+    anchor state; the backward recursion gives every node its optimal tail, timed back
+    from tf; they meet through one node of free speed (:meth:`EdgeTable.meet`). Where no
+    meeting meets the limits at λ = 0, λ moves away from 0 either way: it changes which
+    label and which tail each node keeps.
+    """
+    n1 = scenario.n1
+    x1 = np.linspace(0.0, 1.0, n1 + 1)
+    first = int(np.searchsorted(x1, anchor.r + 0.25 / n1 - 1e-12))
+    ride = lead(plan.smoothing)  # the smoothed hand must ride with the part that long at tf
+    rides = int(np.ceil(ride * scenario.part_speed * n1 - 1e-9)) if ride > 0 else 0
+    last = n1 - max(rides, 1)  # the tails met start before the ride
+    length = scenario.line.length
+    if first + 2 > last:
+        raise Infeasible(
+            f"the hand is {(1.0 - anchor.r) * length * 1e3:.1f} mm from hand.end, too close to "
+            "change course before the part leaves the line (it must ride with the part over "
+            f"the last {(n1 - last) / n1 * length * 1e3:.1f} mm)",
+            f"replan at r = {anchor.r:.4f}", "re-plan earlier", ["window"],
+        )  # fmt: skip
+    known = plan.edge_table
+    tracking = Tracking(scenario.part_offset, scenario.part_speed, scenario.window,
+                        scenario.edge_cost)  # fmt: skip
+    if (
+        known is not None
+        and known.grid.x2[known.grid.final_row] == scenario.part_speed
+        and known.grid.x2_max >= 1.2 * anchor.rd
+        and known.fits(known.grid, limits, scenario.check, first)
+    ):  # the belt's speed unchanged: the plan's own edges serve from here on
+        grid, table = known.grid, known.base
+        start = _Start(scenario, plan, limits, anchor, grid, first)
+    else:
+        # rows like the plan's (it may have refined them, e.g. for a jerk limit on the
+        # nodes), with the new part speed on one of them
+        rows, spacing = plan.grid.n2, plan.grid.spacing
+        top = max(plan.grid.x2_max, 1.2 * anchor.rd, scenario.part_speed * (1 + 2.0 / rows))
+        grid = Grid.tracking(n1, rows, top, scenario.part_speed,
+                             spacing if spacing != "custom" else "speed")  # fmt: skip
+        start = _Start(scenario, plan, limits, anchor, grid, first)
+        table = EdgeTable(plan.dynamics, grid, limits, scenario.check, start=first,
+                          start_rows=start.ok)  # fmt: skip
+    table = table.riding(rides)
+    if not start.ok.any():
+        raise Infeasible(
+            "from its state at the splice the hand cannot reach the next column within the "
+            "limits", f"replan at r = {anchor.r:.4f}", "relax the limits, or stop the arm",
+            ["torque", "acceleration"],
+        )  # fmt: skip
+    weights = [0.0] + [sign * 1e-3 * 4.0**k for k in range(MAX_WEIGHTS // 2) for sign in (1, -1)]
+    latest = -np.inf
+    for weight in weights:
+        tails = table.tails(tracking, weight)
+        forward = table.forward(tracking, weight, first, start.labels(tracking, weight))
+        cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
+        reach = np.isfinite(tails.cost[first + 2 : last + 1])
+        if reach.any():
+            latest = max(latest, float(tails.times[first + 2 : last + 1][reach].max()))
+        if np.isfinite(cost):
+            return _assemble(grid, table, forward, tails, first, alpha, beta, gamma, speed,
+                             half, float(cost), weight)  # fmt: skip
+        if weight >= 0.0 and not reach.any():
+            break
+    if not np.isfinite(latest):
+        raise Infeasible(
+            "from its state at the splice the hand cannot reach the part on the line within "
+            "the limits",
+            f"replan at r = {anchor.r:.4f} (hand {anchor.rd * length:.4g} m/s, belt "
+            f"{scenario.part_speed * length:.4g} m/s)",
+            "slow the belt, or stop the arm (dpct.stop)", ["torque", "velocity"],
+        )  # fmt: skip
+    needed = scenario.window - anchor.time + max(anchor.time - latest, 0.0)
+    raise WindowTooShort(max(scenario.window - anchor.time, 0.0), needed,
+                         f"replan at r = {anchor.r:.4f}: no route from the hand's state "
+                         "meets the limits and the part's timing")  # fmt: skip
+
+
+def _assemble(grid, table, forward, tails, first, alpha, beta, gamma, speed, half, cost, weight):
+    """The route's rows and nodes.
+
+    The forward labels to (α, β), the two runs of ``half`` columns through the middle node,
+    and the tail.
+    """
+    _, times, _, _, parent = forward
+    back = [beta]
+    for column in range(alpha, first, -1):
+        back.append(parent[column, back[-1]])
+    rows_forward = np.array(back[::-1], dtype=np.int64)  # columns first..alpha
+    end = alpha + 2 * half
+    tail = tails.rows(end, gamma)  # columns end..N1
+    middle = int(np.argmin(np.abs(grid.x2 - speed)))
+    rows = np.concatenate([rows_forward, [middle], tail])
+    x1 = np.concatenate([grid.x1[first : alpha + 1], [grid.x1[alpha + half]], grid.x1[end:]])
+    rd = np.concatenate([grid.x2[rows_forward], [speed], grid.x2[tail]])
+    dt_tail = 2.0 * np.diff(grid.x1[end:]) / (grid.x2[tail][:-1] + grid.x2[tail][1:])
+    forward_times = times[np.arange(first, alpha + 1), rows_forward]
+    middle_time = forward_times[-1] + 2.0 * half * grid.dx1 / (grid.x2[beta] + speed)
+    tail_times = tails.times[end, gamma] + np.concatenate([[0.0], np.cumsum(dt_tail)])
+    nodes = (x1, rd, np.concatenate([forward_times, [middle_time], tail_times]))
+    return _Route(grid, table, rows, nodes, cost, weight)
+
+
+class _Start:
+    """The first segment, from the anchor state to each row of the first column past it."""
+
+    def __init__(self, scenario, plan, limits, anchor, grid, first):
+        self.anchor, self.grid, self.check = anchor, grid, scenario.check
+        end = float(grid.x1[first])
+        points = np.array([anchor.r, 0.5 * (anchor.r + end), end])
+        ca, cb, cc, f1, f2 = _coefficients(plan.path, points)
+        x2, a = grid.x2, anchor
+        span = end - a.r
+        self.rdd = (x2 * x2 - a.rd**2) / (2.0 * span)
+        with np.errstate(divide="ignore"):
+            self.dt = np.where(a.rd + x2 > 0.0, 2.0 * span / (a.rd + x2), np.inf)
+        speed2 = np.stack([np.full_like(x2, a.rd**2), 0.5 * (a.rd**2 + x2 * x2), x2 * x2])[
+            ..., None
+        ]
+        accel = self.rdd[None, :, None]
+        ok = np.isfinite(self.dt)
+        ok &= _inside(
+            ca[:, None] * accel + cb[:, None] * speed2 + cc[:, None], limits.bounds("torque")
+        )
+        ok &= _inside(f1[:, None] * np.sqrt(speed2), limits.bounds("velocity"))
+        dt = np.where(ok, self.dt, 1.0)
+        self.acceleration = (f1[2][:, None] * x2[None] - f1[0][:, None] * a.rd) / dt[None]  # (n, R)
+        if scenario.check == "samples":
+            ok &= _inside(f1[:, None] * accel + f2[:, None] * speed2, limits.bounds("acceleration"))
+        else:
+            ok &= _inside(self.acceleration.T[None], limits.bounds("acceleration"))
+            if limits.has("jerk"):
+                spacing = 0.5 * (a.dt + dt) if a.dt > 0.0 else dt
+                jerk = (self.acceleration - a.acceleration[:, None]) / spacing[None]
+                ok &= _inside(jerk.T[None], limits.bounds("jerk"))
+        self.ok = ok
+
+    def labels(self, tracking: Tracking, weight: float):
+        """(cost, time, acceleration, duration) of the first column's labels."""
+        a, x2 = self.anchor, self.grid.x2
+        cost = np.full(len(x2), np.inf)
+        for j in np.flatnonzero(self.ok):
+            cost[j] = _edge_cost(a.r, a.rd, self.rdd[j], self.dt[j], a.time, tracking.part, weight)
+        time_ = np.where(self.ok, a.time + self.dt, 0.0)
+        return (
+            cost,
+            time_,
+            np.where(self.ok[None], self.acceleration, 0.0),
+            np.where(self.ok, self.dt, 0.0),
+        )
+
+
+def _inside(values: np.ndarray, bounds) -> np.ndarray:
+    """Rows (axis 1) whose values (P, R, n) all lie within bounds (n,), with round-off."""
+    lo, hi = bounds
+    slack = 1e-12 * (1.0 + np.abs(values))
+    return np.all((values >= lo - slack) & (values <= hi + slack), axis=(0, 2))
+
+
+def _edge_cost(x1, x2_from, rdd, duration, start, part, weight) -> float:
+    """:func:`dpct.dp._edge_cost` of one join segment, on the new part (tracking)."""
+    from dpct.dp import _edge_cost as edge_cost
+
+    return float(edge_cost(x1, x2_from, 0.5 * rdd, duration, start, True, part, weight))
+
+
+def _coefficients(path, r: np.ndarray):
+    """a, b, c of the path dynamics and f', f'' at path parameters r, each (P, n)."""
+    q, f1, f2 = path.at(r)
+    batched = path.robot.batched
+    zero = np.zeros_like(q)
+    a, b, c = np.empty_like(q), np.empty_like(q), np.empty_like(q)
+    q, f1, f2 = (np.ascontiguousarray(x) for x in (q, f1, f2))
+    batched.inverse(q, zero, zero, c)
+    batched.inverse(q, zero, f1, a)
+    batched.inverse(q, f1, f2, b)
+    return a - c, b - c, c, f1, f2
+
+
+def _joined_motion(plan: Plan, anchor: _Anchor, route: _Route) -> Motion:
+    """The old nodes up to the anchor, the anchor, and the route's nodes; the old window."""
+    old, k = plan.motion, anchor.kept
+    x1, rd, times = route.nodes
+    return Motion(np.concatenate([old.x1[:k], [anchor.r], x1]),
+                  np.concatenate([old.rd[:k], [anchor.rd], rd]),
+                  np.concatenate([old.times[:k], [anchor.time], times]), old.width)  # fmt: skip
+
+
+def _calmer(limits: Limits, checked, ratio: float) -> Limits:
+    """The acceleration limits scaled down by the jerk ratio.
+
+    From the samples' peak where there is none: a smaller r̈ step over the same window is a
+    smaller jerk.
+    """
+    lo, hi = (np.array(b, dtype=float) for b in limits.bounds("acceleration"))
+    peak = np.abs(checked.qdd).max(axis=0)
+    lo = np.where(np.isfinite(lo), lo, -peak) / ratio
+    hi = np.where(np.isfinite(hi), hi, peak) / ratio
+    return limits.replace(acceleration=(lo, hi))
+
+
+# -------------------------------------------------------------------- stopping
+
+
+def stop(plan: Plan, t: float) -> Plan:
+    """Bring the hand to rest on the line within the limits, from the plan's state at t.
+
+    The motion keeps the plan's nodes up to the anchor (see the module docstring), then
+    decelerates along the line at the largest rate the torque and acceleration limits allow,
+    scaled back until every dense sample holds, to rest. With a jerk or torque-rate limit,
+    r̈ ramps from the old motion's to that rate at about the jerk limit's pace, slowed until
+    the samples (or (25) on the nodes) hold. Without any torque or acceleration limit, the
+    hand stops over half the rest of the line.
+
+    Args:
+        plan: the plan being executed.
+        t: when to start stopping, on the plan's clock [s].
+
+    Returns:
+        A plan on [t, the instant of rest], its objective ``"time"`` (no part), with
+        ``origin`` the plan's state at t.
+
+    Raises:
+        InvalidInput: ``t`` outside the plan.
+        Infeasible: the hand cannot stop before r = 1; the message gives the distance.
+    """
+    started = time.perf_counter()
+    t = _splice_time(plan, t)
+    scenario = plan.scenario.replace(objective="time", cost=None)
+    anchor = _anchor(plan, t)
+    robot = scenario.robot
+    smooth = plan.smoothing > 0.0
+    check_rate = max(scenario.rate, CHECK_RATE) if smooth else scenario.rate
+    scale, pace, notes = 1.0, 1.0, []
+    for _ in range(2 * MAX_ROUNDS):
+        x1, rd, times = _braking(plan, anchor, scale, pace)
+        old = plan.motion
+        k = anchor.kept
+        motion = Motion(np.concatenate([old.x1[:k], x1]), np.concatenate([old.rd[:k], rd]),
+                        np.concatenate([old.times[:k], times]), old.width)  # fmt: skip
+        tf = motion.end
+        samples = sample_times(tf, check_rate, t)
+        checked = sample_path(scenario, plan.path, samples, *motion.state(samples))
+        excess = dense.excess(checked, robot.limits, smooth)
+        ratio = dense.rate_ratio(checked, robot.limits) if smooth else _node_jerk(plan, motion, k)
+        worst = max([*excess.values(), 0.0])
+        if worst == 0.0 and ratio <= 1.0 + dense.TOLERANCE:
+            break
+        scale *= 1.0 - 2.0 * worst - 1e-9 if worst > 0.0 else 1.0
+        if ratio > 1.0 + dense.TOLERANCE:  # the jerk or torque rate: a slower ramp of r̈,
+            factor = 1.05 * ratio  # and a gentler rate (q⃛ has f'' ṙ r̈ in it)
+            scale, pace = scale / math.sqrt(factor), pace / factor
+        notes.append(f"braked at {scale:.3g} of the limits' rate (ramp {pace:.3g}) after a "
+                     "sample exceeded a limit")  # fmt: skip
+    else:
+        raise Infeasible(f"the stopping motion still exceeds a limit after {2 * MAX_ROUNDS} rounds",
+                         f"stop at t = {t:.6g} s", "relax the limits")  # fmt: skip
+    trajectory = checked if check_rate == scenario.rate else sample_path(
+        scenario, plan.path, (ts := sample_times(tf, scenario.rate, t)), *motion.state(ts)
+    )  # fmt: skip
+    length = scenario.line.length
+    travel = (x1[-1] - anchor.r) * length * 1e3
+    notes.insert(0, f"stopping from t = {t:.6g} s: at rest at r = {x1[-1]:.4f} "
+                    f"({travel:.1f} mm on) at t = {times[-1]:.6g} s")  # fmt: skip
+    return Plan(
+        scenario=scenario, path=plan.path, dynamics=plan.dynamics, grid=plan.grid,
+        rows=np.zeros(1, dtype=np.int64), motion=motion, tf=float(tf), trajectory=trajectory,
+        settling_time=None, cost=float(tf - t), dp_cost=float(tf - t), weight=0.0,
+        jerk_method="none", notes=tuple(notes), solve_time=time.perf_counter() - started,
+        start_time=t, origin=plan.at_time(t),
+    )  # fmt: skip
+
+
+def _braking(plan: Plan, anchor: _Anchor, scale: float, pace: float = 1.0):
+    """Nodes (r, ṙ, t) from the anchor to rest, at ``scale`` times the largest deceleration.
+
+    Its ramp (with a jerk or torque-rate limit) runs at ``pace`` times the jerk's.
+
+    Raises:
+        Infeasible: rest comes only past r = 1.
+    """
+    scenario = plan.scenario
+    limits = scenario.robot.limits
+    step = 0.25 / scenario.n1
+    r, v, now = anchor.r, anchor.rd, anchor.time
+    x1, rd, times = [r], [v], [now]
+    if v <= 0.0:
+        return np.array(x1), np.array(rd), np.array(times)
+    jerk = limits.has("jerk") or limits.has("torque_rate")  # ramp r̈ from the old one
+    rdd, dt_before = anchor.rdd, anchor.dt
+    while True:
+        ca, cb, cc, f1, f2 = (x[0] for x in _coefficients(plan.path, np.array([r])))
+        target = scale * _floor(ca, cb * v * v + cc, limits.bounds("torque"))
+        target = max(target, scale * _floor(f1, f2 * v * v, limits.bounds("acceleration")))
+        if not np.isfinite(target):
+            target = -v * v / max(1.0 - r, 1e-9)  # no limit: stop over half the rest
+        if jerk and dt_before > 0.0:  # (25) over the mean of this step's and the last's time
+            bound = np.minimum(-limits.jerk_min, limits.jerk_max)
+            bound = np.where(np.isfinite(bound), bound, np.abs(anchor.acceleration) / 0.05 + 1e-9)
+            ramp = pace * np.min(bound / np.abs(f1))
+            target = max(target, rdd - ramp * 0.5 * (dt_before + step / v))
+            if plan.smoothing > 0.0:  # the step to rest at the end, smoothed over w
+                target = max(target, -ramp * plan.smoothing)
+        rdd = target if jerk else min(target, -1e-12)  # under (25): ramping from the old r̈
+        if rdd < 0.0 and v * v + 2.0 * rdd * step <= 0.0:  # rest within this step
+            distance = -v * v / (2.0 * rdd)
+            if r + distance > 1.0 + 1e-12:
+                break
+            duration = 2.0 * distance / v
+            x1.append(r + distance), rd.append(0.0), times.append(now + duration)
+            return np.array(x1), np.array(rd), np.array(times)
+        if r + step > 1.0:
+            break
+        speed = math.sqrt(v * v + 2.0 * rdd * step)
+        duration = 2.0 * step / (v + speed)
+        r, v, now, dt_before = r + step, speed, now + duration, duration
+        x1.append(r), rd.append(v), times.append(now)
+    length = scenario.line.length
+    raise Infeasible(
+        f"the hand cannot stop on the line: at {anchor.rd * length:.4g} m/s it needs more than "
+        f"the {(1.0 - anchor.r) * length * 1e3:.1f} mm left within the limits",
+        f"stop at r = {anchor.r:.4f}",
+        "stop earlier, or relax the torque and acceleration limits",
+        ["torque", "acceleration"],
+    )
+
+
+def _floor(slope: np.ndarray, value: np.ndarray, bounds) -> float:
+    """The most negative r̈ with lower <= slope r̈ + value <= upper for every joint."""
+    lo, hi = bounds
+    with np.errstate(divide="ignore", invalid="ignore"):
+        floor = np.where(slope > 0, (lo - value) / slope, (hi - value) / slope)
+    floor = np.where(slope != 0, floor, -np.inf)
+    return float(np.nanmax(np.where(np.isfinite(floor), floor, -np.inf)))
+
+
+def _node_jerk(plan: Plan, motion: Motion, kept: int) -> float:
+    """Ratio to its limits of the discrete (24) acceleration and (25) jerk.
+
+    Past the old nodes (``check = "nodes"``); 0 without those limits.
+    """
+    limits = plan.scenario.robot.limits
+    first = max(kept - 1, 0)
+    r, rd, times = motion.x1[first:], motion.rd[first:], motion.times[first:]
+    if len(r) < 2:
+        return 0.0
+    qd = plan.path.at(r)[1] * rd[:, None]
+    dt = np.diff(times)
+    acc = np.diff(qd, axis=0) / dt[:, None]
+    ratio = float(peak_ratios(acc, *limits.bounds("acceleration")).max())
+    if limits.has("jerk") and len(acc) > 1:
+        jerk = np.diff(acc, axis=0) / (0.5 * (dt[:-1] + dt[1:]))[:, None]
+        ratio = max(ratio, float(peak_ratios(jerk, *limits.bounds("jerk")).max()))
+    return ratio

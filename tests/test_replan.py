@@ -1,0 +1,144 @@
+"""Re-planning from a moving state (dpct.replan) and stopping (dpct.stop).
+
+Each re-plan is re-checked by ``verify`` (the conftest wraps ``dpct.plan`` only, so these
+tests call it), which checks it from its splice state: the old plan's (q, q̇, q̈) at t,
+computed from the old plan's own motion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dpct
+from dpct.errors import Infeasible, InvalidInput
+
+from conftest import EXAMPLES
+
+CASES = [("paper_case1", 0.5), ("paper_case1", 1.2), ("paper_case2", 0.7),
+         ("ur10_tool_down", 0.5), ("paper_case2_samples", 0.9)]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def plans():
+    return {name: dpct.plan(dpct.Scenario.from_toml(EXAMPLES / f"{name}.toml"))
+            for name in {name for name, _ in CASES}}  # fmt: skip
+
+
+def _check(plan, t, replanned):
+    report = dpct.verify(replanned)
+    assert report.ok, report.failures
+    assert replanned.start_time == t and replanned.trajectory.t[0] == t
+    for old, new in zip(plan.at_time(t), replanned.at_time(t), strict=True):
+        np.testing.assert_allclose(new, old, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(("name", "t"), CASES)
+def test_a_faster_belt_is_caught_from_the_splice(plans, name, t):
+    """2 % faster belt: the re-plan starts from the old state, C² across the splice on the
+    samples (q̈ 1 ms after the splice within 2 ms of the jerk limit, or of the peak q⃛, from
+    q̈ 1 ms before it), meets every limit and catches the part before tf."""
+    plan = plans[name]
+    scenario = plan.scenario
+    replanned = dpct.replan(plan, t, belt_velocity=1.02 * scenario.belt_velocity)
+    _check(plan, t, replanned)
+    assert replanned.settling_time is not None and replanned.settling_time < replanned.tf
+    assert replanned.tf == pytest.approx(replanned.scenario.window)
+    if scenario.check == "samples":
+        before, after = plan.at_time(t - 1e-3)[2], replanned.at_time(t + 1e-3)[2]
+        peak = np.maximum(np.abs(plan.trajectory.qddd).max(axis=0),
+                          np.abs(replanned.trajectory.qddd).max(axis=0))  # fmt: skip
+        jerk = np.minimum(scenario.robot.limits.jerk_max, peak)
+        assert np.all(np.abs(after - before) <= jerk * 2e-3 * (1 + 1e-6) + 1e-9)
+
+
+@pytest.mark.parametrize(("name", "t"), CASES)
+def test_a_re_plan_with_nothing_changed_settles_as_planned(plans, name, t):
+    """A belt 1e-9 faster runs the whole re-plan (not the shortcut for an unchanged part):
+    it settles within 2 % of the old plan, on the same part."""
+    plan = plans[name]
+    replanned = dpct.replan(plan, t, belt_velocity=(1 + 1e-9) * plan.scenario.belt_velocity)
+    _check(plan, t, replanned)
+    expected = max(plan.settling_time, t)
+    assert replanned.settling_time == pytest.approx(expected, rel=0.02)
+    same = dpct.replan(plan, t)
+    assert same.settling_time == pytest.approx(expected, abs=1e-3)
+    assert "goes on unchanged" in same.notes[0]
+
+
+def test_the_part_seen_ahead_and_a_re_plan_of_a_re_plan(plans):
+    plan = plans["paper_case1"]
+    scenario = plan.scenario
+    seen = scenario.part_position(1.0) + 0.002 * scenario.line.direction
+    first = dpct.replan(plan, 1.0, part_position=seen)
+    _check(plan, 1.0, first)
+    np.testing.assert_allclose(first.scenario.part_position(1.0), seen, atol=1e-12)
+    second = dpct.replan(first, 1.3, belt_velocity=0.98 * scenario.belt_velocity)
+    _check(first, 1.3, second)
+
+
+def test_a_re_plan_before_the_arm_moves_is_a_plan_from_rest(plans):
+    plan = plans["ur10_tool_down"]
+    scenario = plan.scenario
+    replanned = dpct.replan(plan, 0.05, belt_velocity=1.05 * scenario.belt_velocity)
+    assert dpct.verify(replanned).ok and replanned.origin is None
+    assert replanned.start_time == 0.05 and replanned.dwell >= 0.0
+    assert "before the arm left rest" in replanned.notes[0]
+
+
+def test_the_step_and_the_infeasible_speed_up_end_clearly(plans):
+    """A 20 % step of the belt is caught; a belt three times as fast cannot be, and says
+    so with the usual errors."""
+    plan = plans["paper_case1"]
+    belt = plan.scenario.belt_velocity
+    stepped = dpct.replan(plan, 0.5, belt_velocity=1.2 * belt)
+    assert dpct.verify(stepped).ok
+    with pytest.raises(Infeasible) as info:
+        dpct.replan(plan, 1.2, belt_velocity=3.0 * belt)
+    assert "replan" in info.value.where
+
+
+def test_a_stopped_belt_stops_the_hand(plans):
+    plan = plans["paper_case1"]
+    halted = dpct.replan(plan, 1.0, belt_velocity=np.zeros(3))
+    assert "waits for the next re-plan" in halted.notes[-1]
+    assert halted.scenario.objective == "time"
+    np.testing.assert_allclose(halted.trajectory.qd[-1], 0.0, atol=1e-9)
+
+
+STOPS = [("paper_case1", 1.5), ("paper_case2", 0.8), ("ur10_tool_down", 1.2),
+         ("paper_case2_samples", 1.0)]  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "t"), STOPS)
+def test_stop_brings_the_hand_to_rest_on_the_line_within_the_limits(plans, name, t):
+    plan = plans[name]
+    halted = dpct.stop(plan, t)
+    _check(plan, t, halted)
+    traj = halted.trajectory
+    np.testing.assert_allclose(traj.qd[-1], 0.0, atol=1e-9)
+    np.testing.assert_allclose(traj.qdd[-1], 0.0, atol=1e-9)
+    assert traj.r[-1] <= 1.0 and np.all(np.diff(traj.r) >= -1e-12)
+
+
+def test_stop_too_close_to_the_end_gives_the_distance(plans):
+    """Case 2 near the end of its line: the jerk-limited ramp of r̈ needs more than is left."""
+    with pytest.raises(Infeasible, match="mm left"):
+        dpct.stop(plans["paper_case2"], 1.8)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "what"),
+    [
+        ({"t": -0.1}, "outside the plan"),
+        ({"t": 5.0}, "outside the plan"),
+        ({"t": "soon"}, "must be a time"),
+        ({"t": 1.0, "part_position": [-0.5, 1.74, 0.0]}, "mm off the line"),
+        ({"t": 1.0, "belt_velocity": [0.2, 0.02, 0.0]}, "deg off the line"),
+        ({"t": 1.0, "belt_velocity": [0.2, np.nan, 0.0]}, "3 finite numbers"),
+    ],
+)
+def test_bad_input_is_named(plans, kwargs, what):
+    with pytest.raises(InvalidInput, match=what) as info:
+        dpct.replan(plans["paper_case1"], **kwargs)
+    assert "replan" in info.value.where and "\n" not in str(info.value)
