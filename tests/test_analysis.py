@@ -100,3 +100,25 @@ def test_values_near_zero_print_as_zero():
     from dpct.analysis import _angles
 
     assert _angles(np.array([1e-16, -2e-17, 1.5])) == "[0.  0.  1.5]"
+
+
+def test_gravity_beyond_a_torque_limit_at_the_end_of_the_line_is_named():
+    """Bravo 7 (example-robot-data): gravity alone needs 1.02 times joint2's torque limit
+    near hand.end, so the hand cannot ride with the part there. plan says so, and does not
+    advise a belt slower than 0 m/s; check gives the worst ratio."""
+    from dpct.analysis import analyze
+
+    scenario = dpct.Scenario.from_dict({
+        "robot": {"example": "bravo7_no_ee", "tip": "contact_point", "task": "pose",
+                  "q0": [1.2271, 0.8288, 0.8968, 1.7455, 2.2849, -0.6111]},
+        "conveyor": {"velocity": [0.0, 0.1, 0.0], "part_start": [0.379, -0.09, -0.202]},
+        "hand": {"start": [0.379, -0.04, -0.202], "end": [0.379, 0.16, -0.202],
+                 "orientation": [-0.0983446, 0.7782671, -0.2875207, 0.5495093]},
+        "grid": {"n1": 40, "n2": 80},
+    })  # fmt: skip
+    with pytest.raises(dpct.Infeasible) as info:
+        dpct.plan(scenario)
+    message = str(info.value)
+    assert "cannot hold the arm against gravity" in message and "0 m/s" not in message
+    problem = analyze(scenario).problem()
+    assert "gravity alone needs 1.02" in str(problem)

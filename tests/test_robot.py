@@ -370,3 +370,20 @@ def test_bad_tcps_name_the_key(tmp_path, tcp, key):
     with pytest.raises(InvalidScenario) as info:
         dpct.Scenario.from_toml(tmp_path / "s.toml")
     assert info.value.key == key
+
+
+def test_a_tip_named_by_a_link_and_a_joint_is_the_link():
+    """z1's gripperStator is a fixed joint and the link it carries: Pinocchio refuses the bare
+    name; dpct takes the body frame, as Pinocchio does when asked for that type."""
+    import example_robot_data
+
+    robot = Robot.from_example("z1", "gripperStator", "pose", lock={"jointGripper": 0.0})
+    assert robot.model.frames[robot.tip_id].type == pin.FrameType.BODY
+    full = example_robot_data.load("z1").model
+    data = full.createData()
+    q = pin.neutral(full)
+    pin.framesForwardKinematics(full, data, q)
+    body = full.getFrameId("gripperStator", pin.FrameType.BODY)
+    np.testing.assert_allclose(
+        robot.tip_placement(q[:6]).homogeneous, data.oMf[body].homogeneous, atol=1e-12
+    )

@@ -45,6 +45,12 @@ class SpeedLimit:
     def describe(self, belt_speed: float) -> str:
         """A sentence such as "joint2 velocity limit 0.21 rad/s allows at most ..."."""
         low, high = self.speeds
+        if self.kind == "torque" and high <= 0.0:  # not even at rest: gravity
+            return (
+                f"{self.joint} torque limit {self.limit:.4g} {UNITS[self.kind]} cannot hold the "
+                f"arm against gravity for r in [{self.interval[0]:.2f}, {self.interval[1]:.2f}], "
+                f"so the hand cannot ride with the part there"
+            )
         allowed = f"{low:.3g} m/s" if high - low < 5e-3 * high else f"{low:.3g}–{high:.3g} m/s"
         return (
             f"{self.joint} {self.kind} limit {self.limit:.4g} {UNITS[self.kind]} allows at most "
@@ -117,11 +123,10 @@ class Analysis:
         longer than the window.
         """
         sc, names = self.scenario, self.scenario.robot.joint_names
-        over = np.argwhere(self.holding > 1.0 + 1e-9)
-        if over.size:
-            k, j = (int(v) for v in over[0])
+        if np.any(self.holding > 1.0 + 1e-9):
+            k, j = np.unravel_index(int(np.argmax(self.holding)), self.holding.shape)
             return Infeasible(
-                f"gravity alone needs {self.holding[k, j]:.3g} times {names[j]}'s torque limit "
+                f"gravity alone needs {self.holding[k, j]:.4g} times {names[j]}'s torque limit "
                 f"to hold the arm at rest at r = {self.r[k]:.2f}",
                 sc.source,
                 "raise that torque limit or move the line where gravity loads the arm less",

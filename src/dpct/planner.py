@@ -674,11 +674,16 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
         if at_end:
             belt = float(np.linalg.norm(scenario.belt_velocity))
             slowest = min(s.end_speed for s in at_end)
+            fix = (
+                "raise that torque limit, or move the line where gravity loads the arm less"
+                if slowest <= 0.0
+                else f"slow the belt below {slowest:.3g} m/s, or move the line to where the arm "
+                "can ride with it"
+            )
             return Infeasible(
                 "; ".join(s.describe(belt) for s in at_end),
                 f"{scenario.source}, the end of the line",
-                f"slow the belt below {slowest:.3g} m/s, or move the line to where the arm can "
-                "ride with it (dpct check shows where)",
+                fix + " (dpct check shows where)",
                 [f"{s.joint} {s.kind}" for s in at_end],
                 at_end,
             )

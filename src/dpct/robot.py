@@ -182,6 +182,25 @@ def _angles(model: pin.Model, q: np.ndarray) -> np.ndarray:
     return np.array(out, dtype=float)
 
 
+#: The frame a name means when several frames share it (e.g. a link and the fixed joint
+#: that carries it): the body first.
+_FRAME_ORDER = (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT,
+                pin.FrameType.JOINT, pin.FrameType.SENSOR)  # fmt: skip
+
+
+def frame_id(model: pin.Model, name: str) -> int:
+    """The id of the frame ``name``: the body's where a link and a joint share the name.
+
+    Raises:
+        ValueError: no frame has that name.
+    """
+    ids = [k for k, frame in enumerate(model.frames) if frame.name == name]
+    if not ids:
+        raise ValueError(f"no frame {name!r}")
+    return min(ids, key=lambda k: (_FRAME_ORDER.index(model.frames[k].type)
+                                   if model.frames[k].type in _FRAME_ORDER else 99, k))  # fmt: skip
+
+
 #: Words in a joint's name that mark a gripper's joint, the first to lock.
 _GRIPPER_WORDS = ("finger", "gripper", "jaw", "claw", "hand")
 
@@ -276,7 +295,7 @@ def _with_tcp(model: pin.Model, tip: str, tcp, source: str):
     x, y, z, w = values["orientation"] / norm
     offset = pin.SE3(pin.Quaternion(w, x, y, z).matrix(), values["position"])
     model = pin.Model(model)
-    parent = model.getFrameId(tip)
+    parent = frame_id(model, tip)
     frame = model.frames[parent]
     name = f"{tip}_tcp"
     model.addFrame(
@@ -378,7 +397,7 @@ class Robot:
             raise TaskMismatch(self.task, len(rows), model.nv, self.source, candidates)
         if self.limits.n != model.nv:
             raise ValueError(f"limits are for {self.limits.n} joints, the model has {model.nv}")
-        object.__setattr__(self, "tip_id", model.getFrameId(self.tip))
+        object.__setattr__(self, "tip_id", frame_id(model, self.tip))
         object.__setattr__(self, "task_rows", rows)
         contiguous = rows == tuple(range(rows[0], rows[0] + len(rows)))
         index = slice(rows[0], rows[0] + len(rows)) if contiguous else np.array(rows)

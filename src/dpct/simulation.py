@@ -42,6 +42,7 @@ from dpct.batched_dynamics import THREADS, BatchedDynamics
 from dpct.errors import InvalidInput
 from dpct.integrators import BPC, RK4, RightHandSide, bpc, bpc_coefficients, rk4
 from dpct.plan import Plan, first_settled
+from dpct.robot import frame_id
 from dpct.scenario import INTEGRATORS, SimulationSettings
 
 #: The stability check asks the method to be stable at MARGIN times h·λ for every eigenvalue
@@ -67,8 +68,8 @@ def with_payload(model: pin.Model, frame: str, mass: float) -> pin.Model:
         A new model; ``model`` is unchanged.
     """
     copy = pin.Model(model)
-    placement = copy.frames[copy.getFrameId(frame)].placement
-    joint = copy.frames[copy.getFrameId(frame)].parentJoint
+    placement = copy.frames[frame_id(copy, frame)].placement
+    joint = copy.frames[frame_id(copy, frame)].parentJoint
     point = pin.Inertia(float(mass), placement.translation.copy(), np.zeros((3, 3)))
     copy.inertias[joint] = copy.inertias[joint] + point
     return copy
@@ -850,7 +851,7 @@ def _result(plan, loop, settings, saturate, payload, t, x, evaluations, rounds, 
 def _hand(model: pin.Model, tip: str, q: np.ndarray, v: np.ndarray):
     """Tip position and linear velocity (world axes) along a motion, each (K, 3) [m, m/s]."""
     data = model.createData()
-    tip_id = model.getFrameId(tip)
+    tip_id = frame_id(model, tip)
     frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     hand = np.empty((len(q), 3))
     velocity = np.empty((len(q), 3))
