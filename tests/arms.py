@@ -219,7 +219,7 @@ ARMS = [
             },
             "grid": GRID,
         },
-        {"joints": 6, "note": "tip link06 with a tcp at the gripper stator"},
+        {"joints": 6, "note": "tip gripperStator, the name of a link and of a fixed joint: the link"},
     ),
     (
         "talos_arm",
