@@ -219,7 +219,7 @@ ARMS = [
             },
             "grid": GRID,
         },
-        {"joints": 6, "note": "tip gripperStator, the name of a link and of a fixed joint: the link"},
+        {"joints": 6, "note": "tip gripperStator, a link and a fixed joint: the link"},
     ),
     (
         "talos_arm",

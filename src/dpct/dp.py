@@ -489,8 +489,12 @@ def _pointer_recursion(
     part,
     weight,
     last,
+    ride,
 ):  # pragma: no cover - compiled
     """Backward recursion with one label per node (Steps 1–12); the pointer jerk variant.
+
+    The nodes of the last ``ride`` columns off the final row are dropped (as
+    :meth:`EdgeTable.riding` does with masks).
 
     ``part`` is (x̃1(t0), x̃2, tf − t0). The recursion runs back to column ``last``: 0 for a
     plan from rest, where only the root (0, 0) counts. Returns, for every node of the
@@ -564,6 +568,10 @@ def _pointer_recursion(
                 new_dt[beta] = duration
                 for i in range(n if use_jerk else 0):
                     new_acc[i, beta] = _acceleration(f1, x2, dt, alpha, beta, best_gamma, i)
+        if ride > 0 and alpha >= n1 - ride:
+            for beta in range(size):
+                if beta != final_row:
+                    new_cost[beta] = inf
         cost[:] = new_cost
         times[:] = new_times
         next_acc[:, :] = new_acc
@@ -728,8 +736,12 @@ def _forward_recursion(
     start_time,
     start_acc,
     start_dt,
+    final_row,
+    ride,
 ):  # pragma: no cover - compiled
     """The forward recursion from labelled nodes of column ``first``: one label a node.
+
+    The last ``ride`` columns keep only the final row (:meth:`EdgeTable.riding`).
 
     Each node keeps the least cost to come from the start, the time it is reached (from
     t0, on the true clock of its path) and its last edge's (24) and duration, for the jerk
@@ -771,6 +783,8 @@ def _forward_recursion(
                         ok = False
                         break
                 if not ok:
+                    continue
+                if ride > 0 and alpha + 1 >= n1 - ride and g != final_row:
                     continue
                 cost[alpha + 1, g] = total
                 times[alpha + 1, g] = times[alpha, beta] + duration
@@ -822,13 +836,15 @@ def _meet(
     last,
     halves,
     spans,
+    reach,
 ):  # pragma: no cover - compiled
     """The least-cost meeting of a forward label (α, β) and a tail (α + 2h, γ).
 
     For h in ``halves`` (columns), α ≥ first and α + 2h ≤ last: two runs of constant r̈ of h columns
     each, through (α + h, v) at the one speed v that makes them last exactly from the
     label's time to the tail's. Only the tails within 2h times the change of x2² that one
-    edge of (α, β) may make (its ``spans``) are tried.
+    edge of (α, β) may make (its ``spans``) are tried, and α within ``reach`` columns of
+    ``first``.
 
     Returns:
         ``(cost, α, β, γ, v, h)``; cost inf when no meeting meets the limits.
@@ -839,12 +855,12 @@ def _meet(
     best, best_alpha, best_beta, best_gamma, best_v, best_h = np.inf, -1, -1, -1, 0.0, 0
     for h in halves:
         span = h * dx1
-        for alpha in range(first, last - 2 * h + 1):
+        for alpha in range(first, min(last - 2 * h, first + reach) + 1):
             end = alpha + 2 * h
             for beta in range(size):
                 start = forward_cost[alpha, beta]
-                if start == np.inf:
-                    continue
+                if start == np.inf or (weight >= 0.0 and start >= best):
+                    continue  # (with λ >= 0 no edge costs less than 0)
                 v0, t0 = x2[beta], forward_time[alpha, beta]
                 low, high = spans[alpha, beta, 0], spans[alpha, beta, 1]
                 if high <= low:
@@ -854,7 +870,9 @@ def _meet(
                 g_low = np.searchsorted(square, reach_low)
                 g_high = min(np.searchsorted(square, reach_high, side="right"), size)
                 for g in range(g_low, g_high):
-                    if tail_cost[end, g] == np.inf:
+                    if tail_cost[end, g] == np.inf or (
+                        weight >= 0.0 and start + tail_cost[end, g] >= best
+                    ):
                         continue
                     d = tail_time[end, g] - t0
                     if d <= 0.0:
@@ -1025,11 +1043,13 @@ class EdgeTable:
         with np.errstate(invalid="ignore"):
             return (qd_to - qd_from) / self.dt[None]
 
-    def tails(self, tracking: Tracking, weight: float = 0.0) -> Tails:
+    def tails(self, tracking: Tracking, weight: float = 0.0, ride: int = 0) -> Tails:
         """The optimal tails from every node of the columns from ``start`` on.
 
         The pointer recursion (with its jerk variant under a jerk limit) run back to column
-        ``start`` only: a re-plan from a moving state joins one of these tails.
+        ``start`` only: a re-plan from a moving state joins one of these tails. ``ride``:
+        the last columns ride on the final row, as :meth:`riding` makes them without
+        copying the masks.
         """
         jerk = self.limits.has("jerk")
         jerk_bounds = np.array(self.limits.bounds("jerk"))
@@ -1037,10 +1057,11 @@ class EdgeTable:
         cost, times, acc, dt, pointers = _pointer_recursion(
             self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, grid.final_row,
             self.f1, jerk_bounds, jerk, True, tracking.part, weight, self.start,
+            max(ride, self.ride),
         )  # fmt: skip
         return Tails(self, cost, times, acc, dt, pointers, weight)
 
-    def forward(self, tracking: Tracking, weight: float, first: int, start) -> tuple:
+    def forward(self, tracking: Tracking, weight: float, first: int, start, ride: int = 0):
         """The forward recursion from labels of column ``first``; see :func:`_forward_recursion`.
 
         Args:
@@ -1048,24 +1069,26 @@ class EdgeTable:
             weight: λ [1/s].
             first: the labelled column.
             start: ``(cost (R,), time (R,) [s], acceleration (n, R), duration (R,) [s])``.
+            ride: as in :meth:`tails`.
         """
         jerk = self.limits.has("jerk")
         grid = self.grid
         return _forward_recursion(
             self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, self.f1,
             np.array(self.limits.bounds("jerk")), jerk, tracking.part, weight, first,
-            *(np.ascontiguousarray(v, dtype=float) for v in start),
+            *(np.ascontiguousarray(v, dtype=float) for v in start), grid.final_row,
+            max(ride, self.ride),
         )  # fmt: skip
 
     def meet(self, forward: tuple, tails: Tails, tracking: Tracking, first: int, last: int,
-             halves=(1, 2, 4)):  # fmt: skip
+             halves=(1, 2, 4), reach: int = 12):  # fmt: skip
         """The least-cost meeting of forward labels and tails; see :func:`_meet`."""
         a, b, c, f1, bounds = self.checks
         return _meet(
             *forward[:4], tails.cost, tails.times, tails.acceleration, tails.duration,
             self.grid.x1, self.grid.x2, self.f1, a, b, c, f1, bounds,
             np.array(self.limits.bounds("jerk")), self.limits.has("jerk"), tracking.part,
-            tails.weight, first, last, np.array(halves, dtype=np.int64), self.spans,
+            tails.weight, first, last, np.array(halves, dtype=np.int64), self.spans, reach,
         )  # fmt: skip
 
     def solve(
@@ -1098,7 +1121,7 @@ class EdgeTable:
                 path[alpha + 1] = pointers[alpha, path[alpha], path[alpha - 1]]
         else:
             cost, _, _, _, pointers = _pointer_recursion(
-                *args, jerk, tracking is not None, part, weight, 0
+                *args, jerk, tracking is not None, part, weight, 0, 0
             )
             cost = cost[0, 0]
             if not np.isfinite(cost):

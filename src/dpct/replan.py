@@ -50,6 +50,7 @@ from dpct.plan import (
     settling_time,
     tracking_cost,
 )
+from dpct.verify import node_forms
 
 #: How far an observed part may lie off the line before it is refused [m].
 OFF_LINE = 5e-3
@@ -62,8 +63,8 @@ STOPPED_SPEED = 1e-4
 HORIZON = 10.0
 #: Rounds of tightening before a re-plan gives up.
 MAX_ROUNDS = 8
-#: Values of λ (after 0) a re-plan tries before it gives up on fitting the window.
-MAX_WEIGHTS = 24
+#: Values of λ (after 0: ±10⁻³, ±10⁻², ...) a re-plan tries before it gives up.
+MAX_WEIGHTS = 8
 
 
 def replan(
@@ -115,8 +116,10 @@ def replan(
             "waits for the next re-plan"
         )
         return dataclasses.replace(halted, notes=(*halted.notes, note))
+    columns = (len(plan.dynamics.r) - 1) // 2  # the plan's own (a catch may have doubled them)
     try:
-        moved = scenario.replace(part_start=position - t * velocity, belt_velocity=velocity)
+        moved = scenario.replace(part_start=position - t * velocity, belt_velocity=velocity,
+                                 n1=columns)  # fmt: skip
     except InvalidScenario as e:  # e.g. the part already past hand.end
         raise WindowTooShort(0.0, np.inf, f"replan at t = {t:.6g} s: {e.what}") from None
     if moved.window <= t:
@@ -370,35 +373,56 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
         start = _Start(scenario, plan, limits, anchor, grid, first)
     else:
         # rows like the plan's (it may have refined them, e.g. for a jerk limit on the
-        # nodes), with the new part speed on one of them
-        rows, spacing = plan.grid.n2, plan.grid.spacing
-        top = max(plan.grid.x2_max, 1.2 * anchor.rd, scenario.part_speed * (1 + 2.0 / rows))
-        grid = Grid.tracking(n1, rows, top, scenario.part_speed,
-                             spacing if spacing != "custom" else "speed")  # fmt: skip
+        # nodes), with the new part speed on one of them, up to the speeds a re-plan can use:
+        # the plan's own ahead, the hand's and 1.3 times the part's (fewer rows, same step)
+        spacing = plan.grid.spacing if plan.grid.spacing != "custom" else "speed"
+        power = 1 if spacing == "speed" else 2
+        ahead = plan.motion.rd[plan.motion.times >= anchor.time]
+        top = min(plan.grid.x2_max, max(1.3 * scenario.part_speed, 1.2 * anchor.rd,
+                                        1.05 * float(ahead.max(initial=0.0))))  # fmt: skip
+        target = plan.grid.final_row  # the part's row: the same steps as the plan's rows
+        rows = max(int(np.ceil(target * (top / scenario.part_speed) ** power)), target + 2)
+        top = scenario.part_speed * (rows / target) ** (1.0 / power)
+        if scenario.check == "nodes" and limits.has("jerk"):  # (25) needs all the rows
+            rows, top = plan.grid.n2, max(plan.grid.x2_max, 1.2 * anchor.rd)
+        grid = Grid.tracking(n1, rows, top, scenario.part_speed, spacing)
         start = _Start(scenario, plan, limits, anchor, grid, first)
         table = EdgeTable(plan.dynamics, grid, limits, scenario.check, start=first,
                           start_rows=start.ok)  # fmt: skip
-    table = table.riding(rides)
     if not start.ok.any():
         raise Infeasible(
             "from its state at the splice the hand cannot reach the next column within the "
             "limits", f"replan at r = {anchor.r:.4f}", "relax the limits, or stop the arm",
             ["torque", "acceleration"],
         )  # fmt: skip
-    weights = [0.0] + [sign * 1e-3 * 4.0**k for k in range(MAX_WEIGHTS // 2) for sign in (1, -1)]
-    latest = -np.inf
-    for weight in weights:
-        tails = table.tails(tracking, weight)
-        forward = table.forward(tracking, weight, first, start.labels(tracking, weight))
-        cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
-        reach = np.isfinite(tails.cost[first + 2 : last + 1])
-        if reach.any():
-            latest = max(latest, float(tails.times[first + 2 : last + 1][reach].max()))
-        if np.isfinite(cost):
-            return _assemble(grid, table, forward, tails, first, alpha, beta, gamma, speed,
-                             half, float(cost), weight)  # fmt: skip
-        if weight >= 0.0 and not reach.any():
-            break
+    weights = [0.0] + [sign * 10.0**k for k in range(-3, MAX_WEIGHTS // 2 - 3) for sign in (1, -1)]
+    route, latest = _search(grid, table, rides, start, tracking, first, last, weights)
+    if route is not None and scenario.objective == "catch":
+        # the earliest catch: the longest ride with the part that a route still reaches.
+        # Riding more columns only removes paths, so it is bisected, from brackets grown
+        # around the plan's own ride (a re-plan's catch moves little).
+        def fits(columns):
+            return _search(grid, table, columns, start, tracking, first, n1 - columns,
+                           weights[:1])[0]  # fmt: skip
+
+        low, high = rides, n1 - first - 3
+        hint = min(max(_ride(plan), low), high)
+        step = 1
+        while hint > low and (found := fits(hint)) is None:  # down to a ride that fits
+            high, hint = hint, max(hint - step, low)
+            step *= 2
+        if hint > low:
+            low, route = hint, found
+        step = 1
+        while low + step < high and (found := fits(low + step)) is not None:  # and up
+            low, route, step = low + step, found, 2 * step
+        high = min(high, low + step)
+        while high - low > 1:
+            middle = (low + high) // 2
+            found = fits(middle)
+            low, high, route = (middle, high, found) if found else (low, middle, route)
+    if route is not None:
+        return route
     if not np.isfinite(latest):
         raise Infeasible(
             "from its state at the splice the hand cannot reach the part on the line within "
@@ -411,6 +435,37 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
     raise WindowTooShort(max(scenario.window - anchor.time, 0.0), needed,
                          f"replan at r = {anchor.r:.4f}: no route from the hand's state "
                          "meets the limits and the part's timing")  # fmt: skip
+
+
+def _ride(plan: Plan) -> int:
+    """How many columns the plan's DP path rides on its final row at the end."""
+    rows = np.asarray(plan.rows)
+    final = plan.grid.final_row
+    off = np.flatnonzero(rows != final)
+    return int(len(rows) - 1 - off[-1]) if len(off) else len(rows) - 1
+
+
+def _search(grid, table, ride, start, tracking, first, last, weights):
+    """The least-cost route riding the last ``ride`` columns, trying the weights λ in turn.
+
+    Returns:
+        ``(route or None, the latest time a tail leaves its column [s])``.
+    """
+    latest = -np.inf
+    for weight in weights:
+        tails = table.tails(tracking, weight, ride)
+        forward = table.forward(tracking, weight, first, start.labels(tracking, weight), ride)
+        cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
+        reach = np.isfinite(tails.cost[first + 2 : last + 1])
+        if reach.any():
+            latest = max(latest, float(tails.times[first + 2 : last + 1][reach].max()))
+        if np.isfinite(cost):
+            route = _assemble(grid, table, forward, tails, first, alpha, beta, gamma, speed,
+                              half, float(cost), weight)  # fmt: skip
+            return route, latest
+        if weight >= 0.0 and not reach.any():
+            break
+    return None, latest
 
 
 def _assemble(grid, table, forward, tails, first, alpha, beta, gamma, speed, half, cost, weight):
@@ -618,7 +673,7 @@ def _braking(plan: Plan, anchor: _Anchor, scale: float, pace: float = 1.0):
     """
     scenario = plan.scenario
     limits = scenario.robot.limits
-    step = 0.25 / scenario.n1
+    step = 0.25 * 2.0 / (len(plan.dynamics.r) - 1)  # a quarter of the plan's columns
     r, v, now = anchor.r, anchor.rd, anchor.time
     x1, rd, times = [r], [v], [now]
     if v <= 0.0:
@@ -681,11 +736,10 @@ def _node_jerk(plan: Plan, motion: Motion, kept: int) -> float:
     r, rd, times = motion.x1[first:], motion.rd[first:], motion.times[first:]
     if len(r) < 2:
         return 0.0
-    qd = plan.path.at(r)[1] * rd[:, None]
-    dt = np.diff(times)
-    acc = np.diff(qd, axis=0) / dt[:, None]
-    ratio = float(peak_ratios(acc, *limits.bounds("acceleration")).max())
-    if limits.has("jerk") and len(acc) > 1:
-        jerk = np.diff(acc, axis=0) / (0.5 * (dt[:-1] + dt[1:]))[:, None]
+    acceleration, jerk = node_forms(r, rd, times, plan.path)
+    if first > 0:  # (25) of the first segment kept is against the one before it, not rest
+        jerk = jerk[1:]
+    ratio = float(peak_ratios(acceleration, *limits.bounds("acceleration")).max())
+    if limits.has("jerk") and len(jerk):
         ratio = max(ratio, float(peak_ratios(jerk, *limits.bounds("jerk")).max()))
     return ratio

@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from dpct.errors import InvalidScenario
+from dpct.belt import BeltProfile
+from dpct.errors import InvalidInput, InvalidScenario
 from dpct.limits import KINDS
 from dpct.line import Line
 from dpct.robot import Robot, parse_task
@@ -29,7 +30,7 @@ COSTS = ("paper", "integral")
 #: The scenario's sections and their keys ([limits] is checked per kind).
 _SECTIONS = {
     "robot": {"urdf", "example", "tip", "task", "q0", "package_dirs", "lock", "tcp"},
-    "conveyor": {"velocity", "part_start"},
+    "conveyor": {"velocity", "part_start", "profile"},
     "hand": {"start", "end", "orientation"},
     "limits": set(),
     "grid": {"n1", "n2", "x2_max", "jerk_method", "timing"},
@@ -125,6 +126,8 @@ class Scenario:
         settle_position_tol: settling tolerance on |x_h - x_p| [m].
         settle_velocity_tol: settling tolerance on |ẋ_h - ẋ_p| [m/s].
         simulation: settings of the closed-loop simulation.
+        belt_profile: the belt's speed over time for :func:`dpct.track`, or None for the
+            constant ``belt_velocity`` (planning always uses ``belt_velocity``).
         source: where the scenario came from, used in messages.
     """
 
@@ -147,6 +150,7 @@ class Scenario:
     settle_position_tol: float = 1e-3
     settle_velocity_tol: float = 1e-3
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    belt_profile: BeltProfile | None = None
     source: str = "<python>"
 
     def __post_init__(self) -> None:
@@ -169,6 +173,12 @@ class Scenario:
             value = getattr(self, name)
             if value is not None and not (name == "q0" and self.seed_is_auto):
                 object.__setattr__(self, name, self._vector(key, value, size))
+        if self.belt_profile is not None and not isinstance(self.belt_profile, BeltProfile):
+            try:
+                profile = BeltProfile.parse(self.belt_profile, "conveyor.profile")
+            except InvalidInput as e:
+                self._fail("conveyor.profile", e.what, e.fix)
+            object.__setattr__(self, "belt_profile", profile)
         if self.objective not in OBJECTIVES:
             self._fail(
                 "objective.kind",
@@ -392,7 +402,8 @@ class Scenario:
             "conveyor": {
                 "velocity": _json_list(self.belt_velocity),
                 "part_start": _json_list(self.part_start),
-            },
+            }
+            | ({"profile": self.belt_profile.to_list()} if self.belt_profile is not None else {}),
             "hand": {
                 "start": _json_list(self.hand_start),
                 "end": _json_list(self.hand_end),
@@ -467,6 +478,7 @@ class Scenario:
             hand_end=reader.required("hand.end", hand.get("end")),
             belt_velocity=conveyor.get("velocity"),
             part_start=conveyor.get("part_start"),
+            belt_profile=conveyor.get("profile"),
             q0=robot_table.get("q0"),
             orientation=hand.get("orientation"),
             objective=get("objective", "kind", "tracking", str),

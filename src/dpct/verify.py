@@ -214,20 +214,37 @@ def verify(plan) -> VerificationReport:
         return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
 
     # Acceleration and jerk in the discrete forms (24)-(25) on the nodes.
-    times, qd = plan.node_times, plan.node_qd
-    dt = np.diff(times)
-    acceleration = np.diff(qd, axis=0) / dt[:, None]  # (24), one per segment
+    times = plan.node_times
+    acceleration, jerk = node_forms(plan.node_r, plan.node_rd, times, plan.path)
     checks.append(
         _limit_check(
             "acceleration", acceleration, limits.bounds("acceleration"), names, times[:-1], "(24)"
         )
     )
-    previous = np.vstack([np.zeros((1, robot.n)), acceleration[:-1]])
-    spacing = 0.5 * (np.concatenate([[dt[0]], dt[:-1]]) + dt)
-    jerk = (acceleration - previous) / spacing[:, None]  # (25), from rest at the first node
     checks.append(_limit_check("jerk", jerk, limits.bounds("jerk"), names, times[:-1], "(25)"))
 
     return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
+
+
+def node_forms(r, rd, times, path) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's discrete acceleration (24) and jerk (25) of nodes, each (K - 1, n).
+
+    (24) is the change of the node velocities f'(r) ṙ over each segment's time; (25) the
+    change of (24) from one segment to the next over the mean of their times, from rest
+    (zero acceleration) before the first.
+
+    Args:
+        r: the nodes' path parameters, (K,).
+        rd: their path speeds, (K,) [1/s].
+        times: their times, (K,) [s].
+        path: the joint path.
+    """
+    qd = path.at(np.asarray(r, dtype=float))[1] * np.asarray(rd, dtype=float)[:, None]
+    dt = np.diff(times)
+    acceleration = np.diff(qd, axis=0) / dt[:, None]
+    previous = np.vstack([np.zeros((1, qd.shape[1])), acceleration[:-1]])
+    spacing = 0.5 * (np.concatenate([[dt[0]], dt[:-1]]) + dt)
+    return acceleration, (acceleration - previous) / spacing[:, None]
 
 
 def _tracking_checks(plan, traj, hand, hand_velocity) -> list[Check]:

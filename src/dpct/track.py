@@ -1,0 +1,409 @@
+"""Online tracking in closed loop: an encoder, a filter, re-planning and the simulated arm.
+
+:func:`track` runs a conveyor line in simulated time:
+
+- **The belt** follows a :class:`~dpct.belt.BeltProfile`; the part rides it from
+  ``conveyor.part_start`` along the line.
+- **The encoder** reports the part's position along the line at ``encoder_rate``, with
+  Gaussian noise of σ = ``noise`` [m], quantised to ``quantum`` [m], from a seeded generator.
+- **The filter** fits a quadratic in time, by least squares, to the last
+  :data:`WINDOW` seconds of measurements (at least three), and reads the part's position
+  and speed off it at the newest one: a constant-acceleration fit lags a changing belt less
+  than a straight line, and averages the noise over the window.
+- **Re-planning.** The loop starts from ``dpct.plan(scenario)`` (the nominal belt). At each
+  update it predicts where the part will be at the plan's catch (its settling time, or now
+  once caught) at the filter's speed; when that moves more than ``threshold`` [m] from the
+  plan's own prediction, it re-plans (:func:`dpct.replan`) from the commanded state at
+  t + ``latency`` for the part predicted then. A re-plan that takes longer than one encoder
+  period is counted as late. A re-plan that fails leaves the current plan, and the loop
+  tries again at the next update. When re-plans have failed for :data:`GIVE_UP` seconds
+  in a row and the plan misses the predicted part by more than :data:`MISS` settling
+  tolerances, the part can no longer be caught: the loop stops the arm (:func:`dpct.stop`)
+  and reports why.
+- **The arm** is simulated (:func:`dpct.simulate`, the closed-loop BPC simulator) along the
+  spliced reference: the last plan's motion, which keeps every earlier plan's nodes up to
+  its splice, so it is the commanded motion from t0.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dpct import __version__
+from dpct.belt import BeltProfile
+from dpct.errors import DpctError, InvalidInput
+from dpct.limits import CHECK_RATE
+from dpct.plan import Plan, peak_ratios, sample_path, sample_times
+from dpct.planner import plan as plan_scenario
+from dpct.replan import replan, stop
+from dpct.scenario import Scenario
+from dpct.simulation import Simulation, simulate
+from dpct.verify import node_forms
+
+#: The filter's window [s].
+WINDOW = 0.15
+#: How long re-plans may fail in a row [s], while the plan misses the predicted part at
+#: its catch by more than :data:`MISS` settling tolerances, before the loop stops the arm.
+GIVE_UP = 0.25
+MISS = 10.0
+
+
+@dataclass(frozen=True, eq=False)
+class Replan:
+    """One re-plan of the loop.
+
+    Attributes:
+        time: the encoder update that asked for it [s].
+        splice: where the new plan starts, ``time`` + the latency [s].
+        latency: its wall time [s].
+        moved: how far the predicted catch point had moved [m].
+        outcome: ``"ok"``, ``"stop"`` (the belt stopped) or the error's one-line message.
+    """
+
+    time: float
+    splice: float
+    latency: float
+    moved: float
+    outcome: str
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingRun:
+    """The outcome of :func:`track`.
+
+    Attributes:
+        scenario: the scenario.
+        profile: the belt's profile.
+        settings: the loop's settings: encoder rate [Hz], noise [m], quantum [m], latency
+            [s], threshold [m] and seed.
+        plan: the last plan; its motion is the whole spliced reference from t0.
+        replans: every re-plan the loop asked for, in order.
+        t: the reference's sample times [s], at max(rate, 1 kHz).
+        part: the true part at t, (K, 3) [m].
+        hand: the commanded hand at t, (K, 3) [m].
+        measured: the encoder's times [s] and positions along the line [m], (M, 2).
+        simulation: the closed-loop simulation along the reference.
+        first_catch: the first instant the commanded hand comes within the settling
+            position tolerance of the true part [s], or None. (The velocity tolerance is
+            left out: a belt whose speed changes leaves it in a few milliseconds.)
+        errors: the tracking error after the first catch, ``{"reference": (max, rms),
+            "simulation": (max, rms)}`` [m].
+        peaks: each limit's peak ratio on the reference and in the simulation.
+        stopped: why the loop stopped the arm, or None.
+        wall_time: the whole loop's wall time, planning and simulation included [s].
+    """
+
+    scenario: Scenario
+    profile: BeltProfile
+    settings: dict
+    plan: Plan
+    replans: tuple[Replan, ...]
+    t: np.ndarray
+    part: np.ndarray
+    hand: np.ndarray
+    measured: np.ndarray
+    simulation: Simulation
+    first_catch: float | None
+    errors: dict
+    peaks: dict
+    stopped: str | None
+    wall_time: float
+
+    @property
+    def q(self) -> np.ndarray:
+        """The simulated joints, for the replay, (K, n) [rad]."""
+        return self.simulation.q
+
+    @property
+    def latencies(self) -> np.ndarray:
+        """The wall times of the re-plans that ran, (R,) [s]."""
+        return np.array([r.latency for r in self.replans if r.outcome in ("ok", "stop")])
+
+    @property
+    def late(self) -> int:
+        """Re-plans that took longer than one encoder period."""
+        return int(np.sum(self.latencies > 1.0 / self.settings["encoder_rate"]))
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall second of the whole loop."""
+        return float(self.t[-1]) / self.wall_time
+
+    def part_positions(self, times) -> np.ndarray:
+        """The true part at times t [s], (K, 3) [m] (for the replay)."""
+        return _true_part(self.scenario, self.profile, np.asarray(times, dtype=float))
+
+    def to_dict(self) -> dict:
+        """The report: the JSON key ``tracking`` (see the README for its schema)."""
+        latencies = self.latencies
+        ok = [r for r in self.replans if r.outcome == "ok"]
+        return {
+            "dpct_version": __version__,
+            "tracking": {
+                "settings": self.settings,
+                "profile": self.profile.to_list(),
+                "first_catch": self.first_catch,
+                "error_after_catch": {
+                    kind: {"max": e[0], "rms": e[1]} if e is not None else None
+                    for kind, e in self.errors.items()
+                },
+                "peak_ratios": self.peaks,
+                "replans": {
+                    "count": len(ok),
+                    "asked": len(self.replans),
+                    "failed": sum(r.outcome not in ("ok", "stop") for r in self.replans),
+                    "late": self.late,
+                    "latency_median": float(np.median(latencies)) if len(latencies) else None,
+                    "latency_max": float(np.max(latencies)) if len(latencies) else None,
+                    "events": [_event(r) for r in self.replans],
+                },
+                "stopped": self.stopped,
+                "real_time_factor": self.real_time_factor,
+                "wall_time": self.wall_time,
+                "tf": float(self.t[-1]),
+            },
+        }
+
+    def to_json(self, path: str | os.PathLike | None = None) -> str:
+        """:meth:`to_dict` as JSON; written to ``path`` when given."""
+        text = json.dumps(self.to_dict(), allow_nan=False)
+        if path is not None:
+            with open(path, "w") as handle:
+                handle.write(text)
+        return text
+
+    def to_csv(self) -> str:
+        """The motion along the line, one row per reference sample.
+
+        Columns: t [s], the true part's and the commanded hand's positions along the line,
+        their difference and the simulated hand's position [m].
+        """
+        line = self.scenario.line
+        along = (self.part - line.start) @ line.direction
+        hand = (self.hand - line.start) @ line.direction
+        simulated = np.interp(self.t, self.simulation.t,
+                              (self.simulation.hand - line.start) @ line.direction)  # fmt: skip
+        out = io.StringIO()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(["t", "part", "hand", "error", "simulated_hand"])
+        for row in zip(self.t, along, hand, hand - along, simulated, strict=True):
+            writer.writerow([f"{v:.9g}" for v in row])
+        return out.getvalue()
+
+    def summary(self) -> str:
+        """A few lines for the terminal."""
+        d = self.to_dict()["tracking"]
+        replans = d["replans"]
+        lines = [
+            f"belt            {self.profile.describe()}",
+            f"encoder         {self.settings['encoder_rate']:g} Hz, noise "
+            f"{self.settings['noise'] * 1e3:g} mm, latency {self.settings['latency'] * 1e3:g} ms",
+            f"re-plans        {replans['count']} of {replans['asked']} asked"
+            + (f", {replans['failed']} failed" if replans["failed"] else "")
+            + (f"; latency median {replans['latency_median'] * 1e3:.1f} ms, max "
+               f"{replans['latency_max'] * 1e3:.1f} ms, {replans['late']} late"
+               if replans["latency_median"] is not None else ""),
+            "first catch     " + (f"{self.first_catch:.3f} s" if self.first_catch is not None
+                                  else "never"),
+        ]  # fmt: skip
+        for kind, e in self.errors.items():
+            if e is not None:
+                lines.append(f"error after     {kind}: max {e[0] * 1e3:.2f} mm, "
+                             f"RMS {e[1] * 1e3:.2f} mm")  # fmt: skip
+        worst = {where: max(peaks.items(), key=lambda kv: kv[1]) for where, peaks in
+                 self.peaks.items() if peaks}  # fmt: skip
+        for where, (kind, ratio) in worst.items():
+            lines.append(f"peak ratio      {where}: {ratio:.3f} of the {kind} limit")
+        lines.append(f"real time       {self.real_time_factor:.2f}x (loop and simulation)")
+        if self.stopped:
+            lines.append(f"stopped         {self.stopped}")
+        return "\n".join(lines)
+
+
+def track(
+    scenario: Scenario,
+    *,
+    profile=None,
+    encoder_rate: float = 100.0,
+    noise: float = 1e-4,
+    quantum: float = 5e-5,
+    latency: float = 0.005,
+    threshold: float = 5e-4,
+    seed: int = 0,
+) -> TrackingRun:
+    """Track a part on a belt whose speed changes: encoder, filter, re-plans, simulated arm.
+
+    Args:
+        scenario: the tracking scenario; its belt velocity is the nominal one the first
+            plan assumes.
+        profile: (t [s], speed [m/s]) pairs; default ``scenario.belt_profile``, else the
+            constant belt.
+        encoder_rate: encoder updates per second [Hz].
+        noise: the encoder's Gaussian noise σ [m].
+        quantum: its resolution [m]; 0 for none.
+        latency: from an update to the splice of its re-plan [s].
+        threshold: how far the predicted catch point must move to re-plan [m].
+        seed: the noise generator's seed.
+
+    Raises:
+        InvalidInput: a bad setting or profile, or a scenario without a part.
+        DpctError: the first plan fails (as :func:`dpct.plan`).
+    """
+    started = time.perf_counter()
+    if not scenario.tracks_part:
+        raise InvalidInput("a time-optimal traverse has no part to track", "track",
+                           "use a tracking or catch objective")  # fmt: skip
+    settings = _settings(encoder_rate, noise, quantum, latency, threshold, seed)
+    if profile is None:
+        profile = scenario.belt_profile
+    if profile is None:
+        belt = BeltProfile.constant(float(np.linalg.norm(scenario.belt_velocity)))
+    else:
+        belt = profile if isinstance(profile, BeltProfile) else BeltProfile.parse(profile)
+    rng = np.random.default_rng(seed)
+    line, direction = scenario.line, scenario.line.direction
+    current = plan_scenario(scenario)
+    period = 1.0 / encoder_rate
+    measured_t, measured_s, events = [], [], []
+    failing, stopped = None, None  # since when re-plans fail
+    k = 1
+    while k * period <= current.tf - latency and stopped is None:
+        now = k * period
+        k += 1
+        true = float((_true_part(scenario, belt, now) - line.start) @ direction)
+        reading = true + noise * rng.standard_normal()
+        if quantum > 0.0:
+            reading = quantum * np.round(reading / quantum)
+        measured_t.append(now)
+        measured_s.append(reading)
+        if now < WINDOW or len(measured_t) < 3:
+            continue  # the filter needs a full window first
+        position, speed = _filter(np.array(measured_t), np.array(measured_s), now)
+        catch = max(current.settling_time or current.tf, now)
+        planned = float((current.scenario.part_position(catch) - line.start) @ direction)
+        moved = abs(position + speed * (catch - now) - planned)
+        if moved <= threshold:
+            continue
+        splice = now + latency
+        seen = line.start + (position + speed * latency) * direction
+        clock = time.perf_counter()
+        try:
+            nxt = replan(current, splice, part_position=seen, belt_velocity=speed * direction)
+        except DpctError as e:
+            events.append(Replan(now, splice, time.perf_counter() - clock, moved, str(e)))
+            failing = now if failing is None else failing
+            missed = moved > MISS * scenario.settle_position_tol
+            if now - failing >= GIVE_UP and missed:
+                stopped = (f"re-plans failed for {now - failing:.3g} s with the part "
+                           f"{moved * 1e3:.1f} mm off the plan; the last: {e}")  # fmt: skip
+                try:
+                    current = stop(current, splice)
+                except DpctError as halt:
+                    stopped += f"; and the arm could not stop on the line: {halt}"
+            continue
+        spent = time.perf_counter() - clock
+        failing = None
+        halted = not nxt.scenario.tracks_part
+        events.append(Replan(now, splice, spent, moved, "stop" if halted else "ok"))
+        current = nxt
+        if halted:
+            stopped = nxt.notes[-1]
+    return _report(scenario, belt, settings, current, tuple(events), measured_t, measured_s,
+                   stopped, started)  # fmt: skip
+
+
+def _event(replan: Replan) -> dict:
+    return {"time": replan.time, "splice": replan.splice, "latency": replan.latency,
+            "moved": replan.moved, "outcome": replan.outcome}  # fmt: skip
+
+
+def _settings(encoder_rate, noise, quantum, latency, threshold, seed) -> dict:
+    checks = {
+        "encoder_rate": (encoder_rate, lambda v: v > 0, "a rate > 0 [Hz]"),
+        "noise": (noise, lambda v: v >= 0, "a noise σ >= 0 [m]"),
+        "quantum": (quantum, lambda v: v >= 0, "a resolution >= 0 [m]"),
+        "latency": (latency, lambda v: v >= 0, "a latency >= 0 [s]"),
+        "threshold": (threshold, lambda v: v >= 0, "a threshold >= 0 [m]"),
+    }
+    settings = {}
+    for name, (value, ok, what) in checks.items():
+        number = value if isinstance(value, int | float) and not isinstance(value, bool) else None
+        if number is None or not np.isfinite(number) or not ok(number):
+            raise InvalidInput(f"{name} is {value!r}", f"track({name}=...)", f"give {what}")
+        settings[name] = float(number)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise InvalidInput(f"seed is {seed!r}", "track(seed=...)", "give an integer")
+    settings["seed"] = seed
+    return settings
+
+
+def _true_part(scenario: Scenario, belt: BeltProfile, t) -> np.ndarray:
+    """The part on the belt at times t [s] (3,) or (K, 3) [m]."""
+    along = belt.distance(t)
+    return scenario.part_start + np.multiply.outer(along, scenario.line.direction)
+
+
+def _filter(times: np.ndarray, readings: np.ndarray, now: float) -> tuple[float, float]:
+    """Position [m] and speed [m/s] along the line at ``now``.
+
+    A least-squares quadratic in time over the last :data:`WINDOW` seconds of readings (at
+    least the last three).
+    """
+    recent = times >= now - WINDOW - 1e-12
+    if recent.sum() < 3:
+        recent = np.zeros(len(times), dtype=bool)
+        recent[-3:] = True
+    tau = times[recent] - now
+    coefficients = np.polyfit(tau, readings[recent], 2)
+    return float(coefficients[2]), float(coefficients[1])
+
+
+def _report(scenario, belt, settings, last, events, measured_t, measured_s, stopped, started):
+    t = sample_times(last.tf, max(scenario.rate, CHECK_RATE))
+    reference = sample_path(last.scenario, last.path, t, *last.motion.state(t))
+    part = _true_part(scenario, belt, t)
+    simulation = simulate(last)
+    on = np.linalg.norm(reference.hand - part, axis=1) <= scenario.settle_position_tol
+    first = float(t[np.argmax(on)]) if on.any() else None
+    errors = {"reference": None, "simulation": None}
+    if first is not None and last.scenario.tracks_part:
+        after = t >= first
+        e = np.linalg.norm(reference.hand - part, axis=1)[after]
+        errors["reference"] = (float(e.max()), float(np.sqrt(np.mean(e**2))))
+        sim_after = simulation.t >= first
+        sim_part = _true_part(scenario, belt, simulation.t[sim_after])
+        e = np.linalg.norm(simulation.hand[sim_after] - sim_part, axis=1)
+        errors["simulation"] = (float(e.max()), float(np.sqrt(np.mean(e**2))))
+    limits = scenario.robot.limits
+    dt = np.diff(t)[:, None]
+    on_reference = {
+        "torque": reference.tau, "velocity": reference.qd, "acceleration": reference.qdd,
+        "jerk": np.vstack([reference.qddd, np.diff(reference.qdd, axis=0) / dt]),
+        "torque_rate": np.diff(reference.tau, axis=0) / dt, "position": reference.q,
+    }  # fmt: skip
+    sim_dt = np.diff(simulation.t)[:, None]
+    in_simulation = {"torque": simulation.tau, "velocity": simulation.qd,
+                     "position": simulation.q,
+                     "acceleration": np.diff(simulation.qd, axis=0) / sim_dt}  # fmt: skip
+    if last.scenario.check == "nodes":  # the paper's discrete forms, over every node
+        on_reference["acceleration"], on_reference["jerk"] = node_forms(
+            last.node_r, last.node_rd, last.node_times, last.path
+        )
+    peaks = {
+        where: {kind: float(peak_ratios(values, *limits.bounds(kind)).max())
+                for kind, values in found.items() if limits.has(kind) and len(values)}
+        for where, found in (("reference", on_reference), ("simulation", in_simulation))
+    }  # fmt: skip
+    return TrackingRun(
+        scenario=scenario, profile=belt, settings=settings, plan=last, replans=events, t=t,
+        part=part, hand=reference.hand, measured=np.column_stack([measured_t, measured_s]),
+        simulation=simulation, first_catch=first, errors=errors, peaks=peaks, stopped=stopped,
+        wall_time=time.perf_counter() - started,
+    )  # fmt: skip
