@@ -136,6 +136,32 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_track(args) -> int:
+    from dpct.scenario import Scenario
+    from dpct.track import track
+
+    scenario = Scenario.from_toml(args.scenario)
+    _check_geometry(scenario, args.html)
+    run = track(scenario, encoder_rate=args.encoder_rate, noise=args.noise,
+                latency=args.latency, seed=args.seed)  # fmt: skip
+    print(run.summary())
+    outputs = {}
+    if args.json:
+        outputs[Path(args.json)] = run.to_json
+    if args.csv:
+        outputs[Path(args.csv)] = run.to_csv
+    if args.plots:
+        from dpct.plots import render_tracking
+
+        outputs[Path(args.plots) / "tracking.png"] = partial(render_tracking, run)
+    if args.html:
+        from dpct.replay import replay
+
+        outputs[Path(args.html)] = partial(replay, run.replay_view())
+    _write_all(outputs)
+    return 0
+
+
 def _cmd_check(args) -> int:
     from dpct.analysis import analyze
     from dpct.scenario import Scenario
@@ -287,6 +313,24 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_argument("--json", metavar="F", help="write the plan's JSON plus 'simulation' to F")
     sub.add_argument("--html", metavar="F", help="write the replay of the simulated motion to F")
     sub.set_defaults(run=_cmd_simulate)
+
+    sub = commands.add_parser(
+        "track", help="track a part on a belt whose speed changes: encoder, re-plans, the arm"
+    )
+    sub.add_argument("scenario", help="scenario file (TOML); [conveyor] profile is the belt")
+    sub.add_argument("--encoder-rate", metavar="HZ", type=float, default=100.0,
+                     help="encoder updates per second (default: %(default)s)")  # fmt: skip
+    sub.add_argument("--noise", metavar="M", type=float, default=1e-4,
+                     help="the encoder's noise σ [m] (default: %(default)s)")  # fmt: skip
+    sub.add_argument("--latency", metavar="S", type=float, default=0.005,
+                     help="from an update to its re-plan [s] (default: %(default)s)")  # fmt: skip
+    sub.add_argument("--seed", metavar="N", type=int, default=0,
+                     help="seed of the encoder's noise (default: %(default)s)")  # fmt: skip
+    sub.add_argument("--json", metavar="F", help="write the report (key 'tracking') to F")
+    sub.add_argument("--csv", metavar="F", help="write part, hand and error along the line to F")
+    sub.add_argument("--html", metavar="F", help="write the replay, the part on its belt, to F")
+    sub.add_argument("--plots", metavar="DIR", help="write tracking.png into DIR")
+    sub.set_defaults(run=_cmd_track)
 
     sub = commands.add_parser("sweep", help="plan every point of a design sweep into a table")
     sub.add_argument("sweep", help="sweep file (TOML): a base scenario and the axes to vary")

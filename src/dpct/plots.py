@@ -373,7 +373,57 @@ def save_comparison(plans: dict, directory: str | os.PathLike, prefix: str = "")
 
 # -------------------------------------------------------------------- design sweeps
 
+
 #: The heat maps of a sweep, by file stem ``map_<name>``.
+def tracking(run):
+    """Online tracking (:func:`dpct.track`): part and hand along the line, and the error.
+
+    The re-plans are marked: grey where they ran, red where they failed.
+    """
+    plt = _pyplot()
+    line = run.scenario.line
+    along = lambda points: (points - line.start) @ line.direction  # noqa: E731
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    top.plot(run.t, 1e3 * along(run.part), color="tab:orange", label="part (true)")
+    top.plot(run.t, 1e3 * along(run.hand), color="tab:blue", label="hand (commanded)")
+    top.plot(run.simulation.t, 1e3 * along(run.simulation.hand), color="tab:green",
+             linestyle="--", label="hand (simulated)")  # fmt: skip
+    top.plot(run.measured[:, 0], 1e3 * run.measured[:, 1], ".", color="tab:gray",
+             markersize=2, label="encoder")  # fmt: skip
+    error = 1e3 * np.linalg.norm(run.hand - run.part, axis=1)
+    bottom.plot(run.t, error, color="tab:blue", label="commanded")
+    simulated = np.linalg.norm(run.simulation.hand - run.part_positions(run.simulation.t), axis=1)
+    bottom.plot(run.simulation.t, 1e3 * simulated, color="tab:green", linestyle="--",
+                label="simulated")  # fmt: skip
+    for k, event in enumerate(run.replans):
+        ok = event.outcome in ("ok", "stop")
+        for ax in (top, bottom):
+            ax.axvline(event.splice, color="tab:gray" if ok else "tab:red", alpha=0.25,
+                       linewidth=0.8, label=None if k else "re-plan")  # fmt: skip
+    if run.first_catch is not None:
+        bottom.axvline(run.first_catch, color="black", linewidth=1.0, label="first catch")
+    bottom.set_ylim(0.0, max(5.0, 1.2 * float(error[run.t >= (run.first_catch or 0.0)].max())))
+    top.set_ylabel("along the line [mm]")
+    bottom.set_ylabel("|hand - part| [mm]")
+    bottom.set_xlabel("t [s]")
+    top.set_title(f"{run.scenario.source}: tracking a belt of {run.profile.describe()}, "
+                  f"{run.settings['encoder_rate']:g} Hz encoder", fontsize=9)  # fmt: skip
+    top.legend(fontsize=7, loc="upper left")
+    bottom.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return fig
+
+
+def render_tracking(run, path: str | os.PathLike) -> None:
+    """Draw :func:`tracking` and write it as PNG."""
+    plt = _pyplot()
+    fig = tracking(run)
+    try:
+        fig.savefig(path, dpi=120, format="png")
+    finally:
+        plt.close(fig)
+
+
 SWEEP_MAPS = ("settling_time", "cost", "feasibility")
 #: The marks of a sweep map: letter -> (blocking kind in the results table, or None; what
 #: the letter means; its colour on the feasibility map). "" is a planned point.

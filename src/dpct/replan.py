@@ -23,9 +23,9 @@ largest rate the torque and acceleration limits allow (scaled back where a dense
 objects), with the jerk limit's ramp of r̈ under ``check = "nodes"``, to rest on the line.
 
 **A belt that (nearly) stops.** When the observed belt speed is below
-:data:`STOPPED_SPEED`, or the part would take more than :data:`HORIZON` windows of the
-original plan to reach ``hand.end``, :func:`replan` returns :func:`stop`'s plan with a note:
-the hand comes to rest on the line and waits for the next re-plan.
+:data:`STOPPED_SPEED`, or the part would take more than :data:`HORIZON` seconds to reach
+``hand.end``, :func:`replan` returns :func:`stop`'s plan with a note: the hand comes to rest
+on the line and waits for the next re-plan.
 """
 
 from __future__ import annotations
@@ -58,8 +58,7 @@ OFF_LINE = 5e-3
 BELT_ANGLE = math.radians(1.0)
 #: Below this belt speed [m/s] the belt counts as stopped: the hand stops too.
 STOPPED_SPEED = 1e-4
-#: A part that takes more than this many of the original plan's windows to reach hand.end
-#: counts as stopped too.
+#: A part that would take longer than this to reach hand.end counts as stopped too [s].
 HORIZON = 10.0
 #: Rounds of tightening before a re-plan gives up.
 MAX_ROUNDS = 8
@@ -108,12 +107,12 @@ def replan(
     position, velocity = _observation(plan, t, part_position, belt_velocity)
     speed = float(np.linalg.norm(velocity))
     remaining = float((scenario.hand_end - position) @ scenario.line.direction)
-    if speed < STOPPED_SPEED or remaining > HORIZON * scenario.window * speed:
+    if speed < STOPPED_SPEED or remaining > HORIZON * speed:
         halted = stop(plan, t)
         note = (
-            f"the belt runs at {speed:.3g} m/s, too slow to catch the part within "
-            f"{HORIZON:g} windows: the hand stops at r = {halted.trajectory.r[-1]:.4f} and "
-            "waits for the next re-plan"
+            f"the belt runs at {speed:.3g} m/s, too slow to bring the part to hand.end within "
+            f"{HORIZON:g} s: the hand stops at r = {halted.trajectory.r[-1]:.4f} and waits "
+            "for the next re-plan"
         )
         return dataclasses.replace(halted, notes=(*halted.notes, note))
     columns = (len(plan.dynamics.r) - 1) // 2  # the plan's own (a catch may have doubled them)

@@ -103,7 +103,8 @@ def replay(plan_or_simulation, path: str | os.PathLike, fps: float = FPS) -> Rep
     frame_times = _frame_times(float(t[-1] - t[0]), fps)
     frame_q = np.column_stack([np.interp(frame_times + t[0], t, qj) for qj in q.T])
     settle = _settling_point(plan_or_simulation, plan)
-    html = _export(plan, robot_visuals, frame_times, float(t[0]), frame_q, fps, settle)
+    parts = getattr(plan_or_simulation, "part_positions", None)  # a belt that changes speed
+    html = _export(plan, robot_visuals, frame_times, float(t[0]), frame_q, fps, settle, parts)
     _write_atomically(target, html)
     return ReplayInfo(
         path=target,
@@ -468,14 +469,17 @@ class _Workcell:
     settle: np.ndarray | None
 
     @classmethod
-    def of(cls, plan, times: np.ndarray, reach: float, settle) -> _Workcell:
-        """The workcell of a plan at the frames' times [s], its part sized for ``reach`` [m]."""
+    def of(cls, plan, times: np.ndarray, reach: float, settle, parts=None) -> _Workcell:
+        """The workcell of a plan at the frames' times [s], its part sized for ``reach`` [m].
+
+        ``parts``: where the part is at given times, (K, 3) [m]; the scenario's belt if None.
+        """
         scenario = plan.scenario
         line = scenario.line
         size = float(np.clip(max(0.15 * line.length, 0.04 * reach), 0.02, 0.3 * line.length))
         if not scenario.tracks_part or scenario.part_start is None:
             return cls(size, None, None, settle)
-        parts = scenario.part_position(times)
+        parts = scenario.part_position(times) if parts is None else parts(times)
         u = line.direction
         # The belt spans the part's path and the line, with a margin at both ends, and
         # lies under the part.
@@ -586,7 +590,7 @@ def _floor(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.vstack([xy.T, np.full(len(xy), lo[2])])
 
 
-def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle) -> str:
+def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=None) -> str:
     """Build the scene in a fresh meshcat server and return its static HTML.
 
     Frame k shows joints ``frame_q[k]`` and the part at time ``t0 + frame_times[k]`` [s];
@@ -620,7 +624,7 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle) -> str:
         placements.append(frame)
     points = np.array([*points, line.start, line.end])
     reach = float(np.max(points.max(0) - points.min(0)))
-    cell = _Workcell.of(plan, t0 + frame_times, reach, settle)
+    cell = _Workcell.of(plan, t0 + frame_times, reach, settle, parts)
     points = np.vstack([points, cell.points(line)])
     base = data.oMi[0].translation
     belt_center = cell.belt[0][:3, 3] if cell.belt is not None else 0.5 * (line.start + line.end)

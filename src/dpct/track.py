@@ -6,10 +6,13 @@
   ``conveyor.part_start`` along the line.
 - **The encoder** reports the part's position along the line at ``encoder_rate``, with
   Gaussian noise of σ = ``noise`` [m], quantised to ``quantum`` [m], from a seeded generator.
-- **The filter** fits a quadratic in time, by least squares, to the last
-  :data:`WINDOW` seconds of measurements (at least three), and reads the part's position
-  and speed off it at the newest one: a constant-acceleration fit lags a changing belt less
-  than a straight line, and averages the noise over the window.
+- **The filter** is a Kalman filter on the part's position and speed along the line, with a
+  constant-speed model driven by white acceleration noise of :data:`BELT_ACCELERATION`
+  (measured on paper case 1: 0.03 to 0.06 m/s² tracks a constant belt, a step and a ±10 %,
+  1 Hz sinusoid best; 0.1 or more chases the noise, 0.02 or less lags) and the
+  encoder's noise and quantisation (σ² = noise² + quantum²/12) as the measurement noise. It
+  starts at the scenario's nominal belt, and the loop waits :data:`SETTLE` seconds of
+  updates before it trusts it.
 - **Re-planning.** The loop starts from ``dpct.plan(scenario)`` (the nominal belt). At each
   update it predicts where the part will be at the plan's catch (its settling time, or now
   once caught) at the filter's speed; when that moves more than ``threshold`` [m] from the
@@ -47,8 +50,10 @@ from dpct.scenario import Scenario
 from dpct.simulation import Simulation, simulate
 from dpct.verify import node_forms
 
-#: The filter's window [s].
-WINDOW = 0.15
+#: The filter's process noise: the belt's acceleration, as a white-noise density [m/s²].
+BELT_ACCELERATION = 0.05
+#: Updates the filter takes before the loop re-plans on its estimate [s].
+SETTLE = 0.15
 #: How long re-plans may fail in a row [s], while the plan misses the predicted part at
 #: its catch by more than :data:`MISS` settling tolerances, before the loop stops the arm.
 GIVE_UP = 0.25
@@ -116,10 +121,14 @@ class TrackingRun:
     stopped: str | None
     wall_time: float
 
-    @property
-    def q(self) -> np.ndarray:
-        """The simulated joints, for the replay, (K, n) [rad]."""
-        return self.simulation.q
+    def replay_view(self):
+        """What :func:`dpct.replay` shows: the simulated arm, the part on the true belt."""
+        from types import SimpleNamespace
+
+        sim = self.simulation
+        return SimpleNamespace(plan=self.plan, t=sim.t, q=sim.q, hand=sim.hand,
+                               settling_time=self.first_catch,
+                               part_positions=self.part_positions)  # fmt: skip
 
     @property
     def latencies(self) -> np.ndarray:
@@ -179,7 +188,7 @@ class TrackingRun:
                 handle.write(text)
         return text
 
-    def to_csv(self) -> str:
+    def to_csv(self, path: str | os.PathLike | None = None) -> str:
         """The motion along the line, one row per reference sample.
 
         Columns: t [s], the true part's and the commanded hand's positions along the line,
@@ -195,7 +204,11 @@ class TrackingRun:
         writer.writerow(["t", "part", "hand", "error", "simulated_hand"])
         for row in zip(self.t, along, hand, hand - along, simulated, strict=True):
             writer.writerow([f"{v:.9g}" for v in row])
-        return out.getvalue()
+        text = out.getvalue()
+        if path is not None:
+            with open(path, "w") as handle:
+                handle.write(text)
+        return text
 
     def summary(self) -> str:
         """A few lines for the terminal."""
@@ -272,6 +285,9 @@ def track(
     current = plan_scenario(scenario)
     period = 1.0 / encoder_rate
     measured_t, measured_s, events = [], [], []
+    start = float((scenario.part_start - line.start) @ direction)
+    estimate = _Kalman(start, float(np.linalg.norm(scenario.belt_velocity)),
+                       max(noise**2 + quantum**2 / 12.0, 1e-18))  # fmt: skip
     failing, stopped = None, None  # since when re-plans fail
     k = 1
     while k * period <= current.tf - latency and stopped is None:
@@ -283,9 +299,9 @@ def track(
             reading = quantum * np.round(reading / quantum)
         measured_t.append(now)
         measured_s.append(reading)
-        if now < WINDOW or len(measured_t) < 3:
-            continue  # the filter needs a full window first
-        position, speed = _filter(np.array(measured_t), np.array(measured_s), now)
+        position, speed = estimate.update(now, reading)
+        if now < SETTLE:
+            continue  # the filter is still settling
         catch = max(current.settling_time or current.tf, now)
         planned = float((current.scenario.part_position(catch) - line.start) @ direction)
         moved = abs(position + speed * (catch - now) - planned)
@@ -350,19 +366,28 @@ def _true_part(scenario: Scenario, belt: BeltProfile, t) -> np.ndarray:
     return scenario.part_start + np.multiply.outer(along, scenario.line.direction)
 
 
-def _filter(times: np.ndarray, readings: np.ndarray, now: float) -> tuple[float, float]:
-    """Position [m] and speed [m/s] along the line at ``now``.
+class _Kalman:
+    """Position [m] and speed [m/s] of the part along the line, by a Kalman filter.
 
-    A least-squares quadratic in time over the last :data:`WINDOW` seconds of readings (at
-    least the last three).
+    Constant speed, with white acceleration noise :data:`BELT_ACCELERATION` as the process
+    noise.
     """
-    recent = times >= now - WINDOW - 1e-12
-    if recent.sum() < 3:
-        recent = np.zeros(len(times), dtype=bool)
-        recent[-3:] = True
-    tau = times[recent] - now
-    coefficients = np.polyfit(tau, readings[recent], 2)
-    return float(coefficients[2]), float(coefficients[1])
+
+    def __init__(self, position: float, speed: float, variance: float):
+        self.x = np.array([position, speed])
+        self.p = np.diag([variance, (0.1 * speed) ** 2 + 1e-12])  # the nominal speed ±10 %
+        self.r, self.time = variance, 0.0
+
+    def update(self, now: float, reading: float) -> tuple[float, float]:
+        dt = now - self.time
+        f = np.array([[1.0, dt], [0.0, 1.0]])
+        q = BELT_ACCELERATION**2 * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+        self.x, self.p = f @ self.x, f @ self.p @ f.T + q
+        gain = self.p[:, 0] / (self.p[0, 0] + self.r)
+        self.x = self.x + gain * (reading - self.x[0])
+        self.p = self.p - np.outer(gain, self.p[0])
+        self.time = now
+        return float(self.x[0]), float(self.x[1])
 
 
 def _report(scenario, belt, settings, last, events, measured_t, measured_s, stopped, started):

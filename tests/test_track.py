@@ -1,0 +1,121 @@
+"""Online tracking in closed loop (dpct.track) and the belt profile it runs on."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import dpct
+from dpct.belt import BeltProfile
+from dpct.errors import InvalidInput, InvalidScenario
+from dpct.track import track
+
+from conftest import EXAMPLES
+
+
+def test_the_belt_runs_the_integral_of_its_speed():
+    """The closed-form distance against a fine trapezoid of the speed (and a constant)."""
+    belt = BeltProfile.parse([[0.2, 0.2], [0.5, 0.26], [0.9, 0.1], [1.4, 0.1]])
+    t = np.linspace(0.0, 2.0, 200001)
+    numeric = np.concatenate([[0.0], np.cumsum(0.5 * (belt.speed(t)[1:] + belt.speed(t)[:-1])
+                                               * np.diff(t))])  # fmt: skip
+    np.testing.assert_allclose(belt.distance(t), numeric, atol=1e-9)
+    assert float(BeltProfile.constant(0.3).distance(2.0)) == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize(
+    ("profile", "what"),
+    [([[0.5, 0.2], [0.2, 0.2]], "increasing"), ([[-1, 0.2]], ">= 0"),
+     ([[0, -0.1]], "speeds must be >= 0"), ([[0, 0.2, 1]], "pairs"), ("fast", "pairs")],
+)  # fmt: skip
+def test_bad_profiles_are_named(profile, what):
+    with pytest.raises(InvalidInput, match=what):
+        BeltProfile.parse(profile)
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    with pytest.raises(InvalidScenario) as info:
+        base.replace(belt_profile=profile)
+    assert info.value.key == "conveyor.profile"
+
+
+@pytest.fixture(scope="module")
+def constant():
+    """Case 1 with the earliest-catch objective (each re-plan catches again at once), the
+    constant belt seen through the default noisy 100 Hz encoder."""
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    return track(base.replace(objective="catch", cost=None))
+
+
+def test_a_constant_belt_is_caught_and_held_within_the_limits(constant):
+    run = constant
+    assert run.first_catch is not None and run.stopped is None
+    assert run.errors["reference"][0] <= 2e-3 and run.errors["simulation"][0] <= 2e-3
+    for where, peaks in run.peaks.items():
+        assert peaks and max(peaks.values()) <= 1.0 + 1e-6, (where, peaks)
+    # the last plan's motion is the spliced reference from t0: at rest at hand.start there
+    np.testing.assert_allclose(run.hand[0], run.scenario.hand_start, atol=1e-9)
+    assert len(run.measured) == int(np.floor((run.t[-1] - 0.005) * 100.0 + 1e-9))
+
+
+def test_the_report_and_its_files(constant, tmp_path):
+    document = json.loads(constant.to_json())
+    report = document["tracking"]
+    assert set(report) >= {"settings", "profile", "first_catch", "error_after_catch",
+                           "peak_ratios", "replans", "stopped", "real_time_factor"}  # fmt: skip
+    replans = report["replans"]
+    assert replans["count"] == sum(e["outcome"] == "ok" for e in replans["events"])
+    assert report["settings"]["encoder_rate"] == 100.0
+    rows = constant.to_csv().splitlines()
+    assert rows[0] == "t,part,hand,error,simulated_hand" and len(rows) == len(constant.t) + 1
+
+
+def test_the_same_seed_gives_the_same_run(constant):
+    again = track(constant.scenario)
+    np.testing.assert_array_equal(again.measured, constant.measured)
+    other = track(constant.scenario, seed=1)
+    assert not np.array_equal(other.measured[:, 1], constant.measured[:, 1])
+
+
+def test_a_stopping_belt_stops_the_hand():
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1_belt_stop.toml")
+    run = track(scenario)
+    assert run.stopped is not None and "too slow" in run.stopped
+    assert not run.plan.scenario.tracks_part  # the stop plan
+    np.testing.assert_allclose(run.plan.trajectory.qd[-1], 0.0, atol=1e-9)
+    assert max(run.peaks["reference"].values()) <= 1.0 + 1e-6
+
+
+def test_a_belt_step_is_caught_again_within_the_limits():
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1_belt_step.toml")
+    run = track(scenario, encoder_rate=50.0)
+    assert run.first_catch is not None
+    assert max(run.peaks["reference"].values()) <= 1.0 + 1e-6
+    error = np.linalg.norm(run.hand - run.part, axis=1)
+    assert error[run.t >= run.t[-1] - 0.2].max() <= 2e-3  # on the part again, within 2 mm
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "what"),
+    [({"encoder_rate": 0.0}, "encoder_rate"), ({"noise": -1.0}, "noise"),
+     ({"latency": float("nan")}, "latency"), ({"seed": 1.5}, "seed"),
+     ({"profile": [[1.0, 0.2], [0.5, 0.2]]}, "increasing")],
+)  # fmt: skip
+def test_bad_settings_are_named(kwargs, what):
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    with pytest.raises(InvalidInput, match=what):
+        track(scenario, **kwargs)
+
+
+def test_the_command_line_writes_every_output(tmp_path, capsys):
+    from dpct.cli import main
+
+    out = tmp_path / "figures"
+    out.mkdir()
+    code = main(["track", str(EXAMPLES / "paper_case1_belt_stop.toml"), "--encoder-rate", "50",
+                 "--json", str(tmp_path / "t.json"), "--csv", str(tmp_path / "t.csv"),
+                 "--plots", str(out)])  # fmt: skip
+    assert code == 0
+    assert "re-plans" in capsys.readouterr().out
+    assert json.loads((tmp_path / "t.json").read_text())["tracking"]["stopped"]
+    assert (tmp_path / "t.csv").stat().st_size > 0 and (out / "tracking.png").stat().st_size > 0
