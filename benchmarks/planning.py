@@ -4,7 +4,10 @@ Each figure is the median of ``--repeats`` runs in this process. The speed-up is
 the NumPy reference (``tests/dp_reference.py``) to the compiled kernels on the same edge
 table and recursion, measured in the same run. "Re-plan" is ``dpct.plan(moved,
 reuse=earlier)`` for the part seen 1 % of the line later: the IK and path dynamics of the
-earlier plan are reused. The profile splits one plan into its stages (cProfile, cumulative).
+earlier plan are reused. "Moving re-plan" is ``dpct.replan`` at half the settling time, from
+the arm's state then: for the part seen 1 mm ahead of its prediction (the belt's speed, and
+so the edge table, unchanged) and for a belt 2 % faster (a new edge table). The profile
+splits one plan into its stages (cProfile, cumulative).
 
 Run::
 
@@ -168,6 +171,16 @@ def run(repeats: int) -> dict:
             row["replan_seconds"] = median_time(
                 lambda m=moved, p=plan: dpct.plan(m, reuse=p), repeats
             )
+        if hasattr(dpct, "replan") and plan.settling_time:  # from the moving state, mid-catch
+            t = 0.5 * plan.settling_time
+            seen = sc.part_position(t) + 1e-3 * sc.line.direction
+            row["moving_replan_seconds"] = median_time(
+                lambda p=plan, t=t, seen=seen: dpct.replan(p, t, part_position=seen), repeats
+            )
+            row["moving_replan_new_speed_seconds"] = median_time(
+                lambda p=plan, t=t, v=1.02 * sc.belt_velocity: dpct.replan(p, t, belt_velocity=v),
+                repeats,
+            )
         row |= dp_case(sc, plan.grid, plan.dynamics, repeats, reference=plan.grid.n2 <= 400)
         row["profile"] = profile(sc)
         results["cases"][name] = row
@@ -193,18 +206,26 @@ def run(repeats: int) -> dict:
 def report(results: dict) -> str:
     lines = [
         "| case | grid used | check, window w | plan end to end [ms] | re-plan [ms] "
+        "| moving re-plan, part 1 mm on / belt +2 % [ms] "
         "| DP alone [ms] | NumPy reference [ms] | speed-up | peak memory [MB] |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, row in results["cases"].items():
         reference = row.get("reference_seconds")
         plain = "" if reference is None else f"{1e3 * reference:.1f}"
         ratio = "" if reference is None else f"{row['speedup']:.0f}x"
         replan = f"{1e3 * row['replan_seconds']:.1f}" if "replan_seconds" in row else ""
+        moving = (
+            f"{1e3 * row['moving_replan_seconds']:.1f} / "
+            f"{1e3 * row['moving_replan_new_speed_seconds']:.1f}"
+            if "moving_replan_seconds" in row
+            else ""
+        )
         lines.append(
             f"| {name} | {row['grid_used'][0]}x{row['grid_used'][1]} ({row['jerk_method']}) "
             f"| {row.get('check', 'nodes')}, {1e3 * row.get('smoothing_seconds', 0.0):.0f} ms "
-            f"| {1e3 * row['end_to_end_seconds']:.1f} | {replan} | {1e3 * row['dp_seconds']:.2f} "
+            f"| {1e3 * row['end_to_end_seconds']:.1f} | {replan} | {moving} "
+            f"| {1e3 * row['dp_seconds']:.2f} "
             f"| {plain} | {ratio} | {row['peak_memory_mb']:.1f} |"
         )
     lines += ["", "Where one plan's time goes (cProfile, cumulative ms):", "",
