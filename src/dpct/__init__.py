@@ -9,8 +9,7 @@ The flat public API::
     print(dpct.verify(plan).ok, plan.settling_time)
 """
 
-__version__ = "0.1.0"
-
+from dpct._version import __version__
 from dpct.errors import (
     BranchJump,
     DpctError,

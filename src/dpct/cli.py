@@ -23,7 +23,7 @@ import warnings
 from functools import partial
 from pathlib import Path
 
-from dpct import __version__
+from dpct._version import __version__
 from dpct.atomic import write_all as _write_all
 from dpct.errors import DpctError, InvalidInput
 

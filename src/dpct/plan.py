@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dpct import __version__
+from dpct._version import __version__
 from dpct.dp import EdgeTable
 from dpct.grid import Grid
 from dpct.joint_path import JointPath

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dpct import __version__
+from dpct._version import __version__
 from dpct.atomic import write_text
 from dpct.errors import (
     DpctError,

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dpct import __version__
+from dpct._version import __version__
 from dpct.errors import InvalidScenario
 from dpct.limits import UNITS
 from dpct.scenario import MAX_EDGES, Scenario, _count, _short, read_toml

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dpct import __version__
+from dpct._version import __version__
 from dpct.belt import BeltProfile
 from dpct.errors import DpctError, InvalidInput
 from dpct.limits import CHECK_RATE
