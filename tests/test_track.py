@@ -10,7 +10,7 @@ import pytest
 import dpct
 from dpct.belt import BeltProfile
 from dpct.errors import InvalidInput, InvalidScenario
-from dpct.track import track
+from dpct.tracking import track
 
 from conftest import EXAMPLES
 

@@ -34,13 +34,14 @@ from dpct.max_velocity import max_velocity_curve
 from dpct.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.plan import Plan
 from dpct.planner import plan
-from dpct.replan import replan, stop
+from dpct.replanning import replan, stop
 from dpct.replay import ReplayInfo, replay
 from dpct.robot import Robot
 from dpct.scenario import Scenario, SimulationSettings
 from dpct.simulation import Simulation, simulate
 from dpct.sweep import SweepResult, sweep
 from dpct.sweep_spec import SweepSpec
+from dpct.tracking import TrackingRun, track
 from dpct.trajectory import Trajectory
 from dpct.verify import Check, VerificationReport, verify
 
@@ -70,6 +71,7 @@ __all__ = [
     "SweepResult",
     "SweepSpec",
     "TaskMismatch",
+    "TrackingRun",
     "Trajectory",
     "Unreachable",
     "UnsupportedRobot",
@@ -85,5 +87,6 @@ __all__ = [
     "simulate",
     "stop",
     "sweep",
+    "track",
     "verify",
 ]

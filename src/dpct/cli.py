@@ -138,7 +138,7 @@ def _cmd_simulate(args) -> int:
 
 def _cmd_track(args) -> int:
     from dpct.scenario import Scenario
-    from dpct.track import track
+    from dpct.tracking import track
 
     scenario = Scenario.from_toml(args.scenario)
     _check_geometry(scenario, args.html)

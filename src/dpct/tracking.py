@@ -45,7 +45,7 @@ from dpct.errors import DpctError, InvalidInput
 from dpct.limits import CHECK_RATE
 from dpct.plan import Plan, peak_ratios, sample_path, sample_times
 from dpct.planner import plan as plan_scenario
-from dpct.replan import replan, stop
+from dpct.replanning import replan, stop
 from dpct.scenario import Scenario
 from dpct.simulation import Simulation, simulate
 from dpct.verify import node_forms
