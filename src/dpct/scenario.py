@@ -49,8 +49,10 @@ MAX_GRID = 10_000
 MAX_EDGES = 1e9
 #: Largest number of dense samples, window x rate.
 MAX_SAMPLES = 10_000_000
-#: Tolerance of the belt-on-line checks of DESIGN §2.7 [rad] and [m].
-LINE_TOLERANCE = 1e-6
+#: The scenario's geometric checks (DESIGN §2.7): the shortest line, the largest move along
+#: a coordinate the task leaves free and the part's path's miss of hand.start [m], and the
+#: belt's angle to the line [rad]. verify's ON_LINE is a plan's own, separate tolerance.
+GEOMETRY_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -255,7 +257,7 @@ class Scenario:
 
     def _check_line(self) -> None:
         delta = self.hand_end - self.hand_start
-        if np.linalg.norm(delta) < LINE_TOLERANCE:
+        if np.linalg.norm(delta) < GEOMETRY_TOLERANCE:
             self._fail(
                 "hand.end",
                 "the line has zero length: hand.end equals hand.start",
@@ -263,7 +265,7 @@ class Scenario:
             )
         free = [i for i in range(3) if i not in self.robot.task_rows]
         for i in free:
-            if abs(delta[i]) > LINE_TOLERANCE:
+            if abs(delta[i]) > GEOMETRY_TOLERANCE:
                 self._fail(
                     "hand.end",
                     f"the line moves along {'xyz'[i]} by {delta[i]:.3g} m, "
@@ -303,7 +305,7 @@ class Scenario:
         direction = self.line.direction
         cosine = float(np.clip(self.belt_velocity @ direction / speed, -1, 1))
         angle = math.acos(cosine)
-        if angle > LINE_TOLERANCE:
+        if angle > GEOMETRY_TOLERANCE:
             self._fail(
                 "conveyor.velocity",
                 f"the belt runs at {math.degrees(angle):.4g} deg to the hand line",
@@ -311,7 +313,7 @@ class Scenario:
             )
         offset = self.hand_start - self.part_start
         distance = float(np.linalg.norm(offset - (offset @ direction) * direction))
-        if distance > LINE_TOLERANCE:
+        if distance > GEOMETRY_TOLERANCE:
             self._fail(
                 "conveyor.part_start",
                 f"the part's path misses hand.start by {distance:.4g} m",

@@ -14,7 +14,7 @@ import pinocchio as pin
 from dpct.limits import CHECK_RATE, UNITS
 
 #: Distance from the line, and orientation error, that a plan may show [m], [rad].
-LINE_TOLERANCE = 1e-6
+ON_LINE = 1e-6
 #: Relative round-off allowed on limits and on RNEA.
 RELATIVE_TOLERANCE = 1e-9
 
@@ -138,16 +138,14 @@ def verify(plan) -> VerificationReport:
     across = offset - np.outer(offset @ direction, direction)
     distance = np.linalg.norm(across, axis=1)
     k = int(np.argmax(distance))
-    checks.append(
-        _check("hand on the line", distance[k], LINE_TOLERANCE, "m", f"t = {traj.t[k]:.3f} s")
-    )
+    checks.append(_check("hand on the line", distance[k], ON_LINE, "m", f"t = {traj.t[k]:.3f} s"))
     along = np.abs(offset @ direction / line.length - traj.r)
     k = int(np.argmax(along))
     checks.append(
         _check(
             "hand at r(t) along the line",
             along[k] * line.length,
-            LINE_TOLERANCE,
+            ON_LINE,
             "m",
             f"t = {traj.t[k]:.3f} s",
         )
@@ -158,7 +156,7 @@ def verify(plan) -> VerificationReport:
             _check(
                 "hand orientation fixed",
                 rotation_error[k],
-                LINE_TOLERANCE,
+                ON_LINE,
                 "rad",
                 f"t = {traj.t[k]:.3f} s",
             )
@@ -166,7 +164,7 @@ def verify(plan) -> VerificationReport:
 
     if plan.origin is None:  # from rest at x_h(t0)
         start_error = np.linalg.norm(hand[0] - line.start)
-        checks.append(_check("starts at x_h(t0)", start_error, LINE_TOLERANCE, "m"))
+        checks.append(_check("starts at x_h(t0)", start_error, ON_LINE, "m"))
         checks.append(_check("starts at rest", np.abs(traj.qd[0]).max(), 1e-12, "rad/s"))
         if samples:
             checks.append(_check("starts with qdd = 0", np.abs(traj.qdd[0]).max(), 1e-9, "rad/s^2"))
