@@ -39,3 +39,31 @@ def test_within_is_the_bound_check_of_the_quadratic_over_the_segment():
     got = np.array([_within(*v) for v in zip(start, middle, end, lower, upper, strict=True)])
     assert clear.sum() > 1900 and 0.2 < expected.mean() < 0.8
     np.testing.assert_array_equal(got[clear], expected[clear])
+
+
+def test_moving_one_row_matches_a_table_built_on_the_moved_grid():
+    """EdgeTable.with_row re-checks only the edges into and out of the moved row: its masks
+    equal those of a table built from scratch on the same rows, wherever both have edges
+    (paper case 1's torque limits, and the UR10's accelerations on the samples)."""
+    import dpct
+    from dpct.dp import EdgeTable
+    from dpct.grid import Grid
+
+    from conftest import EXAMPLES
+
+    for example, check in (("paper_case1", "nodes"), ("ur10_tool_down", "samples")):
+        plan = dpct.plan(dpct.Scenario.from_toml(EXAMPLES / f"{example}.toml").replace(n1=20))
+        grid, limits = plan.grid, plan.scenario.robot.limits.without("jerk")
+        base = EdgeTable(plan.dynamics, grid, limits, check)
+        row = grid.final_row + 1
+        speed = 0.6 * grid.x2[row] + 0.4 * grid.x2[row + 1]
+        moved = base.with_row(row, speed)
+        x2 = np.array(grid.x2)
+        x2[row] = speed
+        fresh = EdgeTable(plan.dynamics, Grid(grid.x1, x2, row), limits, check)
+        both = (moved.spans[..., 1] > moved.spans[..., 0]) & (
+            fresh.spans[..., 1] > fresh.spans[..., 0]
+        )
+        assert both.sum() > 100
+        np.testing.assert_array_equal(moved.masks[both], fresh.masks[both])
+        np.testing.assert_allclose(moved.dt, fresh.dt)

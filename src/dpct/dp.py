@@ -718,6 +718,43 @@ def _segment_ok(alpha, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compi
     return True
 
 
+@numba.njit(cache=True)
+def _move_row(masks, spans, x2, row, a, b, c, f1, bounds):  # pragma: no cover - compiled
+    """Re-check every edge into and out of ``row`` after its speed moved to ``x2[row]``.
+
+    ``masks`` and ``spans`` are updated in place: the other edges are the same as before,
+    since their ends are. A node whose span gains ``row`` grows to hold it; the moved row's
+    own spans are found anew. Only nodes with edges before (reached) keep edges.
+    """
+    n1, size = masks.shape[0], masks.shape[1]
+    for alpha in range(n1):
+        for beta in range(size):
+            if beta == row:
+                continue
+            first, stop = spans[alpha, beta, 0], spans[alpha, beta, 1]
+            if stop <= first:
+                continue  # not reached: no edges
+            ok = _segment_ok(alpha, x2[beta], x2[row], a, b, c, f1, bounds)
+            masks[alpha, beta, row] = ok
+            if ok:
+                spans[alpha, beta, 0], spans[alpha, beta, 1] = min(first, row), max(stop, row + 1)
+        reached = spans[alpha, row, 1] > spans[alpha, row, 0]
+        if not reached and alpha > 0:  # reached now through an edge into it?
+            for beta in range(size):
+                if masks[alpha - 1, beta, row]:
+                    reached = True
+                    break
+        lowest, highest = size, -1
+        for gamma in range(size):
+            ok = reached and _segment_ok(alpha, x2[row], x2[gamma], a, b, c, f1, bounds)
+            masks[alpha, row, gamma] = ok
+            if ok:
+                lowest, highest = min(lowest, gamma), max(highest, gamma)
+        if highest < 0:
+            lowest, highest = 0, -1
+        spans[alpha, row, 0], spans[alpha, row, 1] = lowest, highest + 1
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _forward_recursion(
     masks,
@@ -1021,6 +1058,33 @@ class EdgeTable:
             and grid.final_row == self.grid.final_row
             and _static_bounds(limits).tobytes() == _static_bounds(self.limits).tobytes()
         )
+
+    def with_row(self, row: int, speed: float) -> EdgeTable:
+        """This table with ``row``'s speed moved to ``speed`` [1/s] and the final row there.
+
+        Only the edges into and out of that row are checked again (:func:`_move_row`): a
+        re-plan for a belt whose speed changed by less than a row's step keeps the rest. The
+        speed must stay between the row's neighbours.
+
+        Raises:
+            ValueError: it does not.
+        """
+        base = self.base
+        x2 = np.array(base.grid.x2)
+        if not (0 < row < len(x2) - 1 and x2[row - 1] < speed < x2[row + 1]):
+            raise ValueError("the new speed must lie strictly between the row's neighbours")
+        x2[row] = speed
+        table = copy.copy(base)
+        table.grid = Grid(base.grid.x1, x2, row)
+        table.base, table.ride, table._ridden = table, 0, {}
+        speed_sum = x2[:, None] + x2[None, :]
+        with np.errstate(divide="ignore"):
+            table.dt = np.where(speed_sum > 0, 2.0 * base.grid.dx1 / speed_sum, np.inf)
+        table.rdd = (x2[None, :] ** 2 - x2[:, None] ** 2) / (2.0 * base.grid.dx1)
+        table.masks, table.spans = base.masks.copy(), base.spans.copy()
+        a, b, c, f1, bounds = base.checks
+        _move_row(table.masks, table.spans, x2, row, a, b, c, f1, bounds)
+        return table
 
     def with_limits(self, limits: Limits) -> EdgeTable:
         """The same table under other limits with the same static bounds (e.g. another jerk).

@@ -370,6 +370,11 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
     ):  # the belt's speed unchanged: the plan's own edges serve from here on
         grid, table = known.grid, known.base
         start = _Start(scenario, plan, limits, anchor, grid, first)
+    elif moved := _moved_row(known, scenario.part_speed, limits, scenario.check, first):
+        # the belt's speed moved by less than a row's step: move that row only
+        table = moved
+        grid = table.grid
+        start = _Start(scenario, plan, limits, anchor, grid, first)
     else:
         # rows like the plan's (it may have refined them, e.g. for a jerk limit on the
         # nodes), with the new part speed on one of them, up to the speeds a re-plan can use:
@@ -434,6 +439,17 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
     raise WindowTooShort(max(scenario.window - anchor.time, 0.0), needed,
                          f"replan at r = {anchor.r:.4f}: no route from the hand's state "
                          "meets the limits and the part's timing")  # fmt: skip
+
+
+def _moved_row(known: EdgeTable | None, speed: float, limits: Limits, check: str, first: int):
+    """The plan's table with its nearest row moved to the new part speed, or None."""
+    if known is None or not known.fits(known.grid, limits, check, first):
+        return None
+    x2 = known.grid.x2
+    row = int(np.argmin(np.abs(x2 - speed)))
+    if not (0 < row < len(x2) - 1 and x2[row - 1] < speed < x2[row + 1]):
+        return None
+    return known.with_row(row, speed)
 
 
 def _ride(plan: Plan) -> int:
