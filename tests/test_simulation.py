@@ -1,4 +1,4 @@
-"""Closed-loop simulation (DESIGN §8), checked against independent computations.
+"""Closed-loop simulation (docs/design.md §8), checked against independent computations.
 
 The references here are built from plain Pinocchio calls (``pin.aba``, ``pin.rnea``, one
 state at a time), exact IK (``JointPath.evaluate``), scipy's DOP853 at rtol = atol = 1e-12,
@@ -33,7 +33,7 @@ from dpct.simulation import (
     with_payload,
 )
 
-#: The keys DESIGN §8 requires in the ``simulation`` result.
+#: The keys docs/design.md §8 requires in the ``simulation`` result.
 SECTION_8_KEYS = {
     "integrator",
     "step",

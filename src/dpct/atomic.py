@@ -1,4 +1,4 @@
-"""Atomic output files: written beside their place, then moved in, all or none (DESIGN §6).
+"""Atomic output files: written beside their place, then moved in, all or none (docs/design.md §6).
 
 A reader never sees half a file, and a run that fails leaves no partial output: every file
 is first written to a temporary name in its own directory, and only when all of them are

@@ -1,4 +1,4 @@
-"""The ``dpct`` command line (DESIGN §6).
+"""The ``dpct`` command line (docs/design.md §6).
 
 Every error prints one line, ``dpct: error: <what> (<where>); <how to fix>``, and exits with
 2 (invalid input), 3 (infeasible problem) or 1 (a bug). ``--debug`` adds the traceback.

@@ -1,13 +1,13 @@
 """The DPCT recursion on the phase-plane grid (paper 1, Section IV-B, Steps 1–13).
 
-Segments. The edge (α, β) → (α+1, γ) has constant r̈ (DESIGN §2.2):
+Segments. The edge (α, β) → (α+1, γ) has constant r̈ (docs/design.md §2.2):
 Δt = 2 Δx1 / (x2_β + x2_γ) and r̈ = (x2_γ − x2_β) / Δt = (x2_γ² − x2_β²) / (2 Δx1).
 
 Static limits, fixed per edge and computed once (:class:`EdgeTable`):
 
 - torque (5) from the full vector equation (14), at both ends and at the middle of the
   segment, with the extremum of the quadratic through the three values, so that the limit
-  holds over the whole segment and not only at its start (DESIGN §2.3);
+  holds over the whole segment and not only at its start (docs/design.md §2.3);
 - joint velocity (6) at the same three points, q̇ = f'(r) ṙ(r);
 - joint acceleration in the discrete form (24), q̈(k) = (q̇(k+1) − q̇(k)) / Δt_k, on node
   velocities q̇(k) = f'(x1(k)) x2(k), for ``check = "nodes"``; for ``check = "samples"``,
@@ -18,7 +18,7 @@ Jerk (25) couples two consecutive segments. With segments of unequal length the 
 difference of q̇ is divided by the time between the two accelerations' midpoints:
 q⁽³⁾(k) = (q̈(k+1) − q̈(k)) / ((Δt_k + Δt_{k+1}) / 2), which is (25) when Δt is uniform. The
 motion starts from rest with zero acceleration, so the first segment also obeys
-|q̈(0) / Δt_0| ≤ J. Two recursions (DESIGN §2.4):
+|q̈(0) / Δt_0| ≤ J. Two recursions (docs/design.md §2.4):
 
 - ``"pointer"``: the paper's Step 9b. q̇(k+2) comes from the successor's optimal pointer, which
   is fixed before any predecessor is known. O(N1 N2²).
@@ -28,10 +28,10 @@ motion starts from rest with zero acceleration, so the first segment also obeys
 Cost and time. Each node keeps the time of its optimal tail, counted backward from the final
 node (Step 9a), and the part state at that time (eqs. 17–18). The edge cost is the integral of
 (19), (x1 − x̃1)² + (x2 − x̃2)², over the segment's own constant-r̈ motion, in closed form,
-plus λ Δt, the Lagrange weight on time of DESIGN §2.5. The paper's (30) takes the integrand at
-the segment's start only; the exact integral makes the recursion's optimum the true cost of
-the motion it plans. At the root the cost of dwelling at rest until the motion starts is added in
-closed form, and only roots that start at or after t0 are kept. For the time-optimal
+plus λ Δt, the Lagrange weight on time of docs/design.md §2.5. The paper's (30) takes the
+integrand at the segment's start only; the exact integral makes the recursion's optimum the true
+cost of the motion it plans. At the root the cost of dwelling at rest until the motion starts is
+added in closed form, and only roots that start at or after t0 are kept. For the time-optimal
 traverse the edge cost is Δt alone.
 """
 

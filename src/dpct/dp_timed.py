@@ -4,7 +4,7 @@ Why. :meth:`dpct.dp.EdgeTable.solve` keeps one label per node, the cost and the 
 optimal tail, timed backward from tf. The cost of an edge into a node depends on that node's
 time, because the part x̃1(t) = x̃1(t0) + x̃2 t moves on. So a head may prefer a tail of another
 duration than the node's cheapest tail, Bellman's principle fails and the recursion's path is
-not the cheapest grid path (DESIGN §2.5).
+not the cheapest grid path (docs/design.md §2.5).
 
 What. Here the state is (α, β, b): the node and the bin b = ⌊D / w⌋ of its tail duration D,
 the time to go from the node to tf, over [0, tf − t0] with bin width w. Each state keeps the
@@ -38,7 +38,7 @@ own outgoing edge (its pointer), so an edge is checked against the outgoing edge
 label it extends, with the formula of the pointer variant of :mod:`dpct.dp` (there per node),
 and the root edge also from rest with zero acceleration. Every pair of consecutive edges of
 the path returned therefore meets the jerk limit. This is still a heuristic in the β_prev
-sense of DESIGN §2.4: when two labels are merged in a bin, even two of exactly equal D, the
+sense of docs/design.md §2.4: when two labels are merged in a bin, even two of exactly equal D, the
 one dropped may have been the only one whose first edge a head's jerk admits. It is richer
 than the per-node pointer, which keeps one outgoing edge per node instead of one per label;
 with a tiny w it matched the brute-force optimum in 399 of 400 random small problems (the

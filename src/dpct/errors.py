@@ -3,7 +3,7 @@
 Every error that dpct raises on purpose is a :class:`DpctError`. Its message reads
 ``<what> (<where>); <how to fix>``, the form the command line prints after ``dpct: error:``.
 Each subclass carries the data it talks about as attributes, and an ``exit_code`` that the
-command line returns (DESIGN §6): 2 for invalid input, 3 for an infeasible problem.
+command line returns (docs/design.md §6): 2 for invalid input, 3 for an infeasible problem.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The x1–x2 phase-plane grid of DPCT (DESIGN §2.1)."""
+"""The x1–x2 phase-plane grid of DPCT (docs/design.md §2.1)."""
 
 from __future__ import annotations
 

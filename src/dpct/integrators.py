@@ -5,7 +5,7 @@ The right-hand side is batched: ``f(t, y) -> ydot`` with ``t`` of shape (B,), ``
 (the sum of B over calls) are the *evaluations*. RK4 evaluates one state per round. The block
 predictor-corrector (BPC) of McMillan, Orin and Sadayappan ("Toward Super-Real-Time
 Simulation of Robotic Mechanisms Using a Parallel Integration Method") evaluates the k points
-of a block in one round, so k processors advance k steps in m + 1 rounds (DESIGN §8).
+of a block in one round, so k processors advance k steps in m + 1 rounds (docs/design.md §8).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The path motion r(t) of a plan: the DP's nodes, smoothed in time to be C³.
 
-The DP path has constant r̈ on each segment, so r̈ steps at every node (DESIGN §2.2). A
+The DP path has constant r̈ on each segment, so r̈ steps at every node (docs/design.md §2.2). A
 controller needs q, q̇ and q̈ continuous and the jerk bounded, so a plan checked on its samples
 (``[limits] check = "samples"``, the default) follows that motion averaged twice: over a
 window w, then over w/2, each window centred on its instant,

@@ -190,7 +190,7 @@ class Plan:
     # ---------------------------------------------------------------- output
 
     def to_dict(self) -> dict:
-        """The result in the schema of DESIGN §5, plus a ``solver`` key."""
+        """The result in the schema of docs/design.md §5, plus a ``solver`` key."""
         robot = self.scenario.robot
         traj = self.trajectory
         return {
@@ -434,7 +434,7 @@ def first_settled(t, position, velocity, position_tol: float, velocity_tol: floa
 
 
 def settling_time(scenario: Scenario, trajectory: Trajectory) -> float | None:
-    """First sample time after which, up to tf, the hand stays on the part (DESIGN §2.6)."""
+    """First sample time after which, up to tf, the hand stays on the part (docs/design.md §2.6)."""
     position, velocity = tracking_errors(scenario, trajectory)
     return first_settled(trajectory.t, position, velocity, scenario.settle_position_tol,
                          scenario.settle_velocity_tol)  # fmt: skip

@@ -1,6 +1,6 @@
 """``plan(scenario)``: IK, path dynamics, the DPCT recursion and the checks around it.
 
-What the planner adds to the paper's recursion (DESIGN §2):
+What the planner adds to the paper's recursion (docs/design.md §2):
 
 - Time consistency (§2.5). Nodes are timed backward from tf. A path that would have to start
   before t0 is not a plan. When the best path at λ = 0 is too long for the window, the edge
@@ -447,7 +447,7 @@ def _solve(
 ) -> tuple[Grid, EdgeTable, DPSolution, list[str]]:
     """Solve on the default grid; when it has no plan, refine the x2 rows before giving up.
 
-    A coarse grid can block a feasible problem (DESIGN §2.1): near speed x2 a one-row change
+    A coarse grid can block a feasible problem (docs/design.md §2.1): near speed x2 a one-row change
     of speed over one column needs r̈ ≈ (2β + 1) δ² / (2 Δx1), which torque or jerk limits may
     forbid. So when the default grid has no plan, the planner tries the exact jerk recursion
     (small grids), then finer rows, uniform in x2² so that r̈ takes the same steps at every

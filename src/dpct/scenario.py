@@ -1,6 +1,6 @@
 """The scenario: the arm, the belt, the hand's line, the limits and the solver settings.
 
-A scenario is loaded from TOML (:meth:`Scenario.from_toml`, schema in DESIGN §4) or built in
+A scenario is loaded from TOML (:meth:`Scenario.from_toml`, schema in docs/design.md §4) or built in
 Python. Every value is validated when the scenario is made; a bad one raises
 :class:`~dpct.errors.InvalidScenario` naming its key.
 """
@@ -49,7 +49,7 @@ MAX_GRID = 10_000
 MAX_EDGES = 1e9
 #: Largest number of dense samples, window x rate.
 MAX_SAMPLES = 10_000_000
-#: The scenario's geometric checks (DESIGN §2.7): the shortest line, the largest move along
+#: The scenario's geometric checks (docs/design.md §2.7): the shortest line, the largest move along
 #: a coordinate the task leaves free and the part's path's miss of hand.start [m], and the
 #: belt's angle to the line [rad]. verify's ON_LINE is a plan's own, separate tolerance.
 GEOMETRY_TOLERANCE = 1e-6
@@ -57,7 +57,7 @@ GEOMETRY_TOLERANCE = 1e-6
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """Settings of ``dpct simulate`` (DESIGN §8).
+    """Settings of ``dpct simulate`` (docs/design.md §8).
 
     Attributes:
         integrator: ``"bpc"`` or ``"rk4"``.
@@ -117,9 +117,9 @@ class Scenario:
         n1: grid columns on x1 = r.
         n2: grid rows on x2 = ṙ.
         x2_max: top row of the grid [1/s]; default 2 x̃2 for tracking, from the limits for time.
-        jerk_method: ``"auto"``, ``"pointer"`` (the paper's) or ``"exact"`` (DESIGN §2.4).
+        jerk_method: ``"auto"``, ``"pointer"`` (the paper's) or ``"exact"`` (docs/design.md §2.4).
         timing: ``"node"``, the paper's recursion, one time per node (the time of its optimal
-            tail), or ``"exact"``, time in the DP state (:mod:`dpct.dp_timed`, DESIGN §2.5).
+            tail), or ``"exact"``, time in the DP state (:mod:`dpct.dp_timed`, docs/design.md §2.5).
         check: where the limits hold: ``"samples"`` (the default), on every sample of a C²
             trajectory, continuous in time; or ``"nodes"``, the paper's discrete acceleration
             and jerk forms (24)–(25) on node velocities, with a step in r̈ at every node
@@ -433,7 +433,7 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> Scenario:
-        """Load and validate a scenario file (DESIGN §4).
+        """Load and validate a scenario file (docs/design.md §4).
 
         Paths inside the file are relative to the file.
 

@@ -1,7 +1,7 @@
 """Closed-loop simulation of a plan: computed-torque tracking of the arm's forward dynamics.
 
-The closed loop of DESIGN §8 is plan → controller → arm. The controller is computed-torque on
-the *planned* model,
+The closed loop of docs/design.md §8 is plan → controller → arm. The controller is
+computed-torque on the *planned* model,
 
     τ = RNEA(q, q̇, q̈_d + Kp e + Kd ė),   e = q_d − q,
 
@@ -530,7 +530,7 @@ class Simulation:
         tracking_error: |x_h − target| over the task's position axes, shape (K,) [m].
         velocity_error: |ẋ_h − target velocity| over the same axes, shape (K,) [m/s].
         settling_time: first sample time after which, up to tf, both errors are within the
-            scenario's tolerances (DESIGN §2.6), on the simulated hand; None if never, and
+            scenario's tolerances (docs/design.md §2.6), on the simulated hand; None if never, and
             always None for ``objective = "time"`` [s].
         max_error_after_settling: max tracking error over [t_s, tf], t_s the *plan's*
             settling time (what the plan promised), else the simulation's own; None if
@@ -591,7 +591,7 @@ class Simulation:
         return float(self.saturated.any(axis=1).mean()) if len(self.t) else 0.0
 
     def to_dict(self) -> dict:
-        """The ``simulation`` key of the result JSON (DESIGN §8), plain JSON types.
+        """The ``simulation`` key of the result JSON (docs/design.md §8), plain JSON types.
 
         Beyond §8 it carries the gains, ``saturate``, ``payload`` [kg],
         ``saturated_fraction`` and ``total_time`` [s]. ``block`` and ``corrections`` are null
@@ -684,7 +684,7 @@ def simulate(
     model: pin.Model | None = None,
     threads: int = THREADS,
 ) -> Simulation:
-    """Simulate the arm tracking a plan under computed-torque control (DESIGN §8).
+    """Simulate the arm tracking a plan under computed-torque control (docs/design.md §8).
 
     The arm starts at rest at q(0) on the plan and is integrated with a fixed step on
     [0, duration], in the compensated state form of :class:`ClosedLoop`. Arguments left at

@@ -1,4 +1,4 @@
-"""``verify(plan)``: an independent re-check of a plan (DESIGN §7).
+"""``verify(plan)``: an independent re-check of a plan (docs/design.md §7).
 
 It uses its own Pinocchio data and calls, not the planner's: forward kinematics, Jacobians
 and RNEA on the plan's dense samples, and the discrete forms (24)–(25) on its nodes.
