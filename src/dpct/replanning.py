@@ -370,25 +370,14 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
     ):  # the belt's speed unchanged: the plan's own edges serve from here on
         grid, table = known.grid, known.base
         start = _Start(scenario, plan, limits, anchor, grid, first)
-    elif moved := _moved_row(known, scenario.part_speed, limits, scenario.check, first):
-        # the belt's speed moved by less than a row's step: move that row only
+    elif (rows_top := _rows(plan, scenario, limits, anchor)) and (
+        moved := _moved_row(known, scenario.part_speed, limits, scenario.check, first, rows_top[0])
+    ):  # the belt's speed moved: move the nearest row of the (already few) rows to it
         table = moved
         grid = table.grid
         start = _Start(scenario, plan, limits, anchor, grid, first)
     else:
-        # rows like the plan's (it may have refined them, e.g. for a jerk limit on the
-        # nodes), with the new part speed on one of them, up to the speeds a re-plan can use:
-        # the plan's own ahead, the hand's and 1.3 times the part's (fewer rows, same step)
-        spacing = plan.grid.spacing if plan.grid.spacing != "custom" else "speed"
-        power = 1 if spacing == "speed" else 2
-        ahead = plan.motion.rd[plan.motion.times >= anchor.time]
-        top = min(plan.grid.x2_max, max(1.3 * scenario.part_speed, 1.2 * anchor.rd,
-                                        1.05 * float(ahead.max(initial=0.0))))  # fmt: skip
-        target = plan.grid.final_row  # the part's row: the same steps as the plan's rows
-        rows = max(int(np.ceil(target * (top / scenario.part_speed) ** power)), target + 2)
-        top = scenario.part_speed * (rows / target) ** (1.0 / power)
-        if scenario.check == "nodes" and limits.has("jerk"):  # (25) needs all the rows
-            rows, top = plan.grid.n2, max(plan.grid.x2_max, 1.2 * anchor.rd)
+        rows, top, spacing = rows_top
         grid = Grid.tracking(n1, rows, top, scenario.part_speed, spacing)
         start = _Start(scenario, plan, limits, anchor, grid, first)
         table = EdgeTable(plan.dynamics, grid, limits, scenario.check, start=first,
@@ -441,9 +430,35 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
                          "meets the limits and the part's timing")  # fmt: skip
 
 
-def _moved_row(known: EdgeTable | None, speed: float, limits: Limits, check: str, first: int):
-    """The plan's table with its nearest row moved to the new part speed, or None."""
+def _rows(plan: Plan, scenario, limits: Limits, anchor: _Anchor) -> tuple[int, float, str]:
+    """The rows of a re-plan's new grid: ``(count, top [1/s], spacing)``.
+
+    Rows like the plan's (it may have refined them, e.g. for a jerk limit on the nodes),
+    with the new part speed on one of them, up to the speeds a re-plan can use: the plan's
+    own ahead, the hand's and 1.3 times the part's (fewer rows, the same step). All of them
+    where (25) holds on the nodes, which needs the fine rows.
+    """
+    spacing = plan.grid.spacing if plan.grid.spacing != "custom" else "speed"
+    if scenario.check == "nodes" and limits.has("jerk"):
+        return plan.grid.n2, max(plan.grid.x2_max, 1.2 * anchor.rd), spacing
+    power = 1 if spacing == "speed" else 2
+    ahead = plan.motion.rd[plan.motion.times >= anchor.time]
+    top = min(plan.grid.x2_max, max(1.3 * scenario.part_speed, 1.2 * anchor.rd,
+                                    1.05 * float(ahead.max(initial=0.0))))  # fmt: skip
+    target = plan.grid.final_row  # the part's row: the same steps as the plan's rows
+    rows = max(int(np.ceil(target * (top / scenario.part_speed) ** power)), target + 2)
+    return rows, scenario.part_speed * (rows / target) ** (1.0 / power), spacing
+
+
+def _moved_row(known, speed: float, limits: Limits, check: str, first: int, rows: int):
+    """The plan's table with its nearest row moved to the new part speed, or None.
+
+    None too where the table has many more rows than a new one would (``rows``): the
+    recursions would then cost more than building it.
+    """
     if known is None or not known.fits(known.grid, limits, check, first):
+        return None
+    if known.grid.n2 > 1.1 * rows:
         return None
     x2 = known.grid.x2
     row = int(np.argmin(np.abs(x2 - speed)))
