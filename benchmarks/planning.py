@@ -4,10 +4,10 @@ Each figure is the median of ``--repeats`` runs in this process. The speed-up is
 the NumPy reference (``tests/dp_reference.py``) to the compiled kernels on the same edge
 table and recursion, measured in the same run. "Re-plan" is ``dpct.plan(moved,
 reuse=earlier)`` for the part seen 1 % of the line later: the IK and path dynamics of the
-earlier plan are reused. "Moving re-plan" is ``dpct.replan`` at half the settling time, from
-the arm's state then: for the part seen 1 mm ahead of its prediction (the belt's speed, and
-so the edge table, unchanged) and for a belt 2 % faster (a new edge table). The profile
-splits one plan into its stages (cProfile, cumulative).
+earlier plan are reused. "Moving re-plan" is ``dpct.replan`` halfway from the motion's start
+to the catch, from the arm's state then: for the part seen 1 mm ahead of its prediction (the
+belt's speed, and so the edge table, unchanged) and for a belt 2 % faster (a new edge table).
+The profile splits one plan into its stages (cProfile, cumulative).
 
 Run::
 
@@ -171,8 +171,8 @@ def run(repeats: int) -> dict:
             row["replan_seconds"] = median_time(
                 lambda m=moved, p=plan: dpct.plan(m, reuse=p), repeats
             )
-        if hasattr(dpct, "replan") and plan.settling_time:  # from the moving state, mid-catch
-            t = 0.5 * plan.settling_time
+        if hasattr(dpct, "replan") and plan.settling_time:  # from the moving arm, mid-catch
+            t = 0.5 * (plan.dwell + plan.settling_time)
             seen = sc.part_position(t) + 1e-3 * sc.line.direction
             row["moving_replan_seconds"] = median_time(
                 lambda p=plan, t=t, seen=seen: dpct.replan(p, t, part_position=seen), repeats
