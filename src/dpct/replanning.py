@@ -8,19 +8,25 @@ nodes between t and the anchor are the jerk history that the smoothed motion nee
 ``check = "nodes"`` (w = 0) the anchor is the first node at or after t, so that the discrete
 forms (24)–(25) see whole segments.
 
-**The join.** The new DP runs on a grid with the new part speed as a row, from every row of the
-first column at least half a column past the anchor (:meth:`EdgeTable.tails`). Two segments
-of constant r̈ join the anchor state to one of those rows through the middle position at a
-free speed v. Their duration 2Δ/(ṙ_a + v) + 2Δ/(v + x2_j) falls monotonically to 0 as v grows,
-so one v makes the join arrive exactly when that row's tail leaves, on the t0 clock: no
-dwell and no rounding of the start state. The row with the least join cost plus tail cost
-among those whose join meets the limits is taken; where none does at λ = 0, λ moves away
-from 0 either way until one does: a faster tail (λ > 0) leaves later, a slower one (λ < 0)
-earlier.
+**The route.** The first segment runs from the anchor state, at constant r̈, to each row of
+the first column a quarter column or more past it (:class:`_Start`). From there a forward
+recursion (:meth:`EdgeTable.forward`) labels every node with the least cost to come and its
+true time on the t0 clock; the backward recursion (:meth:`EdgeTable.tails`) gives every node
+its optimal tail, timed back from tf. A label (α, β) meets a tail (α + 2h, γ) through
+(α + h, v): the two runs last 2hΔx1/(x2_β + v) + 2hΔx1/(v + x2_γ), which falls monotonically
+to 0 as v grows, so one v makes them end exactly when the tail leaves (:meth:`EdgeTable.meet`):
+no dwell, no rounding of the start state. The least-cost meeting that meets the limits is
+taken; where none does at λ = 0, λ moves away from 0 either way (it changes which label and
+which tail each node keeps). The catch objective bisects the longest ride with the part.
+
+**Its table.** While the belt keeps its speed, the plan's edge table serves. A new speed
+builds a table of fewer rows (the same step, up to the speeds a re-plan uses); on a
+re-plan's own table it moves the nearest row to the new speed instead and re-checks only
+that row's edges (:meth:`EdgeTable.with_row`).
 
 **Stopping.** :func:`stop` keeps the nodes up to the anchor likewise, then decelerates at the
 largest rate the torque and acceleration limits allow (scaled back where a dense sample
-objects), with the jerk limit's ramp of r̈ under ``check = "nodes"``, to rest on the line.
+objects), with r̈ ramped from the old motion's at the jerk limit's pace, to rest on the line.
 
 **A belt that (nearly) stops.** When the observed belt speed is below
 :data:`STOPPED_SPEED`, or the part would take more than :data:`HORIZON` seconds to reach
@@ -303,15 +309,6 @@ def _anchor(plan: Plan, t: float) -> _Anchor:
     acceleration = (f1[1] * rd - f1[0] * motion.rd[kept - 1]) / dt
     rdd = (rd - float(motion.rd[kept - 1])) / dt
     return _Anchor(kept, at, r, rd, rdd, dt, acceleration)
-
-
-@dataclasses.dataclass(frozen=True)
-class _Join:
-    """The two segments from the anchor to a tail: the middle node, and the cost."""
-
-    middle: float
-    speed: float
-    cost: float
 
 
 @dataclasses.dataclass(frozen=True)
