@@ -311,7 +311,8 @@ def track(
         seen = line.start + (position + speed * latency) * direction
         clock = time.perf_counter()
         try:
-            nxt = replan(current, splice, part_position=seen, belt_velocity=speed * direction)
+            nxt = replan(current, splice, part_position=seen,
+                         belt_velocity=max(speed, 0.0) * direction)  # fmt: skip
         except DpctError as e:
             events.append(Replan(now, splice, time.perf_counter() - clock, moved, str(e)))
             failing = now if failing is None else failing
