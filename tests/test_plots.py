@@ -17,7 +17,8 @@ def test_every_figure_has_units_and_a_legend(paper_plans, name):
     fig = getattr(plots, name)(paper_plans["case2"])
     for ax in fig.axes:
         assert ("[" in ax.get_ylabel() and "]" in ax.get_ylabel()) or "=" in ax.get_ylabel()
-        assert ax.get_xlabel() == "" or "[" in ax.get_xlabel() or "r" in ax.get_xlabel()
+        # time with its unit, or the path parameter (unitless); shared x axes show one label
+        assert ax.get_xlabel() in ("", "time from t0 [s]", "x1 = r (path parameter)")
         assert ax.get_legend() is not None
     assert fig.axes[0].get_title()
 
@@ -154,3 +155,18 @@ def test_sweep_map_checks_its_axes_and_at():
     assert plots.sweep_axes(one) == plots.sweep_axes(one, x="belt_speed") == ("belt_speed", None)
     with pytest.raises(ValueError, match="the sweep's only axis, 'belt_speed', is the map's y"):
         plots.sweep_axes(one, y="belt_speed")
+
+
+def test_tracking_figure_has_units_legends_and_the_replans():
+    """dpct track's figure: part and hand along the line [mm], the error [mm], time [s], and
+    one marker line per re-plan."""
+    import dpct
+    from dpct.tracking import track
+
+    run = track(dpct.Scenario.from_toml(EXAMPLES / "paper_case1_belt_stop.toml"), encoder_rate=50.0)
+    fig = plots.tracking(run)
+    top, bottom = fig.axes
+    assert top.get_ylabel() == "along the line [mm]" and "[mm]" in bottom.get_ylabel()
+    assert bottom.get_xlabel() == "t [s]" and top.get_legend() and bottom.get_legend()
+    marked = [line for line in bottom.get_lines() if line.get_xdata()[0] == line.get_xdata()[-1]]
+    assert len(marked) >= len(run.replans)

@@ -724,3 +724,4 @@ def test_time_optimal_exact_jerk_stays_on_its_grid(monkeypatch):
 
     monkeypatch.setattr(EdgeTable, "solve", spy)
     dpct.plan(scenario)
+    assert rows and set(rows) == {rows[0]}  # it ran, and only on the scenario's own rows
