@@ -103,10 +103,13 @@ def table(rows: list[dict]) -> str:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="warm plans timed per arm")
+    parser.add_argument("--quick", action="store_true", help="a smoke run: three arms, once")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/arms.json")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.repeats = 1
     rows = []
-    for name, data, expected in ARMS:
+    for name, data, expected in ARMS[:3] if args.quick else ARMS:
         rows.append(measure(name, data, expected, args.repeats))
         print(f"planned {name}", file=sys.stderr, flush=True)
     print(table(rows))

@@ -107,8 +107,8 @@ def dp_case(sc: dpct.Scenario, grid: Grid, dynamics, repeats: int, reference: bo
     return row
 
 
-def exact_jerk(repeats: int) -> list[dict]:
-    """Both jerk recursions (DESIGN §2.4) on paper case 2, on rows like those the planner
+def exact_jerk(repeats: int, quick: bool = False) -> list[dict]:
+    """Both jerk recursions (docs/design.md §2.4) on paper case 2, on rows like those the planner
     refines to (its x2_max and spacing): DP recursion alone, and the NumPy reference of the
     exact one up to 200 rows.
     """
@@ -119,7 +119,7 @@ def exact_jerk(repeats: int) -> list[dict]:
     x2_max, spacing = refined.x2_max, refined.spacing
     tracking = Tracking(sc.part_offset, sc.part_speed, sc.window)
     rows = []
-    for n2 in (100, 200, 400):
+    for n2 in (40,) if quick else (100, 200, 400):
         grid = Grid.tracking(sc.n1, n2, x2_max, sc.part_speed, spacing)
         table = EdgeTable(dynamics, grid, sc.robot.limits)
         row = {"n1": sc.n1, "n2": n2, "x2_max": x2_max, "spacing": spacing}
@@ -139,7 +139,8 @@ def exact_jerk(repeats: int) -> list[dict]:
     return rows
 
 
-def run(repeats: int) -> dict:
+def run(repeats: int, quick: bool = False) -> dict:
+    """Every figure; ``quick``: a smoke run on small grids (for CI), not for the results."""
     dpct.plan(scenario("paper_case1.toml", 10, 20))  # load the compiled kernels
     cases = {
         "paper case 1, 50x100": scenario("paper_case1.toml", 50, 100),
@@ -149,6 +150,11 @@ def run(repeats: int) -> dict:
         "ur10 example, 100x200": scenario("ur10_tool_down.toml", 100, 200),
         "paper case 2 on the samples, 50x100": scenario("paper_case2_samples.toml", 50, 100),
     }
+    if quick:
+        cases = {
+            "paper case 1, 20x40": scenario("paper_case1.toml", 20, 40),
+            "ur5 all limits, 20x40": scenario("ur5_tool_down.toml", 20, 40, **UR5_LIMITS),
+        }
     results = {"cases": {}, "scaling": {}}
     for name, sc in cases.items():
         end_to_end = median_time(lambda sc=sc: dpct.plan(sc), repeats)
@@ -184,10 +190,13 @@ def run(repeats: int) -> dict:
         row |= dp_case(sc, plan.grid, plan.dynamics, repeats, reference=plan.grid.n2 <= 400)
         row["profile"] = profile(sc)
         results["cases"][name] = row
-    results["exact_jerk"] = exact_jerk(repeats)
+    results["exact_jerk"] = exact_jerk(repeats, quick)
     base = scenario("paper_case1.toml", 50, 100)
-    for axis, grids in (("N1", [(25, 100), (50, 100), (100, 100), (200, 100)]),
-                        ("N2", [(50, 50), (50, 100), (50, 200), (50, 400)])):  # fmt: skip
+    scaling = (("N1", [(25, 100), (50, 100), (100, 100), (200, 100)]),
+               ("N2", [(50, 50), (50, 100), (50, 200), (50, 400)]))  # fmt: skip
+    if quick:
+        scaling = (("N1", [(10, 20), (20, 20)]), ("N2", [(10, 20), (10, 40)]))
+    for axis, grids in scaling:
         rows = []
         for n1, n2 in grids:
             r = np.linspace(0.0, 1.0, 2 * n1 + 1)
@@ -258,9 +267,10 @@ def report(results: dict) -> str:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--quick", action="store_true", help="a smoke run: small grids")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/planning.json")
     args = parser.parse_args(argv)
-    results = run(args.repeats)
+    results = run(args.repeats, args.quick)
     print(report(results))
     out = args.out
     out.parent.mkdir(parents=True, exist_ok=True)

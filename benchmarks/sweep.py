@@ -24,6 +24,7 @@ smoke run. Prints a table and writes ``benchmarks/results/sweep.json``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -66,11 +67,22 @@ def run(spec: SweepSpec, engine: str, scheduler=None) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="runs per figure (median)")
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke run: 2 x 2 + 20 points, one repeat")  # fmt: skip
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "sweep.json"))
     args = parser.parse_args(argv)
     from distributed import LocalCluster
 
     specs = {"example": SweepSpec.from_toml(EXAMPLE), "trivial": trivial_spec()}
+    if args.quick:
+        example, trivial = specs["example"], specs["trivial"]
+        specs = {
+            "example": dataclasses.replace(example, axes=tuple(
+                dataclasses.replace(axis, values=axis.values[:2]) for axis in example.axes)),
+            "trivial": dataclasses.replace(trivial, axes=tuple(
+                dataclasses.replace(axis, values=axis.values[:20]) for axis in trivial.axes)),
+        }  # fmt: skip
+        args.repeats = 1
     runs: dict = {(s, e): [] for s in specs for e in ("inline", "pool", "dask")}
     cluster_start = []
     for repeat in range(args.repeats):
