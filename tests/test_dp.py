@@ -1,7 +1,7 @@
 import numpy as np
 from scipy.integrate import quad
 
-from dpct.dp import Tracking, _segment_cost, _within
+from dpct.dp import Tracking, _within, segment_cost
 
 
 def test_segment_cost_is_the_integral_of_19():
@@ -16,7 +16,7 @@ def test_segment_cost_is_the_integral_of_19():
             return e1**2 + e2**2
 
         expected, _ = quad(integrand, 0.0, dt, epsabs=1e-14, epsrel=1e-13)
-        assert np.isclose(_segment_cost(position, speed, 0.5 * rdd, dt), expected, rtol=1e-12)
+        assert np.isclose(segment_cost(position, speed, 0.5 * rdd, dt), expected, rtol=1e-12)
 
 
 def test_dwell_cost_is_the_integral_at_rest():

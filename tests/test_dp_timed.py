@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from dpct.dp import EdgeTable, Tracking, _segment_cost
+from dpct.dp import EdgeTable, Tracking, segment_cost
 from dpct.dp_timed import solve_timed
 from dpct.grid import Grid
 from dpct.joint_path import build_joint_path
@@ -68,7 +68,7 @@ def path_costs(table, tracking, rows, weight=0.0):
     cost = tracking.dwell_cost(times[:, 0])
     for a in range(grid.n1):
         cost = cost + (
-            _segment_cost(
+            segment_cost(
                 grid.x1[a] - (tracking.offset + tracking.speed * times[:, a]),
                 grid.x2[rows[:, a]] - tracking.speed,
                 0.5 * table.rdd[rows[:, a], rows[:, a + 1]],

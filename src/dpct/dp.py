@@ -86,7 +86,7 @@ class Tracking:
 
     def dwell_cost(self, t):
         """Cost ∫₀ᵗ x̃1(s)² + x̃2² ds of resting at x = (0, 0) until t [s]."""
-        return _dwell_cost(self.offset, self.speed, t)
+        return dwell_cost(self.offset, self.speed, t)
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,7 +146,7 @@ class Tails:
 
 
 @numba.njit(cache=True)
-def _segment_cost(position, speed, half_rdd, dt):
+def segment_cost(position, speed, half_rdd, dt):
     """∫₀^Δt (x1 − x̃1)² + (x2 − x̃2)² dτ over a segment of constant r̈, in closed form.
 
     With e1(τ) = A + B τ + C τ² and e2(τ) = B + 2 C τ, where A and B are the position and
@@ -161,14 +161,14 @@ def _segment_cost(position, speed, half_rdd, dt):
 
 
 @numba.njit(cache=True)
-def _dwell_cost(offset, speed, t):
+def dwell_cost(offset, speed, t):
     """Cost of resting at x = (0, 0) from t0 until t [s]; see :meth:`Tracking.dwell_cost`."""
     x1 = offset + speed * t
     return (x1**3 - offset**3) / (3.0 * speed) + speed**2 * t
 
 
 @numba.njit(cache=True)
-def _edge_cost(x1, x2_from, half_rdd, duration, start, tracking, part, weight):
+def edge_cost(x1, x2_from, half_rdd, duration, start, tracking, part, weight):
     """Cost of one edge that starts at time ``start``: (19) + λ Δt, or Δt for the traverse.
 
     (19) is integrated over the segment, or with ``part[3] = 1`` taken at its start times Δt
@@ -179,11 +179,11 @@ def _edge_cost(x1, x2_from, half_rdd, duration, start, tracking, part, weight):
     position, speed = x1 - (part[0] + part[1] * start), x2_from - part[1]
     if part[3] != 0.0:
         return duration * (position * position + speed * speed + weight)
-    return _segment_cost(position, speed, half_rdd, duration) + weight * duration
+    return segment_cost(position, speed, half_rdd, duration) + weight * duration
 
 
 @numba.njit(cache=True, inline="always")
-def _acceleration(f1, x2, dt, alpha, beta, gamma, i):
+def joint_acceleration(f1, x2, dt, alpha, beta, gamma, i):
     """Joint i's acceleration (24) on edge (α, β) → (α+1, γ) [rad/s²].
 
     From the node velocities f'(x1) x2, with ``f1`` f' at the columns, (N1 + 1, n).
@@ -538,16 +538,16 @@ def _pointer_recursion(
             for g in ends:
                 duration = dt[beta, g]
                 start = times[g] - duration
-                edge = _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, g], duration, start,
+                edge = edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, g], duration, start,
                                   tracking, part, weight)  # fmt: skip
                 if root:
-                    edge += _dwell_cost(offset, speed, start)
+                    edge += dwell_cost(offset, speed, start)
                 usable = masks[alpha, beta, g] & (cost[g] != inf) & ((not root) | (start >= 0.0))
                 totals[g] = edge + cost[g] if usable else inf
             for i in range(n if use_jerk else 0):  # drop the edges that break the jerk limit
                 low, high = jerk_bounds[0, i], jerk_bounds[1, i]
                 for g in ends:
-                    acc = _acceleration(f1, x2, dt, alpha, beta, g, i)
+                    acc = joint_acceleration(f1, x2, dt, alpha, beta, g, i)
                     if has_next:  # with the successor's optimal edge
                         jerk = (next_acc[i, g] - acc) / (0.5 * (dt[beta, g] + next_dt[g]))
                         if jerk < low or jerk > high:
@@ -567,7 +567,7 @@ def _pointer_recursion(
                 new_times[beta] = times[best_gamma] - duration
                 new_dt[beta] = duration
                 for i in range(n if use_jerk else 0):
-                    new_acc[i, beta] = _acceleration(f1, x2, dt, alpha, beta, best_gamma, i)
+                    new_acc[i, beta] = joint_acceleration(f1, x2, dt, alpha, beta, best_gamma, i)
         if ride > 0 and alpha >= n1 - ride:
             for beta in range(size):
                 if beta != final_row:
@@ -633,7 +633,7 @@ def _exact_recursion(
                 before_dt[p] = dt[p, beta]
             for i in range(n):
                 for p in preds:
-                    before_acc[i, p] = _acceleration(f1, x2, dt, alpha - 1, p, beta, i)
+                    before_acc[i, p] = joint_acceleration(f1, x2, dt, alpha - 1, p, beta, i)
             for gamma in range(spans[alpha, beta, 0], spans[alpha, beta, 1]):
                 if not masks[alpha, beta, gamma]:
                     continue
@@ -642,13 +642,13 @@ def _exact_recursion(
                 if tail == inf:
                     continue
                 start = times[gamma, beta] - duration
-                edge = _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, gamma], duration, start,
+                edge = edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, gamma], duration, start,
                                   tracking, part, weight)  # fmt: skip
                 total = edge + tail
                 for p in preds:
                     better[p] = before_ok[p] & (total < new_cost[beta, p])
                 for i in range(n):
-                    acc = _acceleration(f1, x2, dt, alpha, beta, gamma, i)
+                    acc = joint_acceleration(f1, x2, dt, alpha, beta, gamma, i)
                     low, high = jerk_bounds[0, i], jerk_bounds[1, i]
                     for p in preds:
                         jerk = (acc - before_acc[i, p]) / (0.5 * (before_dt[p] + duration))
@@ -669,13 +669,13 @@ def _exact_recursion(
         start = times[gamma, 0] - duration
         if tracking and start < 0.0:
             continue
-        edge = _edge_cost(x1[0], x2[0], 0.5 * rdd[0, gamma], duration, start, tracking, part,
+        edge = edge_cost(x1[0], x2[0], 0.5 * rdd[0, gamma], duration, start, tracking, part,
                           weight)  # fmt: skip
         if tracking:
-            edge += _dwell_cost(offset, speed, start)
+            edge += dwell_cost(offset, speed, start)
         ok = True
         for i in range(n):
-            jerk = _acceleration(f1, x2, dt, 0, 0, gamma, i) / duration  # from rest
+            jerk = joint_acceleration(f1, x2, dt, 0, 0, gamma, i) / duration  # from rest
             if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
                 ok = False
                 break
@@ -805,13 +805,13 @@ def _forward_recursion(
                 if not masks[alpha, beta, g]:
                     continue
                 duration = dt[beta, g]
-                total = here + _edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, g], duration,
+                total = here + edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, g], duration,
                                           times[alpha, beta], True, part, weight)  # fmt: skip
                 if total >= cost[alpha + 1, g]:
                     continue
                 ok = True
                 for i in range(n if use_jerk else 0):
-                    a = _acceleration(f1, x2, dt, alpha, beta, g, i)
+                    a = joint_acceleration(f1, x2, dt, alpha, beta, g, i)
                     spacing = 0.5 * (duration + durations[alpha, beta])
                     if durations[alpha, beta] == 0.0:  # from rest: (25) from zero acceleration
                         spacing = duration
@@ -828,7 +828,7 @@ def _forward_recursion(
                 durations[alpha + 1, g] = duration
                 parent[alpha + 1, g] = beta
                 for i in range(n):
-                    acc[alpha + 1, i, g] = _acceleration(f1, x2, dt, alpha, beta, g, i)
+                    acc[alpha + 1, i, g] = joint_acceleration(f1, x2, dt, alpha, beta, g, i)
     return cost, times, acc, durations, parent
 
 
@@ -924,9 +924,9 @@ def _meet(
                     if v < 0.0 or v0 + v <= 0.0 or v + v2 <= 0.0:
                         continue
                     dt1, dt2 = 2.0 * span / (v0 + v), 2.0 * span / (v + v2)
-                    edge1 = _edge_cost(x1[alpha], v0, 0.25 * (v * v - v0 * v0) / span, dt1,
+                    edge1 = edge_cost(x1[alpha], v0, 0.25 * (v * v - v0 * v0) / span, dt1,
                                        t0, True, part, weight)  # fmt: skip
-                    edge2 = _edge_cost(x1[alpha + h], v, 0.25 * (v2 * v2 - v * v) / span, dt2,
+                    edge2 = edge_cost(x1[alpha + h], v, 0.25 * (v2 * v2 - v * v) / span, dt2,
                                        t0 + dt1, True, part, weight)  # fmt: skip
                     total = start + edge1 + edge2 + tail_cost[end, g]
                     if total >= best:

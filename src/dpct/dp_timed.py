@@ -12,7 +12,7 @@ cheapest label of its bin: the exact tail cost, the exact D (not the bin centre)
 pointer to its successor state (γ, b'). Going backward over the columns, every label of every
 end node (α + 1, γ) is extended through every statically feasible edge β → γ: D' = D + Δt,
 the edge starts at t = tf − D', and its cost is the closed-form integral of (19) over the
-segment, as in :func:`dpct.dp._segment_cost`, plus λ Δt. A label with D' > tf − t0 is dropped:
+segment, as in :func:`dpct.dp.segment_cost`, plus λ Δt. A label with D' > tf − t0 is dropped:
 its motion would have to start before t0; so is one whose D' plus the shortest time from the
 root to its node (over statically feasible edges, a lower bound on any head) exceeds the
 window, which prunes most labels and changes nothing else. At the root (0, 0) the cost of
@@ -58,7 +58,7 @@ import math
 import numba
 import numpy as np
 
-from dpct.dp import DPSolution, EdgeTable, Tracking, _acceleration, _dwell_cost, _segment_cost
+from dpct.dp import DPSolution, EdgeTable, Tracking, dwell_cost, joint_acceleration, segment_cost
 
 
 @numba.njit(cache=True)
@@ -155,7 +155,7 @@ def _timed_kernel(
                         step = dt[gamma, delta]
                         label_dt[count] = step
                         for i in range(n):
-                            label_acc[count, i] = _acceleration(
+                            label_acc[count, i] = joint_acceleration(
                                 f1, x2, dt, alpha + 1, gamma, delta, i
                             )
                     count += 1
@@ -178,7 +178,7 @@ def _timed_kernel(
                 if use_jerk:
                     ok = True
                     for i in range(n):
-                        acc[i] = _acceleration(f1, x2, dt, alpha, beta, gamma, i)
+                        acc[i] = joint_acceleration(f1, x2, dt, alpha, beta, gamma, i)
                         if alpha == 0:  # from rest with zero acceleration
                             jerk = acc[i] / step
                             ok &= jerk >= jerk_lo[i] and jerk <= jerk_hi[i]
@@ -198,9 +198,9 @@ def _timed_kernel(
                             continue
                     start = window - duration
                     error = x1[alpha] - (offset + speed * start)
-                    edge = _segment_cost(error, speed_error, half_rdd, step) + weight * step
+                    edge = segment_cost(error, speed_error, half_rdd, step) + weight * step
                     if alpha == 0:  # the root keeps one label, with the dwell until start
-                        total = (edge + _dwell_cost(offset, speed, start)) + label_cost[k]
+                        total = (edge + dwell_cost(offset, speed, start)) + label_cost[k]
                         if total < root_cost:
                             root_cost, root_row, root_bin = total, gamma, label_bin[k]
                         continue

@@ -43,7 +43,7 @@ import time
 import numpy as np
 
 from dpct import dense, planner
-from dpct.dp import EdgeTable, Tracking
+from dpct.dp import EdgeTable, Tracking, edge_cost
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.grid import Grid
 from dpct.limits import CHECK_RATE, Limits
@@ -559,7 +559,7 @@ class _Start:
         a, x2 = self.anchor, self.grid.x2
         cost = np.full(len(x2), np.inf)
         for j in np.flatnonzero(self.ok):
-            cost[j] = _edge_cost(a.r, a.rd, self.rdd[j], self.dt[j], a.time, tracking.part, weight)
+            cost[j] = _start_cost(a.r, a.rd, self.rdd[j], self.dt[j], a.time, tracking.part, weight)
         time_ = np.where(self.ok, a.time + self.dt, 0.0)
         return (
             cost,
@@ -576,10 +576,8 @@ def _inside(values: np.ndarray, bounds) -> np.ndarray:
     return np.all((values >= lo - slack) & (values <= hi + slack), axis=(0, 2))
 
 
-def _edge_cost(x1, x2_from, rdd, duration, start, part, weight) -> float:
-    """:func:`dpct.dp._edge_cost` of one join segment, on the new part (tracking)."""
-    from dpct.dp import _edge_cost as edge_cost
-
+def _start_cost(x1, x2_from, rdd, duration, start, part, weight) -> float:
+    """:func:`dpct.dp.edge_cost` of the first segment, on the new part (tracking)."""
     return float(edge_cost(x1, x2_from, 0.5 * rdd, duration, start, True, part, weight))
 
 

@@ -83,8 +83,8 @@ class SimulationSettings:
                 f"use one of {', '.join(INTEGRATORS)}",
             )
         _positive("simulation.step", self.step)
-        _count("simulation.block", self.block)
-        _count("simulation.corrections", self.corrections)
+        check_count("simulation.block", self.block)
+        check_count("simulation.corrections", self.corrections)
         for key in ("kp", "kd"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
@@ -221,7 +221,7 @@ class Scenario:
                 "limits.check", f"unknown check {self.check!r}", f"use one of {', '.join(CHECKS)}"
             )
         for key, value in (("grid.n1", self.n1), ("grid.n2", self.n2)):
-            _count(key, value, minimum=2, source=self.source)
+            check_count(key, value, minimum=2, source=self.source)
         if self.n1 * (self.n2 + 1) ** 2 > MAX_EDGES:
             self._fail("grid.n2", f"the {self.n1} x {self.n2} grid has "
                        f"{self.n1 * (self.n2 + 1) ** 2:.3g} edges, more than {MAX_EDGES:.0e}",
@@ -247,10 +247,10 @@ class Scenario:
     def _vector(self, key: str, value, size: int) -> np.ndarray:
         array = _floats(value) if _numeric_list(value) else None
         if array is None or array.shape != (size,):
-            self._fail(key, f"must be a list of {size} finite numbers, got {_short(value)}",
+            self._fail(key, f"must be a list of {size} finite numbers, got {brief(value)}",
                        "fix its shape and values")  # fmt: skip
         if not np.all(np.isfinite(array)):
-            self._fail(key, f"must be finite, got {_short(value)}",
+            self._fail(key, f"must be finite, got {brief(value)}",
                        "replace NaN or inf by a number")  # fmt: skip
         array.setflags(write=False)
         return array
@@ -548,7 +548,7 @@ def _quaternion(rotation: np.ndarray) -> np.ndarray:
     return np.array([quat.x, quat.y, quat.z, quat.w])
 
 
-def _short(value) -> str:
+def brief(value) -> str:
     """Return the repr of a value, cut short: TOML integers can have any number of digits."""
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -566,17 +566,22 @@ def _positive(key: str, value, source: str | None = None) -> None:
     number = _floats(value) if isinstance(value, int | float) else None
     if isinstance(value, bool) or number is None or not (np.isfinite(number) and number > 0):
         raise InvalidScenario(
-            key, f"must be a finite number > 0, got {_short(value)}", "fix it", source
+            key, f"must be a finite number > 0, got {brief(value)}", "fix it", source
         )
 
 
-def _count(
+def check_count(
     key: str, value, minimum: int = 1, source: str | None = None, maximum: int = MAX_GRID
 ) -> None:
+    """Refuse a value of ``key`` that is not an integer in [minimum, maximum].
+
+    Raises:
+        InvalidScenario: naming ``key``.
+    """
     if not (isinstance(value, int) and not isinstance(value, bool) and minimum <= value <= maximum):
         raise InvalidScenario(
             key,
-            f"must be an integer in [{minimum}, {maximum}], got {_short(value)}",
+            f"must be an integer in [{minimum}, {maximum}], got {brief(value)}",
             "fix it",
             source,
         )
@@ -619,7 +624,7 @@ class _Reader:
     def number(self, key: str, value) -> float:
         number = _floats(value) if isinstance(value, int | float) else None
         if isinstance(value, bool) or number is None:
-            self.fail(key, f"must be a number of float range, got {_short(value)}")
+            self.fail(key, f"must be a number of float range, got {brief(value)}")
         return float(number)
 
     def required(self, key: str, value):
@@ -643,7 +648,7 @@ def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
         )
     lock = table.get("lock", {})
     if not isinstance(lock, dict):
-        reader.fail("robot.lock", f"must be a table of joint = value, got {_short(lock)}",
+        reader.fail("robot.lock", f"must be a table of joint = value, got {brief(lock)}",
                     "e.g. lock = { finger_joint1 = 0.0 }")  # fmt: skip
     tcp = table.get("tcp")
     if "example" in table:
@@ -697,7 +702,7 @@ def _limit_vector(reader: _Reader, key: str, value, n: int) -> np.ndarray:
         )
     array = _floats(value)
     if array is None:
-        reader.fail(key, f"has a number too large for a float: {_short(value)}")
+        reader.fail(key, f"has a number too large for a float: {brief(value)}")
     if np.any(np.isnan(array)):
         reader.fail(key, f"contains NaN: {value!r}", "give a number, or inf to disable")
     return array

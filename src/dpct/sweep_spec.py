@@ -30,7 +30,7 @@ import numpy as np
 from dpct._version import __version__
 from dpct.errors import InvalidScenario
 from dpct.limits import UNITS
-from dpct.scenario import MAX_EDGES, Scenario, _count, _short, read_toml
+from dpct.scenario import MAX_EDGES, Scenario, brief, check_count, read_toml
 
 #: Largest number of points in one sweep.
 MAX_POINTS = 100_000
@@ -152,7 +152,7 @@ class SweepSpec:
             if isinstance(given, Axis | str) or not isinstance(given, Iterable):
                 self._fail(
                     "axes",
-                    f"must be a mapping of name -> values or Axis objects, got {_short(given)}",
+                    f"must be a mapping of name -> values or Axis objects, got {brief(given)}",
                     "use {name: values} or a tuple of dpct.sweep_spec.Axis",
                 )
             given = list(given)
@@ -160,7 +160,7 @@ class SweepSpec:
                 if not isinstance(axis, Axis):
                     self._fail(
                         "axes",
-                        f"must be Axis objects, got {_short(axis)}",
+                        f"must be Axis objects, got {brief(axis)}",
                         "use dpct.sweep_spec.Axis",
                     )
             given = [(axis.name, axis.values) for axis in given]
@@ -414,11 +414,12 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
         accepted = TEXT_AXES[name]
         if not isinstance(value, list | tuple) or not value:
             fail(
-                f"must be a list of strings, got {_short(value)}", f"e.g. {name} = {list(accepted)}"
+                f"must be a list of strings, got {brief(value)}",
+                f"e.g. {name} = {list(accepted)}",
             )
         for item in value:
             if item not in accepted:
-                fail(f"unknown value {_short(item)}", f"use {' or '.join(map(repr, accepted))}")
+                fail(f"unknown value {brief(item)}", f"use {' or '.join(map(repr, accepted))}")
         if len(set(value)) != len(value):
             fail("the axis repeats a value", "give each value once")
         if not base.tracks_part:
@@ -439,7 +440,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
     else:
         fail(
             f"must be a list of values or a range {{start, stop, num}} or {{start, stop, "
-            f"step}}, got {_short(value)}"
+            f"step}}, got {brief(value)}"
         )
     if not values:
         fail("the axis has no values", "give at least one value")
@@ -455,24 +456,24 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
                 and all(_is_number(v) for v in item)
             ):
                 fail(
-                    f"each value must be a list of {n} numbers (one per joint), got {_short(item)}",
+                    f"each value must be a list of {n} numbers (one per joint), got {brief(item)}",
                     "fix its shape",
                 )
             vector = tuple(float(v) for v in item)
             if any(math.isnan(v) or v <= 0 for v in vector):
-                fail(f"limits must be > 0 (inf disables one), got {_short(item)}")
+                fail(f"limits must be > 0 (inf disables one), got {brief(item)}")
             out.append(vector)
         values = out
     else:
         for item in values:
             if not _is_number(item):
-                fail(f"values must be numbers, got {_short(item)}")
+                fail(f"values must be numbers, got {brief(item)}")
         if name in ("n1", "n2"):
             integral = [
                 v if isinstance(v, int) or not float(v).is_integer() else int(v) for v in values
             ]
             for item in integral:
-                _count(key, item, minimum=2, source=source)
+                check_count(key, item, minimum=2, source=source)
             values = [int(v) for v in integral]
         else:
             values = [float(v) for v in values]
@@ -516,7 +517,10 @@ def _range(key: str, table: dict, source: str) -> list:
         value = table[name]
         if not _is_number(value) or not math.isfinite(value):
             raise InvalidScenario(
-                f"{key}.{name}", f"must be a finite number, got {_short(value)}", "fix it", source
+                f"{key}.{name}",
+                f"must be a finite number, got {brief(value)}",
+                "fix it",
+                source,
             )
     if ("num" in table) == ("step" in table):
         fail("a range needs exactly one of num and step", "e.g. {start = 0.1, stop = 0.3, num = 5}")
@@ -526,7 +530,7 @@ def _range(key: str, table: dict, source: str) -> list:
         if not (isinstance(num, int) and not isinstance(num, bool) and 1 <= num <= MAX_POINTS):
             raise InvalidScenario(
                 f"{key}.num",
-                f"must be an integer in [1, {MAX_POINTS}], got {_short(num)}",
+                f"must be an integer in [1, {MAX_POINTS}], got {brief(num)}",
                 "fix it",
                 source,
             )
@@ -539,7 +543,10 @@ def _range(key: str, table: dict, source: str) -> list:
         step = table["step"]
         if not _is_number(step) or not math.isfinite(step) or step <= 0:
             raise InvalidScenario(
-                f"{key}.step", f"must be a finite number > 0, got {_short(step)}", "fix it", source
+                f"{key}.step",
+                f"must be a finite number > 0, got {brief(step)}",
+                "fix it",
+                source,
             )
         count = (stop - start) / step
         if count < 0:
