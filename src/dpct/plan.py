@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct._version import __version__
+from dpct.atomic import write_text
 from dpct.dp import EdgeTable
 from dpct.grid import Grid
 from dpct.joint_path import JointPath
@@ -254,8 +255,7 @@ class Plan:
         """Serialise :meth:`to_dict` as JSON; write it to ``path`` when given."""
         text = json.dumps(self.to_dict(), allow_nan=False)
         if path is not None:
-            with open(path, "w") as handle:
-                handle.write(text)
+            write_text(path, text)
         return text
 
     def to_ros(self, path: str | os.PathLike | None = None) -> str:
@@ -270,8 +270,7 @@ class Plan:
             self.scenario.robot.joint_names, traj.t - self.start_time, traj.q, traj.qd, traj.qdd
         )
         if path is not None:
-            with open(path, "w") as handle:
-                handle.write(text)
+            write_text(path, text)
         return text
 
     def to_csv(self, path: str | os.PathLike) -> None:
@@ -349,6 +348,18 @@ def peak_ratios(values, lo, hi) -> np.ndarray:
             side = np.where(use, values / np.where(use, bound, 1.0), 0.0).max(axis=0)
         ratios = np.maximum(ratios, side)
     return ratios + 0.0  # no -0.0 from v / -inf
+
+
+def output_trajectory(scenario: Scenario, path: JointPath, motion: Motion, checked: Trajectory):
+    """The samples written out: at the scenario's rate, over the span of ``checked``.
+
+    ``checked`` are the samples at :attr:`Scenario.check_rate`; they serve themselves where
+    the two rates agree.
+    """
+    if scenario.check_rate == scenario.rate:
+        return checked
+    t = sample_times(float(checked.t[-1]), scenario.rate, float(checked.t[0]))
+    return sample_path(scenario, path, t, *motion.state(t))
 
 
 def sample_times(tf: float, rate: float, start: float = 0.0) -> np.ndarray:

@@ -43,11 +43,18 @@ from dpct.dp_timed import solve_timed
 from dpct.errors import DpctError, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.grid import Grid
 from dpct.joint_path import build_joint_path
-from dpct.limits import CHECK_RATE, UNITS, Limits
+from dpct.limits import UNITS, Limits
 from dpct.max_velocity import reachable_speed
 from dpct.motion import Motion, lead
 from dpct.path_dynamics import PathDynamics, build_path_dynamics
-from dpct.plan import Plan, sample_path, sample_times, settling_time, tracking_cost
+from dpct.plan import (
+    Plan,
+    output_trajectory,
+    sample_path,
+    sample_times,
+    settling_time,
+    tracking_cost,
+)
 from dpct.scenario import MAX_EDGES, MAX_SAMPLES, Scenario
 from dpct.seeds import resolve_seed
 
@@ -168,39 +175,30 @@ def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
     )
     if start and tracking is not None:  # plan on a clock from ``start``, then shift it back
         tracking = tracking.delayed(start)
-    check_rate = max(scenario.rate, CHECK_RATE) if scenario.check == "samples" else scenario.rate
     if scenario.check == "nodes":
-        found = _rounds(scenario, path, dynamics, robot.limits, tracking, known, 0.0, check_rate)
+        found = _rounds(scenario, path, dynamics, robot.limits, tracking, known, 0.0, start)
     else:
         try:  # the jerk and torque rate met by the smoothing window alone, not on the grid
             found = _rounds(scenario, path, dynamics, robot.limits.without("jerk"), tracking,
-                            known, SMOOTHING, check_rate)  # fmt: skip
+                            known, SMOOTHING, start)  # fmt: skip
         except Infeasible as e:
             if not robot.limits.has("jerk"):
                 raise
             # A wide window costs 0.75 w at the start, which a tight window may not have:
             # bound the jerk between the DP's segments too, then smooth over a short window.
             found = _rounds(scenario, path, dynamics, robot.limits, tracking, known,
-                            SMOOTHING, check_rate)  # fmt: skip
+                            SMOOTHING, start)  # fmt: skip
             notes.append(
                 f"smoothing alone did not fit ({e.what}); the DP also bounded the jerk "
                 "between its segments (25)"
             )
     grid, table, solution, motion, checked, solve_notes = found
-    if start:
-        motion = Motion(motion.x1, motion.rd, motion.times + start, motion.width)
-        t = sample_times(start + float(checked.t[-1]), check_rate, start)
-        checked = sample_path(scenario, path, t, *motion.state(t))
     tf = float(checked.t[-1])
     if known is not None and table.base.masks is known.base.masks:
         notes.append("reused the earlier plan's edge table (same grid and static limits)")
     settle = settling_time(scenario, checked) if tracking else None
     cost = tracking_cost(scenario, checked) if tracking else tf - start
-    trajectory = (
-        checked if check_rate == scenario.rate else sample_path(
-            scenario, path, (t := sample_times(tf, scenario.rate, start)), *motion.state(t)
-        )
-    )  # fmt: skip
+    trajectory = output_trajectory(scenario, path, motion, checked)
     return Plan(
         scenario=scenario, path=path, dynamics=dynamics, grid=grid, rows=solution.rows,
         motion=motion, tf=tf, trajectory=trajectory, settling_time=settle, cost=cost,
@@ -210,8 +208,11 @@ def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
     )  # fmt: skip
 
 
-def _rounds(scenario, path, dynamics, limits, tracking, known, width, check_rate):
+def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0):
     """Solve, smooth over ``width`` and check on the samples until every limit holds.
+
+    ``tracking`` is on a clock from ``start`` [s] (the part delayed that long), the motion
+    and its samples on the t0 clock.
 
     Each round that finds a torque, velocity or (smoothed) acceleration sample over its
     limit tightens that limit in the DP by the excess; each that finds the jerk or torque
@@ -222,6 +223,7 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, check_rate
         ``(grid, edge table, solution, motion, checked samples, notes)``.
     """
     robot, smooth, notes = scenario.robot, width > 0.0, []
+    check_rate = scenario.check_rate
     table = known  # each round reuses the last one's table where its grid and limits fit
     for _ in range(MAX_ROUNDS):
         delay = lead(width)  # the smoothed motion leaves rest that long before the DP's does
@@ -234,13 +236,14 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, check_rate
             raise WindowTooShort(
                 scenario.window, e.needed + delay, scenario.source, e.blocking
             ) from None
-        motion = Motion(grid.x1, grid.x2[solution.rows], solution.times + delay, width)
-        tf = float(tracking.window if tracking else motion.end)
-        if tf * check_rate > MAX_SAMPLES:
-            raise InvalidScenario("output.rate", f"the {tf:.4g} s plan at {check_rate:.4g} Hz "
+        motion = Motion(grid.x1, grid.x2[solution.rows], solution.times + delay + start, width)
+        tf = float(start + tracking.window if tracking else motion.end)
+        if (tf - start) * check_rate > MAX_SAMPLES:
+            raise InvalidScenario("output.rate", f"the {tf - start:.4g} s plan at "
+                                  f"{check_rate:.4g} Hz "
                                   f"makes more than {MAX_SAMPLES:.0e} dense samples",
                                   "lower the rate", scenario.source)  # fmt: skip
-        t = sample_times(tf, check_rate)
+        t = sample_times(tf, check_rate, start)
         checked = sample_path(scenario, path, t, *motion.state(t))
         excess = dense.excess(checked, robot.limits, smooth)
         ratio = dense.rate_ratio(checked, robot.limits) if smooth else 0.0

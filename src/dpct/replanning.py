@@ -46,10 +46,11 @@ from dpct import dense, planner
 from dpct.dp import EdgeTable, Tracking, edge_cost
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.grid import Grid
-from dpct.limits import CHECK_RATE, Limits
+from dpct.limits import Limits
 from dpct.motion import Motion, lead
 from dpct.plan import (
     Plan,
+    output_trajectory,
     peak_ratios,
     sample_path,
     sample_times,
@@ -139,7 +140,6 @@ def replan(
         return dataclasses.replace(fresh, notes=(
             f"re-planned at t = {t:.6g} s, before the arm left rest: a plan from rest that "
             "starts no earlier", *fresh.notes))  # fmt: skip
-    check_rate = max(moved.rate, CHECK_RATE) if moved.check == "samples" else moved.rate
     robot = moved.robot
     smooth = plan.smoothing > 0.0
     # jerk and torque rate held by the smoothing on the samples, by (25) on the nodes
@@ -148,7 +148,7 @@ def replan(
     for _ in range(MAX_ROUNDS):
         route = _route(moved, plan, limits, anchor)
         motion = _joined_motion(plan, anchor, route)
-        times = sample_times(moved.window, check_rate, t)
+        times = sample_times(moved.window, moved.check_rate, t)
         checked = sample_path(moved, plan.path, times, *motion.state(times))
         excess = dense.excess(checked, robot.limits, smooth)
         ratio = dense.rate_ratio(checked, robot.limits) if smooth else 0.0
@@ -168,12 +168,10 @@ def replan(
             "re-plan a little later, or relax the limits",
             ["jerk" if ratio > 1.0 else "torque"],
         )
-    trajectory = checked if check_rate == moved.rate else sample_path(
-        moved, plan.path, (ts := sample_times(moved.window, moved.rate, t)), *motion.state(ts)
-    )  # fmt: skip
     return Plan(
         scenario=moved, path=plan.path, dynamics=plan.dynamics, grid=route.grid,
-        rows=route.rows, motion=motion, tf=float(moved.window), trajectory=trajectory,
+        rows=route.rows, motion=motion, tf=float(moved.window),
+        trajectory=output_trajectory(moved, plan.path, motion, checked),
         settling_time=settling_time(moved, checked), cost=tracking_cost(moved, checked),
         dp_cost=route.cost, weight=route.weight, jerk_method=plan.jerk_method,
         notes=(f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
@@ -186,13 +184,9 @@ def replan(
 def _continued(plan: Plan, t: float, started: float) -> Plan:
     """The plan itself from t on: the part is where it predicted."""
     scenario = plan.scenario
-    rate = max(scenario.rate, CHECK_RATE) if scenario.check == "samples" else scenario.rate
-    checked = sample_path(scenario, plan.path, (ts := sample_times(plan.tf, rate, t)),
-                          *plan.motion.state(ts))  # fmt: skip
-    trajectory = checked if rate == scenario.rate else sample_path(
-        scenario, plan.path, (ts := sample_times(plan.tf, scenario.rate, t)),
-        *plan.motion.state(ts),
-    )  # fmt: skip
+    ts = sample_times(plan.tf, scenario.check_rate, t)
+    checked = sample_path(scenario, plan.path, ts, *plan.motion.state(ts))
+    trajectory = output_trajectory(scenario, plan.path, plan.motion, checked)
     return dataclasses.replace(
         plan, trajectory=trajectory, settling_time=settling_time(scenario, checked),
         cost=tracking_cost(scenario, checked), start_time=t, origin=plan.at_time(t),
@@ -594,13 +588,19 @@ def _coefficients(path, r: np.ndarray):
     return a - c, b - c, c, f1, f2
 
 
-def _joined_motion(plan: Plan, anchor: _Anchor, route: _Route) -> Motion:
-    """The old nodes up to the anchor, the anchor, and the route's nodes; the old window."""
+def _spliced(plan: Plan, anchor: _Anchor, x1, rd, times) -> Motion:
+    """The old nodes before the anchor, then the nodes given; over the old window."""
     old, k = plan.motion, anchor.kept
+    return Motion(np.concatenate([old.x1[:k], x1]), np.concatenate([old.rd[:k], rd]),
+                  np.concatenate([old.times[:k], times]), old.width)  # fmt: skip
+
+
+def _joined_motion(plan: Plan, anchor: _Anchor, route: _Route) -> Motion:
+    """The old nodes up to the anchor, the anchor, and the route's nodes."""
     x1, rd, times = route.nodes
-    return Motion(np.concatenate([old.x1[:k], [anchor.r], x1]),
-                  np.concatenate([old.rd[:k], [anchor.rd], rd]),
-                  np.concatenate([old.times[:k], [anchor.time], times]), old.width)  # fmt: skip
+    return _spliced(plan, anchor, np.concatenate([[anchor.r], x1]),
+                    np.concatenate([[anchor.rd], rd]),
+                    np.concatenate([[anchor.time], times]))  # fmt: skip
 
 
 def _calmer(limits: Limits, checked, ratio: float) -> Limits:
@@ -647,19 +647,19 @@ def stop(plan: Plan, t: float) -> Plan:
     anchor = _anchor(plan, t)
     robot = scenario.robot
     smooth = plan.smoothing > 0.0
-    check_rate = max(scenario.rate, CHECK_RATE) if smooth else scenario.rate
     scale, pace, notes = 1.0, 1.0, []
     for _ in range(2 * MAX_ROUNDS):
         x1, rd, times = _braking(plan, anchor, scale, pace)
-        old = plan.motion
-        k = anchor.kept
-        motion = Motion(np.concatenate([old.x1[:k], x1]), np.concatenate([old.rd[:k], rd]),
-                        np.concatenate([old.times[:k], times]), old.width)  # fmt: skip
+        motion = _spliced(plan, anchor, x1, rd, times)
         tf = motion.end
-        samples = sample_times(tf, check_rate, t)
+        samples = sample_times(tf, scenario.check_rate, t)
         checked = sample_path(scenario, plan.path, samples, *motion.state(samples))
         excess = dense.excess(checked, robot.limits, smooth)
-        ratio = dense.rate_ratio(checked, robot.limits) if smooth else _node_jerk(plan, motion, k)
+        ratio = (
+            dense.rate_ratio(checked, robot.limits)
+            if smooth
+            else _node_jerk(plan, motion, anchor.kept)
+        )
         worst = max([*excess.values(), 0.0])
         if worst == 0.0 and ratio <= 1.0 + dense.TOLERANCE:
             break
@@ -672,9 +672,7 @@ def stop(plan: Plan, t: float) -> Plan:
     else:
         raise Infeasible(f"the stopping motion still exceeds a limit after {2 * MAX_ROUNDS} rounds",
                          f"stop at t = {t:.6g} s", "relax the limits")  # fmt: skip
-    trajectory = checked if check_rate == scenario.rate else sample_path(
-        scenario, plan.path, (ts := sample_times(tf, scenario.rate, t)), *motion.state(ts)
-    )  # fmt: skip
+    trajectory = output_trajectory(scenario, plan.path, motion, checked)
     length = scenario.line.length
     travel = (x1[-1] - anchor.r) * length * 1e3
     notes.insert(0, f"stopping from t = {t:.6g} s: at rest at r = {x1[-1]:.4f} "

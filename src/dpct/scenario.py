@@ -20,7 +20,7 @@ import pinocchio as pin
 
 from dpct.belt import BeltProfile
 from dpct.errors import InvalidInput, InvalidScenario
-from dpct.limits import KINDS
+from dpct.limits import CHECK_RATE, KINDS
 from dpct.line import Line
 from dpct.robot import Robot, parse_task
 
@@ -359,6 +359,15 @@ class Scenario:
         if self.cost is not None:
             return self.cost
         return "integral" if self.timing == "exact" else "paper"
+
+    @property
+    def check_rate(self) -> float:
+        """The rate the limits are checked at [Hz].
+
+        max(output rate, 1 kHz) on the samples (``check = "samples"``), the output rate on
+        the nodes.
+        """
+        return max(self.rate, CHECK_RATE) if self.check == "samples" else self.rate
 
     @property
     def part_speed(self) -> float:

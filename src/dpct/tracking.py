@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct._version import __version__
+from dpct.atomic import write_text
 from dpct.belt import BeltProfile
 from dpct.errors import DpctError, InvalidInput
 from dpct.limits import CHECK_RATE
@@ -184,8 +185,7 @@ class TrackingRun:
         """:meth:`to_dict` as JSON; written to ``path`` when given."""
         text = json.dumps(self.to_dict(), allow_nan=False)
         if path is not None:
-            with open(path, "w") as handle:
-                handle.write(text)
+            write_text(path, text)
         return text
 
     def to_csv(self, path: str | os.PathLike | None = None) -> str:
@@ -206,8 +206,7 @@ class TrackingRun:
             writer.writerow([f"{v:.9g}" for v in row])
         text = out.getvalue()
         if path is not None:
-            with open(path, "w") as handle:
-                handle.write(text)
+            write_text(path, text)
         return text
 
     def summary(self) -> str:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from dpct.limits import CHECK_RATE, UNITS
+from dpct.limits import UNITS
 
 #: Distance from the line, and orientation error, that a plan may show [m], [rad].
 ON_LINE = 1e-6
@@ -104,8 +104,8 @@ def verify(plan) -> VerificationReport:
     data = model.createData()
     samples = scenario.check == "samples"
     traj = plan.trajectory
-    if samples and scenario.rate < CHECK_RATE:
-        traj = plan.sample(CHECK_RATE)
+    if scenario.check_rate != scenario.rate:
+        traj = plan.sample(scenario.check_rate)
     limits = robot.limits
     line = scenario.line
     rows = list(robot.task_rows)
