@@ -98,6 +98,16 @@ def test_the_step_and_the_infeasible_speed_up_end_clearly(plans):
     assert "replan" in info.value.where
 
 
+def test_a_part_already_past_the_line_is_named(plans):
+    """A part seen past hand.end cannot be caught: a plain Infeasible that says so."""
+    plan = plans["paper_case1"]
+    line = plan.scenario.line
+    past = line.start + 1.1 * line.length * line.direction
+    with pytest.raises(Infeasible, match="cannot be caught any more") as info:
+        dpct.replan(plan, 1.0, part_position=past)
+    assert "replan at t = 1 s" in info.value.where and "inf" not in str(info.value)
+
+
 def test_a_stopped_belt_stops_the_hand(plans):
     plan = plans["paper_case1"]
     halted = dpct.replan(plan, 1.0, belt_velocity=np.zeros(3))

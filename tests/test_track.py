@@ -9,8 +9,8 @@ import pytest
 
 import dpct
 from dpct.belt import BeltProfile
-from dpct.errors import InvalidInput, InvalidScenario
-from dpct.tracking import track
+from dpct.errors import Infeasible, InvalidInput, InvalidScenario
+from dpct.tracking import _latest_stop, track
 
 from conftest import EXAMPLES
 
@@ -93,6 +93,28 @@ def test_a_belt_step_is_caught_again_within_the_limits():
     assert max(run.peaks["reference"].values()) <= 1.0 + 1e-6
     error = np.linalg.norm(run.hand - run.part, axis=1)
     assert error[run.t >= run.t[-1] - 0.2].max() <= 2e-3  # on the part again, within 2 mm
+
+
+def test_a_belt_the_arm_cannot_follow_ends_with_a_stop_within_the_limits():
+    """A belt stepping to 2.5 times its speed: every re-plan fails, and the loop stops the
+    arm on the line, at rest, once the part has left it."""
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1_belt_step.toml")
+    run = track(scenario, profile=[(0.0, 0.2), (0.3, 0.2), (0.35, 0.5)], encoder_rate=50.0)
+    assert run.stopped is not None and "past hand.end" in run.stopped
+    assert not run.plan.scenario.tracks_part
+    np.testing.assert_allclose(run.plan.trajectory.qd[-1], 0.0, atol=1e-9)
+    assert run.plan.trajectory.r[-1] <= 1.0
+    assert max(run.peaks["reference"].values()) <= 1.0 + 1e-6
+    assert dpct.verify(run.plan).ok
+
+
+def test_the_latest_stop_is_the_last_instant_a_stop_fits():
+    plan = dpct.plan(dpct.Scenario.from_toml(EXAMPLES / "paper_case2.toml"))
+    latest = _latest_stop(plan, 0.5, 0.01)
+    assert 0.5 < latest < plan.tf
+    assert dpct.verify(dpct.stop(plan, latest)).ok
+    with pytest.raises(Infeasible, match="cannot stop on the line"):
+        dpct.stop(plan, latest + 0.01)
 
 
 @pytest.mark.parametrize(

@@ -103,7 +103,8 @@ def replan(
         InvalidInput: ``t`` outside the plan, a part more than 5 mm off the line, a belt
             velocity across the line or not finite, or a plan without a part.
         WindowTooShort: the part leaves the line before the hand can catch it from here.
-        Infeasible: no motion from this state reaches the part within the limits.
+        Infeasible: no motion from this state reaches the part within the limits, or the
+            part has already left the line.
     """
     started = time.perf_counter()
     t = _splice_time(plan, t)
@@ -127,9 +128,13 @@ def replan(
         moved = scenario.replace(part_start=position - t * velocity, belt_velocity=velocity,
                                  n1=columns)  # fmt: skip
     except InvalidScenario as e:  # e.g. the part already past hand.end
-        raise WindowTooShort(0.0, np.inf, f"replan at t = {t:.6g} s: {e.what}") from None
+        raise Infeasible(f"the part cannot be caught any more: {e.what}",
+                         f"replan at t = {t:.6g} s", "stop the arm (dpct.stop)",
+                         ["window"]) from None  # fmt: skip
     if moved.window <= t:
-        raise WindowTooShort(0.0, np.inf, f"replan at t = {t:.6g} s: the part has left the line")
+        raise Infeasible("the part cannot be caught any more: it has left the line",
+                         f"replan at t = {t:.6g} s", "stop the arm (dpct.stop)",
+                         ["window"])  # fmt: skip
     if np.array_equal(position, scenario.part_position(t)) and np.array_equal(
         velocity, scenario.belt_velocity
     ):
@@ -380,6 +385,9 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
             ["torque", "acceleration"],
         )  # fmt: skip
     weights = [0.0] + [sign * 10.0**k for k in range(-3, MAX_WEIGHTS // 2 - 3) for sign in (1, -1)]
+    if plan.weight in weights:  # a re-plan's λ is most often its predecessor's
+        weights.remove(plan.weight)
+        weights.insert(0, plan.weight)
     route, latest = _search(grid, table, rides, start, tracking, first, last, weights)
     if route is not None and scenario.objective == "catch":
         # the earliest catch: the longest ride with the part that a route still reaches.
@@ -387,7 +395,7 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
         # around the plan's own ride (a re-plan's catch moves little).
         def fits(columns):
             return _search(grid, table, columns, start, tracking, first, n1 - columns,
-                           weights[:1])[0]  # fmt: skip
+                           [route.weight])[0]  # fmt: skip
 
         low, high = rides, n1 - first - 3
         hint = min(max(_ride(plan), low), high)
@@ -407,18 +415,21 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
             low, high, route = (middle, high, found) if found else (low, middle, route)
     if route is not None:
         return route
+    where = (f"replan at r = {anchor.r:.4f} (hand {anchor.rd * length:.4g} m/s, belt "
+             f"{scenario.part_speed * length:.4g} m/s)")  # fmt: skip
     if not np.isfinite(latest):
         raise Infeasible(
             "from its state at the splice the hand cannot reach the part on the line within "
             "the limits",
-            f"replan at r = {anchor.r:.4f} (hand {anchor.rd * length:.4g} m/s, belt "
-            f"{scenario.part_speed * length:.4g} m/s)",
-            "slow the belt, or stop the arm (dpct.stop)", ["torque", "velocity"],
+            where, "slow the belt, or stop the arm (dpct.stop)", ["torque", "velocity"],
         )  # fmt: skip
-    needed = scenario.window - anchor.time + max(anchor.time - latest, 0.0)
-    raise WindowTooShort(max(scenario.window - anchor.time, 0.0), needed,
-                         f"replan at r = {anchor.r:.4f}: no route from the hand's state "
-                         "meets the limits and the part's timing")  # fmt: skip
+    if latest < anchor.time:  # every tail has left before the hand gets there
+        raise WindowTooShort(max(scenario.window - anchor.time, 0.0),
+                             scenario.window - latest, where)  # fmt: skip
+    raise Infeasible(
+        "from its state at the splice no route meets both the limits and the part's timing",
+        where, "re-plan at the next update, slow the belt, or stop the arm (dpct.stop)",
+    )  # fmt: skip
 
 
 def _rows(plan: Plan, scenario, limits: Limits, anchor: _Anchor) -> tuple[int, float, str]:
@@ -476,10 +487,10 @@ def _search(grid, table, ride, start, tracking, first, last, weights):
     for weight in weights:
         tails = table.tails(tracking, weight, ride)
         forward = table.forward(tracking, weight, first, start.labels(tracking, weight), ride)
-        cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
         reach = np.isfinite(tails.cost[first + 2 : last + 1])
         if reach.any():
             latest = max(latest, float(tails.times[first + 2 : last + 1][reach].max()))
+        cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
         if np.isfinite(cost):
             route = _assemble(grid, table, forward, tails, first, alpha, beta, gamma, speed,
                               half, float(cost), weight)  # fmt: skip

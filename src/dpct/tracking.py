@@ -19,10 +19,12 @@
   plan's own prediction, it re-plans (:func:`dpct.replan`) from the commanded state at
   t + ``latency`` for the part predicted then. A re-plan that takes longer than one encoder
   period is counted as late. A re-plan that fails leaves the current plan, and the loop
-  tries again at the next update. When re-plans have failed for :data:`GIVE_UP` seconds
-  in a row and the plan misses the predicted part by more than :data:`MISS` settling
-  tolerances, the part can no longer be caught: the loop stops the arm (:func:`dpct.stop`)
-  and reports why.
+  tries again at the next update: a belt whose speed swings may bring the part back
+  within reach. When re-plans have failed for :data:`GIVE_UP` seconds in a row, the plan
+  misses the predicted part by more than :data:`MISS` settling tolerances, and the arm
+  could no longer stop on the line from the next update's splice, the part counts as lost:
+  the loop stops the arm (:func:`dpct.stop`) while it still can, and reports why. It stops
+  it at once when the part is past ``hand.end``.
 - **The arm** is simulated (:func:`dpct.simulate`, the closed-loop BPC simulator) along the
   spliced reference: the last plan's motion, which keeps every earlier plan's nodes up to
   its splice, so it is the commanded motion from t0.
@@ -55,8 +57,9 @@ from dpct.verify import node_forms
 BELT_ACCELERATION = 0.05
 #: Updates the filter takes before the loop re-plans on its estimate [s].
 SETTLE = 0.15
-#: How long re-plans may fail in a row [s], while the plan misses the predicted part at
-#: its catch by more than :data:`MISS` settling tolerances, before the loop stops the arm.
+#: How long re-plans fail in a row [s], while the plan misses the predicted part at its
+#: catch by more than :data:`MISS` settling tolerances, before the loop may stop the arm
+#: (it does at the last update from which it can still stop on the line).
 GIVE_UP = 0.25
 MISS = 10.0
 
@@ -288,6 +291,7 @@ def track(
     estimate = _Kalman(start, float(np.linalg.norm(scenario.belt_velocity)),
                        max(noise**2 + quantum**2 / 12.0, 1e-18))  # fmt: skip
     failing, stopped = None, None  # since when re-plans fail
+    last_stop = (None, np.inf)  # a plan, and the latest splice it can still stop from [s]
     k = 1
     while k * period <= current.tf - latency and stopped is None:
         now = k * period
@@ -316,9 +320,15 @@ def track(
             events.append(Replan(now, splice, time.perf_counter() - clock, moved, str(e)))
             failing = now if failing is None else failing
             missed = moved > MISS * scenario.settle_position_tol
-            if now - failing >= GIVE_UP and missed:
+            gone = position + speed * latency >= line.length  # the part is past hand.end
+            waited = now - failing >= GIVE_UP and missed
+            if waited and not gone and last_stop[0] is not current:
+                last_stop = (current, _latest_stop(current, splice, period))
+            if (missed and gone) or (waited and splice + period > last_stop[1]):
                 stopped = (f"re-plans failed for {now - failing:.3g} s with the part "
-                           f"{moved * 1e3:.1f} mm off the plan; the last: {e}")  # fmt: skip
+                           f"{moved * 1e3:.1f} mm off the plan"
+                           + (", past hand.end" if gone else ", and the arm had to stop while "
+                              "it still could") + f"; the last: {e}")  # fmt: skip
                 try:
                     current = stop(current, splice)
                 except DpctError as halt:
@@ -333,6 +343,31 @@ def track(
             stopped = nxt.notes[-1]
     return _report(scenario, belt, settings, current, tuple(events), measured_t, measured_s,
                    stopped, started)  # fmt: skip
+
+
+def _latest_stop(plan: Plan, t: float, period: float) -> float:
+    """The latest time in [t, plan.tf] from which the arm can stop on the line [s].
+
+    Bisected to ``period``, taking stopping to get no easier as the plan goes on; -inf
+    when it cannot stop from t already.
+    """
+
+    def can(at: float) -> bool:
+        try:
+            stop(plan, at)
+        except DpctError:
+            return False
+        return True
+
+    if not can(t):
+        return -np.inf
+    low, high = t, plan.tf
+    if can(high):
+        return high
+    while high - low > period:
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if can(middle) else (low, middle)
+    return low
 
 
 def _event(replan: Replan) -> dict:
