@@ -44,7 +44,8 @@ def test_within_is_the_bound_check_of_the_quadratic_over_the_segment():
 def test_moving_one_row_matches_a_table_built_on_the_moved_grid():
     """EdgeTable.with_row re-checks only the edges into and out of the moved row: its masks
     equal those of a table built from scratch on the same rows, wherever both have edges
-    (paper case 1's torque limits, and the UR10's accelerations on the samples)."""
+    (paper case 1's torque limits, and the UR10's accelerations on the samples), also when
+    it re-checks only the columns from a re-plan's first on."""
     import dpct
     from dpct.dp import EdgeTable
     from dpct.grid import Grid
@@ -57,13 +58,15 @@ def test_moving_one_row_matches_a_table_built_on_the_moved_grid():
         base = EdgeTable(plan.dynamics, grid, limits, check)
         row = grid.final_row + 1
         speed = 0.6 * grid.x2[row] + 0.4 * grid.x2[row + 1]
-        moved = base.with_row(row, speed)
         x2 = np.array(grid.x2)
         x2[row] = speed
         fresh = EdgeTable(plan.dynamics, Grid(grid.x1, x2, row), limits, check)
-        both = (moved.spans[..., 1] > moved.spans[..., 0]) & (
-            fresh.spans[..., 1] > fresh.spans[..., 0]
-        )
-        assert both.sum() > 100
-        np.testing.assert_array_equal(moved.masks[both], fresh.masks[both])
-        np.testing.assert_allclose(moved.dt, fresh.dt)
+        for start in (0, 7):  # a re-plan's: only the columns from its first on
+            moved = base.with_row(row, speed, start)
+            assert moved.start == start
+            both = (moved.spans[start:, :, 1] > moved.spans[start:, :, 0]) & (
+                fresh.spans[start:, :, 1] > fresh.spans[start:, :, 0]
+            )
+            assert both.sum() > 100
+            np.testing.assert_array_equal(moved.masks[start:][both], fresh.masks[start:][both])
+            np.testing.assert_allclose(moved.dt, fresh.dt)

@@ -719,15 +719,17 @@ def _segment_ok(alpha, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compi
 
 
 @numba.njit(cache=True)
-def _move_row(masks, spans, x2, row, a, b, c, f1, bounds):  # pragma: no cover - compiled
+def _move_row(masks, spans, x2, row, a, b, c, f1, bounds, start):  # pragma: no cover - compiled
     """Re-check every edge into and out of ``row`` after its speed moved to ``x2[row]``.
 
-    ``masks`` and ``spans`` are updated in place: the other edges are the same as before,
-    since their ends are. A node whose span gains ``row`` grows to hold it; the moved row's
-    own spans are found anew. Only nodes with edges before (reached) keep edges.
+    ``masks`` and ``spans`` are updated in place, from column ``start`` on: the other edges
+    are the same as before, since their ends are. A node whose span gains ``row`` grows to
+    hold it; the moved row's own spans are found anew. Only nodes with edges before
+    (reached) keep edges, and the moved row at a re-plan's start column (``start`` > 0),
+    which the re-plan labels itself.
     """
     n1, size = masks.shape[0], masks.shape[1]
-    for alpha in range(n1):
+    for alpha in range(start, n1):
         for beta in range(size):
             if beta == row:
                 continue
@@ -738,7 +740,7 @@ def _move_row(masks, spans, x2, row, a, b, c, f1, bounds):  # pragma: no cover -
             masks[alpha, beta, row] = ok
             if ok:
                 spans[alpha, beta, 0], spans[alpha, beta, 1] = min(first, row), max(stop, row + 1)
-        reached = spans[alpha, row, 1] > spans[alpha, row, 0]
+        reached = spans[alpha, row, 1] > spans[alpha, row, 0] or (alpha == start > 0)
         if not reached and alpha > 0:  # reached now through an edge into it?
             for beta in range(size):
                 if masks[alpha - 1, beta, row]:
@@ -775,8 +777,11 @@ def _forward_recursion(
     start_dt,
     final_row,
     ride,
+    stop,
 ):  # pragma: no cover - compiled
     """The forward recursion from labelled nodes of column ``first``: one label a node.
+
+    It labels the columns up to ``stop`` (at most N1) only.
 
     The last ``ride`` columns keep only the final row (:meth:`EdgeTable.riding`).
 
@@ -796,7 +801,7 @@ def _forward_recursion(
     parent = np.zeros((n1 + 1, size), dtype=np.int64)
     cost[first], times[first] = start_cost, start_time
     acc[first], durations[first] = start_acc, start_dt
-    for alpha in range(first, n1):
+    for alpha in range(first, min(stop, n1)):
         for beta in range(size):
             here = cost[alpha, beta]
             if here == inf:
@@ -924,16 +929,6 @@ def _meet(
                     if v < 0.0 or v0 + v <= 0.0 or v + v2 <= 0.0:
                         continue
                     dt1, dt2 = 2.0 * span / (v0 + v), 2.0 * span / (v + v2)
-                    edge1 = edge_cost(x1[alpha], v0, 0.25 * (v * v - v0 * v0) / span, dt1,
-                                       t0, True, part, weight)  # fmt: skip
-                    edge2 = edge_cost(x1[alpha + h], v, 0.25 * (v2 * v2 - v * v) / span, dt2,
-                                       t0 + dt1, True, part, weight)  # fmt: skip
-                    total = start + edge1 + edge2 + tail_cost[end, g]
-                    if total >= best:
-                        continue
-                    if not (_run_ok(alpha, h, v0, v, a, b, c, f1, bounds)
-                            and _run_ok(alpha + h, h, v, v2, a, b, c, f1, bounds)):  # fmt: skip
-                        continue
                     ok = True
                     for i in range(n if use_jerk else 0):  # (24) of each run, (25) between
                         acc1 = (f1_columns[alpha + h, i] * v - f1_columns[alpha, i] * v0) / dt1
@@ -949,10 +944,28 @@ def _meet(
                                 ok = False
                         if not ok:
                             break
-                    if ok:
+                    if not ok:
+                        continue
+                    edge1 = edge_cost(x1[alpha], v0, 0.25 * (v * v - v0 * v0) / span, dt1,
+                                       t0, True, part, weight)  # fmt: skip
+                    edge2 = edge_cost(x1[alpha + h], v, 0.25 * (v2 * v2 - v * v) / span, dt2,
+                                       t0 + dt1, True, part, weight)  # fmt: skip
+                    total = start + edge1 + edge2 + tail_cost[end, g]
+                    if total >= best:
+                        continue
+                    if (_run_ok(alpha, h, v0, v, a, b, c, f1, bounds)
+                            and _run_ok(alpha + h, h, v, v2, a, b, c, f1, bounds)):  # fmt: skip
                         best, best_alpha, best_beta, best_gamma = total, alpha, beta, g
                         best_v, best_h = v, h
     return best, best_alpha, best_beta, best_gamma, best_v, best_h
+
+
+#: The meeting's runs of h columns each (:func:`_meet`), and how many columns past the first
+#: its first node may lie.
+MEET_HALVES = (1, 2, 4)
+MEET_REACH = 12
+#: Longer runs, for a re-plan to try where the short ones find no meeting.
+LONG_HALVES = (8,)
 
 
 def _static_bounds(limits: Limits) -> np.ndarray:
@@ -1059,12 +1072,13 @@ class EdgeTable:
             and _static_bounds(limits).tobytes() == _static_bounds(self.limits).tobytes()
         )
 
-    def with_row(self, row: int, speed: float) -> EdgeTable:
+    def with_row(self, row: int, speed: float, start: int = 0) -> EdgeTable:
         """This table with ``row``'s speed moved to ``speed`` [1/s] and the final row there.
 
         Only the edges into and out of that row are checked again (:func:`_move_row`): a
         re-plan for a belt whose speed changed by less than a row's step keeps the rest. The
-        speed must stay between the row's neighbours.
+        speed must stay between the row's neighbours. ``start``: only the columns from there
+        on are needed (a re-plan's); the new table's ``start`` is then that column.
 
         Raises:
             ValueError: it does not.
@@ -1077,13 +1091,14 @@ class EdgeTable:
         table = copy.copy(base)
         table.grid = Grid(base.grid.x1, x2, row)
         table.base, table.ride, table._ridden = table, 0, {}
+        table.start = max(base.start, start)
         speed_sum = x2[:, None] + x2[None, :]
         with np.errstate(divide="ignore"):
             table.dt = np.where(speed_sum > 0, 2.0 * base.grid.dx1 / speed_sum, np.inf)
         table.rdd = (x2[None, :] ** 2 - x2[:, None] ** 2) / (2.0 * base.grid.dx1)
         table.masks, table.spans = base.masks.copy(), base.spans.copy()
         a, b, c, f1, bounds = base.checks
-        _move_row(table.masks, table.spans, x2, row, a, b, c, f1, bounds)
+        _move_row(table.masks, table.spans, x2, row, a, b, c, f1, bounds, table.start)
         return table
 
     def with_limits(self, limits: Limits) -> EdgeTable:
@@ -1107,25 +1122,29 @@ class EdgeTable:
         with np.errstate(invalid="ignore"):
             return (qd_to - qd_from) / self.dt[None]
 
-    def tails(self, tracking: Tracking, weight: float = 0.0, ride: int = 0) -> Tails:
+    def tails(
+        self, tracking: Tracking, weight: float = 0.0, ride: int = 0, start: int = 0
+    ) -> Tails:
         """The optimal tails from every node of the columns from ``start`` on.
 
         The pointer recursion (with its jerk variant under a jerk limit) run back to column
-        ``start`` only: a re-plan from a moving state joins one of these tails. ``ride``:
-        the last columns ride on the final row, as :meth:`riding` makes them without
-        copying the masks.
+        ``start`` only (at least the table's): a re-plan from a moving state joins one of
+        these tails. ``ride``: the last columns ride on the final row, as :meth:`riding`
+        makes them without copying the masks.
         """
         jerk = self.limits.has("jerk")
         jerk_bounds = np.array(self.limits.bounds("jerk"))
         grid = self.grid
         cost, times, acc, dt, pointers = _pointer_recursion(
             self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, grid.final_row,
-            self.f1, jerk_bounds, jerk, True, tracking.part, weight, self.start,
+            self.f1, jerk_bounds, jerk, True, tracking.part, weight, max(start, self.start),
             max(ride, self.ride),
         )  # fmt: skip
         return Tails(self, cost, times, acc, dt, pointers, weight)
 
-    def forward(self, tracking: Tracking, weight: float, first: int, start, ride: int = 0):
+    def forward(
+        self, tracking: Tracking, weight: float, first: int, start, ride: int = 0, stop=None
+    ):
         """The forward recursion from labels of column ``first``; see :func:`_forward_recursion`.
 
         Args:
@@ -1134,6 +1153,7 @@ class EdgeTable:
             first: the labelled column.
             start: ``(cost (R,), time (R,) [s], acceleration (n, R), duration (R,) [s])``.
             ride: as in :meth:`tails`.
+            stop: the last column to label; N1 by default.
         """
         jerk = self.limits.has("jerk")
         grid = self.grid
@@ -1141,12 +1161,16 @@ class EdgeTable:
             self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, self.f1,
             np.array(self.limits.bounds("jerk")), jerk, tracking.part, weight, first,
             *(np.ascontiguousarray(v, dtype=float) for v in start), grid.final_row,
-            max(ride, self.ride),
+            max(ride, self.ride), grid.n1 if stop is None else stop,
         )  # fmt: skip
 
     def meet(self, forward: tuple, tails: Tails, tracking: Tracking, first: int, last: int,
-             halves=(1, 2, 4), reach: int = 12):  # fmt: skip
-        """The least-cost meeting of forward labels and tails; see :func:`_meet`."""
+             halves=MEET_HALVES, reach: int = MEET_REACH):  # fmt: skip
+        """The least-cost meeting of forward labels and tails; see :func:`_meet`.
+
+        It reads the labels of columns ``first`` to ``first + reach`` and the tails from
+        ``first + 2`` on.
+        """
         a, b, c, f1, bounds = self.checks
         return _meet(
             *forward[:4], tails.cost, tails.times, tails.acceleration, tails.duration,

@@ -16,13 +16,15 @@ its optimal tail, timed back from tf. A label (α, β) meets a tail (α + 2h, γ
 (α + h, v): the two runs last 2hΔx1/(x2_β + v) + 2hΔx1/(v + x2_γ), which falls monotonically
 to 0 as v grows, so one v makes them end exactly when the tail leaves (:meth:`EdgeTable.meet`):
 no dwell, no rounding of the start state. The least-cost meeting that meets the limits is
-taken; where none does at λ = 0, λ moves away from 0 either way (it changes which label and
-which tail each node keeps). The catch objective bisects the longest ride with the part.
+taken, runs of h = 1, 2 or 4 columns first, then of 8. Where none does, λ moves away from
+0 (it changes which label and which tail each node keeps): the predecessor's λ first, then
+the sign that hurries the hand when the part now arrives sooner. The catch objective
+bisects the longest ride with the part.
 
 **Its table.** While the belt keeps its speed, the plan's edge table serves. A new speed
-builds a table of fewer rows (the same step, up to the speeds a re-plan uses); on a
-re-plan's own table it moves the nearest row to the new speed instead and re-checks only
-that row's edges (:meth:`EdgeTable.with_row`).
+moves the table's nearest row to it and re-checks only that row's edges, from the first
+column on (:meth:`EdgeTable.with_row`); where no row can move there, it builds a table of
+fewer rows (the same step, up to the speeds a re-plan uses).
 
 **Stopping.** :func:`stop` keeps the nodes up to the anchor likewise, then decelerates at the
 largest rate the torque and acceleration limits allow (scaled back where a dense sample
@@ -43,7 +45,7 @@ import time
 import numpy as np
 
 from dpct import dense, planner
-from dpct.dp import EdgeTable, Tracking, edge_cost
+from dpct.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.grid import Grid
 from dpct.limits import Limits
@@ -69,8 +71,6 @@ STOPPED_SPEED = 1e-4
 HORIZON = 10.0
 #: Rounds of tightening before a re-plan gives up.
 MAX_ROUNDS = 8
-#: Values of λ (after 0: ±10⁻³, ±10⁻², ...) a re-plan tries before it gives up.
-MAX_WEIGHTS = 8
 
 
 def replan(
@@ -358,36 +358,31 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
     known = plan.edge_table
     tracking = Tracking(scenario.part_offset, scenario.part_speed, scenario.window,
                         scenario.edge_cost)  # fmt: skip
-    if (
+    serves = (
         known is not None
-        and known.grid.x2[known.grid.final_row] == scenario.part_speed
         and known.grid.x2_max >= 1.2 * anchor.rd
         and known.fits(known.grid, limits, scenario.check, first)
-    ):  # the belt's speed unchanged: the plan's own edges serve from here on
-        grid, table = known.grid, known.base
-        start = _Start(scenario, plan, limits, anchor, grid, first)
-    elif (rows_top := _rows(plan, scenario, limits, anchor)) and (
-        moved := _moved_row(known, scenario.part_speed, limits, scenario.check, first, rows_top[0])
-    ):  # the belt's speed moved: move the nearest row of the (already few) rows to it
-        table = moved
-        grid = table.grid
-        start = _Start(scenario, plan, limits, anchor, grid, first)
+    )
+    start = None
+    if serves and known.grid.x2[known.grid.final_row] == scenario.part_speed:
+        table = known.base  # the belt's speed unchanged: the plan's own edges serve
+    elif serves and (moved := _moved_row(known, scenario.part_speed, first)) is not None:
+        table = moved  # the belt's speed moved: so does the plan's nearest row
     else:
-        rows, top, spacing = rows_top
+        rows, top, spacing = _rows(plan, scenario, limits, anchor)
         grid = Grid.tracking(n1, rows, top, scenario.part_speed, spacing)
         start = _Start(scenario, plan, limits, anchor, grid, first)
         table = EdgeTable(plan.dynamics, grid, limits, scenario.check, start=first,
                           start_rows=start.ok)  # fmt: skip
+    grid = table.grid
+    start = start or _Start(scenario, plan, limits, anchor, grid, first)
     if not start.ok.any():
         raise Infeasible(
             "from its state at the splice the hand cannot reach the next column within the "
             "limits", f"replan at r = {anchor.r:.4f}", "relax the limits, or stop the arm",
             ["torque", "acceleration"],
         )  # fmt: skip
-    weights = [0.0] + [sign * 10.0**k for k in range(-3, MAX_WEIGHTS // 2 - 3) for sign in (1, -1)]
-    if plan.weight in weights:  # a re-plan's λ is most often its predecessor's
-        weights.remove(plan.weight)
-        weights.insert(0, plan.weight)
+    weights = _weights(plan, scenario)
     route, latest = _search(grid, table, rides, start, tracking, first, last, weights)
     if route is not None and scenario.objective == "catch":
         # the earliest catch: the longest ride with the part that a route still reaches.
@@ -452,21 +447,17 @@ def _rows(plan: Plan, scenario, limits: Limits, anchor: _Anchor) -> tuple[int, f
     return rows, scenario.part_speed * (rows / target) ** (1.0 / power), spacing
 
 
-def _moved_row(known, speed: float, limits: Limits, check: str, first: int, rows: int):
-    """The plan's table with its nearest row moved to the new part speed, or None.
+def _moved_row(known: EdgeTable, speed: float, first: int) -> EdgeTable | None:
+    """The plan's table with its nearest row moved to the new part speed [1/s].
 
-    None too where the table has many more rows than a new one would (``rows``): the
-    recursions would then cost more than building it.
+    From column ``first`` on; None where that row has no neighbour on one side, or the
+    speed passes one.
     """
-    if known is None or not known.fits(known.grid, limits, check, first):
-        return None
-    if known.grid.n2 > 1.1 * rows:
-        return None
     x2 = known.grid.x2
     row = int(np.argmin(np.abs(x2 - speed)))
     if not (0 < row < len(x2) - 1 and x2[row - 1] < speed < x2[row + 1]):
         return None
-    return known.with_row(row, speed)
+    return known.with_row(row, speed, first)
 
 
 def _ride(plan: Plan) -> int:
@@ -477,20 +468,45 @@ def _ride(plan: Plan) -> int:
     return int(len(rows) - 1 - off[-1]) if len(off) else len(rows) - 1
 
 
+def _weights(plan: Plan, scenario) -> list[float]:
+    """The weights λ a re-plan tries, in order.
+
+    The predecessor's λ (most often the right one in a loop), then 0, then the sign that
+    hurries the hand when the part now reaches ``hand.end`` sooner than the plan's tf (and
+    slows it when later), 10⁻³ to 1, then the other sign, 10⁻³ to 0.1.
+    """
+    sign = 1.0 if scenario.window <= plan.tf else -1.0
+    weights = (
+        [0.0] + [sign * 10.0**k for k in range(-3, 1)] + [-sign * 10.0**k for k in range(-3, 0)]
+    )
+    if plan.weight in weights:
+        weights.remove(plan.weight)
+        weights.insert(0, plan.weight)
+    return weights
+
+
 def _search(grid, table, ride, start, tracking, first, last, weights):
     """The least-cost route riding the last ``ride`` columns, trying the weights λ in turn.
+
+    At each λ the short meetings come first, which keep closest to the DP's own route,
+    then the longer ones (:data:`dpct.dp.LONG_HALVES`).
 
     Returns:
         ``(route or None, the latest time a tail leaves its column [s])``.
     """
     latest = -np.inf
     for weight in weights:
-        tails = table.tails(tracking, weight, ride)
-        forward = table.forward(tracking, weight, first, start.labels(tracking, weight), ride)
+        tails = table.tails(tracking, weight, ride, first + 2)
+        forward = table.forward(tracking, weight, first, start.labels(tracking, weight), ride,
+                                first + MEET_REACH)  # fmt: skip
+        cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
+        if not np.isfinite(cost):  # longer runs before another λ
+            cost, alpha, beta, gamma, speed, half = table.meet(
+                forward, tails, tracking, first, last, halves=LONG_HALVES
+            )
         reach = np.isfinite(tails.cost[first + 2 : last + 1])
         if reach.any():
             latest = max(latest, float(tails.times[first + 2 : last + 1][reach].max()))
-        cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
         if np.isfinite(cost):
             route = _assemble(grid, table, forward, tails, first, alpha, beta, gamma, speed,
                               half, float(cost), weight)  # fmt: skip
