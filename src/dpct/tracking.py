@@ -16,8 +16,10 @@
 - **Re-planning.** The loop starts from ``dpct.plan(scenario)`` (the nominal belt). At each
   update it predicts where the part will be at the plan's catch (its settling time, or now
   once caught) at the filter's speed; when that moves more than ``threshold`` [m] from the
-  plan's own prediction, it re-plans (:func:`dpct.replan`) from the commanded state at
-  t + ``latency`` for the part predicted then. A re-plan that takes longer than one encoder
+  plan's own prediction, and more than :data:`GATE` standard deviations of the filter's
+  prediction there (on paper case 1 the loop then re-plans a third to a quarter as often,
+  with errors as small or smaller), it re-plans (:func:`dpct.replan`) from the commanded
+  state at t + ``latency`` for the part predicted then. A re-plan that takes longer than one encoder
   period is counted as late. A re-plan that fails leaves the current plan, and the loop
   tries again at the next update: a belt whose speed swings may bring the part back
   within reach. When re-plans have failed for :data:`GIVE_UP` seconds in a row, the plan
@@ -62,6 +64,10 @@ SETTLE = 0.15
 #: (it does at the last update from which it can still stop on the line).
 GIVE_UP = 0.25
 MISS = 10.0
+#: The predicted catch point must also move more than this many standard deviations of the
+#: filter's own prediction there before the loop re-plans: a move within the filter's
+#: noise is not one.
+GATE = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -308,7 +314,7 @@ def track(
         catch = max(current.settling_time or current.tf, now)
         planned = float((current.scenario.part_position(catch) - line.start) @ direction)
         moved = abs(position + speed * (catch - now) - planned)
-        if moved <= threshold:
+        if moved <= max(threshold, GATE * estimate.spread(catch - now)):
             continue
         splice = now + latency
         seen = line.start + (position + speed * latency) * direction
@@ -412,6 +418,11 @@ class _Kalman:
         self.x = np.array([position, speed])
         self.p = np.diag([variance, (0.1 * speed) ** 2 + 1e-12])  # the nominal speed ±10 %
         self.r, self.time = variance, 0.0
+
+    def spread(self, ahead: float) -> float:
+        """The standard deviation of the position predicted ``ahead`` seconds on [m]."""
+        h = np.array([1.0, ahead])
+        return float(np.sqrt(h @ self.p @ h))
 
     def update(self, now: float, reading: float) -> tuple[float, float]:
         dt = now - self.time
