@@ -16,10 +16,10 @@ its optimal tail, timed back from tf. A label (α, β) meets a tail (α + 2h, γ
 (α + h, v): the two runs last 2hΔx1/(x2_β + v) + 2hΔx1/(v + x2_γ), which falls monotonically
 to 0 as v grows, so one v makes them end exactly when the tail leaves (:meth:`EdgeTable.meet`):
 no dwell, no rounding of the start state. The least-cost meeting that meets the limits is
-taken, runs of h = 1, 2 or 4 columns first, then of 8. Where none does, λ moves away from
-0 (it changes which label and which tail each node keeps): the predecessor's λ first, then
-the sign that hurries the hand when the part now arrives sooner. The catch objective
-bisects the longest ride with the part.
+taken, runs of h = 1, 2 or 4 columns first, then (at the first λ) of 8. Where none does, λ
+moves away from 0 (it changes which label and which tail each node keeps): the
+predecessor's λ first, then the sign that hurries the hand when the part now arrives
+sooner. The catch objective bisects the longest ride with the part.
 
 **Its table.** While the belt keeps its speed, the plan's edge table serves. A new speed
 moves the table's nearest row to it and re-checks only that row's edges, from the first
@@ -488,8 +488,8 @@ def _weights(plan: Plan, scenario) -> list[float]:
 def _search(grid, table, ride, start, tracking, first, last, weights):
     """The least-cost route riding the last ``ride`` columns, trying the weights λ in turn.
 
-    At each λ the short meetings come first, which keep closest to the DP's own route,
-    then the longer ones (:data:`dpct.dp.LONG_HALVES`).
+    The short meetings come first, which keep closest to the DP's own route; at the first
+    λ, the longer ones (:data:`dpct.dp.LONG_HALVES`) before λ moves.
 
     Returns:
         ``(route or None, the latest time a tail leaves its column [s])``.
@@ -500,7 +500,7 @@ def _search(grid, table, ride, start, tracking, first, last, weights):
         forward = table.forward(tracking, weight, first, start.labels(tracking, weight), ride,
                                 first + MEET_REACH)  # fmt: skip
         cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
-        if not np.isfinite(cost):  # longer runs before another λ
+        if not np.isfinite(cost) and weight == weights[0]:  # longer runs, at the first λ
             cost, alpha, beta, gamma, speed, half = table.meet(
                 forward, tails, tracking, first, last, halves=LONG_HALVES
             )
