@@ -218,7 +218,7 @@ def speed_limits(
         return ()
     robot, length = scenario.robot, scenario.line.length
     steady = steady_speeds(dynamics, robot.limits) if steady is None else steady
-    belt = float(np.linalg.norm(scenario.belt_velocity))
+    belt = scenario.belt_speed
     found = []
     for (kind, i), speed in steady.items():
         hand = speed * length
@@ -245,7 +245,7 @@ def analyze(scenario: Scenario, samples: int = 201) -> Analysis:
     scenario, _ = resolve_seed(scenario, branches)
     robot = scenario.robot
     r = np.linspace(0.0, 1.0, samples)
-    path = build_joint_path(robot, scenario.line, r, scenario.q0)
+    path = build_joint_path(robot, scenario.line, r, scenario.seed)
     dynamics = build_path_dynamics(path)
     manipulability, condition = np.empty(samples), np.asarray(path.condition)
     for k, q in enumerate(path.q):
@@ -259,7 +259,7 @@ def analyze(scenario: Scenario, samples: int = 201) -> Analysis:
               for key, value in steady_speeds(dynamics, robot.limits).items()}  # fmt: skip
     belt = time_to_speed = window = None
     if scenario.tracks_part:
-        belt = float(np.linalg.norm(scenario.belt_velocity))
+        belt = scenario.belt_speed
         forward = forward_speed(dynamics, robot.limits)
         reached = np.flatnonzero(forward >= scenario.part_speed)
         if reached.size:

@@ -16,7 +16,7 @@ from pathlib import Path
 from dpct.errors import InvalidInput
 
 
-def write_all(outputs: Mapping[str | os.PathLike, Callable[[Path], None]]) -> None:
+def write_all(outputs: Mapping[Path, Callable[[Path], object]]) -> None:
     """Write every output to a temporary file beside it, then move them all into place.
 
     Args:
@@ -27,7 +27,7 @@ def write_all(outputs: Mapping[str | os.PathLike, Callable[[Path], None]]) -> No
             is left behind, neither a temporary file nor a partial one.
     """
     temporary: dict[Path, Path] = {}
-    current = None
+    current: Path | None = None
     try:
         for path, write in outputs.items():
             current = path = Path(path)
@@ -42,9 +42,9 @@ def write_all(outputs: Mapping[str | os.PathLike, Callable[[Path], None]]) -> No
             temporary[path] = Path(name)
             write(Path(name))
             os.chmod(name, 0o666 & ~_umask())  # mkstemp makes it private; use the usual mode
-        for path, name in temporary.items():
+        for path, written in temporary.items():
             current = path
-            os.replace(name, path)
+            os.replace(written, path)
     except OSError as e:
         raise InvalidInput(
             f"cannot write {current.name if current else 'the output'}: {e.strerror or e}",
@@ -52,14 +52,14 @@ def write_all(outputs: Mapping[str | os.PathLike, Callable[[Path], None]]) -> No
             "check the path and its permissions",
         ) from e
     finally:
-        for name in temporary.values():
+        for written in temporary.values():
             with contextlib.suppress(FileNotFoundError):
-                name.unlink()
+                written.unlink()
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:
     """Write one UTF-8 text file atomically, newlines as given (see :func:`write_all`)."""
-    write_all({path: lambda name: name.write_text(text, encoding="utf-8", newline="")})
+    write_all({Path(path): lambda name: name.write_text(text, encoding="utf-8", newline="")})
 
 
 def _umask() -> int:

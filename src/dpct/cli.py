@@ -20,6 +20,7 @@ import signal
 import sys
 import traceback
 import warnings
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
@@ -31,7 +32,7 @@ from dpct.errors import DpctError, InvalidInput
 def _plan_outputs(
     result, json_path=None, csv_path=None, plots_dir=None, prefix="", html_path=None
 ) -> dict:
-    outputs = {}
+    outputs: dict[Path, Callable[[Path], object]] = {}
     if json_path:
         outputs[Path(json_path)] = result.to_json
     if csv_path:
@@ -123,7 +124,7 @@ def _cmd_simulate(args) -> int:
     simulation = simulate(result)
     print()
     print(simulation.summary())
-    outputs = {}
+    outputs: dict[Path, Callable[[Path], object]] = {}
     if args.json:
         document = result.to_dict() | {"simulation": simulation.to_dict()}
         text = json.dumps(document, allow_nan=False)
@@ -145,7 +146,7 @@ def _cmd_track(args) -> int:
     run = track(scenario, encoder_rate=args.encoder_rate, noise=args.noise,
                 latency=args.latency, seed=args.seed)  # fmt: skip
     print(run.summary())
-    outputs = {}
+    outputs: dict[Path, Callable[[Path], object]] = {}
     if args.json:
         outputs[Path(args.json)] = run.to_json
     if args.csv:
@@ -171,7 +172,7 @@ def _cmd_check(args) -> int:
     problem = result.problem()
     if problem is not None:  # the full report first, then the one-line error (exit 3)
         raise problem
-    outputs = {}
+    outputs: dict[Path, Callable[[Path], object]] = {}
     if args.plots:
         from dpct import plots
 
@@ -197,7 +198,7 @@ def _cmd_demo(args) -> int:
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     try:
-        outputs = {}
+        outputs: dict[Path, Callable[[Path], object]] = {}
         for case, result in results.items():
             outputs |= _plan_outputs(
                 result, out / f"{case}.json", out / f"{case}.csv", out, f"{case}_",

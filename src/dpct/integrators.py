@@ -177,7 +177,9 @@ def _integrated_lagrange(nodes: list[int], uppers: list[int]) -> list[list[Fract
                 scaled = [-xm * c for c in poly] + [Fraction(0)]
                 poly = [(a + b) / (xj - xm) for a, b in zip(shifted, scaled, strict=True)]
         for i, upper in enumerate(uppers):
-            rows[i][j] = sum(c * Fraction(upper) ** (p + 1) / (p + 1) for p, c in enumerate(poly))
+            rows[i][j] = sum(
+                (c * Fraction(upper) ** (p + 1) / (p + 1) for p, c in enumerate(poly)), Fraction(0)
+            )
     return rows
 
 

@@ -31,6 +31,7 @@ from typing import NoReturn
 import numba
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from dpct import kinematics
 from dpct.errors import BranchJump, InvalidInput, JointLimitCrossed, SingularLine, Unreachable
@@ -179,7 +180,7 @@ class JointPath:
         coefficients[:, 0] += self.q[:-1]
         return np.ascontiguousarray(coefficients)
 
-    def interpolate(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def interpolate(self, r: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The quintic Hermite interpolant of the samples' f, f' and f'' (C², no IK).
 
         Args:
@@ -191,7 +192,7 @@ class JointPath:
         r = np.atleast_1d(np.asarray(r, dtype=float))
         return _evaluate_quintics(writable(self.r), self._quintics, writable(r))
 
-    def third(self, r) -> np.ndarray:
+    def third(self, r: ArrayLike) -> np.ndarray:
         """f‴(r) = d³q/dr³, the third derivative of the quintic interpolant.
 
         The interpolant matches f, f' and f'' at both ends of each interval, so its third
@@ -226,7 +227,7 @@ class JointPath:
         )
         return np.where(converged, _row_max(np.abs(exact - guess)), np.inf)
 
-    def at(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def at(self, r: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """f, f' and f'' at arbitrary path parameters, fast where that is exact enough.
 
         The interpolant where :attr:`interpolation_error` is within
@@ -247,7 +248,7 @@ class JointPath:
             q[coarse], dq[coarse], ddq[coarse] = (value[inverse] for value in exact)
         return q, dq, ddq
 
-    def evaluate(self, r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, r: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact IK and its derivatives at arbitrary path parameters.
 
         Each point is continued from the nearest sample of this path, so it stays on the
@@ -506,8 +507,8 @@ def build_joint_path(
         tracer.fail(status, failure, jacobian[reached])
     condition = _conditions(jacobian, r, line, max_condition)
     dq, ddq, accepted = tracer.batch_derivatives(r, q, jacobian)
-    for i in np.flatnonzero(~accepted):  # e.g. an end whose stencil leaves the workspace
-        _, dq[i], ddq[i] = tracer.derivatives(r[i], q[i], jacobian[i])
+    for row in np.flatnonzero(~accepted):  # e.g. an end whose stencil leaves the workspace
+        _, dq[row], ddq[row] = tracer.derivatives(r[row], q[row], jacobian[row])
     _check_free_coordinates(robot, line, r, q)
     return JointPath(robot, line, r, q, dq, ddq, condition, fd_step)
 

@@ -6,6 +6,7 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,7 +51,7 @@ class Line:
         """Unit vector from start to end, shape (3,)."""
         return self.delta / self.length
 
-    def point(self, r) -> np.ndarray:
+    def point(self, r: ArrayLike) -> np.ndarray:
         """Hand position at path parameter(s) r: shape (3,) for a scalar, (K, 3) for (K,) [m]."""
         r = np.asarray(r, dtype=float)
         return self.start + r[..., None] * self.delta

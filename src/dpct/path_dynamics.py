@@ -20,6 +20,7 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from dpct.joint_path import JointPath
 
@@ -59,7 +60,7 @@ class PathDynamics:
         """Path parameters of the samples, shape (N,)."""
         return self.path.r
 
-    def torque(self, rd, rdd) -> np.ndarray:
+    def torque(self, rd: ArrayLike, rdd: ArrayLike) -> np.ndarray:
         """Joint torques u = a r̈ + b ṙ² + c at every sample (eq. 14).
 
         Args:
@@ -73,7 +74,7 @@ class PathDynamics:
         rdd = np.broadcast_to(np.asarray(rdd, float), self.r.shape)[:, None]
         return self.a * rdd + self.b * rd**2 + self.c
 
-    def scalar(self, rd) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def scalar(self, rd: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The paper's scalar coefficients of (16b) at every sample.
 
         The state equation is ẋ2 = (b x2² + c) / a + Σ d_i u_i, with x2 = ṙ.

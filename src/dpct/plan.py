@@ -8,6 +8,7 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from dpct._version import __version__
 from dpct.atomic import write_text
@@ -144,11 +145,11 @@ class Plan:
 
     # ---------------------------------------------------------------- sampling
 
-    def path_state(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def path_state(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact r, ṙ, r̈ of the plan at times t from t0 [s], each shaped like t."""
         return self.motion.state(t)[:3]
 
-    def at_time(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def at_time(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint positions, velocities and accelerations at times t, for a controller.
 
         Args:
@@ -417,6 +418,8 @@ def tracking_errors(scenario: Scenario, trajectory: Trajectory) -> tuple[np.ndar
     Returns:
         ``(|x_h - x_p| (K,) [m], |ẋ_h - ẋ_p| (K,) [m/s])``.
     """
+    if trajectory.part is None or scenario.belt_velocity is None:
+        raise ValueError("tracking_errors needs a scenario with a part on a belt")
     axes = [i for i in scenario.robot.task_rows if i < 3]
     position = trajectory.hand[:, axes] - trajectory.part[:, axes]
     velocity = trajectory.hand_velocity[:, axes] - scenario.belt_velocity[axes]

@@ -130,7 +130,7 @@ def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None, start: 
       so the jerk limit may widen its smoothing window more than the gentler tracking
       path's, and the window's ramps can give back more than the longer ride gained.
     """
-    candidates = []
+    candidates: list[tuple[Scenario, Plan | None, str]] = []
     grid_jerk = scenario.check == "nodes" and scenario.robot.limits.has("jerk")
     finer = scenario.replace(n1=2 * scenario.n1)
     if reuse is None and not grid_jerk and finer.n1 * (finer.n2 + 1) ** 2 <= MAX_EDGES:
@@ -147,7 +147,9 @@ def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None, start: 
             other = _plan(candidate, earlier, start)
         except DpctError:
             continue
-        if other.settling_time < result.settling_time:
+        if other.settling_time is not None and (
+            result.settling_time is None or other.settling_time < result.settling_time
+        ):
             note = note.format(w=other.smoothing)
             result = dataclasses.replace(other, scenario=scenario, notes=(*other.notes, note))
     return result
@@ -160,7 +162,7 @@ def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
     notes = []
     if reuse is None:
         r = np.linspace(0.0, 1.0, 2 * scenario.n1 + 1)
-        path = build_joint_path(robot, scenario.line, r, scenario.q0)
+        path = build_joint_path(robot, scenario.line, r, scenario.seed)
         dynamics = build_path_dynamics(path)
     else:
         _check_reuse(scenario, reuse)
@@ -285,6 +287,7 @@ def reusable(scenario: Scenario, earlier: Plan) -> bool:
     """
     robot, other = scenario.robot, earlier.scenario.robot
     line, old = scenario.line, earlier.path.line
+    seed, old_seed = scenario.seed, earlier.scenario.seed
     return bool(
         robot.model is other.model
         and (robot.tip, robot.task) == (other.tip, other.task)
@@ -292,8 +295,8 @@ def reusable(scenario: Scenario, earlier: Plan) -> bool:
         and np.array_equal(line.end, old.end)
         and np.array_equal(line.rotation, old.rotation)
         and len(earlier.path.r) == 2 * scenario.n1 + 1
-        and (scenario.q0 is None) == (earlier.scenario.q0 is None)
-        and (scenario.q0 is None or np.array_equal(scenario.q0, earlier.scenario.q0))
+        and (seed is None) == (old_seed is None)
+        and (seed is None or old_seed is None or np.array_equal(seed, old_seed))
     )
 
 
@@ -330,16 +333,16 @@ def _check_holding_torque(scenario: Scenario, dynamics: PathDynamics) -> None:
 
 def _default_grid(scenario: Scenario, dynamics: PathDynamics, limits: Limits) -> Grid:
     if scenario.tracks_part:
-        x2_max = scenario.x2_max if scenario.x2_max is not None else 2.0 * scenario.part_speed
-        if x2_max <= scenario.part_speed * (1 + 1.0 / scenario.n2):
+        top = scenario.x2_max if scenario.x2_max is not None else 2.0 * scenario.part_speed
+        if top <= scenario.part_speed * (1 + 1.0 / scenario.n2):
             raise InvalidScenario(
                 "grid.x2_max",
-                f"x2_max = {x2_max:.4g}/s does not exceed the part speed "
+                f"x2_max = {top:.4g}/s does not exceed the part speed "
                 f"x̃2 = {scenario.part_speed:.4g}/s by a row",
                 "raise x2_max (the default is twice the part speed)",
                 scenario.source,
             )
-        return Grid.tracking(scenario.n1, scenario.n2, x2_max, scenario.part_speed)
+        return Grid.tracking(scenario.n1, scenario.n2, top, scenario.part_speed)
     x2_max = scenario.x2_max
     if x2_max is None:
         # The highest speed a traverse can reach: rows above it would be wasted.
@@ -675,7 +678,7 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
 
         at_end = [s for s in speed_limits(scenario, dynamics) if s.interval[1] >= 1.0 - 1e-9]
         if at_end:
-            belt = float(np.linalg.norm(scenario.belt_velocity))
+            belt = scenario.belt_speed
             slowest = min(s.end_speed for s in at_end)
             fix = (
                 "raise that torque limit, or move the line where gravity loads the arm less"

@@ -10,8 +10,20 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from dpct.analysis import Analysis
+    from dpct.plan import Plan
+    from dpct.simulation import Simulation
+    from dpct.sweep import SweepResult
+    from dpct.sweep_spec import SweepSpec
+    from dpct.tracking import TrackingRun
+    from dpct.trajectory import Trajectory
 
 #: The figures :func:`save_all` writes, by file stem.
 FIGURES = (
@@ -100,12 +112,12 @@ def _along_line(obj, velocity: bool):
     return fig
 
 
-def position(obj):
+def position(obj: Plan | Simulation) -> Figure:
     """Hand and part position along the line against time (paper's Fig. 3)."""
     return _along_line(obj, velocity=False)
 
 
-def velocity(obj):
+def velocity(obj: Plan | Simulation) -> Figure:
     """Hand and part velocity along the line against time (paper's Fig. 4)."""
     return _along_line(obj, velocity=True)
 
@@ -137,17 +149,17 @@ def _per_joint(obj, values_of, kind: str, label: str, unit: str, what: str):
     return fig
 
 
-def torques(obj):
+def torques(obj: Plan | Simulation) -> Figure:
     """Joint torques τ = RNEA(q, q̇, q̈) with their limits (paper's Fig. 5)."""
     return _per_joint(obj, lambda t: t.tau, "torque", "τ", "N m", "Joint torques")
 
 
-def joint_velocities(obj):
+def joint_velocities(obj: Plan | Simulation) -> Figure:
     """Joint velocities with their limits (paper's Fig. 6)."""
     return _per_joint(obj, lambda t: t.qd, "velocity", "q̇", "rad/s", "Joint velocities")
 
 
-def joint_accelerations(obj):
+def joint_accelerations(obj: Plan | Simulation) -> Figure:
     """Joint accelerations q̈ = f′r̈ + f″ṙ² with the acceleration limits (paper's Fig. 7).
 
     With ``check = "samples"`` q̈ is continuous and within its limits on every sample; with
@@ -158,7 +170,7 @@ def joint_accelerations(obj):
                       "Joint accelerations")  # fmt: skip
 
 
-def sampled_jerk(trajectory) -> np.ndarray:
+def sampled_jerk(trajectory: Trajectory) -> np.ndarray:
     """The jerk a controller receives: q̈'s differences between samples over their spacing.
 
     With ``check = "samples"`` it is q⃛ = f′r⃛ + 3f″ṙr̈ + f‴ṙ³ averaged over a sample; with
@@ -169,12 +181,12 @@ def sampled_jerk(trajectory) -> np.ndarray:
     return np.vstack([jerk, jerk[-1:]]) if len(jerk) else np.zeros_like(trajectory.qdd)
 
 
-def joint_jerks(obj):
+def joint_jerks(obj: Plan | Simulation) -> Figure:
     """Joint jerks with the jerk limits, as sampled (:func:`sampled_jerk`)."""
     return _per_joint(obj, sampled_jerk, "jerk", "q⁽³⁾", "rad/s³", "Joint jerks, sampled")
 
 
-def phase_plane(plan, others: dict | None = None):
+def phase_plane(plan: Plan, others: dict | None = None) -> Figure:
     """The x1–x2 phase plane: grid, maximum-velocity curve, DP path and the part's state.
 
     Args:
@@ -226,7 +238,7 @@ def phase_plane(plan, others: dict | None = None):
     return fig
 
 
-def compare(plans: dict, quantity: str = "position"):
+def compare(plans: dict, quantity: str = "position") -> Figure:
     """Several plans overlaid on the same axes, as the paper draws its two cases.
 
     Args:
@@ -253,12 +265,13 @@ def compare(plans: dict, quantity: str = "position"):
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")
         return fig
-    attribute, kind, symbol, unit = {
+    columns: dict[str, tuple[Any, str, str, str]] = {
         "torques": ("tau", "torque", "τ", "N m"),
         "joint_velocities": ("qd", "velocity", "q̇", "rad/s"),
         "joint_accelerations": ("qdd", "acceleration", "q̈", "rad/s²"),
         "joint_jerks": (sampled_jerk, "jerk", "q⁽³⁾", "rad/s³"),
-    }[quantity]
+    }
+    attribute, kind, symbol, unit = columns[quantity]
     n = items[0][2].q.shape[1]
     fig, axes = plt.subplots(n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True,
                              layout="constrained", squeeze=False)  # fmt: skip
@@ -280,7 +293,7 @@ def compare(plans: dict, quantity: str = "position"):
     return fig
 
 
-def analysis(result):
+def analysis(result: Analysis) -> Figure:
     """The motion analysis along the line (``dpct check``).
 
     Three panels: the task Jacobian's conditioning, the holding torque against the limits,
@@ -312,8 +325,8 @@ def analysis(result):
             ax.plot(r, speed, label=f"{names[i]} {kind}")
     if result.belt_speed is not None:
         ax.axhline(result.belt_speed, color="0.2", linestyle="--", label="belt speed")
-    finite = [v[np.isfinite(v)] for v in result.steady.values()]
-    finite = np.concatenate(finite) if finite else np.array([])
+    pieces = [v[np.isfinite(v)] for v in result.steady.values()]
+    finite = np.concatenate(pieces) if pieces else np.array([])
     if finite.size:
         reference = result.belt_speed or float(finite.min())
         ax.set_ylim(0, max(3.0 * reference, 1.1 * float(np.min(finite))))
@@ -328,7 +341,7 @@ def analysis(result):
 COMPARISONS = tuple(name for name in FIGURES if name != "phase_plane")
 
 
-def render(name: str, subject, path: str | os.PathLike) -> None:
+def render(name: str, subject: Any, path: str | os.PathLike) -> None:
     """Draw one figure and write it as PNG.
 
     Args:
@@ -355,7 +368,7 @@ def render(name: str, subject, path: str | os.PathLike) -> None:
         plt.close(fig)
 
 
-def save_all(plan, directory: str | os.PathLike, prefix: str = "") -> list[Path]:
+def save_all(plan: Plan, directory: str | os.PathLike, prefix: str = "") -> list[Path]:
     """Write every figure of a plan as PNG into a directory; return the files."""
     paths = [Path(directory) / f"{prefix}{name}.png" for name in FIGURES]
     for name, path in zip(FIGURES, paths, strict=True):
@@ -375,7 +388,7 @@ def save_comparison(plans: dict, directory: str | os.PathLike, prefix: str = "")
 
 
 #: The heat maps of a sweep, by file stem ``map_<name>``.
-def tracking(run):
+def tracking(run: TrackingRun) -> Figure:
     """Online tracking (:func:`dpct.track`): part and hand along the line, and the error.
 
     The re-plans are marked: grey where they ran, red where they failed.
@@ -414,7 +427,7 @@ def tracking(run):
     return fig
 
 
-def render_tracking(run, path: str | os.PathLike) -> None:
+def render_tracking(run: TrackingRun, path: str | os.PathLike) -> None:
     """Draw :func:`tracking` and write it as PNG."""
     plt = _pyplot()
     fig = tracking(run)
@@ -463,7 +476,9 @@ def _sweep_letters(row: dict) -> str:
     return "".join(_KIND_LETTERS.get(k, "?") for k in blocking_kinds(row["blocking"])) or "?"
 
 
-def sweep_axes(spec, x: str | None = None, y: str | None = None) -> tuple[str, str | None]:
+def sweep_axes(
+    spec: SweepSpec, x: str | None = None, y: str | None = None
+) -> tuple[str, str | None]:
     """The axes a map of a sweep (a :class:`~dpct.sweep_spec.SweepSpec`) is drawn over.
 
     They are those given, else the first two axes that vary; y is None for a single axis.
@@ -520,7 +535,13 @@ def _sweep_at(spec, x: str, y: str | None, at) -> dict:
     return fixed
 
 
-def sweep_map(result, quantity: str = "settling_time", x=None, y=None, at=None):
+def sweep_map(
+    result: SweepResult,
+    quantity: str = "settling_time",
+    x: str | None = None,
+    y: str | None = None,
+    at: Mapping | None = None,
+) -> Figure:
     """A heat map of a sweep over two of its axes.
 
     Failed points are marked with letters for what blocks them (:data:`SWEEP_LETTERS`): a
@@ -636,7 +657,14 @@ def sweep_map(result, quantity: str = "settling_time", x=None, y=None, at=None):
     return fig
 
 
-def render_sweep(quantity: str, result, path: str | os.PathLike, x=None, y=None, at=None) -> None:
+def render_sweep(
+    quantity: str,
+    result: SweepResult,
+    path: str | os.PathLike,
+    x: str | None = None,
+    y: str | None = None,
+    at: Mapping | None = None,
+) -> None:
     """Draw one sweep map (:func:`sweep_map`) and write it as PNG."""
     plt = _pyplot()
     fig = sweep_map(result, quantity, x, y, at)
@@ -646,7 +674,13 @@ def render_sweep(quantity: str, result, path: str | os.PathLike, x=None, y=None,
         plt.close(fig)
 
 
-def save_sweep_maps(result, directory: str | os.PathLike, x=None, y=None, at=None) -> list[Path]:
+def save_sweep_maps(
+    result: SweepResult,
+    directory: str | os.PathLike,
+    x: str | None = None,
+    y: str | None = None,
+    at: Mapping | None = None,
+) -> list[Path]:
     """Write every sweep map as ``map_<name>.png`` into a directory; return the files."""
     paths = [Path(directory) / f"map_{name}.png" for name in SWEEP_MAPS]
     for name, path in zip(SWEEP_MAPS, paths, strict=True):

@@ -43,6 +43,7 @@ import math
 import time
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from dpct import dense, planner
 from dpct.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
@@ -77,8 +78,8 @@ def replan(
     plan: Plan,
     t: float,
     *,
-    part_position=None,
-    belt_velocity=None,
+    part_position: ArrayLike | None = None,
+    belt_velocity: ArrayLike | None = None,
 ) -> Plan:
     """Plan again from the state of ``plan`` at ``t``, for the part as observed then.
 
@@ -135,8 +136,10 @@ def replan(
         raise Infeasible("the part cannot be caught any more: it has left the line",
                          f"replan at t = {t:.6g} s", "stop the arm (dpct.stop)",
                          ["window"])  # fmt: skip
-    if np.array_equal(position, scenario.part_position(t)) and np.array_equal(
-        velocity, scenario.belt_velocity
+    if (
+        np.array_equal(position, scenario.part_position(t))
+        and scenario.belt_velocity is not None
+        and np.array_equal(velocity, scenario.belt_velocity)
     ):
         return _continued(plan, t, started)
     anchor = _anchor(plan, t)
@@ -302,8 +305,8 @@ def _anchor(plan: Plan, t: float) -> _Anchor:
     kept = int(np.searchsorted(times, at - 1e-12))
     if kept == 0:  # still at rest
         return _Anchor(0, at, 0.0, 0.0, 0.0, 0.0, np.zeros(n))
-    r, rd, _, _ = Motion(motion.x1, motion.rd, times).state(at)
-    r, rd, dt = float(r), float(rd), at - float(times[kept - 1])
+    state = Motion(motion.x1, motion.rd, times).state(at)
+    r, rd, dt = float(state[0]), float(state[1]), at - float(times[kept - 1])
     f1 = plan.path.at(np.array([motion.x1[kept - 1], r]))[1]
     acceleration = (f1[1] * rd - f1[0] * motion.rd[kept - 1]) / dt
     rdd = (rd - float(motion.rd[kept - 1])) / dt
@@ -358,15 +361,15 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
     known = plan.edge_table
     tracking = Tracking(scenario.part_offset, scenario.part_speed, scenario.window,
                         scenario.edge_cost)  # fmt: skip
-    serves = (
-        known is not None
-        and known.grid.x2_max >= 1.2 * anchor.rd
+    if known is not None and not (
+        known.grid.x2_max >= 1.2 * anchor.rd
         and known.fits(known.grid, limits, scenario.check, first)
-    )
+    ):
+        known = None  # the plan's table does not serve from here
     start = None
-    if serves and known.grid.x2[known.grid.final_row] == scenario.part_speed:
+    if known is not None and known.grid.x2[known.grid.final_row] == scenario.part_speed:
         table = known.base  # the belt's speed unchanged: the plan's own edges serve
-    elif serves and (moved := _moved_row(known, scenario.part_speed, first)) is not None:
+    elif known is not None and (moved := _moved_row(known, scenario.part_speed, first)):
         table = moved  # the belt's speed moved: so does the plan's nearest row
     else:
         rows, top, spacing = _rows(plan, scenario, limits, anchor)
@@ -749,14 +752,18 @@ def _braking(plan: Plan, anchor: _Anchor, scale: float, pace: float = 1.0):
             if r + distance > 1.0 + 1e-12:
                 break
             duration = 2.0 * distance / v
-            x1.append(r + distance), rd.append(0.0), times.append(now + duration)
+            x1.append(r + distance)
+            rd.append(0.0)
+            times.append(now + duration)
             return np.array(x1), np.array(rd), np.array(times)
         if r + step > 1.0:
             break
         speed = math.sqrt(v * v + 2.0 * rdd * step)
         duration = 2.0 * step / (v + speed)
         r, v, now, dt_before = r + step, speed, now + duration, duration
-        x1.append(r), rd.append(v), times.append(now)
+        x1.append(r)
+        rd.append(v)
+        times.append(now)
     length = scenario.line.length
     raise Infeasible(
         f"the hand cannot stop on the line: at {anchor.rd * length:.4g} m/s it needs more than "

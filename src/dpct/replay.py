@@ -26,11 +26,17 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
 from dpct.errors import InvalidInput
+
+if TYPE_CHECKING:
+    from dpct.plan import Plan
+    from dpct.simulation import Simulation
 
 #: Animation frames per second of the page [Hz].
 FPS = 30.0
@@ -73,7 +79,11 @@ class ReplayInfo:
     export_time: float
 
 
-def replay(plan_or_simulation, path: str | os.PathLike, fps: float = FPS) -> ReplayInfo:
+def replay(
+    plan_or_simulation: Plan | Simulation | SimpleNamespace,
+    path: str | os.PathLike,
+    fps: float = FPS,
+) -> ReplayInfo:
     """Write a replay of a plan or a simulation as one offline meshcat HTML page.
 
     Args:
@@ -351,7 +361,7 @@ def _mesh_parts(geometry: pin.GeometryObject, override) -> list:
     try:
         import trimesh
 
-        scene = trimesh.load(geometry.meshPath, force="scene", process=False)
+        scene: Any = trimesh.load(geometry.meshPath, force="scene", process=False)
     except Exception:
         return []
     scale = np.asarray(geometry.meshScale, dtype=float)
@@ -530,7 +540,7 @@ def _camera(points: np.ndarray, base: np.ndarray, belt: np.ndarray, belt_center:
     # The side whose orthographic picture fits the window best; perspective would favor
     # looking along the workcell's length, which makes its near end loom large.
     tan_v = math.tan(math.radians(_FOV) / 2)
-    best = None
+    best: tuple[float, np.ndarray] | None = None
     for azimuth in azimuths:
         horizontal = math.cos(azimuth) * across + math.sin(azimuth) * along
         back = math.cos(elevation) * horizontal + np.array([0.0, 0.0, math.sin(elevation)])
@@ -540,6 +550,7 @@ def _camera(points: np.ndarray, base: np.ndarray, belt: np.ndarray, belt_center:
         size = max(np.ptp(points @ right) / (tan_v * _ASPECT), np.ptp(points @ up) / tan_v)
         if best is None or size < best[0] - 1e-9:
             best = (size, back)
+    assert best is not None  # the loop ran
     back = best[1]
     distance, target = _view(points, target, back)
     return target, target + distance * back
@@ -611,7 +622,7 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
     data = model.createData()
     geom_data = visual_model.createData()
     placements = []
-    points = []
+    corners: list[np.ndarray] = []
     for qk in frame_q:
         pin.forwardKinematics(model, data, qk)
         pin.updateGeometryPlacements(model, data, visual_model, geom_data)
@@ -619,10 +630,10 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
         for visual in visuals:
             placement = geom_data.oMg[index[visual.name]]
             frame.append(placement.homogeneous.copy())
-            points += list(visual.corners @ placement.rotation.T + placement.translation)
-        points += [data.oMi[i].translation.copy() for i in range(model.njoints)]
+            corners += list(visual.corners @ placement.rotation.T + placement.translation)
+        corners += [data.oMi[i].translation.copy() for i in range(model.njoints)]
         placements.append(frame)
-    points = np.array([*points, line.start, line.end])
+    points = np.array([*corners, line.start, line.end])
     reach = float(np.max(points.max(0) - points.min(0)))
     cell = _Workcell.of(plan, t0 + frame_times, reach, settle, parts)
     points = np.vstack([points, cell.points(line)])
@@ -648,9 +659,9 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
                 node[str(k)].set_object(geometry, material)
             node.set_transform(placement)
         if cell.belt is not None:
-            frame, size = cell.belt
+            belt_frame, size = cell.belt
             vis[BELT].set_object(mg.Box(size), mg.MeshLambertMaterial(color=_BELT_COLOR))
-            vis[BELT].set_transform(frame)
+            vis[BELT].set_transform(belt_frame)
         part_frame = None
         if cell.parts is not None:
             material = mg.MeshLambertMaterial(color=_PART_COLOR)
@@ -681,7 +692,7 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
             with animation.at_frame(vis, k) as f:
                 for visual, placement in zip(visuals, frame, strict=True):
                     f[f"{ROBOT}/{visual.name}"].set_transform(placement)
-                if part_frame is not None:
+                if part_frame is not None and cell.parts is not None:
                     part_frame[:3, 3] = cell.parts[k]
                     f[PART].set_transform(part_frame)
         vis.set_animation(animation, play=True, repetitions=math.inf)

@@ -175,7 +175,7 @@ def _angles(model: pin.Model, q: np.ndarray) -> np.ndarray:
 
     That is how :func:`_continuous_as_revolute` plans it.
     """
-    out = []
+    out: list[float] = []
     for joint in list(model.joints)[1:]:
         part = q[joint.idx_q : joint.idx_q + joint.nq]
         out.extend([np.arctan2(part[1], part[0])] if joint.nq == 2 else part)

@@ -14,9 +14,11 @@ import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, NoReturn
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from dpct.belt import BeltProfile
 from dpct.errors import InvalidInput, InvalidScenario
@@ -241,7 +243,7 @@ class Scenario:
 
     # ---------------------------------------------------------------- validation
 
-    def _fail(self, key: str, what: str, fix: str):
+    def _fail(self, key: str, what: str, fix: str) -> NoReturn:
         raise InvalidScenario(key, what, fix, self.source)
 
     def _vector(self, key: str, value, size: int) -> np.ndarray:
@@ -334,7 +336,7 @@ class Scenario:
         if self.orientation is not None:
             x, y, z, w = self.orientation
             return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-        if self.q0 is not None and not self.seed_is_auto:
+        if isinstance(self.q0, np.ndarray):  # not "auto"
             return self.robot.tip_placement(self.q0).rotation
         return np.eye(3)
 
@@ -371,8 +373,18 @@ class Scenario:
 
     @property
     def part_speed(self) -> float:
-        """x̃2 = |v_b| / L, the part's path speed (eq. 18) [1/s]."""
-        return float(np.linalg.norm(self.belt_velocity)) / self.line.length
+        """x̃2 = |v_b| / L, the part's path speed (eq. 18) [1/s]; 0 without a belt."""
+        return self.belt_speed / self.line.length
+
+    @property
+    def belt_speed(self) -> float:
+        """|v_b|, the belt's speed [m/s]; 0 without a belt."""
+        return 0.0 if self.belt_velocity is None else float(np.linalg.norm(self.belt_velocity))
+
+    @property
+    def seed(self) -> np.ndarray | None:
+        """q0 as the IK seed (n,) [rad]: None when it is not given or still ``"auto"``."""
+        return self.q0 if isinstance(self.q0, np.ndarray) else None
 
     @property
     def part_offset(self) -> float:
@@ -385,7 +397,7 @@ class Scenario:
         """The window tf - t0 = (1 - x̃1(t0)) / x̃2: until the part reaches the end [s]."""
         return (1.0 - self.part_offset) / self.part_speed
 
-    def part_position(self, t) -> np.ndarray:
+    def part_position(self, t: ArrayLike) -> np.ndarray:
         """x_p(t) = x_p(t0) + v_b t for times t [s] from t0, shape (..., 3) [m]."""
         t = np.asarray(t, dtype=float)
         return self.part_start + t[..., None] * self.belt_velocity
@@ -398,13 +410,13 @@ class Scenario:
 
     def to_dict(self) -> dict:
         """The resolved inputs, every default filled in, as plain JSON types."""
-        limits = {}
+        limits: dict[str, Any] = {}
         for kind in KINDS:
             lo, hi = self.robot.limits.bounds(kind)
             limits[kind] = {"min": _json_list(lo), "max": _json_list(hi)}
         limits["check"] = self.check
         q0 = self.q0 if self.seed_is_auto else _json_list(self.q0)
-        robot = {"tip": self.robot.tip, "task": self.robot.task, "q0": q0}
+        robot: dict[str, Any] = {"tip": self.robot.tip, "task": self.robot.task, "q0": q0}
         if self.robot.urdf is not None:
             robot["urdf"] = str(self.robot.urdf)
         robot["source"] = self.robot.source
@@ -603,7 +615,7 @@ class _Reader:
         self.data = data
         self.source = source
 
-    def fail(self, key: str, what: str, fix: str = "fix it"):
+    def fail(self, key: str, what: str, fix: str = "fix it") -> NoReturn:
         raise InvalidScenario(key, what, fix, self.source)
 
     def table(self, name: str, required: bool = False) -> dict:
@@ -674,7 +686,7 @@ def _limits(reader: _Reader, n: int) -> dict:
     """The [limits] overrides as ``Limits.replace`` arguments."""
     table = reader.table("limits")
     reader.keys("limits", table, {*KINDS, "check"})
-    overrides = {}
+    overrides: dict[str, Any] = {}
     for kind, value in table.items():
         if kind == "check":
             continue  # where the limits hold, not a limit: read with the scenario's fields

@@ -286,7 +286,7 @@ class ClosedLoop:
         powers = self.jump_times[None, :, None] ** np.arange(3)[:, None, None]
         self._sums = np.zeros((3, len(self.jump_times) + 1, n))
         self._sums[:, 1:] = np.cumsum(powers * self.jumps[None], axis=1)
-        self._table = None
+        self._table: np.ndarray | None = None
         if lattice is not None:
             self.use_lattice(*lattice)
 
@@ -568,7 +568,11 @@ class Simulation:
 
     def __post_init__(self) -> None:
         size, n = len(self.t), self.plan.scenario.robot.n
-        shapes = {"t": (size,), "tracking_error": (size,), "velocity_error": (size,)}
+        shapes: dict[str, tuple[int, ...]] = {
+            "t": (size,),
+            "tracking_error": (size,),
+            "velocity_error": (size,),
+        }
         shapes |= {k: (size, n) for k in ("q", "qd", "tau", "saturated")}
         shapes |= {k: (size, 3) for k in ("hand", "hand_velocity", "target")}
         shapes["max_abs_torque"] = (n,)
@@ -629,10 +633,10 @@ class Simulation:
         """A short human-readable report: tracking, torques, saturation, integrator work."""
         robot = self.plan.scenario.robot
         settle = "never" if self.settling_time is None else f"{self.settling_time:.3f} s"
-        planned = self.plan.settling_time
-        planned = "never" if planned is None else f"{planned:.3f} s"
-        error = self.max_error_after_settling
-        error = "n/a" if error is None else f"{error * 1e3:.4g} mm"
+        at = self.plan.settling_time
+        planned = "never" if at is None else f"{at:.3f} s"
+        worst = self.max_error_after_settling
+        error = "n/a" if worst is None else f"{worst * 1e3:.4g} mm"
         target = "part"
         if not self.plan.scenario.tracks_part:
             settle, planned, target = "n/a", "n/a", "planned hand"
@@ -756,8 +760,8 @@ def simulate(
             t = np.append(t, plan.tf)
             x = np.vstack([x, loop.absolute(t[-1:], bridge.y[-1:])])
         hold = ClosedLoop(plan, loop.kp, loop.kd, loop.saturate, simulated, int(threads), hold=True)
-        hold.initial = hold.state_of(t[-1:], x[-1:, :n], x[-1:, n:])[0]
-        t2, y2, e2, r2 = _integrate(hold, method, float(t[-1]), duration, h, hold.initial)
+        held = hold.state_of(t[-1:], x[-1:, :n], x[-1:, n:])[0]
+        t2, y2, e2, r2 = _integrate(hold, method, float(t[-1]), duration, h, held)
         t, x = np.append(t, t2[1:]), np.vstack([x, hold.absolute(t2[1:], y2[1:])])
         evaluations, rounds = evaluations + e2, rounds + r2
     wall_time = setup_time + time.perf_counter() - loop_start

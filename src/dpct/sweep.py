@@ -34,6 +34,7 @@ from collections import Counter, deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, NoReturn, TextIO
 
 import numpy as np
 
@@ -264,8 +265,9 @@ def _status(error: DpctError) -> str:
 
 def _blocking(error: DpctError) -> str:
     """What blocks a failed point: the error's limits, or the kind of IK failure."""
-    if getattr(error, "blocking", None):
-        return "; ".join(error.blocking)
+    blocking = getattr(error, "blocking", None)
+    if blocking:
+        return "; ".join(blocking)
     if isinstance(error, WindowTooShort):
         return "window"
     if isinstance(error, JointLimitCrossed):
@@ -336,7 +338,7 @@ def sweep(
     out: str | os.PathLike | None = None,
     *,
     workers: int | None = None,
-    scheduler=None,
+    scheduler: str | Any | None = None,
     simulate: bool = False,
     progress: bool | None = None,
 ) -> SweepResult:
@@ -379,7 +381,7 @@ def sweep(
     try:
         return _sweep(spec, out, workers, client, simulate, progress, names)
     finally:
-        if own:
+        if own and client is not None:
             client.close()
 
 
@@ -467,6 +469,8 @@ def _init_worker(payload: _Payload) -> None:
 
 
 def _pool_task(index: int) -> dict:
+    if _WORKER_PAYLOAD is None:
+        raise RuntimeError("the sweep's worker process was not initialised")
     return run_point(_WORKER_PAYLOAD, index)
 
 
@@ -501,7 +505,7 @@ def _run_pool(
     from concurrent.futures.process import BrokenProcessPool
 
     payload = _Payload.of(spec, simulate)
-    queue, suspects = deque(pending), deque()
+    queue, suspects = deque(pending), deque[int]()
     context = _pool_context()
 
     def finish(future, index: int) -> bool:
@@ -612,10 +616,10 @@ class _Table:
         self.spec, self.simulate, self.names = spec, simulate, names
         self.path = directory / "results.csv"
         self.manifest = directory / "sweep.json"
-        self.handle = None
-        self.writer = None
+        self.handle: TextIO | None = None
+        self.writer: Any = None  # a csv writer on handle
 
-    def _fail(self, what: str, where: Path | None = None):
+    def _fail(self, what: str, where: Path | None = None) -> NoReturn:
         raise InvalidInput(
             what,
             str(where or self.directory),
@@ -731,7 +735,7 @@ class _Table:
         if len(fields) != len(self.names):
             return None
         spec = self.spec
-        row = {}
+        row: dict[str, Any] = {}
         try:
             for name, text in zip(self.names, fields, strict=True):
                 if name == "point":
@@ -770,6 +774,8 @@ class _Table:
 
     def append(self, row: dict) -> None:
         """Write one row and flush it to the file."""
+        if self.handle is None:
+            raise RuntimeError("the table is not open for appending")
         try:
             self.writer.writerow(self._format(row))
             self.handle.flush()

@@ -24,6 +24,7 @@ import pickle
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -145,7 +146,7 @@ class SweepSpec:
     source: str = "<python>"
 
     def __post_init__(self) -> None:
-        given = self.axes
+        given: Any = self.axes
         if isinstance(given, Mapping):
             given = [(name, value) for name, value in given.items()]
         else:
@@ -223,7 +224,7 @@ class SweepSpec:
                 "use fewer rows (n2) or columns (n1)",
             )
 
-    def _fail(self, key: str, what: str, fix: str):
+    def _fail(self, key: str, what: str, fix: str) -> NoReturn:
         raise InvalidScenario(key, what, fix, self.source)
 
     # ---------------------------------------------------------------- the points
@@ -285,7 +286,7 @@ class SweepSpec:
         for i, c in enumerate("xyz"):
             shift[i] = float(values.get(f"line_{c}", 0.0)) - float(values.get(f"base_{c}", 0.0))
         hand_start, hand_end = base.hand_start + shift, base.hand_end + shift
-        changes = {"hand_start": hand_start, "hand_end": hand_end}
+        changes: dict[str, Any] = {"hand_start": hand_start, "hand_end": hand_end}
         direction = base.line.direction
         if base.part_start is not None:
             changes["part_start"] = base.part_start + shift
@@ -293,7 +294,7 @@ class SweepSpec:
             changes["part_start"] = hand_start - float(values["part_offset"]) * direction
         if "belt_speed" in values:
             changes["belt_velocity"] = float(values["belt_speed"]) * direction
-        overrides = {}
+        overrides: dict[str, Any] = {}
         for kind in LIMIT_KINDS:
             lo, hi = base.robot.limits.bounds(kind)
             if kind in values:
@@ -405,7 +406,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
     """Validate the values of one axis, a list or a range table; return them as a tuple."""
     key = f"axes.{name}"
 
-    def fail(what: str, fix: str = "fix it"):
+    def fail(what: str, fix: str = "fix it") -> NoReturn:
         raise InvalidScenario(key, what, fix, source)
 
     if name not in AXES:
@@ -498,7 +499,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
 def _range(key: str, table: dict, source: str) -> list:
     """The values of a range table {start, stop, num} or {start, stop, step}, stop included."""
 
-    def fail(what: str, fix: str = "fix it"):
+    def fail(what: str, fix: str = "fix it") -> NoReturn:
         raise InvalidScenario(key, what, fix, source)
 
     for name in table:

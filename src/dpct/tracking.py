@@ -39,9 +39,12 @@ import io
 import json
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from dpct._version import __version__
 from dpct.atomic import write_text
@@ -131,10 +134,8 @@ class TrackingRun:
     stopped: str | None
     wall_time: float
 
-    def replay_view(self):
+    def replay_view(self) -> SimpleNamespace:
         """What :func:`dpct.replay` shows: the simulated arm, the part on the true belt."""
-        from types import SimpleNamespace
-
         sim = self.simulation
         return SimpleNamespace(plan=self.plan, t=sim.t, q=sim.q, hand=sim.hand,
                                settling_time=self.first_catch,
@@ -155,7 +156,7 @@ class TrackingRun:
         """Simulated seconds per wall second of the whole loop."""
         return float(self.t[-1]) / self.wall_time
 
-    def part_positions(self, times) -> np.ndarray:
+    def part_positions(self, times: ArrayLike) -> np.ndarray:
         """The true part at times t [s], (K, 3) [m] (for the replay)."""
         return _true_part(self.scenario, self.profile, np.asarray(times, dtype=float))
 
@@ -251,7 +252,7 @@ class TrackingRun:
 def track(
     scenario: Scenario,
     *,
-    profile=None,
+    profile: BeltProfile | Sequence[Sequence[float]] | None = None,
     encoder_rate: float = 100.0,
     noise: float = 1e-4,
     quantum: float = 5e-5,
@@ -285,7 +286,7 @@ def track(
     if profile is None:
         profile = scenario.belt_profile
     if profile is None:
-        belt = BeltProfile.constant(float(np.linalg.norm(scenario.belt_velocity)))
+        belt = BeltProfile.constant(scenario.belt_speed)
     else:
         belt = profile if isinstance(profile, BeltProfile) else BeltProfile.parse(profile)
     rng = np.random.default_rng(seed)
@@ -294,10 +295,10 @@ def track(
     period = 1.0 / encoder_rate
     measured_t, measured_s, events = [], [], []
     start = float((scenario.part_start - line.start) @ direction)
-    estimate = _Kalman(start, float(np.linalg.norm(scenario.belt_velocity)),
+    estimate = _Kalman(start, scenario.belt_speed,
                        max(noise**2 + quantum**2 / 12.0, 1e-18))  # fmt: skip
     failing, stopped = None, None  # since when re-plans fail
-    last_stop = (None, np.inf)  # a plan, and the latest splice it can still stop from [s]
+    last_stop: tuple[Plan | None, float] = (None, np.inf)  # a plan, and its latest stop [s]
     k = 1
     while k * period <= current.tf - latency and stopped is None:
         now = k * period

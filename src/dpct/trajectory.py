@@ -47,7 +47,7 @@ class Trajectory:
 
     def __post_init__(self) -> None:
         size, n = len(self.t), len(self.joint_names)
-        shapes = {k: (size,) for k in ("t", "r", "rd", "rdd", "rddd")}
+        shapes: dict[str, tuple[int, ...]] = {k: (size,) for k in ("t", "r", "rd", "rdd", "rddd")}
         shapes |= {k: (size, n) for k in ("q", "qd", "qdd", "qddd", "tau")}
         shapes |= {"hand": (size, 3), "hand_velocity": (size, 3), "part": (size, 3)}
         for name, shape in shapes.items():

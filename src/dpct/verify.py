@@ -7,11 +7,15 @@ and RNEA on the plan's dense samples, and the discrete forms (24)–(25) on its 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from dpct.limits import UNITS
+
+if TYPE_CHECKING:
+    from dpct.plan import Plan
 
 #: Distance from the line, and orientation error, that a plan may show [m], [rad].
 ON_LINE = 1e-6
@@ -79,7 +83,7 @@ def _check(name, worst, bound, unit, detail="") -> Check:
     return Check(name, bool(worst <= bound), worst, bound, bound - worst, unit, detail)
 
 
-def verify(plan) -> VerificationReport:
+def verify(plan: Plan) -> VerificationReport:
     """Re-check a plan independently of the solver.
 
     Checks: the hand stays on the line with the fixed orientation; it starts at rest at
