@@ -1,7 +1,7 @@
 """Planning speed: end to end and the DP alone, scaling, memory, and the NumPy reference.
 
 Each figure is the median of ``--repeats`` runs in this process. The speed-up is the ratio of
-the NumPy reference (``tests/dp_reference.py``) to the compiled kernels on the same edge
+the NumPy reference (:mod:`dpct.reference`) to the compiled kernels on the same edge
 table and recursion, measured in the same run. "Re-plan" is ``dpct.plan(moved,
 reuse=earlier)`` for the part seen 1 % of the line later: the IK and path dynamics of the
 earlier plan are reused. "Moving re-plan" is ``dpct.replan`` halfway from the motion's start
@@ -27,7 +27,6 @@ import json
 import platform
 import pstats
 import statistics
-import sys
 import time
 import tracemalloc
 from pathlib import Path
@@ -37,10 +36,9 @@ import numpy as np
 import dpct
 from dpct.dp import EdgeTable, Tracking
 from dpct.grid import Grid
+from dpct.reference import ReferenceTable
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
-from dp_reference import ReferenceTable  # noqa: E402
 
 EXAMPLES = ROOT / "examples"
 UR5_LIMITS = {"acceleration": [2.0, 2.0, 2.0, 4.0, 4.0, 4.0], "jerk": [20.0] * 6}

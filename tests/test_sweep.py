@@ -519,3 +519,16 @@ def test_bad_string_axis_is_named(tmp_path, axis, what):
     with pytest.raises(InvalidScenario, match=what) as info:
         SweepSpec.from_toml(write(tmp_path, text))
     assert info.value.key == "axes.objective_kind"
+
+
+def test_bad_worker_counts_name_the_call_or_the_flag(small, tmp_path, capsys):
+    """The library names its own argument, the command line its flag."""
+    from dpct.errors import InvalidInput
+
+    path, _, _ = small
+    with pytest.raises(InvalidInput) as info:
+        sweep(path, tmp_path / "a", workers=0, progress=False)
+    assert info.value.where == "sweep(workers=...)" and "--workers" not in str(info.value)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "b"), "--workers", "0"]) == 2
+    assert "(--workers)" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

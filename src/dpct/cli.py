@@ -250,6 +250,11 @@ def _cmd_sweep(args) -> int:
             ) from e
     elif args.x or args.y:
         raise InvalidInput("--x and --y choose the axes of the maps", "--x/--y", "add --plots")
+    if args.workers is not None and args.workers < 1:
+        raise InvalidInput(f"--workers is {args.workers}", "--workers", "give 1 or more processes")
+    if args.workers is not None and args.scheduler is not None:
+        raise InvalidInput("--workers and --scheduler were both given", "--workers",
+                           "drop --workers: the Dask cluster sets its own")  # fmt: skip
     out = Path(args.out)
     try:
         result = sweep(spec, out, workers=args.workers, scheduler=args.scheduler,

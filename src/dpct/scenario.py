@@ -91,7 +91,9 @@ class SimulationSettings:
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidScenario(
-                    f"simulation.{key}", f"must be a finite number >= 0, got {value}", "fix it"
+                    f"simulation.{key}",
+                    f"must be a finite number >= 0, got {value}",
+                    "give a finite gain >= 0 [1/s² for kp, 1/s for kd]",
                 )
 
 
@@ -587,7 +589,10 @@ def _positive(key: str, value, source: str | None = None) -> None:
     number = _floats(value) if isinstance(value, int | float) else None
     if isinstance(value, bool) or number is None or not (np.isfinite(number) and number > 0):
         raise InvalidScenario(
-            key, f"must be a finite number > 0, got {brief(value)}", "fix it", source
+            key,
+            f"must be a finite number > 0, got {brief(value)}",
+            "give a positive number",
+            source,
         )
 
 
@@ -603,7 +608,7 @@ def check_count(
         raise InvalidScenario(
             key,
             f"must be an integer in [{minimum}, {maximum}], got {brief(value)}",
-            "fix it",
+            f"give an integer from {minimum} to {maximum}",
             source,
         )
 
@@ -615,7 +620,7 @@ class _Reader:
         self.data = data
         self.source = source
 
-    def fail(self, key: str, what: str, fix: str = "fix it") -> NoReturn:
+    def fail(self, key: str, what: str, fix: str) -> NoReturn:
         raise InvalidScenario(key, what, fix, self.source)
 
     def table(self, name: str, required: bool = False) -> dict:
@@ -639,13 +644,15 @@ class _Reader:
 
     def value(self, key: str, value, kind: type):
         if not isinstance(value, kind) or isinstance(value, bool):
-            self.fail(key, f"must be of type {kind.__name__}, got {value!r}")
+            self.fail(key, f"must be of type {kind.__name__}, got {value!r}",
+                      f"give a {kind.__name__}")  # fmt: skip
         return value
 
     def number(self, key: str, value) -> float:
         number = _floats(value) if isinstance(value, int | float) else None
         if isinstance(value, bool) or number is None:
-            self.fail(key, f"must be a number of float range, got {brief(value)}")
+            self.fail(key, f"must be a number of float range, got {brief(value)}",
+                      "give a finite number")  # fmt: skip
         return float(number)
 
     def required(self, key: str, value):
@@ -678,7 +685,8 @@ def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
     urdf = Path(reader.value("robot.urdf", table["urdf"], str)).expanduser()
     dirs = table.get("package_dirs", [])
     if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
-        reader.fail("robot.package_dirs", "must be a list of directory paths")
+        reader.fail("robot.package_dirs", "must be a list of directory paths",
+                    'e.g. package_dirs = ["meshes"]')  # fmt: skip
     return Robot.from_urdf(base / urdf, tip, task, [str(base / d) for d in dirs], lock, tcp)
 
 
@@ -694,17 +702,21 @@ def _limits(reader: _Reader, n: int) -> dict:
         if isinstance(value, dict):
             reader.keys(key, value, {"min", "max"})
             if "min" not in value or "max" not in value:
-                reader.fail(key, "a {min, max} limit needs both min and max")
+                reader.fail(key, "a {min, max} limit needs both min and max",
+                            "give min = [...] and max = [...]")  # fmt: skip
             lo = _limit_vector(reader, f"{key}.min", value["min"], n)
             hi = _limit_vector(reader, f"{key}.max", value["max"], n)
             if np.any(lo >= hi):
                 reader.fail(
-                    key, f"min must be below max, got min = {value['min']}, max = {value['max']}"
+                    key,
+                    f"min must be below max, got min = {value['min']}, max = {value['max']}",
+                    "give each joint's min below its max",
                 )
             overrides[kind] = (lo, hi)
         else:
             if kind == "position":
-                reader.fail(key, "position limits must be given as {min = [...], max = [...]}")
+                reader.fail(key, "position limits must be given as {min = [...], max = [...]}",
+                            "give min = [...] and max = [...] [rad or m]")  # fmt: skip
             hi = _limit_vector(reader, key, value, n)
             if np.any(hi <= 0):
                 reader.fail(
@@ -723,7 +735,8 @@ def _limit_vector(reader: _Reader, key: str, value, n: int) -> np.ndarray:
         )
     array = _floats(value)
     if array is None:
-        reader.fail(key, f"has a number too large for a float: {brief(value)}")
+        reader.fail(key, f"has a number too large for a float: {brief(value)}",
+                    "give a finite number, or inf to disable the limit")  # fmt: skip
     if np.any(np.isnan(array)):
         reader.fail(key, f"contains NaN: {value!r}", "give a number, or inf to disable")
     return array

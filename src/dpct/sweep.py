@@ -368,14 +368,15 @@ def sweep(
     if scheduler is not None and workers is not None:
         raise InvalidInput(
             "workers and a scheduler were both given",
-            "--workers",
-            "the Dask cluster sets its own workers: drop --workers",
+            "sweep(workers=...)",
+            "drop workers: the Dask cluster sets its own",
         )
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
         workers = workers or os.cpu_count() or 1
     if not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
-        raise InvalidInput(f"must be an integer >= 1, got {workers!r}", "--workers", "fix it")
+        raise InvalidInput(f"workers must be an integer >= 1, got {workers!r}",
+                           "sweep(workers=...)", "give a number of processes >= 1")  # fmt: skip
     names = columns(spec, simulate)
     client, own = _connect(scheduler) if scheduler is not None else (None, False)
     try:

@@ -406,7 +406,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
     """Validate the values of one axis, a list or a range table; return them as a tuple."""
     key = f"axes.{name}"
 
-    def fail(what: str, fix: str = "fix it") -> NoReturn:
+    def fail(what: str, fix: str) -> NoReturn:
         raise InvalidScenario(key, what, fix, source)
 
     if name not in AXES:
@@ -441,7 +441,8 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
     else:
         fail(
             f"must be a list of values or a range {{start, stop, num}} or {{start, stop, "
-            f"step}}, got {brief(value)}"
+            f"step}}, got {brief(value)}",
+            "e.g. belt_speed = [0.1, 0.2] or {start = 0.1, stop = 0.3, num = 5}",
         )
     if not values:
         fail("the axis has no values", "give at least one value")
@@ -462,13 +463,14 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
                 )
             vector = tuple(float(v) for v in item)
             if any(math.isnan(v) or v <= 0 for v in vector):
-                fail(f"limits must be > 0 (inf disables one), got {brief(item)}")
+                fail(f"limits must be > 0 (inf disables one), got {brief(item)}",
+                     "give positive limits")  # fmt: skip
             out.append(vector)
         values = out
     else:
         for item in values:
             if not _is_number(item):
-                fail(f"values must be numbers, got {brief(item)}")
+                fail(f"values must be numbers, got {brief(item)}", "give a list of numbers")
         if name in ("n1", "n2"):
             integral = [
                 v if isinstance(v, int) or not float(v).is_integer() else int(v) for v in values
@@ -479,10 +481,10 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
         else:
             values = [float(v) for v in values]
             if not all(math.isfinite(v) for v in values):
-                fail("values must be finite")
+                fail("values must be finite", "give finite numbers")
             positive = name == "belt_speed" or name.endswith("_scale")
             if positive and any(v <= 0 for v in values):
-                fail(f"values must be > 0, got {min(values):g}")
+                fail(f"values must be > 0, got {min(values):g}", "give positive values")
             if name == "part_offset" and base.part_start is not None:
                 length = base.line.length
                 if min(values) <= -length * (1 - 1e-9):
@@ -499,7 +501,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
 def _range(key: str, table: dict, source: str) -> list:
     """The values of a range table {start, stop, num} or {start, stop, step}, stop included."""
 
-    def fail(what: str, fix: str = "fix it") -> NoReturn:
+    def fail(what: str, fix: str) -> NoReturn:
         raise InvalidScenario(key, what, fix, source)
 
     for name in table:
@@ -520,7 +522,7 @@ def _range(key: str, table: dict, source: str) -> list:
             raise InvalidScenario(
                 f"{key}.{name}",
                 f"must be a finite number, got {brief(value)}",
-                "fix it",
+                "give a finite number",
                 source,
             )
     if ("num" in table) == ("step" in table):
@@ -532,7 +534,7 @@ def _range(key: str, table: dict, source: str) -> list:
             raise InvalidScenario(
                 f"{key}.num",
                 f"must be an integer in [1, {MAX_POINTS}], got {brief(num)}",
-                "fix it",
+                f"give an integer from 1 to {MAX_POINTS}",
                 source,
             )
         if num == 1 and start != stop:
@@ -546,7 +548,7 @@ def _range(key: str, table: dict, source: str) -> list:
             raise InvalidScenario(
                 f"{key}.step",
                 f"must be a finite number > 0, got {brief(step)}",
-                "fix it",
+                "give a positive step",
                 source,
             )
         count = (stop - start) / step

@@ -1,7 +1,8 @@
-"""A plain NumPy reference implementation of the DPCT recursion (issue 8).
+"""A plain NumPy reference implementation of the DPCT recursion, to check the compiled one.
 
 The same recursion as :mod:`dpct.dp`, written the straightforward way: per column, NumPy arrays
-over every (β, γ) edge, with no compiled code and no early exits. ``tests/test_dp_reference.py``
+over every (β, γ) edge, with no compiled code and no early exits. It is slow (tens to hundreds
+of times the compiled kernels) and exists to be compared with: ``tests/test_dp_reference.py``
 checks that the fast solver returns the same edges, the same path and the same J on every
 case; ``benchmarks/planning.py`` measures the speed-up against it.
 """
