@@ -113,6 +113,22 @@ def record(test: str, outcome: str) -> None:
     event(f"outcome: {outcome}")
 
 
+def run_counted(test: str, examples, *args) -> Counter:
+    """Run a property's examples; the outcomes they recorded, by outcome."""
+    before = Counter({o: c for (t, o), c in OUTCOMES.items() if t == test})
+    examples(*args)
+    after = Counter({o: c for (t, o), c in OUTCOMES.items() if t == test})
+    return after - before
+
+
+def assert_share(counts: Counter, outcome: str, share: float) -> None:
+    """At least ``share`` of the examples had an outcome starting with ``outcome``: a property
+    whose strategy drifted into one outcome only would otherwise pass without testing."""
+    total = sum(counts.values())
+    hits = sum(c for o, c in counts.items() if o.startswith(outcome))
+    assert total and hits >= share * total, f"{hits} of {total} examples were {outcome!r}: {counts}"
+
+
 class Hang(Exception):
     """A plan ran past HARD_LIMIT."""
 
@@ -142,7 +158,8 @@ def hard_time_limit(seconds: float):
 def check_error(error: DpctError) -> None:
     """A planner error is a DpctError subclass whose data hold no NaN."""
     assert type(error) is not DpctError, f"bare DpctError (the planner's bug report): {error}"
-    assert not re.search(r"\bnan\b", str(error), re.IGNORECASE), f"NaN in: {error}"
+    echoed = isinstance(error, InvalidScenario) and "must be finite" in error.what  # the input
+    assert echoed or not re.search(r"\bnan\b", str(error), re.IGNORECASE), f"NaN in: {error}"
     if isinstance(error, Infeasible):
         assert all(isinstance(b, str) and b for b in error.blocking), error.blocking
     if isinstance(error, WindowTooShort):
@@ -363,16 +380,26 @@ AT_THE_SETTLING_TOLERANCE = PAPER_CASE2 | {
 @example(spec=PAPER_CASE2)
 @example(spec=AT_THE_SETTLING_TOLERANCE)
 @example(spec=PAPER_CASE2 | {"objective": "time", "no_conveyor": True})
-def test_planar2_plans_verify_or_raise_dpct_error(planar2, spec):
+def planar2_examples(planar2, spec):
     plan_outcome("planar2", lambda: build_scenario(planar2, spec))
+
+
+def test_planar2_plans_verify_or_raise_dpct_error(planar2):
+    counts = run_counted("planar2", planar2_examples, planar2)
+    assert_share(counts, "plan", 0.25)  # plans that verify, not only errors
+    assert counts.total() > sum(c for o, c in counts.items() if o.startswith("plan"))
+
+
+#: Paper case 1's limits (torque only) on case 2's setup: both objectives plan.
+PAPER_CASE1_LIMITS = PAPER_CASE2 | {"velocity": np.inf, "acceleration": np.inf, "jerk": np.inf}
 
 
 @settings(SETTINGS, max_examples=max(4, SETTINGS.max_examples // 3))
 @given(spec=planar2_specs())
 @example(spec=PAPER_CASE2)
-def test_planar2_catch_never_settles_later_than_tracking(planar2, spec):
-    """Where a tracking plan exists, the catch of the same scenario exists too and
-    settles no later, to one output sample (the settling time's resolution)."""
+@example(spec=PAPER_CASE1_LIMITS)
+@example(spec=AT_THE_SETTLING_TOLERANCE)
+def catch_examples(planar2, spec):
     try:
         tracking = dpct.plan(build_scenario(planar2, spec | {"objective": "tracking"}))
     except DpctError as error:
@@ -387,6 +414,12 @@ def test_planar2_catch_never_settles_later_than_tracking(planar2, spec):
         else "the longest ride"
     )
     record("catch vs tracking", f"both planned, {won}")
+
+
+def test_planar2_catch_never_settles_later_than_tracking(planar2):
+    """Where a tracking plan exists, the catch of the same scenario exists too and
+    settles no later, to one output sample (the settling time's resolution)."""
+    assert_share(run_counted("catch vs tracking", catch_examples, planar2), "both planned", 0.15)
 
 
 # -------------------------------------------------------------------- UR5 scenarios
@@ -470,8 +503,12 @@ UR5_CASE = {
 @settings(SETTINGS, max_examples=UR5_EXAMPLES)
 @given(spec=ur5_specs())
 @example(spec=UR5_CASE)
-def test_ur5_plans_verify_or_raise_dpct_error(ur5, spec):
+def ur5_examples(ur5, spec):
     plan_outcome("ur5", lambda: build_scenario(ur5, spec))
+
+
+def test_ur5_plans_verify_or_raise_dpct_error(ur5):
+    assert_share(run_counted("ur5", ur5_examples, ur5), "plan", 0.2)
 
 
 # -------------------------------------------------------------------- malformed TOML
@@ -631,19 +668,7 @@ def _robot_values_changed(name: str, data: bytes) -> bool:
 @given(case=mutated_tomls())
 @example(case=("paper_case1.toml", b"[robot\n", ["truncate"]))
 @example(case=("paper_case2.toml", TOML_TEXTS["paper_case2.toml"].encode() + b"\xff", ["bytes"]))
-def test_mutated_toml_loads_or_raises_invalid_scenario(toml_dir, case):
-    """Mutated example files load, or raise InvalidScenario; never anything else.
-
-    "Malformed TOML must produce InvalidScenario only" is read as: a file whose *syntax*
-    (characters, lines, truncation, random bytes) or *schema* (unknown sections and keys,
-    missing keys, values of the wrong type, shape or range) is broken raises InvalidScenario,
-    never another DpctError and never another exception. The one exception to "only": when
-    the mutation changed a value that selects the arm ([robot] urdf, example, tip, task,
-    package_dirs) into another well-typed value, loading that arm may fail as the loader
-    documents: RobotLoadError (no such file or example), FrameNotFound (tip), TaskMismatch
-    (task size) or UnsupportedRobot. Those are counted apart. Loading is all that is asked;
-    a file that loads is not planned.
-    """
+def toml_examples(toml_dir, case):
     name, data, done = case
     note(f"{name}: {done}")
     path = toml_dir / name
@@ -660,6 +685,24 @@ def test_mutated_toml_loads_or_raises_invalid_scenario(toml_dir, case):
         record("toml", f"{type(error).__name__} (robot value changed)")
         return
     record("toml", "loads")
+
+
+def test_mutated_toml_loads_or_raises_invalid_scenario(toml_dir):
+    """Mutated example files load, or raise InvalidScenario; never anything else.
+
+    "Malformed TOML must produce InvalidScenario only" is read as: a file whose *syntax*
+    (characters, lines, truncation, random bytes) or *schema* (unknown sections and keys,
+    missing keys, values of the wrong type, shape or range) is broken raises InvalidScenario,
+    never another DpctError and never another exception. The one exception to "only": when
+    the mutation changed a value that selects the arm ([robot] urdf, example, tip, task,
+    package_dirs) into another well-typed value, loading that arm may fail as the loader
+    documents: RobotLoadError (no such file or example), FrameNotFound (tip), TaskMismatch
+    (task size) or UnsupportedRobot. Those are counted apart. Loading is all that is asked;
+    a file that loads is not planned.
+    """
+    counts = run_counted("toml", toml_examples, toml_dir)
+    assert_share(counts, "InvalidScenario", 0.5)
+    assert_share(counts, "loads", 0.02)  # the mutations do not always break the file
 
 
 # ---------------------------------------------------- regressions found by the properties
