@@ -19,6 +19,8 @@ from typing import Protocol
 
 import numpy as np
 
+from dpct.numbers import is_count
+
 #: A batched right-hand side: ``f(t (B,), y (B, d)) -> ydot (B, d)``.
 RightHandSide = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -89,7 +91,7 @@ class _Counted:
 
 def _check_int(name: str, value: object, minimum: int) -> int:
     """Return ``value`` if it is an integer >= ``minimum``, else raise ValueError."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+    if not is_count(value) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
 

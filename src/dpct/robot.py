@@ -26,6 +26,7 @@ from dpct.errors import (
 )
 from dpct.kinematics import Chain
 from dpct.limits import Limits
+from dpct.numbers import is_number
 
 #: Names of the six task coordinates, in world axes: position, then rotation vector.
 TASK_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
@@ -225,7 +226,7 @@ def _locked(model: pin.Model, lock, source: str) -> tuple[pin.Model, tuple[tuple
                 f"lock some of: {', '.join(names)}",
                 source,
             )
-        if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        if not is_number(value) or not np.isfinite(value):
             raise InvalidScenario(
                 "robot.lock",
                 f"joint {name!r} must be locked at a finite number, got {value!r}",
@@ -275,8 +276,7 @@ def _with_tcp(model: pin.Model, tip: str, tcp, source: str):
     for key, size, default in (("position", 3, (0.0, 0.0, 0.0)), ("orientation", 4, (0, 0, 0, 1))):
         value = tcp.get(key, default)
         numbers = isinstance(value, list | tuple | np.ndarray) and len(value) == size
-        numbers = numbers and all(isinstance(v, int | float) and not isinstance(v, bool)
-                                  for v in value)  # fmt: skip
+        numbers = numbers and all(is_number(v) for v in value)
         array = np.asarray(value, dtype=float) if numbers else None
         if array is None or not np.all(np.isfinite(array)):
             raise InvalidScenario(

@@ -24,6 +24,7 @@ from dpct.belt import BeltProfile
 from dpct.errors import InvalidInput, InvalidScenario
 from dpct.limits import CHECK_RATE, KINDS
 from dpct.line import Line
+from dpct.numbers import is_count, is_number
 from dpct.robot import Robot, parse_task
 
 OBJECTIVES = ("tracking", "catch", "time")
@@ -553,10 +554,7 @@ def read_toml(path: Path, what: str) -> dict:
 def _numeric_list(value) -> bool:
     if isinstance(value, np.ndarray):
         return value.dtype.kind in "fiu"
-    return isinstance(value, list | tuple) and all(
-        isinstance(v, int | float | np.floating | np.integer) and not isinstance(v, bool)
-        for v in value
-    )
+    return isinstance(value, list | tuple) and all(is_number(v) for v in value)
 
 
 def _json_list(value):
@@ -586,8 +584,8 @@ def _floats(value) -> np.ndarray | None:
 
 
 def _positive(key: str, value, source: str | None = None) -> None:
-    number = _floats(value) if isinstance(value, int | float) else None
-    if isinstance(value, bool) or number is None or not (np.isfinite(number) and number > 0):
+    number = _floats(value) if is_number(value) else None
+    if number is None or not (np.isfinite(number) and number > 0):
         raise InvalidScenario(
             key,
             f"must be a finite number > 0, got {brief(value)}",
@@ -604,7 +602,7 @@ def check_count(
     Raises:
         InvalidScenario: naming ``key``.
     """
-    if not (isinstance(value, int) and not isinstance(value, bool) and minimum <= value <= maximum):
+    if not (is_count(value) and minimum <= value <= maximum):
         raise InvalidScenario(
             key,
             f"must be an integer in [{minimum}, {maximum}], got {brief(value)}",
@@ -649,8 +647,8 @@ class _Reader:
         return value
 
     def number(self, key: str, value) -> float:
-        number = _floats(value) if isinstance(value, int | float) else None
-        if isinstance(value, bool) or number is None:
+        number = _floats(value) if is_number(value) else None
+        if number is None:
             self.fail(key, f"must be a number of float range, got {brief(value)}",
                       "give a finite number")  # fmt: skip
         return float(number)

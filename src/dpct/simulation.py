@@ -41,6 +41,7 @@ import pinocchio as pin
 from dpct.batched_dynamics import THREADS, BatchedDynamics
 from dpct.errors import InvalidInput
 from dpct.integrators import BPC, RK4, RightHandSide, bpc, bpc_coefficients, rk4
+from dpct.numbers import is_count, is_number
 from dpct.plan import Plan, first_settled
 from dpct.robot import frame_id
 from dpct.scenario import INTEGRATORS, SimulationSettings
@@ -733,7 +734,7 @@ def simulate(
         raise _bad("saturate", saturate, "pass True or False")
     payload = _number("payload", payload, minimum=0.0, strict=False)
     duration = plan.tf if duration is None else _number("duration", duration, 0.0, strict=True)
-    if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
+    if not is_count(threads) or threads < 1:
         raise _bad("threads", threads, "pass an integer >= 1")
     robot = plan.scenario.robot
     simulated = robot.model if model is None else _check_model(model, robot)
@@ -910,7 +911,7 @@ def _settings(plan, integrator, step, block, corrections, kp, kd) -> SimulationS
         changes["step"] = _number("step", step, 0.0, strict=True)
     for name, value in (("block", block), ("corrections", corrections)):
         if value is not None:
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            if not is_count(value) or value < 1:
                 raise _bad(name, value, "pass an integer >= 1")
             changes[name] = int(value)
     for name, value in (("kp", kp), ("kd", kd)):
@@ -920,7 +921,7 @@ def _settings(plan, integrator, step, block, corrections, kp, kd) -> SimulationS
 
 
 def _number(name: str, value, minimum: float, strict: bool) -> float:
-    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    ok = is_number(value)
     if ok:
         value = float(value)
         ok = math.isfinite(value) and (value > minimum if strict else value >= minimum)

@@ -49,6 +49,7 @@ from dpct.errors import (
     Unreachable,
     WindowTooShort,
 )
+from dpct.numbers import is_count
 from dpct.sweep_spec import SweepSpec
 
 #: The status of a point.
@@ -374,7 +375,7 @@ def sweep(
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
         workers = workers or os.cpu_count() or 1
-    if not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
+    if not (is_count(workers) and workers >= 1):
         raise InvalidInput(f"workers must be an integer >= 1, got {workers!r}",
                            "sweep(workers=...)", "give a number of processes >= 1")  # fmt: skip
     names = columns(spec, simulate)
@@ -767,7 +768,7 @@ class _Table:
                 fields.append(_one_line(value))
             elif isinstance(value, tuple | list):
                 fields.append(json.dumps([float(v) for v in value]))
-            elif isinstance(value, int | np.integer) and not isinstance(value, bool):
+            elif is_count(value):
                 fields.append(str(int(value)))
             else:
                 fields.append(repr(float(value)))  # repr round-trips exactly

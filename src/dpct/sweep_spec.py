@@ -31,6 +31,7 @@ import numpy as np
 from dpct._version import __version__
 from dpct.errors import InvalidScenario
 from dpct.limits import UNITS
+from dpct.numbers import is_count, is_number
 from dpct.scenario import MAX_EDGES, Scenario, brief, check_count, read_toml
 
 #: Largest number of points in one sweep.
@@ -398,10 +399,6 @@ def _digest(value) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _is_number(value) -> bool:
-    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
-
-
 def _values(name: str, value, base: Scenario, source: str) -> tuple:
     """Validate the values of one axis, a list or a range table; return them as a tuple."""
     key = f"axes.{name}"
@@ -455,7 +452,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
             if not (
                 isinstance(item, list | tuple | np.ndarray)
                 and len(item) == n
-                and all(_is_number(v) for v in item)
+                and all(is_number(v) for v in item)
             ):
                 fail(
                     f"each value must be a list of {n} numbers (one per joint), got {brief(item)}",
@@ -469,7 +466,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
         values = out
     else:
         for item in values:
-            if not _is_number(item):
+            if not is_number(item):
                 fail(f"values must be numbers, got {brief(item)}", "give a list of numbers")
         if name in ("n1", "n2"):
             integral = [
@@ -518,7 +515,7 @@ def _range(key: str, table: dict, source: str) -> list:
                 f"{key}.{name}", "missing", "a range needs start and stop", source
             )
         value = table[name]
-        if not _is_number(value) or not math.isfinite(value):
+        if not is_number(value) or not math.isfinite(value):
             raise InvalidScenario(
                 f"{key}.{name}",
                 f"must be a finite number, got {brief(value)}",
@@ -530,7 +527,7 @@ def _range(key: str, table: dict, source: str) -> list:
     start, stop = float(table["start"]), float(table["stop"])
     if "num" in table:
         num = table["num"]
-        if not (isinstance(num, int) and not isinstance(num, bool) and 1 <= num <= MAX_POINTS):
+        if not (is_count(num) and 1 <= num <= MAX_POINTS):
             raise InvalidScenario(
                 f"{key}.num",
                 f"must be an integer in [1, {MAX_POINTS}], got {brief(num)}",
@@ -544,7 +541,7 @@ def _range(key: str, table: dict, source: str) -> list:
         values = np.linspace(start, stop, num)
     else:
         step = table["step"]
-        if not _is_number(step) or not math.isfinite(step) or step <= 0:
+        if not is_number(step) or not math.isfinite(step) or step <= 0:
             raise InvalidScenario(
                 f"{key}.step",
                 f"must be a finite number > 0, got {brief(step)}",
@@ -561,9 +558,9 @@ def _range(key: str, table: dict, source: str) -> list:
                 "use a larger step",
                 source,
             )
-        values = start + float(step) * np.arange(math.floor(count + 1e-9) + 1)
+        values = float(start) + float(step) * np.arange(math.floor(count + 1e-9) + 1.0)
     integral = all(
-        _is_number(table[k]) and float(table[k]).is_integer()
+        is_number(table[k]) and float(table[k]).is_integer()
         for k in ("start", "stop", "step")
         if k in table
     )

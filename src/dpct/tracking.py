@@ -51,6 +51,7 @@ from dpct.atomic import write_text
 from dpct.belt import BeltProfile
 from dpct.errors import DpctError, InvalidInput
 from dpct.limits import CHECK_RATE
+from dpct.numbers import is_count, is_number
 from dpct.plan import Plan, peak_ratios, sample_path, sample_times
 from dpct.planner import plan as plan_scenario
 from dpct.replanning import replan, stop
@@ -390,15 +391,15 @@ def _settings(encoder_rate, noise, quantum, latency, threshold, seed) -> dict:
         "latency": (latency, lambda v: v >= 0, "a latency >= 0 [s]"),
         "threshold": (threshold, lambda v: v >= 0, "a threshold >= 0 [m]"),
     }
-    settings = {}
+    settings: dict[str, float | int] = {}
     for name, (value, ok, what) in checks.items():
-        number = value if isinstance(value, int | float) and not isinstance(value, bool) else None
+        number = value if is_number(value) else None
         if number is None or not np.isfinite(number) or not ok(number):
             raise InvalidInput(f"{name} is {value!r}", f"track({name}=...)", f"give {what}")
         settings[name] = float(number)
-    if isinstance(seed, bool) or not isinstance(seed, int):
+    if not is_count(seed):
         raise InvalidInput(f"seed is {seed!r}", "track(seed=...)", "give an integer")
-    settings["seed"] = seed
+    settings["seed"] = int(seed)
     return settings
 
 
