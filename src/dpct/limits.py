@@ -9,6 +9,8 @@ import numpy as np
 
 #: The kinds of limit, in the order they are reported.
 KINDS = ("torque", "velocity", "acceleration", "jerk", "torque_rate", "position")
+#: The kinds that a symmetric bound |value| <= limit can give (all but the positions).
+SYMMETRIC_KINDS = tuple(kind for kind in KINDS if kind != "position")
 #: Lowest rate at which a plan with ``check = "samples"`` meets its limits on the samples,
 #: whatever rate its output is written at [Hz].
 CHECK_RATE = 1000.0

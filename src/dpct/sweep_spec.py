@@ -30,14 +30,12 @@ import numpy as np
 
 from dpct._version import __version__
 from dpct.errors import InvalidScenario
-from dpct.limits import UNITS
+from dpct.limits import SYMMETRIC_KINDS, UNITS
 from dpct.numbers import is_count, is_number
 from dpct.scenario import MAX_EDGES, Scenario, brief, check_count, read_toml
 
 #: Largest number of points in one sweep.
 MAX_POINTS = 100_000
-#: Limit kinds that an axis can scale or set per joint.
-LIMIT_KINDS = ("torque", "velocity", "acceleration", "jerk", "torque_rate")
 #: Every axis, with its unit and what it changes in the base scenario.
 AXES = {
     "belt_speed": ("m/s", "belt speed |v_b|, along the line's direction"),
@@ -47,8 +45,8 @@ AXES = {
         for c in "xyz"
     },
     **{f"base_{c}": ("m", f"translation of the robot base along world {c}") for c in "xyz"},
-    **{f"{k}_scale": ("", f"factor on every joint's {k} limits") for k in LIMIT_KINDS},
-    **{k: ("per joint", f"symmetric {k} limits, one list per point") for k in LIMIT_KINDS},
+    **{f"{k}_scale": ("", f"factor on every joint's {k} limits") for k in SYMMETRIC_KINDS},
+    **{k: ("per joint", f"symmetric {k} limits, one list per point") for k in SYMMETRIC_KINDS},
     "n1": ("", "grid columns"),
     "n2": ("", "grid rows"),
     "objective_kind": ("", 'the objective, "tracking" or "catch"'),
@@ -85,7 +83,7 @@ class Axis:
     @property
     def is_vector(self) -> bool:
         """Whether each value is a per-joint list."""
-        return self.name in LIMIT_KINDS
+        return self.name in SYMMETRIC_KINDS
 
     @property
     def is_text(self) -> bool:
@@ -296,7 +294,7 @@ class SweepSpec:
         if "belt_speed" in values:
             changes["belt_velocity"] = float(values["belt_speed"]) * direction
         overrides: dict[str, Any] = {}
-        for kind in LIMIT_KINDS:
+        for kind in SYMMETRIC_KINDS:
             lo, hi = base.robot.limits.bounds(kind)
             if kind in values:
                 hi = np.asarray(values[kind], float)
@@ -427,7 +425,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
                  "remove objective.cost from the base scenario")  # fmt: skip
         return tuple(value)
     if isinstance(value, dict):
-        if name in LIMIT_KINDS:
+        if name in SYMMETRIC_KINDS:
             fail(
                 "a per-joint limit axis takes a list of per-joint lists, not a range",
                 f"e.g. {name} = [[0.2, 0.21], [0.3, 0.3]], or use {name}_scale for a range",
@@ -445,7 +443,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
         fail("the axis has no values", "give at least one value")
     if len(values) > MAX_POINTS:
         fail(f"the axis has {len(values)} values, more than {MAX_POINTS}", "use fewer")
-    if name in LIMIT_KINDS:
+    if name in SYMMETRIC_KINDS:
         n = base.robot.n
         out = []
         for item in values:
