@@ -178,8 +178,10 @@ class Analysis:
         ]
         steady = self.max_steady_speed
         k = int(np.argmin(steady))
-        lines.append(f"steady speed    at most {steady[k]:.3g} m/s (r = {self.r[k]:.2f}) by the "
-                     "velocity and torque limits")  # fmt: skip
+        lines.append(
+            f"steady speed    at most {steady[k]:.3g} m/s (r = {self.r[k]:.2f}) by the "
+            "velocity and torque limits"
+        )
         if self.belt_speed is not None:
             lines.append(f"belt speed      {self.belt_speed:.3g} m/s")
             lines += [
@@ -189,11 +191,17 @@ class Analysis:
                 else f"  too fast: {limit.describe(self.belt_speed)}"
                 for limit in self.blocking
             ]
-            speed = (f"{self.time_to_speed:.3f} s" if self.time_to_speed is not None
-                     else "never, on this line")  # fmt: skip
+            speed = (
+                f"{self.time_to_speed:.3f} s"
+                if self.time_to_speed is not None
+                else "never, on this line"
+            )
             lines.append(f"to belt speed   {speed} from rest at full acceleration")
-            window = (f"{self.shortest_window:.3f} s" if self.shortest_window is not None
-                      else "no motion reaches the part's speed at the end")  # fmt: skip
+            window = (
+                f"{self.shortest_window:.3f} s"
+                if self.shortest_window is not None
+                else "no motion reaches the part's speed at the end"
+            )
             jerk = " (without the jerk limit)" if robot.limits.has("jerk") else ""
             lines.append(f"shortest catch  {window}{jerk}; the window is {sc.window:.3f} s")
         return "\n".join(lines)
@@ -225,9 +233,16 @@ def speed_limits(
         for a, b in _intervals(hand < belt * (1 - 1e-9), dynamics.r):
             lo, hi = robot.limits.bounds(kind)
             span = hand[a : b + 1]
-            found.append(SpeedLimit(kind, robot.joint_names[i], float(max(-lo[i], hi[i])),
-                                    (float(span.min()), float(span.max())), float(hand[b]),
-                                    (float(dynamics.r[a]), float(dynamics.r[b]))))  # fmt: skip
+            found.append(
+                SpeedLimit(
+                    kind,
+                    robot.joint_names[i],
+                    float(max(-lo[i], hi[i])),
+                    (float(span.min()), float(span.max())),
+                    float(hand[b]),
+                    (float(dynamics.r[a]), float(dynamics.r[b])),
+                )
+            )
     return tuple(found)
 
 
@@ -255,8 +270,10 @@ def analyze(scenario: Scenario, samples: int = 201) -> Analysis:
     with np.errstate(divide="ignore", invalid="ignore"):
         holding = np.where(dynamics.c >= 0, dynamics.c / hi, dynamics.c / lo)
     holding = np.nan_to_num(holding, nan=0.0)
-    steady = {key: value * scenario.line.length
-              for key, value in steady_speeds(dynamics, robot.limits).items()}  # fmt: skip
+    steady = {
+        key: value * scenario.line.length
+        for key, value in steady_speeds(dynamics, robot.limits).items()
+    }
     belt = time_to_speed = window = None
     if scenario.tracks_part:
         belt = scenario.belt_speed
@@ -274,5 +291,17 @@ def analyze(scenario: Scenario, samples: int = 201) -> Analysis:
         fastest = EdgeTable(dynamics, grid, free).solve(None, 0.0, "pointer")
         window = None if fastest is None else float(fastest.times[-1])
     blocking = speed_limits(scenario, dynamics) if belt is not None else ()
-    return Analysis(scenario, path, dynamics, manipulability, condition, holding, steady, belt,
-                    blocking, time_to_speed, window, branches)  # fmt: skip
+    return Analysis(
+        scenario,
+        path,
+        dynamics,
+        manipulability,
+        condition,
+        holding,
+        steady,
+        belt,
+        blocking,
+        time_to_speed,
+        window,
+        branches,
+    )

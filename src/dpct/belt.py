@@ -45,15 +45,24 @@ class BeltProfile:
             or len(pairs) < 1
             or not np.all(np.isfinite(pairs))
         ):
-            raise InvalidInput(f"must be a list of finite [t, speed] pairs, got {value!r}",
-                               where, "give e.g. [[0, 0.2], [1, 0.22]] [s, m/s]")  # fmt: skip
+            raise InvalidInput(
+                f"must be a list of finite [t, speed] pairs, got {value!r}",
+                where,
+                "give e.g. [[0, 0.2], [1, 0.22]] [s, m/s]",
+            )
         times, speeds = pairs[:, 0].copy(), pairs[:, 1].copy()
         if times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
-            raise InvalidInput("its times must be >= 0 and increasing", where,
-                               "list the points in time order from t0")  # fmt: skip
+            raise InvalidInput(
+                "its times must be >= 0 and increasing",
+                where,
+                "list the points in time order from t0",
+            )
         if np.any(speeds < 0.0):
-            raise InvalidInput("its speeds must be >= 0 (the belt runs one way)", where,
-                               "give speeds along the line, in m/s")  # fmt: skip
+            raise InvalidInput(
+                "its speeds must be >= 0 (the belt runs one way)",
+                where,
+                "give speeds along the line, in m/s",
+            )
         return cls(times, speeds)
 
     @classmethod

@@ -143,8 +143,13 @@ def _cmd_track(args) -> int:
 
     scenario = Scenario.from_toml(args.scenario)
     _check_geometry(scenario, args.html)
-    run = track(scenario, encoder_rate=args.encoder_rate, noise=args.noise,
-                latency=args.latency, seed=args.seed)  # fmt: skip
+    run = track(
+        scenario,
+        encoder_rate=args.encoder_rate,
+        noise=args.noise,
+        latency=args.latency,
+        seed=args.seed,
+    )
     print(run.summary())
     outputs: dict[Path, Callable[[Path], object]] = {}
     if args.json:
@@ -189,9 +194,14 @@ def _cmd_demo(args) -> int:
     out = Path(args.out)
     results = {}
     for case in ("paper_case1", "paper_case2", "paper_case2_samples"):
-        print(f"== {case}: Park and Lee, Section V, on robots/planar2.urdf"
-              + (" (every limit on the samples, the part 5 cm upstream)"
-                 if case.endswith("samples") else ""))  # fmt: skip
+        print(
+            f"== {case}: Park and Lee, Section V, on robots/planar2.urdf"
+            + (
+                " (every limit on the samples, the part 5 cm upstream)"
+                if case.endswith("samples")
+                else ""
+            )
+        )
         results[case] = plan(Scenario.from_toml(shipped("examples", f"{case}.toml")))
         _report(results[case])
         print()
@@ -201,15 +211,21 @@ def _cmd_demo(args) -> int:
         outputs: dict[Path, Callable[[Path], object]] = {}
         for case, result in results.items():
             outputs |= _plan_outputs(
-                result, out / f"{case}.json", out / f"{case}.csv", out, f"{case}_",
+                result,
+                out / f"{case}.json",
+                out / f"{case}.csv",
+                out,
+                f"{case}_",
                 out / f"{case}.html",
-            )  # fmt: skip
+            )
         from dpct import plots
 
         for case in ("paper_case1", "paper_case2"):
             catch = plan(results[case].scenario.replace(objective="catch"))
-            print(f"== {case}, kind = \"catch\": settles at {catch.settling_time:.3f} s, "
-                  f"tracking at {results[case].settling_time:.3f} s")  # fmt: skip
+            print(
+                f'== {case}, kind = "catch": settles at {catch.settling_time:.3f} s, '
+                f"tracking at {results[case].settling_time:.3f} s"
+            )
             outputs[out / f"{case}_phase_plane_catch.png"] = partial(
                 plots.render, "phase_plane", (results[case], {"catch": catch})
             )
@@ -253,23 +269,32 @@ def _cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise InvalidInput(f"--workers is {args.workers}", "--workers", "give 1 or more processes")
     if args.workers is not None and args.scheduler is not None:
-        raise InvalidInput("--workers and --scheduler were both given", "--workers",
-                           "drop --workers: the Dask cluster sets its own")  # fmt: skip
+        raise InvalidInput(
+            "--workers and --scheduler were both given",
+            "--workers",
+            "drop --workers: the Dask cluster sets its own",
+        )
     out = Path(args.out)
     try:
-        result = sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
-                       simulate=args.simulate)  # fmt: skip
+        result = sweep(
+            spec, out, workers=args.workers, scheduler=args.scheduler, simulate=args.simulate
+        )
     except KeyboardInterrupt:
-        print(f"dpct: error: interrupted ({out / 'results.csv'} keeps the points done); rerun "
-              "the same command to resume", file=sys.stderr)  # fmt: skip
+        print(
+            f"dpct: error: interrupted ({out / 'results.csv'} keeps the points done); rerun "
+            "the same command to resume",
+            file=sys.stderr,
+        )
         return 130
     print(result.summary())
     files = [out / "results.csv", out / "sweep.json"]
     if args.plots:
         from dpct import plots
 
-        maps = {out / f"map_{name}.png": partial(plots.render_sweep, name, result, x=x, y=y)
-                for name in plots.SWEEP_MAPS}  # fmt: skip
+        maps = {
+            out / f"map_{name}.png": partial(plots.render_sweep, name, result, x=x, y=y)
+            for name in plots.SWEEP_MAPS
+        }
         _write_all(maps)
         files += list(maps)
     print("wrote           " + ", ".join(str(path) for path in files))
@@ -324,14 +349,34 @@ def _parser() -> argparse.ArgumentParser:
         "track", help="track a part on a belt whose speed changes: encoder, re-plans, the arm"
     )
     sub.add_argument("scenario", help="scenario file (TOML); [conveyor] profile is the belt")
-    sub.add_argument("--encoder-rate", metavar="HZ", type=float, default=100.0,
-                     help="encoder updates per second (default: %(default)s)")  # fmt: skip
-    sub.add_argument("--noise", metavar="M", type=float, default=1e-4,
-                     help="the encoder's noise σ [m] (default: %(default)s)")  # fmt: skip
-    sub.add_argument("--latency", metavar="S", type=float, default=0.005,
-                     help="from an update to its re-plan [s] (default: %(default)s)")  # fmt: skip
-    sub.add_argument("--seed", metavar="N", type=int, default=0,
-                     help="seed of the encoder's noise (default: %(default)s)")  # fmt: skip
+    sub.add_argument(
+        "--encoder-rate",
+        metavar="HZ",
+        type=float,
+        default=100.0,
+        help="encoder updates per second (default: %(default)s)",
+    )
+    sub.add_argument(
+        "--noise",
+        metavar="M",
+        type=float,
+        default=1e-4,
+        help="the encoder's noise σ [m] (default: %(default)s)",
+    )
+    sub.add_argument(
+        "--latency",
+        metavar="S",
+        type=float,
+        default=0.005,
+        help="from an update to its re-plan [s] (default: %(default)s)",
+    )
+    sub.add_argument(
+        "--seed",
+        metavar="N",
+        type=int,
+        default=0,
+        help="seed of the encoder's noise (default: %(default)s)",
+    )
     sub.add_argument("--json", metavar="F", help="write the report (key 'tracking') to F")
     sub.add_argument("--csv", metavar="F", help="write part, hand and error along the line to F")
     sub.add_argument("--html", metavar="F", help="write the replay, the part on its belt, to F")

@@ -538,8 +538,9 @@ def _pointer_recursion(
             for g in ends:
                 duration = dt[beta, g]
                 start = times[g] - duration
-                edge = edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, g], duration, start,
-                                  tracking, part, weight)  # fmt: skip
+                edge = edge_cost(
+                    x1[alpha], x2[beta], 0.5 * rdd[beta, g], duration, start, tracking, part, weight
+                )
                 if root:
                     edge += dwell_cost(offset, speed, start)
                 usable = masks[alpha, beta, g] & (cost[g] != inf) & ((not root) | (start >= 0.0))
@@ -642,8 +643,16 @@ def _exact_recursion(
                 if tail == inf:
                     continue
                 start = times[gamma, beta] - duration
-                edge = edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, gamma], duration, start,
-                                  tracking, part, weight)  # fmt: skip
+                edge = edge_cost(
+                    x1[alpha],
+                    x2[beta],
+                    0.5 * rdd[beta, gamma],
+                    duration,
+                    start,
+                    tracking,
+                    part,
+                    weight,
+                )
                 total = edge + tail
                 for p in preds:
                     better[p] = before_ok[p] & (total < new_cost[beta, p])
@@ -669,8 +678,7 @@ def _exact_recursion(
         start = times[gamma, 0] - duration
         if tracking and start < 0.0:
             continue
-        edge = edge_cost(x1[0], x2[0], 0.5 * rdd[0, gamma], duration, start, tracking, part,
-                          weight)  # fmt: skip
+        edge = edge_cost(x1[0], x2[0], 0.5 * rdd[0, gamma], duration, start, tracking, part, weight)
         if tracking:
             edge += dwell_cost(offset, speed, start)
         ok = True
@@ -810,8 +818,16 @@ def _forward_recursion(
                 if not masks[alpha, beta, g]:
                     continue
                 duration = dt[beta, g]
-                total = here + edge_cost(x1[alpha], x2[beta], 0.5 * rdd[beta, g], duration,
-                                          times[alpha, beta], True, part, weight)  # fmt: skip
+                total = here + edge_cost(
+                    x1[alpha],
+                    x2[beta],
+                    0.5 * rdd[beta, g],
+                    duration,
+                    times[alpha, beta],
+                    True,
+                    part,
+                    weight,
+                )
                 if total >= cost[alpha + 1, g]:
                     continue
                 ok = True
@@ -936,9 +952,11 @@ def _meet(
                         before = forward_dt[alpha, beta]
                         spacing = 0.5 * (dt1 + before) if before > 0.0 else dt1
                         after = 0.5 * (dt2 + tail_dt[end, g])
-                        jerks = ((acc1 - forward_acc[alpha, i, beta]) / spacing,
-                                 (acc2 - acc1) / (0.5 * (dt1 + dt2)),
-                                 (tail_acc[end, i, g] - acc2) / after)  # fmt: skip
+                        jerks = (
+                            (acc1 - forward_acc[alpha, i, beta]) / spacing,
+                            (acc2 - acc1) / (0.5 * (dt1 + dt2)),
+                            (tail_acc[end, i, g] - acc2) / after,
+                        )
                         for jerk in jerks:
                             if jerk < jerk_bounds[0, i] or jerk > jerk_bounds[1, i]:
                                 ok = False
@@ -946,15 +964,25 @@ def _meet(
                             break
                     if not ok:
                         continue
-                    edge1 = edge_cost(x1[alpha], v0, 0.25 * (v * v - v0 * v0) / span, dt1,
-                                       t0, True, part, weight)  # fmt: skip
-                    edge2 = edge_cost(x1[alpha + h], v, 0.25 * (v2 * v2 - v * v) / span, dt2,
-                                       t0 + dt1, True, part, weight)  # fmt: skip
+                    edge1 = edge_cost(
+                        x1[alpha], v0, 0.25 * (v * v - v0 * v0) / span, dt1, t0, True, part, weight
+                    )
+                    edge2 = edge_cost(
+                        x1[alpha + h],
+                        v,
+                        0.25 * (v2 * v2 - v * v) / span,
+                        dt2,
+                        t0 + dt1,
+                        True,
+                        part,
+                        weight,
+                    )
                     total = start + edge1 + edge2 + tail_cost[end, g]
                     if total >= best:
                         continue
-                    if (_run_ok(alpha, h, v0, v, a, b, c, f1, bounds)
-                            and _run_ok(alpha + h, h, v, v2, a, b, c, f1, bounds)):  # fmt: skip
+                    if _run_ok(alpha, h, v0, v, a, b, c, f1, bounds) and _run_ok(
+                        alpha + h, h, v, v2, a, b, c, f1, bounds
+                    ):
                         best, best_alpha, best_beta, best_gamma = total, alpha, beta, g
                         best_v, best_h = v, h
     return best, best_alpha, best_beta, best_gamma, best_v, best_h
@@ -1032,10 +1060,17 @@ class EdgeTable:
         # the static checks' coefficients, for edges off the rows (:meth:`meet`)
         self.checks = tuple(np.ascontiguousarray(v) for v in (a, b, c, f1, bounds))
         self.masks, self.spans = _static_masks(
-            np.ascontiguousarray(x2), self.dt, self.rdd, np.ascontiguousarray(a),
-            np.ascontiguousarray(b), np.ascontiguousarray(c), np.ascontiguousarray(f1), bounds,
-            self.start, np.ones(len(x2), np.bool_) if start_rows is None else start_rows,
-        )  # fmt: skip
+            np.ascontiguousarray(x2),
+            self.dt,
+            self.rdd,
+            np.ascontiguousarray(a),
+            np.ascontiguousarray(b),
+            np.ascontiguousarray(c),
+            np.ascontiguousarray(f1),
+            bounds,
+            self.start,
+            np.ones(len(x2), np.bool_) if start_rows is None else start_rows,
+        )
 
     def riding(self, columns: int) -> EdgeTable:
         """This table with its last ``columns`` columns kept on the final row.
@@ -1136,10 +1171,22 @@ class EdgeTable:
         jerk_bounds = np.array(self.limits.bounds("jerk"))
         grid = self.grid
         cost, times, acc, dt, pointers = _pointer_recursion(
-            self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, grid.final_row,
-            self.f1, jerk_bounds, jerk, True, tracking.part, weight, max(start, self.start),
+            self.masks,
+            self.spans,
+            self.dt,
+            self.rdd,
+            grid.x1,
+            grid.x2,
+            grid.final_row,
+            self.f1,
+            jerk_bounds,
+            jerk,
+            True,
+            tracking.part,
+            weight,
+            max(start, self.start),
             max(ride, self.ride),
-        )  # fmt: skip
+        )
         return Tails(self, cost, times, acc, dt, pointers, weight)
 
     def forward(
@@ -1158,14 +1205,34 @@ class EdgeTable:
         jerk = self.limits.has("jerk")
         grid = self.grid
         return _forward_recursion(
-            self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, self.f1,
-            np.array(self.limits.bounds("jerk")), jerk, tracking.part, weight, first,
-            *(np.ascontiguousarray(v, dtype=float) for v in start), grid.final_row,
-            max(ride, self.ride), grid.n1 if stop is None else stop,
-        )  # fmt: skip
+            self.masks,
+            self.spans,
+            self.dt,
+            self.rdd,
+            grid.x1,
+            grid.x2,
+            self.f1,
+            np.array(self.limits.bounds("jerk")),
+            jerk,
+            tracking.part,
+            weight,
+            first,
+            *(np.ascontiguousarray(v, dtype=float) for v in start),
+            grid.final_row,
+            max(ride, self.ride),
+            grid.n1 if stop is None else stop,
+        )
 
-    def meet(self, forward: tuple, tails: Tails, tracking: Tracking, first: int, last: int,
-             halves=MEET_HALVES, reach: int = MEET_REACH):  # fmt: skip
+    def meet(
+        self,
+        forward: tuple,
+        tails: Tails,
+        tracking: Tracking,
+        first: int,
+        last: int,
+        halves=MEET_HALVES,
+        reach: int = MEET_REACH,
+    ):
         """The least-cost meeting of forward labels and tails; see :func:`_meet`.
 
         It reads the labels of columns ``first`` to ``first + reach`` and the tails from
@@ -1173,11 +1240,29 @@ class EdgeTable:
         """
         a, b, c, f1, bounds = self.checks
         return _meet(
-            *forward[:4], tails.cost, tails.times, tails.acceleration, tails.duration,
-            self.grid.x1, self.grid.x2, self.f1, a, b, c, f1, bounds,
-            np.array(self.limits.bounds("jerk")), self.limits.has("jerk"), tracking.part,
-            tails.weight, first, last, np.array(halves, dtype=np.int64), self.spans, reach,
-        )  # fmt: skip
+            *forward[:4],
+            tails.cost,
+            tails.times,
+            tails.acceleration,
+            tails.duration,
+            self.grid.x1,
+            self.grid.x2,
+            self.f1,
+            a,
+            b,
+            c,
+            f1,
+            bounds,
+            np.array(self.limits.bounds("jerk")),
+            self.limits.has("jerk"),
+            tracking.part,
+            tails.weight,
+            first,
+            last,
+            np.array(halves, dtype=np.int64),
+            self.spans,
+            reach,
+        )
 
     def solve(
         self, tracking: Tracking | None, weight: float = 0.0, jerk_method: str = "pointer"
@@ -1197,8 +1282,17 @@ class EdgeTable:
         jerk = self.limits.has("jerk")
         part = tracking.part if tracking is not None else np.zeros(4)
         jerk_bounds = np.array(self.limits.bounds("jerk"))
-        args = (self.masks, self.spans, self.dt, self.rdd, grid.x1, grid.x2, grid.final_row,
-                self.f1, jerk_bounds)  # fmt: skip
+        args = (
+            self.masks,
+            self.spans,
+            self.dt,
+            self.rdd,
+            grid.x1,
+            grid.x2,
+            grid.final_row,
+            self.f1,
+            jerk_bounds,
+        )
         path = np.zeros(grid.n1 + 1, dtype=np.int64)
         if jerk and jerk_method == "exact":
             cost, first, pointers = _exact_recursion(*args, tracking is not None, part, weight)

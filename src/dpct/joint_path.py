@@ -350,9 +350,15 @@ class _Tracer:
         estimate = ddq_guess is None
         guess = np.empty_like(q) if estimate else writable(ddq_guess)
         return kinematics.stencil(
-            *self.kernel_args, writable(r), writable(q), writable(jacobian), self.h,
-            _STENCIL_WEIGHTS, guess, estimate,
-        )  # fmt: skip
+            *self.kernel_args,
+            writable(r),
+            writable(q),
+            writable(jacobian),
+            self.h,
+            _STENCIL_WEIGHTS,
+            guess,
+            estimate,
+        )
 
     def jacobian(self, r: float, q: np.ndarray) -> np.ndarray:
         """The task Jacobian of a known solution q at r."""

@@ -660,8 +660,22 @@ def _step_workspace(n):
 
 
 @numba.njit(cache=True)
-def _advance(chain, start, delta, rotation, task_delta, max_joint_step, r_from, q, jac, r_to, out,
-             work, ik, steps):  # fmt: skip
+def _advance(
+    chain,
+    start,
+    delta,
+    rotation,
+    task_delta,
+    max_joint_step,
+    r_from,
+    q,
+    jac,
+    r_to,
+    out,
+    work,
+    ik,
+    steps,
+):
     """Continue the solution (q, jac) at r_from to r_to, as ``_Tracer.step`` does.
 
     A step is accepted when IK converges from the tangent predictor, the predicted joint step
@@ -729,9 +743,21 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
     work, ik, steps = _workspace(chain), _ik_workspace(n), _step_workspace(n)
     for i in range(1, size):
         status = _advance(
-            chain, start, delta, rotation, task_delta, max_joint_step, r[i - 1], current,
-            current_jac, r[i], out, work, ik, steps,
-        )  # fmt: skip
+            chain,
+            start,
+            delta,
+            rotation,
+            task_delta,
+            max_joint_step,
+            r[i - 1],
+            current,
+            current_jac,
+            r[i],
+            out,
+            work,
+            ik,
+            steps,
+        )
         if status != OK:
             _copy2(current_jac, jacobians[i])
             return status, i, q, jacobians, out
@@ -741,8 +767,21 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
 
 
 @numba.njit(cache=True)
-def stencil(chain, start, delta, rotation, task_delta, max_joint_step, r, q, jac, h, weights,
-            ddq_guess, estimate):  # fmt: skip
+def stencil(
+    chain,
+    start,
+    delta,
+    rotation,
+    task_delta,
+    max_joint_step,
+    r,
+    q,
+    jac,
+    h,
+    weights,
+    ddq_guess,
+    estimate,
+):
     """Five-point central f' and f'' at solutions, by one batched continuation to the stencil.
 
     Each stencil point r + k h (k = -2, -1, 1, 2) is continued from the solution at r with the

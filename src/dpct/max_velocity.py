@@ -71,9 +71,10 @@ def max_velocity_curve(dynamics: PathDynamics, limits: Limits) -> np.ndarray:
 def _path_acceleration_bounds(dynamics, limits, k: int, square: float) -> tuple[float, float]:
     """Lowest and highest r̈ at sample k and ṙ² = square that torque and acceleration allow."""
     low, high = -np.inf, np.inf
-    for gain, offset, kind in ((dynamics.a[k], dynamics.b[k] * square + dynamics.c[k], "torque"),
-                               (dynamics.path.dq[k], dynamics.path.ddq[k] * square,
-                                "acceleration")):  # fmt: skip
+    for gain, offset, kind in (
+        (dynamics.a[k], dynamics.b[k] * square + dynamics.c[k], "torque"),
+        (dynamics.path.dq[k], dynamics.path.ddq[k] * square, "acceleration"),
+    ):
         lo, hi = limits.bounds(kind)
         with np.errstate(divide="ignore", invalid="ignore"):
             first, second = (lo - offset) / gain, (hi - offset) / gain
@@ -144,8 +145,11 @@ def steady_speeds(dynamics: PathDynamics, limits: Limits) -> dict[tuple[str, int
     with np.errstate(divide="ignore", invalid="ignore"):
         for i in range(limits.n):
             if np.isfinite(lo_v[i]) or np.isfinite(hi_v[i]):
-                speed = np.where(f1[:, i] > 0, hi_v[i] / f1[:, i],
-                                 np.where(f1[:, i] < 0, lo_v[i] / f1[:, i], np.inf))  # fmt: skip
+                speed = np.where(
+                    f1[:, i] > 0,
+                    hi_v[i] / f1[:, i],
+                    np.where(f1[:, i] < 0, lo_v[i] / f1[:, i], np.inf),
+                )
                 speeds[("velocity", i)] = np.nan_to_num(speed, nan=np.inf)
             if np.isfinite(lo_u[i]) or np.isfinite(hi_u[i]):
                 # b s + c must stay in [lo, hi] for s in [0, s_max].

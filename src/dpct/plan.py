@@ -81,8 +81,9 @@ class Plan:
     def __post_init__(self) -> None:
         rows = np.asarray(self.rows)
         if rows.ndim != 1 or not 1 <= len(rows) <= self.grid.n1 + 1:
-            raise ValueError(f"Plan.rows has shape {rows.shape}, expected at most "
-                             f"({self.grid.n1 + 1},)")  # fmt: skip
+            raise ValueError(
+                f"Plan.rows has shape {rows.shape}, expected at most ({self.grid.n1 + 1},)"
+            )
         rows.setflags(write=False)
         object.__setattr__(self, "rows", rows)
 
@@ -407,9 +408,21 @@ def sample_path(scenario: Scenario, path: JointPath, t: np.ndarray, r, rd, rdd, 
     hand_velocity = path.line.delta * rd[:, None]
     part = scenario.part_position(t) if scenario.tracks_part else None
     return Trajectory(
-        t=t, r=r, rd=rd, rdd=rdd, rddd=rddd, q=q, qd=qd, qdd=qdd, qddd=qddd, tau=tau, hand=hand,
-        hand_velocity=hand_velocity, part=part, joint_names=path.robot.joint_names,
-    )  # fmt: skip
+        t=t,
+        r=r,
+        rd=rd,
+        rdd=rdd,
+        rddd=rddd,
+        q=q,
+        qd=qd,
+        qdd=qdd,
+        qddd=qddd,
+        tau=tau,
+        hand=hand,
+        hand_velocity=hand_velocity,
+        part=part,
+        joint_names=path.robot.joint_names,
+    )
 
 
 def tracking_errors(scenario: Scenario, trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
@@ -450,8 +463,9 @@ def first_settled(t, position, velocity, position_tol: float, velocity_tol: floa
 def settling_time(scenario: Scenario, trajectory: Trajectory) -> float | None:
     """First sample time after which, up to tf, the hand stays on the part (docs/design.md §2.6)."""
     position, velocity = tracking_errors(scenario, trajectory)
-    return first_settled(trajectory.t, position, velocity, scenario.settle_position_tol,
-                         scenario.settle_velocity_tol)  # fmt: skip
+    return first_settled(
+        trajectory.t, position, velocity, scenario.settle_position_tol, scenario.settle_velocity_tol
+    )
 
 
 def tracking_cost(scenario: Scenario, trajectory: Trajectory) -> float:

@@ -100,10 +100,14 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -
     started = time.perf_counter()
     scenario, seed_note = resolve_seed(scenario)
     start = float(start)
-    if not (np.isfinite(start) and 0.0 <= start < (scenario.window if scenario.tracks_part
-                                                      else np.inf)):  # fmt: skip
-        raise InvalidInput(f"start = {start!r} s is outside the plan's window", "plan start",
-                           "give a start time from t0 within the window")  # fmt: skip
+    if not (
+        np.isfinite(start) and 0.0 <= start < (scenario.window if scenario.tracks_part else np.inf)
+    ):
+        raise InvalidInput(
+            f"start = {start!r} s is outside the plan's window",
+            "plan start",
+            "give a start time from t0 within the window",
+        )
     try:
         result = _plan(scenario, reuse, start)
         if scenario.objective == "catch":
@@ -181,15 +185,24 @@ def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
         found = _rounds(scenario, path, dynamics, robot.limits, tracking, known, 0.0, start)
     else:
         try:  # the jerk and torque rate met by the smoothing window alone, not on the grid
-            found = _rounds(scenario, path, dynamics, robot.limits.without("jerk"), tracking,
-                            known, SMOOTHING, start)  # fmt: skip
+            found = _rounds(
+                scenario,
+                path,
+                dynamics,
+                robot.limits.without("jerk"),
+                tracking,
+                known,
+                SMOOTHING,
+                start,
+            )
         except Infeasible as e:
             if not robot.limits.has("jerk"):
                 raise
             # A wide window costs 0.75 w at the start, which a tight window may not have:
             # bound the jerk between the DP's segments too, then smooth over a short window.
-            found = _rounds(scenario, path, dynamics, robot.limits, tracking, known,
-                            SMOOTHING, start)  # fmt: skip
+            found = _rounds(
+                scenario, path, dynamics, robot.limits, tracking, known, SMOOTHING, start
+            )
             notes.append(
                 f"smoothing alone did not fit ({e.what}); the DP also bounded the jerk "
                 "between its segments (25)"
@@ -202,12 +215,24 @@ def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
     cost = tracking_cost(scenario, checked) if tracking else tf - start
     trajectory = output_trajectory(scenario, path, motion, checked)
     return Plan(
-        scenario=scenario, path=path, dynamics=dynamics, grid=grid, rows=solution.rows,
-        motion=motion, tf=tf, trajectory=trajectory, settling_time=settle, cost=cost,
-        dp_cost=solution.cost, weight=solution.weight, jerk_method=solution.jerk_method,
-        notes=tuple(notes + solve_notes), solve_time=time.perf_counter() - started,
-        edge_table=table, start_time=start,
-    )  # fmt: skip
+        scenario=scenario,
+        path=path,
+        dynamics=dynamics,
+        grid=grid,
+        rows=solution.rows,
+        motion=motion,
+        tf=tf,
+        trajectory=trajectory,
+        settling_time=settle,
+        cost=cost,
+        dp_cost=solution.cost,
+        weight=solution.weight,
+        jerk_method=solution.jerk_method,
+        notes=tuple(notes + solve_notes),
+        solve_time=time.perf_counter() - started,
+        edge_table=table,
+        start_time=start,
+    )
 
 
 def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0):
@@ -241,10 +266,14 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0)
         motion = Motion(grid.x1, grid.x2[solution.rows], solution.times + delay + start, width)
         tf = float(start + tracking.window if tracking else motion.end)
         if (tf - start) * check_rate > MAX_SAMPLES:
-            raise InvalidScenario("output.rate", f"the {tf - start:.4g} s plan at "
-                                  f"{check_rate:.4g} Hz "
-                                  f"makes more than {MAX_SAMPLES:.0e} dense samples",
-                                  "lower the rate", scenario.source)  # fmt: skip
+            raise InvalidScenario(
+                "output.rate",
+                f"the {tf - start:.4g} s plan at "
+                f"{check_rate:.4g} Hz "
+                f"makes more than {MAX_SAMPLES:.0e} dense samples",
+                "lower the rate",
+                scenario.source,
+            )
         t = sample_times(tf, check_rate, start)
         checked = sample_path(scenario, path, t, *motion.state(t))
         excess = dense.excess(checked, robot.limits, smooth)
@@ -634,8 +663,11 @@ def _fit_window(
         try:
             solution = solve_timed(table, tracking)
         except ValueError as e:  # too many time bins for the window
-            raise InvalidScenario("grid.timing", f"the exact timing cannot run here: {e}",
-                                  "use timing = \"node\" or a coarser grid") from e  # fmt: skip
+            raise InvalidScenario(
+                "grid.timing",
+                f"the exact timing cannot run here: {e}",
+                'use timing = "node" or a coarser grid',
+            ) from e
     else:
         solution = table.solve(tracking, 0.0, method)
     if solution is not None:

@@ -105,8 +105,11 @@ def _along_line(obj, velocity: bool):
         if velocity
         else ("position along the line from x_h(t0) [m]")
     )
-    ax.set(xlabel="time from t0 [s]", ylabel=label,
-           title=_title(plan, "Velocity" if velocity else "Position"))  # fmt: skip
+    ax.set(
+        xlabel="time from t0 [s]",
+        ylabel=label,
+        title=_title(plan, "Velocity" if velocity else "Position"),
+    )
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     return fig
@@ -127,8 +130,9 @@ def _per_joint(obj, values_of, kind: str, label: str, unit: str, what: str):
     plan, traj = _split(obj)
     values = values_of(traj)
     n = values.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True,
-                             layout="constrained", squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True, layout="constrained", squeeze=False
+    )
     limits = plan.scenario.robot.limits.bounds(kind) if plan is not None and kind else None
     for i, ax in enumerate(axes[:, 0]):
         ax.plot(traj.t, values[:, i], linewidth=1.6, label=traj.joint_names[i])
@@ -166,8 +170,7 @@ def joint_accelerations(obj: Plan | Simulation) -> Figure:
     ``check = "nodes"`` the limits bind the discrete form (24) on the nodes, and q̈ steps at
     every node, briefly past them.
     """
-    return _per_joint(obj, lambda t: t.qdd, "acceleration", "q̈", "rad/s²",
-                      "Joint accelerations")  # fmt: skip
+    return _per_joint(obj, lambda t: t.qdd, "acceleration", "q̈", "rad/s²", "Joint accelerations")
 
 
 def sampled_jerk(trajectory: Trajectory) -> np.ndarray:
@@ -201,39 +204,84 @@ def phase_plane(plan: Plan, others: dict | None = None) -> Figure:
     fig, ax = plt.subplots(figsize=(7, 4.6), layout="constrained")
     x1, x2 = np.meshgrid(grid.x1, grid.x2)
     step = max(1, len(grid.x2) // 100)  # at most about 100 rows of dots
-    ax.scatter(x1[::step].ravel(), x2[::step].ravel(), s=1.0, color="0.75", label="grid nodes",
-               rasterized=True)  # fmt: skip
+    ax.scatter(
+        x1[::step].ravel(),
+        x2[::step].ravel(),
+        s=1.0,
+        color="0.75",
+        label="grid nodes",
+        rasterized=True,
+    )
     mvc = max_velocity_curve(plan.dynamics, scenario.robot.limits)
     # Show the curve when it is near the grid; far above it, only say where it is.
     near = mvc.max() <= 3.0 * grid.x2_max
     top = 1.05 * max(grid.x2_max, float(mvc.max())) if near else 1.15 * grid.x2_max
     capped = np.minimum(mvc, top)
     if mvc.min() > top:
-        ax.text(0.98, 0.98, f"maximum-velocity curve above the plot: {mvc.min():.2f}–"
-                f"{mvc.max():.2f}/s", transform=ax.transAxes, ha="right", va="top",
-                fontsize=8, color="tab:red")  # fmt: skip
-    ax.fill_between(plan.dynamics.r, capped, top, color="tab:red", alpha=0.12,
-                    label="infeasible: torque or velocity limit")  # fmt: skip
-    ax.plot(plan.dynamics.r, capped, color="tab:red", linewidth=1.5,
-            label="maximum-velocity curve")  # fmt: skip
+        ax.text(
+            0.98,
+            0.98,
+            f"maximum-velocity curve above the plot: {mvc.min():.2f}–{mvc.max():.2f}/s",
+            transform=ax.transAxes,
+            ha="right",
+            va="top",
+            fontsize=8,
+            color="tab:red",
+        )
+    ax.fill_between(
+        plan.dynamics.r,
+        capped,
+        top,
+        color="tab:red",
+        alpha=0.12,
+        label="infeasible: torque or velocity limit",
+    )
+    ax.plot(plan.dynamics.r, capped, color="tab:red", linewidth=1.5, label="maximum-velocity curve")
     label = "" if not others else f", {plan.scenario.objective}"
     ax.plot(traj.r, traj.rd, color="tab:blue", linewidth=1.2, label=f"hand, dense{label}")
-    ax.plot(plan.node_r, plan.node_rd, "o", color="tab:blue", markersize=3,
-            label=f"DP path nodes{label}")  # fmt: skip
+    ax.plot(
+        plan.node_r,
+        plan.node_rd,
+        "o",
+        color="tab:blue",
+        markersize=3,
+        label=f"DP path nodes{label}",
+    )
     for k, (name, other) in enumerate((others or {}).items()):
         color = f"C{k + 1}" if k + 1 != 2 else "tab:purple"  # C2 is the part's green
-        ax.plot(other.trajectory.r, other.trajectory.rd, color=color, linewidth=1.2,
-                label=f"hand, dense, {name}")  # fmt: skip
-        ax.plot(other.node_r, other.node_rd, "s", color=color, markersize=2.5,
-                label=f"DP path nodes, {name}")  # fmt: skip
+        ax.plot(
+            other.trajectory.r,
+            other.trajectory.rd,
+            color=color,
+            linewidth=1.2,
+            label=f"hand, dense, {name}",
+        )
+        ax.plot(
+            other.node_r,
+            other.node_rd,
+            "s",
+            color=color,
+            markersize=2.5,
+            label=f"DP path nodes, {name}",
+        )
     if scenario.tracks_part:
         speed = scenario.part_speed
-        ax.axhline(speed, color="tab:green", linestyle="--", linewidth=1.2,
-                   label=f"part state x̃2 = {speed:.3f}/s")  # fmt: skip
+        ax.axhline(
+            speed,
+            color="tab:green",
+            linestyle="--",
+            linewidth=1.2,
+            label=f"part state x̃2 = {speed:.3f}/s",
+        )
         ax.plot([1.0], [speed], "*", color="tab:green", markersize=12, label="final node")
     title = f"Phase plane — {Path(scenario.source).stem}, {grid.n1} x {grid.n2} grid"
-    ax.set(xlim=(-0.02, 1.02), ylim=(0, top), xlabel="x1 = r (path parameter)",
-           ylabel="x2 = ṙ [1/s]", title=title)  # fmt: skip
+    ax.set(
+        xlim=(-0.02, 1.02),
+        ylim=(0, top),
+        xlabel="x1 = r (path parameter)",
+        ylabel="x2 = ṙ [1/s]",
+        title=title,
+    )
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
     return fig
 
@@ -260,8 +308,11 @@ def compare(plans: dict, quantity: str = "position") -> Figure:
         if reference is not None:
             ax.plot(traj.t, reference, color="0.2", linestyle="--", linewidth=1.2, label="part")
         unit = "m" if quantity == "position" else "m/s"
-        ax.set(xlabel="time from t0 [s]", ylabel=f"{quantity} along the line [{unit}]",
-               title=f"Hand {quantity}: cases overlaid (dotted: settling instants)")  # fmt: skip
+        ax.set(
+            xlabel="time from t0 [s]",
+            ylabel=f"{quantity} along the line [{unit}]",
+            title=f"Hand {quantity}: cases overlaid (dotted: settling instants)",
+        )
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")
         return fig
@@ -273,8 +324,9 @@ def compare(plans: dict, quantity: str = "position") -> Figure:
     }
     attribute, kind, symbol, unit = columns[quantity]
     n = items[0][2].q.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True,
-                             layout="constrained", squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True, layout="constrained", squeeze=False
+    )
     for k, (label, plan, traj) in enumerate(items):
         values = attribute(traj) if callable(attribute) else getattr(traj, attribute)
         for i, ax in enumerate(axes[:, 0]):
@@ -287,8 +339,9 @@ def compare(plans: dict, quantity: str = "position") -> Figure:
             ax.set_ylabel(f"{symbol} {traj.joint_names[i]} [{unit}]")
             ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8)
-    axes[0, 0].set_title(f"{quantity.replace('_', ' ').capitalize()}: cases overlaid "
-                         "(dashed: each case's limits)")  # fmt: skip
+    axes[0, 0].set_title(
+        f"{quantity.replace('_', ' ').capitalize()}: cases overlaid (dashed: each case's limits)"
+    )
     axes[-1, 0].set_xlabel("time from t0 [s]")
     return fig
 
@@ -399,28 +452,48 @@ def tracking(run: TrackingRun) -> Figure:
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     top.plot(run.t, 1e3 * along(run.part), color="tab:orange", label="part (true)")
     top.plot(run.t, 1e3 * along(run.hand), color="tab:blue", label="hand (commanded)")
-    top.plot(run.simulation.t, 1e3 * along(run.simulation.hand), color="tab:green",
-             linestyle="--", label="hand (simulated)")  # fmt: skip
-    top.plot(run.measured[:, 0], 1e3 * run.measured[:, 1], ".", color="tab:gray",
-             markersize=2, label="encoder")  # fmt: skip
+    top.plot(
+        run.simulation.t,
+        1e3 * along(run.simulation.hand),
+        color="tab:green",
+        linestyle="--",
+        label="hand (simulated)",
+    )
+    top.plot(
+        run.measured[:, 0],
+        1e3 * run.measured[:, 1],
+        ".",
+        color="tab:gray",
+        markersize=2,
+        label="encoder",
+    )
     error = 1e3 * np.linalg.norm(run.hand - run.part, axis=1)
     bottom.plot(run.t, error, color="tab:blue", label="commanded")
     simulated = np.linalg.norm(run.simulation.hand - run.part_positions(run.simulation.t), axis=1)
-    bottom.plot(run.simulation.t, 1e3 * simulated, color="tab:green", linestyle="--",
-                label="simulated")  # fmt: skip
+    bottom.plot(
+        run.simulation.t, 1e3 * simulated, color="tab:green", linestyle="--", label="simulated"
+    )
     for k, event in enumerate(run.replans):
         ok = event.outcome in ("ok", "stop")
         for ax in (top, bottom):
-            ax.axvline(event.splice, color="tab:gray" if ok else "tab:red", alpha=0.25,
-                       linewidth=0.8, label=None if k else "re-plan")  # fmt: skip
+            ax.axvline(
+                event.splice,
+                color="tab:gray" if ok else "tab:red",
+                alpha=0.25,
+                linewidth=0.8,
+                label=None if k else "re-plan",
+            )
     if run.first_catch is not None:
         bottom.axvline(run.first_catch, color="black", linewidth=1.0, label="first catch")
     bottom.set_ylim(0.0, max(5.0, 1.2 * float(error[run.t >= (run.first_catch or 0.0)].max())))
     top.set_ylabel("along the line [mm]")
     bottom.set_ylabel("|hand - part| [mm]")
     bottom.set_xlabel("t [s]")
-    top.set_title(f"{run.scenario.source}: tracking a belt of {run.profile.describe()}, "
-                  f"{run.settings['encoder_rate']:g} Hz encoder", fontsize=9)  # fmt: skip
+    top.set_title(
+        f"{run.scenario.source}: tracking a belt of {run.profile.describe()}, "
+        f"{run.settings['encoder_rate']:g} Hz encoder",
+        fontsize=9,
+    )
     top.legend(fontsize=7, loc="upper left")
     bottom.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
@@ -521,8 +594,11 @@ def _sweep_at(spec, x: str, y: str | None, at) -> dict:
         axis = spec.axis(name)
         try:
             wanted = np.asarray(value, dtype=float)
-            match = [v for v in axis.values if np.shape(v) == wanted.shape
-                     and np.allclose(v, wanted, rtol=1e-9, atol=0.0)]  # fmt: skip
+            match = [
+                v
+                for v in axis.values
+                if np.shape(v) == wanted.shape and np.allclose(v, wanted, rtol=1e-9, atol=0.0)
+            ]
         except (TypeError, ValueError):
             match = []
         if not match:
@@ -601,15 +677,32 @@ def sweep_map(
         from matplotlib.colors import ListedColormap
 
         cmap = ListedColormap(list(palette.values()))
-        ax.pcolormesh(edges_x, edges_y, np.ma.masked_invalid(index), cmap=cmap, vmin=-0.5,
-                      vmax=len(palette) - 0.5, edgecolors="white", linewidth=0.8)  # fmt: skip
+        ax.pcolormesh(
+            edges_x,
+            edges_y,
+            np.ma.masked_invalid(index),
+            cmap=cmap,
+            vmin=-0.5,
+            vmax=len(palette) - 0.5,
+            edgecolors="white",
+            linewidth=0.8,
+        )
         handles = [Patch(facecolor=palette[""], label="planned")]
         present = {c for text in letters.ravel() for c in text}  # every letter drawn
-        handles += [Patch(facecolor=palette[c], label=f"{c}  {SWEEP_LETTERS[c]}")
-                    for c in palette if c in present]  # fmt: skip
+        handles += [
+            Patch(facecolor=palette[c], label=f"{c}  {SWEEP_LETTERS[c]}")
+            for c in palette
+            if c in present
+        ]
     else:
-        mesh = ax.pcolormesh(edges_x, edges_y, np.ma.masked_invalid(values), cmap="viridis",
-                             edgecolors="white", linewidth=0.8)  # fmt: skip
+        mesh = ax.pcolormesh(
+            edges_x,
+            edges_y,
+            np.ma.masked_invalid(values),
+            cmap="viridis",
+            edgecolors="white",
+            linewidth=0.8,
+        )
         fig.colorbar(mesh, ax=ax, label=_SWEEP_LABELS[quantity], shrink=0.9)
         handles = []
     if nx * ny <= 400:
@@ -619,8 +712,16 @@ def sweep_map(
         for (j, i), text in np.ndenumerate(letters):
             if text:
                 shown.update(text)
-                ax.text(i, j, text, ha="center", va="center", fontsize=size + 1,
-                        fontweight="bold", color="0.15")  # fmt: skip
+                ax.text(
+                    i,
+                    j,
+                    text,
+                    ha="center",
+                    va="center",
+                    fontsize=size + 1,
+                    fontweight="bold",
+                    color="0.15",
+                )
             elif np.isfinite(values[j, i]):
                 colour = "black" if values[j, i] > middle else "white"
                 label = (
@@ -628,11 +729,17 @@ def sweep_map(
                 )
                 ax.text(i, j, label, ha="center", va="center", fontsize=size, color=colour)
     if quantity != "feasibility":
-        handles = [Patch(facecolor="0.86", label=f"{c}  {SWEEP_LETTERS[c]}")
-                   for c in SWEEP_LETTERS if c in shown]  # fmt: skip
+        handles = [
+            Patch(facecolor="0.86", label=f"{c}  {SWEEP_LETTERS[c]}")
+            for c in SWEEP_LETTERS
+            if c in shown
+        ]
     step_x = max(1, int(np.ceil(nx / 14)))
-    ax.set_xticks(range(0, nx, step_x), [x_axis.format(v) for v in x_axis.values[::step_x]],
-                  rotation=45 if x_axis.is_vector or nx > 8 else 0)  # fmt: skip
+    ax.set_xticks(
+        range(0, nx, step_x),
+        [x_axis.format(v) for v in x_axis.values[::step_x]],
+        rotation=45 if x_axis.is_vector or nx > 8 else 0,
+    )
     ax.set_xlabel(x_axis.label)
     if y_axis:
         step_y = max(1, int(np.ceil(ny / 14)))
@@ -642,8 +749,9 @@ def sweep_map(
         ax.set_yticks([])
     ax.set_xlim(-0.5, nx - 0.5)
     ax.set_ylim(-0.5, ny - 0.5)
-    others = [f"{n} = {spec.axis(n).format(v)}" for n, v in fixed.items()
-              if len(spec.axis(n).values) > 1]  # fmt: skip
+    others = [
+        f"{n} = {spec.axis(n).format(v)}" for n, v in fixed.items() if len(spec.axis(n).values) > 1
+    ]
     what = {
         "feasibility": "Feasibility",
         "settling_time": "Settling time",
@@ -652,8 +760,13 @@ def sweep_map(
     title = f"{what} — {Path(spec.source).stem}"
     ax.set_title(title + (f"\nat {', '.join(others)}" if others else ""), fontsize=11)
     if handles:
-        fig.legend(handles=handles, loc="outside lower center", ncol=min(4, len(handles)),
-                   fontsize=8, frameon=False)  # fmt: skip
+        fig.legend(
+            handles=handles,
+            loc="outside lower center",
+            ncol=min(4, len(handles)),
+            fontsize=8,
+            frameon=False,
+        )
     return fig
 
 

@@ -111,8 +111,11 @@ def replan(
     t = _splice_time(plan, t)
     scenario = plan.scenario
     if not scenario.tracks_part:
-        raise InvalidInput("a time-optimal traverse has no part to re-plan for", "replan",
-                           "use dpct.stop, or plan a tracking scenario")  # fmt: skip
+        raise InvalidInput(
+            "a time-optimal traverse has no part to re-plan for",
+            "replan",
+            "use dpct.stop, or plan a tracking scenario",
+        )
     position, velocity = _observation(plan, t, part_position, belt_velocity)
     speed = float(np.linalg.norm(velocity))
     remaining = float((scenario.hand_end - position) @ scenario.line.direction)
@@ -126,16 +129,23 @@ def replan(
         return dataclasses.replace(halted, notes=(*halted.notes, note))
     columns = (len(plan.dynamics.r) - 1) // 2  # the plan's own (a catch may have doubled them)
     try:
-        moved = scenario.replace(part_start=position - t * velocity, belt_velocity=velocity,
-                                 n1=columns)  # fmt: skip
+        moved = scenario.replace(
+            part_start=position - t * velocity, belt_velocity=velocity, n1=columns
+        )
     except InvalidScenario as e:  # e.g. the part already past hand.end
-        raise Infeasible(f"the part cannot be caught any more: {e.what}",
-                         f"replan at t = {t:.6g} s", "stop the arm (dpct.stop)",
-                         ["window"]) from None  # fmt: skip
+        raise Infeasible(
+            f"the part cannot be caught any more: {e.what}",
+            f"replan at t = {t:.6g} s",
+            "stop the arm (dpct.stop)",
+            ["window"],
+        ) from None
     if moved.window <= t:
-        raise Infeasible("the part cannot be caught any more: it has left the line",
-                         f"replan at t = {t:.6g} s", "stop the arm (dpct.stop)",
-                         ["window"])  # fmt: skip
+        raise Infeasible(
+            "the part cannot be caught any more: it has left the line",
+            f"replan at t = {t:.6g} s",
+            "stop the arm (dpct.stop)",
+            ["window"],
+        )
     if (
         np.array_equal(position, scenario.part_position(t))
         and scenario.belt_velocity is not None
@@ -145,9 +155,14 @@ def replan(
     anchor = _anchor(plan, t)
     if anchor.kept == 0:  # the arm has not left rest: a plan from rest, not before t
         fresh = planner.plan(moved, reuse=plan, start=t)
-        return dataclasses.replace(fresh, notes=(
-            f"re-planned at t = {t:.6g} s, before the arm left rest: a plan from rest that "
-            "starts no earlier", *fresh.notes))  # fmt: skip
+        return dataclasses.replace(
+            fresh,
+            notes=(
+                f"re-planned at t = {t:.6g} s, before the arm left rest: a plan from rest that "
+                "starts no earlier",
+                *fresh.notes,
+            ),
+        )
     robot = moved.robot
     smooth = plan.smoothing > 0.0
     # jerk and torque rate held by the smoothing on the samples, by (25) on the nodes
@@ -177,16 +192,29 @@ def replan(
             ["jerk" if ratio > 1.0 else "torque"],
         )
     return Plan(
-        scenario=moved, path=plan.path, dynamics=plan.dynamics, grid=route.grid,
-        rows=route.rows, motion=motion, tf=float(moved.window),
+        scenario=moved,
+        path=plan.path,
+        dynamics=plan.dynamics,
+        grid=route.grid,
+        rows=route.rows,
+        motion=motion,
+        tf=float(moved.window),
         trajectory=output_trajectory(moved, plan.path, motion, checked),
-        settling_time=settling_time(moved, checked), cost=tracking_cost(moved, checked),
-        dp_cost=route.cost, weight=route.weight, jerk_method=plan.jerk_method,
-        notes=(f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
-               f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s)", *notes),
-        solve_time=time.perf_counter() - started, edge_table=route.table, start_time=t,
+        settling_time=settling_time(moved, checked),
+        cost=tracking_cost(moved, checked),
+        dp_cost=route.cost,
+        weight=route.weight,
+        jerk_method=plan.jerk_method,
+        notes=(
+            f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
+            f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s)",
+            *notes,
+        ),
+        solve_time=time.perf_counter() - started,
+        edge_table=route.table,
+        start_time=t,
         origin=plan.at_time(t),
-    )  # fmt: skip
+    )
 
 
 def _continued(plan: Plan, t: float, started: float) -> Plan:
@@ -196,12 +224,19 @@ def _continued(plan: Plan, t: float, started: float) -> Plan:
     checked = sample_path(scenario, plan.path, ts, *plan.motion.state(ts))
     trajectory = output_trajectory(scenario, plan.path, plan.motion, checked)
     return dataclasses.replace(
-        plan, trajectory=trajectory, settling_time=settling_time(scenario, checked),
-        cost=tracking_cost(scenario, checked), start_time=t, origin=plan.at_time(t),
-        notes=(f"re-planned at t = {t:.6g} s: the part is where the plan predicted, so the "
-               "plan goes on unchanged", *plan.notes),
+        plan,
+        trajectory=trajectory,
+        settling_time=settling_time(scenario, checked),
+        cost=tracking_cost(scenario, checked),
+        start_time=t,
+        origin=plan.at_time(t),
+        notes=(
+            f"re-planned at t = {t:.6g} s: the part is where the plan predicted, so the "
+            "plan goes on unchanged",
+            *plan.notes,
+        ),
         solve_time=time.perf_counter() - started,
-    )  # fmt: skip
+    )
 
 
 # -------------------------------------------------------------------- inputs
@@ -211,13 +246,15 @@ def _splice_time(plan: Plan, t) -> float:
     try:
         t = float(t)
     except (TypeError, ValueError):
-        raise InvalidInput(f"t must be a time in seconds, got {t!r}", "replan",
-                           "give t on the plan's clock") from None  # fmt: skip
+        raise InvalidInput(
+            f"t must be a time in seconds, got {t!r}", "replan", "give t on the plan's clock"
+        ) from None
     if not plan.start_time <= t <= plan.tf:
         raise InvalidInput(
             f"t = {t:.6g} s is outside the plan's [{plan.start_time:.6g}, {plan.tf:.6g}] s",
-            "replan", "give a time within the plan",
-        )  # fmt: skip
+            "replan",
+            "give a time within the plan",
+        )
     return t
 
 
@@ -262,8 +299,11 @@ def _vector(value, name: str) -> np.ndarray:
     except (TypeError, ValueError):
         vector = np.full(0, np.nan)
     if vector.shape != (3,) or not np.all(np.isfinite(vector)):
-        raise InvalidInput(f"{name} must be 3 finite numbers, got {value!r}", f"replan {name}",
-                           "give x, y, z [m or m/s]")  # fmt: skip
+        raise InvalidInput(
+            f"{name} must be 3 finite numbers, got {value!r}",
+            f"replan {name}",
+            "give x, y, z [m or m/s]",
+        )
     return vector
 
 
@@ -356,11 +396,14 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
             f"the hand is {(1.0 - anchor.r) * length * 1e3:.1f} mm from hand.end, too close to "
             "change course before the part leaves the line (it must ride with the part over "
             f"the last {(n1 - last) / n1 * length * 1e3:.1f} mm)",
-            f"replan at r = {anchor.r:.4f}", "re-plan earlier", ["window"],
-        )  # fmt: skip
+            f"replan at r = {anchor.r:.4f}",
+            "re-plan earlier",
+            ["window"],
+        )
     known = plan.edge_table
-    tracking = Tracking(scenario.part_offset, scenario.part_speed, scenario.window,
-                        scenario.edge_cost)  # fmt: skip
+    tracking = Tracking(
+        scenario.part_offset, scenario.part_speed, scenario.window, scenario.edge_cost
+    )
     if known is not None and not (
         known.grid.x2_max >= 1.2 * anchor.rd
         and known.fits(known.grid, limits, scenario.check, first)
@@ -375,16 +418,18 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
         rows, top, spacing = _rows(plan, scenario, limits, anchor)
         grid = Grid.tracking(n1, rows, top, scenario.part_speed, spacing)
         start = _Start(scenario, plan, limits, anchor, grid, first)
-        table = EdgeTable(plan.dynamics, grid, limits, scenario.check, start=first,
-                          start_rows=start.ok)  # fmt: skip
+        table = EdgeTable(
+            plan.dynamics, grid, limits, scenario.check, start=first, start_rows=start.ok
+        )
     grid = table.grid
     start = start or _Start(scenario, plan, limits, anchor, grid, first)
     if not start.ok.any():
         raise Infeasible(
-            "from its state at the splice the hand cannot reach the next column within the "
-            "limits", f"replan at r = {anchor.r:.4f}", "relax the limits, or stop the arm",
+            "from its state at the splice the hand cannot reach the next column within the limits",
+            f"replan at r = {anchor.r:.4f}",
+            "relax the limits, or stop the arm",
             ["torque", "acceleration"],
-        )  # fmt: skip
+        )
     weights = _weights(plan, scenario)
     route, latest = _search(grid, table, rides, start, tracking, first, last, weights)
     if route is not None and scenario.objective == "catch":
@@ -392,8 +437,9 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
         # Riding more columns only removes paths, so it is bisected, from brackets grown
         # around the plan's own ride (a re-plan's catch moves little).
         def fits(columns):
-            return _search(grid, table, columns, start, tracking, first, n1 - columns,
-                           [route.weight])[0]  # fmt: skip
+            return _search(
+                grid, table, columns, start, tracking, first, n1 - columns, [route.weight]
+            )[0]
 
         low, high = rides, n1 - first - 3
         hint = min(max(_ride(plan), low), high)
@@ -413,21 +459,27 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
             low, high, route = (middle, high, found) if found else (low, middle, route)
     if route is not None:
         return route
-    where = (f"replan at r = {anchor.r:.4f} (hand {anchor.rd * length:.4g} m/s, belt "
-             f"{scenario.part_speed * length:.4g} m/s)")  # fmt: skip
+    where = (
+        f"replan at r = {anchor.r:.4f} (hand {anchor.rd * length:.4g} m/s, belt "
+        f"{scenario.part_speed * length:.4g} m/s)"
+    )
     if not np.isfinite(latest):
         raise Infeasible(
             "from its state at the splice the hand cannot reach the part on the line within "
             "the limits",
-            where, "slow the belt, or stop the arm (dpct.stop)", ["torque", "velocity"],
-        )  # fmt: skip
+            where,
+            "slow the belt, or stop the arm (dpct.stop)",
+            ["torque", "velocity"],
+        )
     if latest < anchor.time:  # every tail has left before the hand gets there
-        raise WindowTooShort(max(scenario.window - anchor.time, 0.0),
-                             scenario.window - latest, where)  # fmt: skip
+        raise WindowTooShort(
+            max(scenario.window - anchor.time, 0.0), scenario.window - latest, where
+        )
     raise Infeasible(
         "from its state at the splice no route meets both the limits and the part's timing",
-        where, "re-plan at the next update, slow the belt, or stop the arm (dpct.stop)",
-    )  # fmt: skip
+        where,
+        "re-plan at the next update, slow the belt, or stop the arm (dpct.stop)",
+    )
 
 
 def _rows(plan: Plan, scenario, limits: Limits, anchor: _Anchor) -> tuple[int, float, str]:
@@ -443,8 +495,10 @@ def _rows(plan: Plan, scenario, limits: Limits, anchor: _Anchor) -> tuple[int, f
         return plan.grid.n2, max(plan.grid.x2_max, 1.2 * anchor.rd), spacing
     power = 1 if spacing == "speed" else 2
     ahead = plan.motion.rd[plan.motion.times >= anchor.time]
-    top = min(plan.grid.x2_max, max(1.3 * scenario.part_speed, 1.2 * anchor.rd,
-                                    1.05 * float(ahead.max(initial=0.0))))  # fmt: skip
+    top = min(
+        plan.grid.x2_max,
+        max(1.3 * scenario.part_speed, 1.2 * anchor.rd, 1.05 * float(ahead.max(initial=0.0))),
+    )
     target = plan.grid.final_row  # the part's row: the same steps as the plan's rows
     rows = max(int(np.ceil(target * (top / scenario.part_speed) ** power)), target + 2)
     return rows, scenario.part_speed * (rows / target) ** (1.0 / power), spacing
@@ -500,8 +554,9 @@ def _search(grid, table, ride, start, tracking, first, last, weights):
     latest = -np.inf
     for weight in weights:
         tails = table.tails(tracking, weight, ride, first + 2)
-        forward = table.forward(tracking, weight, first, start.labels(tracking, weight), ride,
-                                first + MEET_REACH)  # fmt: skip
+        forward = table.forward(
+            tracking, weight, first, start.labels(tracking, weight), ride, first + MEET_REACH
+        )
         cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
         if not np.isfinite(cost) and weight == weights[0]:  # longer runs, at the first λ
             cost, alpha, beta, gamma, speed, half = table.meet(
@@ -511,8 +566,20 @@ def _search(grid, table, ride, start, tracking, first, last, weights):
         if reach.any():
             latest = max(latest, float(tails.times[first + 2 : last + 1][reach].max()))
         if np.isfinite(cost):
-            route = _assemble(grid, table, forward, tails, first, alpha, beta, gamma, speed,
-                              half, float(cost), weight)  # fmt: skip
+            route = _assemble(
+                grid,
+                table,
+                forward,
+                tails,
+                first,
+                alpha,
+                beta,
+                gamma,
+                speed,
+                half,
+                float(cost),
+                weight,
+            )
             return route, latest
         if weight >= 0.0 and not reach.any():
             break
@@ -621,16 +688,24 @@ def _coefficients(path, r: np.ndarray):
 def _spliced(plan: Plan, anchor: _Anchor, x1, rd, times) -> Motion:
     """The old nodes before the anchor, then the nodes given; over the old window."""
     old, k = plan.motion, anchor.kept
-    return Motion(np.concatenate([old.x1[:k], x1]), np.concatenate([old.rd[:k], rd]),
-                  np.concatenate([old.times[:k], times]), old.width)  # fmt: skip
+    return Motion(
+        np.concatenate([old.x1[:k], x1]),
+        np.concatenate([old.rd[:k], rd]),
+        np.concatenate([old.times[:k], times]),
+        old.width,
+    )
 
 
 def _joined_motion(plan: Plan, anchor: _Anchor, route: _Route) -> Motion:
     """The old nodes up to the anchor, the anchor, and the route's nodes."""
     x1, rd, times = route.nodes
-    return _spliced(plan, anchor, np.concatenate([[anchor.r], x1]),
-                    np.concatenate([[anchor.rd], rd]),
-                    np.concatenate([[anchor.time], times]))  # fmt: skip
+    return _spliced(
+        plan,
+        anchor,
+        np.concatenate([[anchor.r], x1]),
+        np.concatenate([[anchor.rd], rd]),
+        np.concatenate([[anchor.time], times]),
+    )
 
 
 def _calmer(limits: Limits, checked, ratio: float) -> Limits:
@@ -697,23 +772,43 @@ def stop(plan: Plan, t: float) -> Plan:
         if ratio > 1.0 + dense.TOLERANCE:  # the jerk or torque rate: a slower ramp of r̈,
             factor = 1.05 * ratio  # and a gentler rate (q⃛ has f'' ṙ r̈ in it)
             scale, pace = scale / math.sqrt(factor), pace / factor
-        notes.append(f"braked at {scale:.3g} of the limits' rate (ramp {pace:.3g}) after a "
-                     "sample exceeded a limit")  # fmt: skip
+        notes.append(
+            f"braked at {scale:.3g} of the limits' rate (ramp {pace:.3g}) after a "
+            "sample exceeded a limit"
+        )
     else:
-        raise Infeasible(f"the stopping motion still exceeds a limit after {2 * MAX_ROUNDS} rounds",
-                         f"stop at t = {t:.6g} s", "relax the limits")  # fmt: skip
+        raise Infeasible(
+            f"the stopping motion still exceeds a limit after {2 * MAX_ROUNDS} rounds",
+            f"stop at t = {t:.6g} s",
+            "relax the limits",
+        )
     trajectory = output_trajectory(scenario, plan.path, motion, checked)
     length = scenario.line.length
     travel = (x1[-1] - anchor.r) * length * 1e3
-    notes.insert(0, f"stopping from t = {t:.6g} s: at rest at r = {x1[-1]:.4f} "
-                    f"({travel:.1f} mm on) at t = {times[-1]:.6g} s")  # fmt: skip
+    notes.insert(
+        0,
+        f"stopping from t = {t:.6g} s: at rest at r = {x1[-1]:.4f} "
+        f"({travel:.1f} mm on) at t = {times[-1]:.6g} s",
+    )
     return Plan(
-        scenario=scenario, path=plan.path, dynamics=plan.dynamics, grid=plan.grid,
-        rows=np.zeros(1, dtype=np.int64), motion=motion, tf=float(tf), trajectory=trajectory,
-        settling_time=None, cost=float(tf - t), dp_cost=float(tf - t), weight=0.0,
-        jerk_method="none", notes=tuple(notes), solve_time=time.perf_counter() - started,
-        start_time=t, origin=plan.at_time(t),
-    )  # fmt: skip
+        scenario=scenario,
+        path=plan.path,
+        dynamics=plan.dynamics,
+        grid=plan.grid,
+        rows=np.zeros(1, dtype=np.int64),
+        motion=motion,
+        tf=float(tf),
+        trajectory=trajectory,
+        settling_time=None,
+        cost=float(tf - t),
+        dp_cost=float(tf - t),
+        weight=0.0,
+        jerk_method="none",
+        notes=tuple(notes),
+        solve_time=time.perf_counter() - started,
+        start_time=t,
+        origin=plan.at_time(t),
+    )
 
 
 def _braking(plan: Plan, anchor: _Anchor, scale: float, pace: float = 1.0):

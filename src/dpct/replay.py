@@ -244,16 +244,19 @@ def robot_geometry(robot) -> tuple[pin.GeometryModel, str | None]:
                     robot.model, str(robot.urdf), kind, None, list(robot.package_dirs)
                 )
             except (ValueError, RuntimeError) as e:
-                reasons.append(f"Pinocchio cannot read its {str(kind).rsplit('.', 1)[-1].lower()} "
-                               f"geometry ({e})")  # fmt: skip
+                reasons.append(
+                    f"Pinocchio cannot read its {str(kind).rsplit('.', 1)[-1].lower()} "
+                    f"geometry ({e})"
+                )
                 continue
             if model.ngeoms == 0:
                 reasons.append(f"its URDF has no {str(kind).rsplit('.', 1)[-1].lower()} geometry")
                 continue
             if not reasons:
                 return model, None
-            return model, (f"the replay draws {robot.source} with its collision geometry: "
-                           f"{reasons[0]}")  # fmt: skip
+            return model, (
+                f"the replay draws {robot.source} with its collision geometry: {reasons[0]}"
+            )
     else:
         reasons.append("it has no URDF")
     import coal
@@ -270,8 +273,10 @@ def robot_geometry(robot) -> tuple[pin.GeometryModel, str | None]:
     ball = pin.GeometryObject("tip", tip.parentJoint, tip.placement, coal.Sphere(0.7 * size))
     ball.meshColor = np.array([0.2, 0.5, 0.9, 1.0])
     model.addGeometryObject(ball)
-    return model, (f"the replay draws {robot.source} as spheres at its joints and tip, since "
-                   + "; ".join(reasons))  # fmt: skip
+    return model, (
+        f"the replay draws {robot.source} as spheres at its joints and tip, since "
+        + "; ".join(reasons)
+    )
 
 
 def _robot_visuals(robot) -> tuple[pin.GeometryModel, list[_Visual]]:

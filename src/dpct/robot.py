@@ -151,8 +151,16 @@ def _continuous_as_revolute(model: pin.Model) -> tuple[pin.Model, tuple[str, ...
             joint, lo, hi = _CONTINUOUS[kind](joint), np.full(1, -np.inf), np.full(1, np.inf)
         else:
             lo, hi = model.lowerPositionLimit[q], model.upperPositionLimit[q]
-        new.addJoint(model.parents[j], joint, model.jointPlacements[j], model.names[j],
-                     model.effortLimit[v], model.velocityLimit[v], lo, hi)  # fmt: skip
+        new.addJoint(
+            model.parents[j],
+            joint,
+            model.jointPlacements[j],
+            model.names[j],
+            model.effortLimit[v],
+            model.velocityLimit[v],
+            lo,
+            hi,
+        )
         new.appendBodyToJoint(j, model.inertias[j], pin.SE3.Identity())
     for name in ("armature", "friction", "damping", "rotorInertia", "rotorGearRatio"):
         setattr(new, name, getattr(model, name).copy())
@@ -185,8 +193,13 @@ def _angles(model: pin.Model, q: np.ndarray) -> np.ndarray:
 
 #: The frame a name means when several frames share it (e.g. a link and the fixed joint
 #: that carries it): the body first.
-_FRAME_ORDER = (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT,
-                pin.FrameType.JOINT, pin.FrameType.SENSOR)  # fmt: skip
+_FRAME_ORDER = (
+    pin.FrameType.BODY,
+    pin.FrameType.OP_FRAME,
+    pin.FrameType.FIXED_JOINT,
+    pin.FrameType.JOINT,
+    pin.FrameType.SENSOR,
+)
 
 
 def frame_id(model: pin.Model, name: str) -> int:
@@ -198,8 +211,15 @@ def frame_id(model: pin.Model, name: str) -> int:
     ids = [k for k, frame in enumerate(model.frames) if frame.name == name]
     if not ids:
         raise ValueError(f"no frame {name!r}")
-    return min(ids, key=lambda k: (_FRAME_ORDER.index(model.frames[k].type)
-                                   if model.frames[k].type in _FRAME_ORDER else 99, k))  # fmt: skip
+    return min(
+        ids,
+        key=lambda k: (
+            _FRAME_ORDER.index(model.frames[k].type)
+            if model.frames[k].type in _FRAME_ORDER
+            else 99,
+            k,
+        ),
+    )
 
 
 #: Words in a joint's name that mark a gripper's joint, the first to lock.
@@ -269,9 +289,11 @@ def _with_tcp(model: pin.Model, tip: str, tcp, source: str):
         return model, tip, None
     if not isinstance(tcp, dict) or not set(tcp) <= {"position", "orientation"}:
         raise InvalidScenario(
-            "robot.tcp", f"must be a table of position and orientation, got {tcp!r}",
-            "e.g. tcp = { position = [0, 0, 0.1] }", source,
-        )  # fmt: skip
+            "robot.tcp",
+            f"must be a table of position and orientation, got {tcp!r}",
+            "e.g. tcp = { position = [0, 0, 0.1] }",
+            source,
+        )
     values = {}
     for key, size, default in (("position", 3, (0.0, 0.0, 0.0)), ("orientation", 4, (0, 0, 0, 1))):
         value = tcp.get(key, default)
@@ -280,16 +302,20 @@ def _with_tcp(model: pin.Model, tip: str, tcp, source: str):
         array = np.asarray(value, dtype=float) if numbers else None
         if array is None or not np.all(np.isfinite(array)):
             raise InvalidScenario(
-                f"robot.tcp.{key}", f"must be {size} finite numbers, got {value!r}",
-                "fix its shape and values", source,
-            )  # fmt: skip
+                f"robot.tcp.{key}",
+                f"must be {size} finite numbers, got {value!r}",
+                "fix its shape and values",
+                source,
+            )
         values[key] = array
     norm = np.linalg.norm(values["orientation"])
     if norm < 1e-9:
         raise InvalidScenario(
-            "robot.tcp.orientation", "is a zero quaternion", "give [x, y, z, w], e.g. [0, 0, 0, 1]",
+            "robot.tcp.orientation",
+            "is a zero quaternion",
+            "give [x, y, z, w], e.g. [0, 0, 0, 1]",
             source,
-        )  # fmt: skip
+        )
     if not model.existFrame(tip):
         return model, tip, None  # Robot reports the missing frame
     x, y, z, w = values["orientation"] / norm
@@ -301,8 +327,11 @@ def _with_tcp(model: pin.Model, tip: str, tcp, source: str):
     model.addFrame(
         pin.Frame(name, frame.parentJoint, parent, frame.placement * offset, pin.FrameType.OP_FRAME)
     )
-    record = {"frame": tip, "position": values["position"].tolist(),
-              "orientation": (values["orientation"] / norm).tolist()}  # fmt: skip
+    record = {
+        "frame": tip,
+        "position": values["position"].tolist(),
+        "orientation": (values["orientation"] / norm).tolist(),
+    }
     return model, name, record
 
 
@@ -518,9 +547,11 @@ class Robot:
 
     def describe(self) -> str:
         """One line naming the model: where it came from, its file and its joints."""
-        origin = self.source if self.urdf is None or str(self.urdf) == self.source else (
-            f"{self.source} ({self.urdf})"
-        )  # fmt: skip
+        origin = (
+            self.source
+            if self.urdf is None or str(self.urdf) == self.source
+            else (f"{self.source} ({self.urdf})")
+        )
         locked = (
             "; locked: " + ", ".join(f"{n} = {v:g}" for n, v in self.locks) if self.locks else ""
         )

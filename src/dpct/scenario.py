@@ -228,9 +228,12 @@ class Scenario:
         for key, value in (("grid.n1", self.n1), ("grid.n2", self.n2)):
             check_count(key, value, minimum=2, source=self.source)
         if self.n1 * (self.n2 + 1) ** 2 > MAX_EDGES:
-            self._fail("grid.n2", f"the {self.n1} x {self.n2} grid has "
-                       f"{self.n1 * (self.n2 + 1) ** 2:.3g} edges, more than {MAX_EDGES:.0e}",
-                       "use fewer rows or columns")  # fmt: skip
+            self._fail(
+                "grid.n2",
+                f"the {self.n1} x {self.n2} grid has "
+                f"{self.n1 * (self.n2 + 1) ** 2:.3g} edges, more than {MAX_EDGES:.0e}",
+                "use fewer rows or columns",
+            )
         if self.x2_max is not None:
             _positive("grid.x2_max", self.x2_max, self.source)
         _positive("output.rate", self.rate, self.source)
@@ -240,9 +243,12 @@ class Scenario:
         if self.tracks_part:
             self._check_belt()
             if self.window * self.rate > MAX_SAMPLES:
-                self._fail("output.rate", f"the {self.window:.4g} s window at {self.rate:.4g} Hz "
-                           f"makes more than {MAX_SAMPLES:.0e} dense samples",
-                           "lower the rate, or speed up the belt")  # fmt: skip
+                self._fail(
+                    "output.rate",
+                    f"the {self.window:.4g} s window at {self.rate:.4g} Hz "
+                    f"makes more than {MAX_SAMPLES:.0e} dense samples",
+                    "lower the rate, or speed up the belt",
+                )
 
     # ---------------------------------------------------------------- validation
 
@@ -252,11 +258,13 @@ class Scenario:
     def _vector(self, key: str, value, size: int) -> np.ndarray:
         array = _floats(value) if _numeric_list(value) else None
         if array is None or array.shape != (size,):
-            self._fail(key, f"must be a list of {size} finite numbers, got {brief(value)}",
-                       "fix its shape and values")  # fmt: skip
+            self._fail(
+                key,
+                f"must be a list of {size} finite numbers, got {brief(value)}",
+                "fix its shape and values",
+            )
         if not np.all(np.isfinite(array)):
-            self._fail(key, f"must be finite, got {brief(value)}",
-                       "replace NaN or inf by a number")  # fmt: skip
+            self._fail(key, f"must be finite, got {brief(value)}", "replace NaN or inf by a number")
         array.setflags(write=False)
         return array
 
@@ -642,15 +650,17 @@ class _Reader:
 
     def value(self, key: str, value, kind: type):
         if not isinstance(value, kind) or isinstance(value, bool):
-            self.fail(key, f"must be of type {kind.__name__}, got {value!r}",
-                      f"give a {kind.__name__}")  # fmt: skip
+            self.fail(
+                key, f"must be of type {kind.__name__}, got {value!r}", f"give a {kind.__name__}"
+            )
         return value
 
     def number(self, key: str, value) -> float:
         number = _floats(value) if is_number(value) else None
         if number is None:
-            self.fail(key, f"must be a number of float range, got {brief(value)}",
-                      "give a finite number")  # fmt: skip
+            self.fail(
+                key, f"must be a number of float range, got {brief(value)}", "give a finite number"
+            )
         return float(number)
 
     def required(self, key: str, value):
@@ -674,8 +684,11 @@ def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
         )
     lock = table.get("lock", {})
     if not isinstance(lock, dict):
-        reader.fail("robot.lock", f"must be a table of joint = value, got {brief(lock)}",
-                    "e.g. lock = { finger_joint1 = 0.0 }")  # fmt: skip
+        reader.fail(
+            "robot.lock",
+            f"must be a table of joint = value, got {brief(lock)}",
+            "e.g. lock = { finger_joint1 = 0.0 }",
+        )
     tcp = table.get("tcp")
     if "example" in table:
         name = reader.value("robot.example", table["example"], str)
@@ -683,8 +696,11 @@ def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
     urdf = Path(reader.value("robot.urdf", table["urdf"], str)).expanduser()
     dirs = table.get("package_dirs", [])
     if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
-        reader.fail("robot.package_dirs", "must be a list of directory paths",
-                    'e.g. package_dirs = ["meshes"]')  # fmt: skip
+        reader.fail(
+            "robot.package_dirs",
+            "must be a list of directory paths",
+            'e.g. package_dirs = ["meshes"]',
+        )
     return Robot.from_urdf(base / urdf, tip, task, [str(base / d) for d in dirs], lock, tcp)
 
 
@@ -700,8 +716,11 @@ def _limits(reader: _Reader, n: int) -> dict:
         if isinstance(value, dict):
             reader.keys(key, value, {"min", "max"})
             if "min" not in value or "max" not in value:
-                reader.fail(key, "a {min, max} limit needs both min and max",
-                            "give min = [...] and max = [...]")  # fmt: skip
+                reader.fail(
+                    key,
+                    "a {min, max} limit needs both min and max",
+                    "give min = [...] and max = [...]",
+                )
             lo = _limit_vector(reader, f"{key}.min", value["min"], n)
             hi = _limit_vector(reader, f"{key}.max", value["max"], n)
             if np.any(lo >= hi):
@@ -713,8 +732,11 @@ def _limits(reader: _Reader, n: int) -> dict:
             overrides[kind] = (lo, hi)
         else:
             if kind == "position":
-                reader.fail(key, "position limits must be given as {min = [...], max = [...]}",
-                            "give min = [...] and max = [...] [rad or m]")  # fmt: skip
+                reader.fail(
+                    key,
+                    "position limits must be given as {min = [...], max = [...]}",
+                    "give min = [...] and max = [...] [rad or m]",
+                )
             hi = _limit_vector(reader, key, value, n)
             if np.any(hi <= 0):
                 reader.fail(
@@ -733,8 +755,11 @@ def _limit_vector(reader: _Reader, key: str, value, n: int) -> np.ndarray:
         )
     array = _floats(value)
     if array is None:
-        reader.fail(key, f"has a number too large for a float: {brief(value)}",
-                    "give a finite number, or inf to disable the limit")  # fmt: skip
+        reader.fail(
+            key,
+            f"has a number too large for a float: {brief(value)}",
+            "give a finite number, or inf to disable the limit",
+        )
     if np.any(np.isnan(array)):
         reader.fail(key, f"contains NaN: {value!r}", "give a number, or inf to disable")
     return array

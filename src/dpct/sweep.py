@@ -376,8 +376,11 @@ def sweep(
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
         workers = workers or os.cpu_count() or 1
     if not (is_count(workers) and workers >= 1):
-        raise InvalidInput(f"workers must be an integer >= 1, got {workers!r}",
-                           "sweep(workers=...)", "give a number of processes >= 1")  # fmt: skip
+        raise InvalidInput(
+            f"workers must be an integer >= 1, got {workers!r}",
+            "sweep(workers=...)",
+            "give a number of processes >= 1",
+        )
     names = columns(spec, simulate)
     client, own = _connect(scheduler) if scheduler is not None else (None, False)
     try:
@@ -570,8 +573,9 @@ def _connect(scheduler):
     try:  # a bad scheme, before a Client is half made (it would linger on exit)
         get_backend(parse_address(str(scheduler))[0])
     except (ValueError, TypeError) as e:
-        raise InvalidInput(f"not a Dask scheduler address: {_one_line(str(e))}",
-                           str(scheduler), fix) from e  # fmt: skip
+        raise InvalidInput(
+            f"not a Dask scheduler address: {_one_line(str(e))}", str(scheduler), fix
+        ) from e
     try:
         return Client(scheduler, timeout="20s", set_as_default=False), True
     except (OSError, TimeoutError, ValueError, TypeError) as e:

@@ -421,8 +421,10 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
         if not base.tracks_part:
             fail("the base scenario has no part to track or catch", "use a tracking base scenario")
         if base.cost is not None and "catch" in value:
-            fail("the base scenario sets objective.cost, which kind = \"catch\" does not take",
-                 "remove objective.cost from the base scenario")  # fmt: skip
+            fail(
+                'the base scenario sets objective.cost, which kind = "catch" does not take',
+                "remove objective.cost from the base scenario",
+            )
         return tuple(value)
     if isinstance(value, dict):
         if name in SYMMETRIC_KINDS:
@@ -458,8 +460,10 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
                 )
             vector = tuple(float(v) for v in item)
             if any(math.isnan(v) or v <= 0 for v in vector):
-                fail(f"limits must be > 0 (inf disables one), got {brief(item)}",
-                     "give positive limits")  # fmt: skip
+                fail(
+                    f"limits must be > 0 (inf disables one), got {brief(item)}",
+                    "give positive limits",
+                )
             out.append(vector)
         values = out
     else:

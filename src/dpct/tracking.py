@@ -138,9 +138,14 @@ class TrackingRun:
     def replay_view(self) -> SimpleNamespace:
         """What :func:`dpct.replay` shows: the simulated arm, the part on the true belt."""
         sim = self.simulation
-        return SimpleNamespace(plan=self.plan, t=sim.t, q=sim.q, hand=sim.hand,
-                               settling_time=self.first_catch,
-                               part_positions=self.part_positions)  # fmt: skip
+        return SimpleNamespace(
+            plan=self.plan,
+            t=sim.t,
+            q=sim.q,
+            hand=sim.hand,
+            settling_time=self.first_catch,
+            part_positions=self.part_positions,
+        )
 
     @property
     def latencies(self) -> np.ndarray:
@@ -208,8 +213,9 @@ class TrackingRun:
         line = self.scenario.line
         along = (self.part - line.start) @ line.direction
         hand = (self.hand - line.start) @ line.direction
-        simulated = np.interp(self.t, self.simulation.t,
-                              (self.simulation.hand - line.start) @ line.direction)  # fmt: skip
+        simulated = np.interp(
+            self.t, self.simulation.t, (self.simulation.hand - line.start) @ line.direction
+        )
         out = io.StringIO()
         writer = csv.writer(out, lineterminator="\n")
         writer.writerow(["t", "part", "hand", "error", "simulated_hand"])
@@ -230,18 +236,25 @@ class TrackingRun:
             f"{self.settings['noise'] * 1e3:g} mm, latency {self.settings['latency'] * 1e3:g} ms",
             f"re-plans        {replans['count']} of {replans['asked']} asked"
             + (f", {replans['failed']} failed" if replans["failed"] else "")
-            + (f"; latency median {replans['latency_median'] * 1e3:.1f} ms, max "
-               f"{replans['latency_max'] * 1e3:.1f} ms, {replans['late']} late"
-               if replans["latency_median"] is not None else ""),
-            "first catch     " + (f"{self.first_catch:.3f} s" if self.first_catch is not None
-                                  else "never"),
-        ]  # fmt: skip
+            + (
+                f"; latency median {replans['latency_median'] * 1e3:.1f} ms, max "
+                f"{replans['latency_max'] * 1e3:.1f} ms, {replans['late']} late"
+                if replans["latency_median"] is not None
+                else ""
+            ),
+            "first catch     "
+            + (f"{self.first_catch:.3f} s" if self.first_catch is not None else "never"),
+        ]
         for kind, e in self.errors.items():
             if e is not None:
-                lines.append(f"error after     {kind}: max {e[0] * 1e3:.2f} mm, "
-                             f"RMS {e[1] * 1e3:.2f} mm")  # fmt: skip
-        worst = {where: max(peaks.items(), key=lambda kv: kv[1]) for where, peaks in
-                 self.peaks.items() if peaks}  # fmt: skip
+                lines.append(
+                    f"error after     {kind}: max {e[0] * 1e3:.2f} mm, RMS {e[1] * 1e3:.2f} mm"
+                )
+        worst = {
+            where: max(peaks.items(), key=lambda kv: kv[1])
+            for where, peaks in self.peaks.items()
+            if peaks
+        }
         for where, (kind, ratio) in worst.items():
             lines.append(f"peak ratio      {where}: {ratio:.3f} of the {kind} limit")
         lines.append(f"real time       {self.real_time_factor:.2f}x (loop and simulation)")
@@ -281,8 +294,11 @@ def track(
     """
     started = time.perf_counter()
     if not scenario.tracks_part:
-        raise InvalidInput("a time-optimal traverse has no part to track", "track",
-                           "use a tracking or catch objective")  # fmt: skip
+        raise InvalidInput(
+            "a time-optimal traverse has no part to track",
+            "track",
+            "use a tracking or catch objective",
+        )
     settings = _settings(encoder_rate, noise, quantum, latency, threshold, seed)
     if profile is None:
         profile = scenario.belt_profile
@@ -296,8 +312,7 @@ def track(
     period = 1.0 / encoder_rate
     measured_t, measured_s, events = [], [], []
     start = float((scenario.part_start - line.start) @ direction)
-    estimate = _Kalman(start, scenario.belt_speed,
-                       max(noise**2 + quantum**2 / 12.0, 1e-18))  # fmt: skip
+    estimate = _Kalman(start, scenario.belt_speed, max(noise**2 + quantum**2 / 12.0, 1e-18))
     failing, stopped = None, None  # since when re-plans fail
     last_stop: tuple[Plan | None, float] = (None, np.inf)  # a plan, and its latest stop [s]
     k = 1
@@ -322,8 +337,9 @@ def track(
         seen = line.start + (position + speed * latency) * direction
         clock = time.perf_counter()
         try:
-            nxt = replan(current, splice, part_position=seen,
-                         belt_velocity=max(speed, 0.0) * direction)  # fmt: skip
+            nxt = replan(
+                current, splice, part_position=seen, belt_velocity=max(speed, 0.0) * direction
+            )
         except DpctError as e:
             events.append(Replan(now, splice, time.perf_counter() - clock, moved, str(e)))
             failing = now if failing is None else failing
@@ -333,10 +349,16 @@ def track(
             if waited and not gone and last_stop[0] is not current:
                 last_stop = (current, _latest_stop(current, splice, period))
             if (missed and gone) or (waited and splice + period > last_stop[1]):
-                stopped = (f"re-plans failed for {now - failing:.3g} s with the part "
-                           f"{moved * 1e3:.1f} mm off the plan"
-                           + (", past hand.end" if gone else ", and the arm had to stop while "
-                              "it still could") + f"; the last: {e}")  # fmt: skip
+                stopped = (
+                    f"re-plans failed for {now - failing:.3g} s with the part "
+                    f"{moved * 1e3:.1f} mm off the plan"
+                    + (
+                        ", past hand.end"
+                        if gone
+                        else ", and the arm had to stop while it still could"
+                    )
+                    + f"; the last: {e}"
+                )
                 try:
                     current = stop(current, splice)
                 except DpctError as halt:
@@ -349,8 +371,9 @@ def track(
         current = nxt
         if halted:
             stopped = nxt.notes[-1]
-    return _report(scenario, belt, settings, current, tuple(events), measured_t, measured_s,
-                   stopped, started)  # fmt: skip
+    return _report(
+        scenario, belt, settings, current, tuple(events), measured_t, measured_s, stopped, started
+    )
 
 
 def _latest_stop(plan: Plan, t: float, period: float) -> float:
@@ -379,8 +402,13 @@ def _latest_stop(plan: Plan, t: float, period: float) -> float:
 
 
 def _event(replan: Replan) -> dict:
-    return {"time": replan.time, "splice": replan.splice, "latency": replan.latency,
-            "moved": replan.moved, "outcome": replan.outcome}  # fmt: skip
+    return {
+        "time": replan.time,
+        "splice": replan.splice,
+        "latency": replan.latency,
+        "moved": replan.moved,
+        "outcome": replan.outcome,
+    }
 
 
 def _settings(encoder_rate, noise, quantum, latency, threshold, seed) -> dict:
@@ -457,26 +485,46 @@ def _report(scenario, belt, settings, last, events, measured_t, measured_s, stop
     limits = scenario.robot.limits
     dt = np.diff(t)[:, None]
     on_reference = {
-        "torque": reference.tau, "velocity": reference.qd, "acceleration": reference.qdd,
+        "torque": reference.tau,
+        "velocity": reference.qd,
+        "acceleration": reference.qdd,
         "jerk": np.vstack([reference.qddd, np.diff(reference.qdd, axis=0) / dt]),
-        "torque_rate": np.diff(reference.tau, axis=0) / dt, "position": reference.q,
-    }  # fmt: skip
+        "torque_rate": np.diff(reference.tau, axis=0) / dt,
+        "position": reference.q,
+    }
     sim_dt = np.diff(simulation.t)[:, None]
-    in_simulation = {"torque": simulation.tau, "velocity": simulation.qd,
-                     "position": simulation.q,
-                     "acceleration": np.diff(simulation.qd, axis=0) / sim_dt}  # fmt: skip
+    in_simulation = {
+        "torque": simulation.tau,
+        "velocity": simulation.qd,
+        "position": simulation.q,
+        "acceleration": np.diff(simulation.qd, axis=0) / sim_dt,
+    }
     if last.scenario.check == "nodes":  # the paper's discrete forms, over every node
         on_reference["acceleration"], on_reference["jerk"] = node_forms(
             last.node_r, last.node_rd, last.node_times, last.path
         )
     peaks = {
-        where: {kind: float(peak_ratios(values, *limits.bounds(kind)).max())
-                for kind, values in found.items() if limits.has(kind) and len(values)}
+        where: {
+            kind: float(peak_ratios(values, *limits.bounds(kind)).max())
+            for kind, values in found.items()
+            if limits.has(kind) and len(values)
+        }
         for where, found in (("reference", on_reference), ("simulation", in_simulation))
-    }  # fmt: skip
+    }
     return TrackingRun(
-        scenario=scenario, profile=belt, settings=settings, plan=last, replans=events, t=t,
-        part=part, hand=reference.hand, measured=np.column_stack([measured_t, measured_s]),
-        simulation=simulation, first_catch=first, errors=errors, peaks=peaks, stopped=stopped,
+        scenario=scenario,
+        profile=belt,
+        settings=settings,
+        plan=last,
+        replans=events,
+        t=t,
+        part=part,
+        hand=reference.hand,
+        measured=np.column_stack([measured_t, measured_s]),
+        simulation=simulation,
+        first_catch=first,
+        errors=errors,
+        peaks=peaks,
+        stopped=stopped,
         wall_time=time.perf_counter() - started,
-    )  # fmt: skip
+    )

@@ -176,8 +176,9 @@ def verify(plan: Plan) -> VerificationReport:
     else:  # a re-plan: from the state of the plan it came from, at its start time
         q, qd, qdd = plan.origin
         at = f"t = {traj.t[0]:.6g} s"
-        checks.append(_check("starts at the splice time", abs(traj.t[0] - plan.start_time),
-                             1e-12, "s", at))  # fmt: skip
+        checks.append(
+            _check("starts at the splice time", abs(traj.t[0] - plan.start_time), 1e-12, "s", at)
+        )
         for name, value, unit in (("q", q, "rad"), ("qd", qd, "rad/s"), ("qdd", qdd, "rad/s^2")):
             error = np.abs(getattr(traj, name)[0] - value).max()
             checks.append(_check(f"starts from the splice state ({name})", error, 1e-9, unit, at))
