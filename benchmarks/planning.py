@@ -65,7 +65,7 @@ STAGES = {
     "path dynamics": (("path_dynamics.py", "build_path_dynamics"),),
     "edge tables": (("dp.py", "__init__"),),
     "recursions": (("dp.py", "solve"),),
-    "dense trajectory": (("plan.py", "sample_path"),),
+    "dense trajectory": (("plan_result.py", "sample_path"),),
     # the continuous-time stage: the smoothed r(t) and the checks of jerk and torque rate
     "smoothing and checks": (
         ("motion.py", "state"),

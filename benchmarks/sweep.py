@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 
 import dpct
-from dpct.sweep import sweep
+from dpct.sweep_run import sweep
 from dpct.sweep_spec import SweepSpec
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -76,7 +76,7 @@ def _fake_sweep():
     """A 4 x 3 x 2 sweep whose rows are made by hand, no planning. At torque_scale = 1 there
     is one point per map letter; at torque_scale = 2 every point settles after 0.5 s."""
     from dpct.scenario import Scenario
-    from dpct.sweep import SweepResult, columns
+    from dpct.sweep_run import SweepResult, columns
     from dpct.sweep_spec import SweepSpec
 
     base = Scenario.from_toml(EXAMPLES / "paper_case2.toml")

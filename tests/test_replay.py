@@ -39,7 +39,7 @@ import pytest
 import umsgpack
 
 import dpct
-from dpct.replay import FPS, replay
+from dpct.replay_page import FPS, replay
 
 from conftest import EXAMPLES
 

@@ -10,8 +10,8 @@ import dpct
 import dpct.planner
 from dpct.cli import main
 from dpct.errors import InvalidScenario
-from dpct.plan import peak_ratios
-from dpct.sweep import TIMING_COLUMNS, sweep
+from dpct.plan_result import peak_ratios
+from dpct.sweep_run import TIMING_COLUMNS, sweep
 from dpct.sweep_spec import Axis, SweepSpec
 
 from conftest import EXAMPLES, PAPER_END, PAPER_START
@@ -463,7 +463,7 @@ def test_a_task_that_raises_gives_error_rows_without_a_new_pool(tmp_path, monkey
     import importlib
     import pickle
 
-    sweep_module = importlib.import_module("dpct.sweep")  # dpct.sweep is also the function
+    sweep_module = importlib.import_module("dpct.sweep_run")
 
     pools = []
 

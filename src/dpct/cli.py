@@ -43,7 +43,7 @@ def _plan_outputs(
         for name in plots.FIGURES:
             outputs[Path(plots_dir) / f"{prefix}{name}.png"] = partial(plots.render, name, result)
     if html_path:
-        from dpct.replay import replay
+        from dpct.replay_page import replay
 
         outputs[Path(html_path)] = partial(replay, result)
     return outputs
@@ -53,7 +53,7 @@ def _check_geometry(scenario, html) -> None:
     """Before planning, warn once when the replay cannot draw the robot's own visuals."""
     if not html:
         return
-    from dpct.replay import robot_geometry
+    from dpct.replay_page import robot_geometry
 
     _, warning = robot_geometry(scenario.robot)
     if warning:
@@ -74,7 +74,7 @@ _default_show_warning = warnings.showwarning
 
 
 def _report(result) -> None:
-    from dpct.verify import verify
+    from dpct.verification import verify
 
     print(result.summary())
     report = verify(result)
@@ -130,7 +130,7 @@ def _cmd_simulate(args) -> int:
         text = json.dumps(document, allow_nan=False)
         outputs[Path(args.json)] = lambda path: Path(path).write_text(text)
     if args.html:
-        from dpct.replay import replay
+        from dpct.replay_page import replay
 
         outputs[Path(args.html)] = partial(replay, simulation)
     _write_all(outputs)
@@ -161,7 +161,7 @@ def _cmd_track(args) -> int:
 
         outputs[Path(args.plots) / "tracking.png"] = partial(render_tracking, run)
     if args.html:
-        from dpct.replay import replay
+        from dpct.replay_page import replay
 
         outputs[Path(args.html)] = partial(replay, run.replay_view())
     _write_all(outputs)
@@ -248,7 +248,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from dpct.sweep import sweep
+    from dpct.sweep_run import sweep
     from dpct.sweep_spec import SweepSpec
 
     spec = SweepSpec.from_toml(args.sweep)

@@ -47,7 +47,7 @@ from dpct.limits import UNITS, Limits
 from dpct.max_velocity import reachable_speed
 from dpct.motion import Motion, lead
 from dpct.path_dynamics import PathDynamics, build_path_dynamics
-from dpct.plan import (
+from dpct.plan_result import (
     Plan,
     output_trajectory,
     sample_path,

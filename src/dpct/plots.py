@@ -1,7 +1,7 @@
 """Figures of a plan: the paper's Figs. 3–7, the phase plane, and cases overlaid.
 
 matplotlib is imported lazily, when a figure is made. Each function takes a
-:class:`~dpct.plan.Plan` (or a :class:`~dpct.trajectory.Trajectory`, without the limits and
+:class:`~dpct.plan_result.Plan` (or a :class:`~dpct.trajectory.Trajectory`, without the limits and
 the settling instant that only a plan knows) and returns a ``matplotlib.figure.Figure``.
 """
 
@@ -18,9 +18,9 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from dpct.analysis import Analysis
-    from dpct.plan import Plan
+    from dpct.plan_result import Plan
     from dpct.simulation import Simulation
-    from dpct.sweep import SweepResult
+    from dpct.sweep_run import SweepResult
     from dpct.sweep_spec import SweepSpec
     from dpct.tracking import TrackingRun
     from dpct.trajectory import Trajectory
@@ -193,7 +193,7 @@ def phase_plane(plan: Plan, others: dict | None = None) -> Figure:
     """The x1–x2 phase plane: grid, maximum-velocity curve, DP path and the part's state.
 
     Args:
-        plan: a :class:`~dpct.plan.Plan` (the grid and dynamics are the plan's).
+        plan: a :class:`~dpct.plan_result.Plan` (the grid and dynamics are the plan's).
         others: more plans of the same scenario to draw beside it, by label, e.g. the
             catch (``objective = "catch"``) next to the tracking plan.
     """
@@ -538,7 +538,7 @@ _SWEEP_LABELS = {"settling_time": "settling time [s]", "cost": "cost J (eq. 23)"
 
 def _sweep_letters(row: dict) -> str:
     """The map letters of a point: what blocks it, or its status."""
-    from dpct.sweep import blocking_kinds
+    from dpct.sweep_run import blocking_kinds
 
     if row["status"] == "ok":
         return "–" if row.get("settling_time") is None else ""
@@ -626,7 +626,7 @@ def sweep_map(
     point has several).
 
     Args:
-        result: a :class:`~dpct.sweep.SweepResult`.
+        result: a :class:`~dpct.sweep_run.SweepResult`.
         quantity: ``"settling_time"``, ``"cost"`` (colour scales), or ``"feasibility"``
             (one colour per status or blocking limit).
         x: the axis along the map's x; default: the first axis that varies.

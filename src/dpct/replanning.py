@@ -51,7 +51,7 @@ from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShor
 from dpct.grid import Grid
 from dpct.limits import Limits
 from dpct.motion import Motion, lead
-from dpct.plan import (
+from dpct.plan_result import (
     Plan,
     output_trajectory,
     peak_ratios,
@@ -60,7 +60,7 @@ from dpct.plan import (
     settling_time,
     tracking_cost,
 )
-from dpct.verify import node_forms
+from dpct.verification import node_forms
 
 #: How far an observed part may lie off the line before it is refused [m].
 OFF_LINE = 5e-3

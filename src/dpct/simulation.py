@@ -19,7 +19,7 @@ against 12 µs). A second thread helps only from about 4 UR5 states per batch on
 machine, and costs several times more when the cores are shared, so the default is one.
 
 The reference q_d = f(r), q̇_d = f′ṙ, q̈_d = f′r̈ + f″ṙ² uses the plan's exact r(t)
-(:meth:`~dpct.plan.Plan.path_state`) and the quintic Hermite interpolant of the plan's own IK
+(:meth:`~dpct.plan_result.Plan.path_state`) and the quintic Hermite interpolant of the plan's own IK
 samples, checked against exact IK (:meth:`~dpct.joint_path.JointPath.at`). It matches exact
 IK to about 1e-13 rad in q, 1e-10 in f′ and 3e-8 in f″ (the finite-difference noise of f″
 itself), costs no IK at run time and is defined at any time, so fixed-step and adaptive
@@ -42,7 +42,7 @@ from dpct.batched_dynamics import THREADS, BatchedDynamics
 from dpct.errors import InvalidInput
 from dpct.integrators import BPC, RK4, RightHandSide, bpc, bpc_coefficients, rk4
 from dpct.numbers import is_count, is_number
-from dpct.plan import Plan, first_settled
+from dpct.plan_result import Plan, first_settled
 from dpct.robot import frame_id
 from dpct.scenario import INTEGRATORS, SimulationSettings
 

@@ -52,12 +52,12 @@ from dpct.belt import BeltProfile
 from dpct.errors import DpctError, InvalidInput
 from dpct.limits import CHECK_RATE
 from dpct.numbers import is_count, is_number
-from dpct.plan import Plan, peak_ratios, sample_path, sample_times
+from dpct.plan_result import Plan, peak_ratios, sample_path, sample_times
 from dpct.planner import plan as plan_scenario
 from dpct.replanning import replan, stop
 from dpct.scenario import Scenario
 from dpct.simulation import Simulation, simulate
-from dpct.verify import node_forms
+from dpct.verification import node_forms
 
 #: The filter's process noise: the belt's acceleration, as a white-noise density [m/s²].
 BELT_ACCELERATION = 0.05

@@ -35,7 +35,7 @@ import pinocchio as pin
 from dpct.errors import InvalidInput
 
 if TYPE_CHECKING:
-    from dpct.plan import Plan
+    from dpct.plan_result import Plan
     from dpct.simulation import Simulation
 
 #: Animation frames per second of the page [Hz].

@@ -139,7 +139,7 @@ def columns(spec: SweepSpec, simulate: bool = False) -> tuple[str, ...]:
     ``point``, the axes, ``status``, ``error``, ``blocking``, then the plan's
     ``settling_time`` [s], ``cost``, ``window`` [s], ``dwell`` [s], the peak ratios
     ``torque_ratio_<joint>`` of τ and ``velocity_ratio_<joint>`` of q̇ (each sample against
-    the bound on its own side, :func:`dpct.plan.peak_ratios`: 1 reaches a bound, 0 for a
+    the bound on its own side, :func:`dpct.plan_result.peak_ratios`: 1 reaches a bound, 0 for a
     joint without a finite bound), the ``grid`` and ``jerk_method`` used; with ``simulate``,
     ``sim_settling_time`` [s], ``sim_max_error`` and ``sim_max_error_after_settling`` [m],
     ``sim_torque_ratio_<joint>`` and ``sim_saturated_fraction``; last the timings of
@@ -222,7 +222,7 @@ def run_point(payload: _Payload, index: int) -> dict:
 def evaluate(spec: SweepSpec, simulate: bool, index: int) -> dict:
     """Plan, verify and optionally simulate point ``index``; return its row."""
     from dpct import planner
-    from dpct.verify import verify
+    from dpct.verification import verify
 
     started = time.perf_counter()
     values = spec.point(index)
@@ -284,7 +284,7 @@ def _blocking(error: DpctError) -> str:
 
 def _ratios(values: np.ndarray, limits: tuple[np.ndarray, np.ndarray]) -> list[float]:
     """The peak ratio per joint, each side against its own bound (:func:`peak_ratios`)."""
-    from dpct.plan import peak_ratios
+    from dpct.plan_result import peak_ratios
 
     return [float(r) for r in peak_ratios(values, *limits)]
 
@@ -486,7 +486,7 @@ def _pool_context():
     # parent's threads (a progress bar, a Dask client); spawn where there is no fork.
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["dpct.sweep"])
+        context.set_forkserver_preload(["dpct.sweep_run"])
         return context
     return multiprocessing.get_context("spawn")
 
