@@ -181,3 +181,24 @@ def test_a_missing_mesh_warns_once_before_planning_and_the_replay_falls_back(tmp
     assert len(lines) == 1 and "as spheres at its joints and tip" in lines[0]
     assert "package://missing/part.stl" in lines[0]
     assert out_json.is_file() and out_html.stat().st_size > 100_000
+
+
+def test_a_compile_is_announced_once_on_a_terminal(monkeypatch):
+    """The first real numba compile after main() starts prints one notice, on a terminal."""
+    import io
+
+    import numba
+
+    from dpct import cli
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    terminal = Terminal()
+    monkeypatch.setattr(cli, "_announced", [])
+    monkeypatch.setattr("sys.stderr", terminal)
+    cli._announce_compiles()
+    numba.njit(lambda x: x + 1)(1)  # compiled now: never cached
+    numba.njit(lambda x: x + 2)(1)
+    assert terminal.getvalue() == cli.COMPILE_NOTICE + "\n"

@@ -418,6 +418,39 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The first-use notice, once per process, on a terminal only.
+COMPILE_NOTICE = (
+    "dpct: compiling the numba kernels on first use (once, then cached; this takes a while)..."
+)
+_announced: list[bool] = []
+
+
+def _announce_compiles() -> None:
+    """Say once on stderr, when it is a terminal, that numba is compiling kernels.
+
+    numba's ``numba:compile`` event fires for real compiles only, not for loads from its
+    cache, so a warm run says nothing. Output that is not a terminal (a pipe, a file, a
+    test's capture) is left as it was.
+    """
+    if _announced or not sys.stderr.isatty():
+        return
+    _announced.append(True)
+    from numba.core import event
+
+    class Notice(event.Listener):
+        said = False
+
+        def on_start(self, ev) -> None:
+            if not self.said:
+                self.said = True
+                print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+
+        def on_end(self, ev) -> None:
+            pass
+
+    event.register("numba:compile", Notice())
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return its exit code."""
     parser = _parser()
@@ -426,6 +459,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    _announce_compiles()
     try:
         return args.run(args)
     except DpctError as e:

@@ -425,37 +425,45 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):  # pragm
     if start == 0:
         reached[0, 0] = True  # the motion starts at rest
     else:
-        reached[start, :] = start_rows  # a moving start joins this column at these rows
+        for beta in range(size):  # a moving start joins this column at these rows
+            reached[start, beta] = start_rows[beta]
     for alpha in range(start, n1):
         first, stop = 0, size
         for beta in range(size):
             if not reached[alpha, beta]:
                 continue  # no path from rest passes here
             first, stop = band(alpha, beta, first, stop)
-            lowest, highest = size, -1
-            if interval:
-                lowest = first
-                while lowest < stop:
-                    check(alpha, beta, lowest, lowest + 1)
-                    if ok[lowest]:
+            if not interval:
+                # whole vectors of four rows: the check is exact on any row, and a short
+                # remainder would run scalar
+                first = max(0, min(first, stop - 4))
+                stop = min(size, first + (stop - first + 3) // 4 * 4)
+            # One call site of ``check``: numba inlines a closure at each call, and each
+            # copy costs seconds of a cold compile. With ``interval``, phase 0 walks up from
+            # ``first`` to the lowest feasible row, phase 1 down from ``stop - 1`` to the
+            # highest; otherwise phase 2 checks the whole band at once.
+            lowest, highest = first, stop - 1
+            phase = 0 if interval else 2
+            while phase == 2 or (phase == 0 and lowest < stop) or (phase == 1 and highest > lowest):
+                row = lowest if phase == 0 else highest
+                low, high = (first, stop) if phase == 2 else (row, row + 1)
+                check(alpha, beta, low, high)
+                if phase == 2:
+                    break
+                if ok[row]:
+                    phase += 1
+                    if phase == 2:
                         break
+                elif phase == 0:
                     lowest += 1
-                highest = stop - 1
-                while highest > lowest:
-                    check(alpha, beta, highest, highest + 1)
-                    if ok[highest]:
-                        break
+                else:
                     highest -= 1
+            if interval:
                 if lowest >= stop:
                     lowest, highest = size, -1
                 for gamma in range(lowest, highest + 1):
                     masks[alpha, beta, gamma] = np.isfinite(dt[beta, gamma])
             else:
-                # whole vectors of four rows: the check is exact on any row, and a short
-                # remainder would run scalar
-                first = max(0, min(first, stop - 4))
-                stop = min(size, first + (stop - first + 3) // 4 * 4)
-                check(alpha, beta, first, stop)
                 for gamma in range(np.uint64(first), np.uint64(stop)):
                     masks[alpha, beta, gamma] = ok[gamma]
                 lowest = first
@@ -525,7 +533,10 @@ def _pointer_recursion(
     totals = np.empty(size)  # the cost through each edge out of one node, by end row
     all_cost, all_times = np.full((n1 + 1, size), inf), np.zeros((n1 + 1, size))
     all_acc, all_dt = np.zeros((n1 + 1, n, size)), np.full((n1 + 1, size), inf)
-    all_cost[n1], all_times[n1] = cost, times
+    # Rows are copied by loops throughout: an array assigned into a slice compiles numba's
+    # shape-mismatch message, string formatting that costs seconds of a cold compile.
+    for g in range(size):
+        all_cost[n1, g], all_times[n1, g] = cost[g], times[g]
 
     for alpha in range(n1 - 1, last - 1, -1):
         rows = size if alpha > 0 else 1
@@ -573,12 +584,13 @@ def _pointer_recursion(
             for beta in range(size):
                 if beta != final_row:
                     new_cost[beta] = inf
-        cost[:] = new_cost
-        times[:] = new_times
-        next_acc[:, :] = new_acc
-        next_dt[:] = new_dt
-        all_cost[alpha], all_times[alpha] = cost, times
-        all_acc[alpha], all_dt[alpha] = next_acc, next_dt
+        for g in range(size):
+            cost[g], times[g], next_dt[g] = new_cost[g], new_times[g], new_dt[g]
+            all_cost[alpha, g], all_times[alpha, g] = cost[g], times[g]
+            all_dt[alpha, g] = next_dt[g]
+            for i in range(n):
+                next_acc[i, g] = new_acc[i, g]
+                all_acc[alpha, i, g] = next_acc[i, g]
     return all_cost, all_times, all_acc, all_dt, pointers
 
 
@@ -1058,16 +1070,15 @@ class EdgeTable:
             bounds = np.hstack([bounds, extra])
             bounds[4:6] = unbounded[4:6]  # and no (24)
         # the static checks' coefficients, for edges off the rows (:meth:`meet`)
-        self.checks = tuple(np.ascontiguousarray(v) for v in (a, b, c, f1, bounds))
+        # C-contiguous and writable, whatever the path dynamics' flags: a read-only array
+        # (those of a frozen PathDynamics) is another type to numba, and would compile
+        # _static_masks a second time next to the writable copies that np.hstack makes.
+        self.checks = tuple(np.require(v, np.float64, ("C", "W")) for v in (a, b, c, f1, bounds))
         self.masks, self.spans = _static_masks(
-            np.ascontiguousarray(x2),
+            np.require(x2, np.float64, ("C", "W")),
             self.dt,
             self.rdd,
-            np.ascontiguousarray(a),
-            np.ascontiguousarray(b),
-            np.ascontiguousarray(c),
-            np.ascontiguousarray(f1),
-            bounds,
+            *self.checks,
             self.start,
             np.ones(len(x2), np.bool_) if start_rows is None else start_rows,
         )

@@ -175,7 +175,7 @@ def _solve(matrix, rhs, out, work) -> bool:
     return True
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _max_abs(x) -> float:
     """Largest |x|, NaN if any entry is NaN (as numpy's max)."""
     best = 0.0
@@ -186,14 +186,14 @@ def _max_abs(x) -> float:
     return best
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _copy(source, target) -> None:
     """target[:] = source for vectors; numba's slice assignment costs about 300 ns."""
     for i in range(len(source)):
         target[i] = source[i]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _copy2(source, target) -> None:
     """target[:] = source for matrices, as :func:`_copy`."""
     for i in range(source.shape[0]):
@@ -201,7 +201,7 @@ def _copy2(source, target) -> None:
             target[i, j] = source[i, j]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _accepted(converged, predicted, correction, max_joint_step) -> bool:
     """Whether a continuation step is accepted (``_Tracer.step``).
 
@@ -212,7 +212,7 @@ def _accepted(converged, predicted, correction, max_joint_step) -> bool:
     return converged and correction <= 0.25 * predicted + 1e-9 and predicted <= max_joint_step
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _squared_norm(x) -> float:
     """Σ x², without the BLAS call of np.dot (costly for a few entries)."""
     total = 0.0
@@ -633,7 +633,9 @@ def continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step):
     Returns:
         ``(q (K, n), jacobian (K, n, n), accepted (K,))``; see :func:`_accepted`.
     """
-    q, jacobians, converged = solve_ik_batch(chain, positions, rotation, seeds, 1e-12, 8)
+    # np.int64: a bare 8 would type as Literal[int](8) and compile solve_ik_batch a second
+    # time, next to the int64 signature that Python callers compile.
+    q, jacobians, converged = solve_ik_batch(chain, positions, rotation, seeds, 1e-12, np.int64(8))
     accepted = np.empty(len(q), dtype=np.bool_)
     for k in range(len(q)):
         predicted, correction = 0.0, 0.0
@@ -705,8 +707,8 @@ def _advance(
         for a in range(3):
             point[a] = start[a] + target * delta[a]
         converged, _ = _solve_ik(
-            chain, point, rotation, seed, 1e-12, 60, new_q, error, new_jac, work, ik
-        )
+            chain, point, rotation, seed, 1e-12, np.int64(60), new_q, error, new_jac, work, ik
+        )  # np.int64: a bare 60 would compile _solve_ik again for Literal[int](60)
         correction = np.inf
         if converged:
             correction = 0.0
@@ -738,7 +740,10 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
     """
     size, n = len(r), len(q0)
     q, jacobians, out = np.empty((size, n)), np.empty((size, n, n)), np.zeros(4)
-    q[0], jacobians[0] = q0, jac0
+    # Loops, not q[0] = q0: an array assigned into a slice compiles numba's shape-mismatch
+    # message, string formatting that costs seconds of a cold compile.
+    _copy(q0, q[0])
+    _copy2(jac0, jacobians[0])
     current, current_jac = q0.copy(), jac0.copy()
     work, ik, steps = _workspace(chain), _ik_workspace(n), _step_workspace(n)
     for i in range(1, size):
