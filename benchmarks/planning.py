@@ -1,7 +1,7 @@
 """Planning speed: end to end and the DP alone, scaling, memory, and the NumPy reference.
 
 Each figure is the median of ``--repeats`` runs in this process. The speed-up is the ratio of
-the NumPy reference (:mod:`dpct.reference`) to the compiled kernels on the same edge
+the NumPy reference (:mod:`dpct.planning.reference`) to the compiled kernels on the same edge
 table and recursion, measured in the same run. "Re-plan" is ``dpct.plan(moved,
 reuse=earlier)`` for the part seen 1 % of the line later: the IK and path dynamics of the
 earlier plan are reused. "Moving re-plan" is ``dpct.replan`` halfway from the motion's start
@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 
 import dpct
-from dpct.dp import EdgeTable, Tracking
-from dpct.grid import Grid
-from dpct.reference import ReferenceTable
+from dpct.planning.dp import EdgeTable, Tracking
+from dpct.planning.grid import Grid
+from dpct.planning.reference import ReferenceTable
 
 ROOT = Path(__file__).resolve().parents[1]
 

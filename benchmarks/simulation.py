@@ -44,8 +44,8 @@ from scipy.integrate import solve_ivp
 
 import dpct
 from dpct.errors import InvalidInput
-from dpct.integrators import bpc, rk4
-from dpct.simulation import ClosedLoop, arm_mass, simulate, with_payload
+from dpct.simulation.closed_loop import ClosedLoop, arm_mass, simulate, with_payload
+from dpct.simulation.integrators import bpc, rk4
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = {"planar2": "paper_case1.toml", "ur5": "ur5_tool_down.toml"}

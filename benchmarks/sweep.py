@@ -35,8 +35,8 @@ import time
 from pathlib import Path
 
 import dpct
-from dpct.sweep_run import sweep
-from dpct.sweep_spec import SweepSpec
+from dpct.sweeps.run import sweep
+from dpct.sweeps.spec import SweepSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "sweep_belt_speed.toml"

@@ -59,7 +59,7 @@ import toppra.algorithm as ta
 import toppra.constraint as tc
 
 import dpct
-from dpct.dp import EdgeTable
+from dpct.planning.dp import EdgeTable
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dpct.robot import Robot
+from dpct.model.robot import Robot
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR2 = ROOT / "robots" / "planar2.urdf"
@@ -79,9 +79,9 @@ def paper_plans():
 def verify_every_plan(monkeypatch):
     """Every plan a test makes, through the API or the CLI, must pass ``verify``."""
     import dpct
-    import dpct.planner
+    import dpct.planning.planner
 
-    original = dpct.planner.plan
+    original = dpct.planning.planner.plan
 
     def checked(scenario, **options):
         result = original(scenario, **options)
@@ -89,5 +89,5 @@ def verify_every_plan(monkeypatch):
         assert report.ok, f"plan fails verify:\n{report}"
         return result
 
-    monkeypatch.setattr(dpct.planner, "plan", checked)
+    monkeypatch.setattr(dpct.planning.planner, "plan", checked)
     monkeypatch.setattr(dpct, "plan", checked)

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import dpct
-from dpct.analysis import analyze
 from dpct.cli import main
+from dpct.planning.analysis import analyze
 
 from conftest import EXAMPLES, two_link_jacobian
 
@@ -97,7 +97,7 @@ def test_check_names_gravity_not_speed():
 
 
 def test_values_near_zero_print_as_zero():
-    from dpct.analysis import _angles
+    from dpct.planning.analysis import _angles
 
     assert _angles(np.array([1e-16, -2e-17, 1.5])) == "[0.  0.  1.5]"
 
@@ -106,7 +106,7 @@ def test_gravity_beyond_a_torque_limit_at_the_end_of_the_line_is_named():
     """Bravo 7 (example-robot-data): gravity alone needs 1.02 times joint2's torque limit
     near hand.end, so the hand cannot ride with the part there. plan says so, and does not
     advise a belt slower than 0 m/s; check gives the worst ratio."""
-    from dpct.analysis import analyze
+    from dpct.planning.analysis import analyze
 
     scenario = dpct.Scenario.from_dict({
         "robot": {"example": "bravo7_no_ee", "tip": "contact_point", "task": "pose",

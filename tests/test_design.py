@@ -15,10 +15,10 @@ def test_every_cited_section_of_the_design_exists():
         if match:
             headings.add(match.group(1))
     cited = {}
-    for path in [*(ROOT / "src" / "dpct").glob("*.py"), *(ROOT / "tests").glob("*.py")]:
+    for path in [*(ROOT / "src" / "dpct").rglob("*.py"), *(ROOT / "tests").glob("*.py")]:
         for section in re.findall(r"docs/design\.md §(\d+(?:\.\d+)?)", path.read_text()):
             cited.setdefault(section.rstrip("."), path.name)
     assert len(cited) >= 10
     missing = {s: f for s, f in cited.items() if s not in headings}
     assert not missing, f"cited but not in docs/design.md: {missing}"
-    assert not any("DESIGN §" in p.read_text() for p in (ROOT / "src" / "dpct").glob("*.py"))
+    assert not any("DESIGN §" in p.read_text() for p in (ROOT / "src" / "dpct").rglob("*.py"))

@@ -1,7 +1,7 @@
 import numpy as np
 from scipy.integrate import quad
 
-from dpct.dp import Tracking, _within, segment_cost
+from dpct.planning.dp import Tracking, _within, segment_cost
 
 
 def test_segment_cost_is_the_integral_of_19():
@@ -47,8 +47,8 @@ def test_moving_one_row_matches_a_table_built_on_the_moved_grid():
     (paper case 1's torque limits, and the UR10's accelerations on the samples), also when
     it re-checks only the columns from a re-plan's first on."""
     import dpct
-    from dpct.dp import EdgeTable
-    from dpct.grid import Grid
+    from dpct.planning.dp import EdgeTable
+    from dpct.planning.grid import Grid
 
     from conftest import EXAMPLES
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import dpct
-from dpct.dp import EdgeTable, Tracking
-from dpct.grid import Grid
-from dpct.reference import ReferenceTable
+from dpct.planning.dp import EdgeTable, Tracking
+from dpct.planning.grid import Grid
+from dpct.planning.reference import ReferenceTable
 
 from conftest import EXAMPLES
 

@@ -1,4 +1,4 @@
-"""The time-state DP (dpct.dp_timed) against brute force and the one-label recursion."""
+"""The time-state DP (dpct.planning.dp_timed) against brute force and the one-label recursion."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ import time
 import numpy as np
 import pytest
 
-from dpct.dp import EdgeTable, Tracking, segment_cost
-from dpct.dp_timed import solve_timed
-from dpct.grid import Grid
-from dpct.joint_path import build_joint_path
-from dpct.path_dynamics import build_path_dynamics
-from dpct.scenario import Scenario
+from dpct.model.joint_path import build_joint_path
+from dpct.model.path_dynamics import build_path_dynamics
+from dpct.model.scenario import Scenario
+from dpct.planning.dp import EdgeTable, Tracking, segment_cost
+from dpct.planning.dp_timed import solve_timed
+from dpct.planning.grid import Grid
 
 from conftest import EXAMPLES
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from dpct.grid import Grid
+from dpct.planning.grid import Grid
 
 
 def test_square_rows_hold_the_part_speed_and_step_rdd_uniformly():

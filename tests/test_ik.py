@@ -1,7 +1,7 @@
 import numpy as np
 import pinocchio as pin
 
-from dpct.ik import solve_ik, task_error
+from dpct.model.ik import solve_ik, task_error
 
 from conftest import PAPER_Q0, PAPER_START, two_link_ik
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dpct.integrators import BPC, bpc, bpc_coefficients, rk4
+from dpct.simulation.integrators import BPC, bpc, bpc_coefficients, rk4
 
 # ---------------------------------------------------------------------------------------------
 # Coefficients

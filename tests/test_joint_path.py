@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from dpct.errors import JointLimitCrossed, SingularLine, Unreachable
-from dpct.joint_path import build_joint_path, fd_weights
-from dpct.line import Line
+from dpct.model.joint_path import build_joint_path, fd_weights
+from dpct.model.line import Line
 
 from conftest import PAPER_END, PAPER_Q0, PAPER_START, two_link_ik, two_link_jacobian
 

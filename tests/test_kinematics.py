@@ -4,8 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dpct import kinematics
-from dpct.ik import solve_ik, solve_ik_batch
+from dpct.model import kinematics
+from dpct.model.ik import solve_ik, solve_ik_batch
 
 # A tree of every supported joint kind, with tilted placements and axes, a side branch that
 # does not move the tip, and a tip frame offset and rotated in its link.
@@ -45,7 +45,7 @@ def _mixed_model(tmp_path) -> pin.Model:
 
 
 def _pinocchio_task_error(model, tip_id, rows, q, position, rotation):
-    """The task error of dpct.ik.task_error, from Pinocchio's frame Jacobian and log3."""
+    """The task error of dpct.model.ik.task_error, from Pinocchio's frame Jacobian and log3."""
     data = model.createData()
     jacobian = pin.computeFrameJacobian(model, data, q, tip_id, pin.LOCAL_WORLD_ALIGNED)
     placement = data.oMf[tip_id]

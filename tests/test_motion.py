@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dpct.motion import SECOND_WINDOW, Motion
+from dpct.planning.motion import SECOND_WINDOW, Motion
 
 
 @pytest.fixture(scope="module")

@@ -2,9 +2,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dpct.joint_path import build_joint_path
-from dpct.line import Line
-from dpct.path_dynamics import build_path_dynamics
+from dpct.model.joint_path import build_joint_path
+from dpct.model.line import Line
+from dpct.model.path_dynamics import build_path_dynamics
 
 from conftest import PAPER_END, PAPER_Q0, PAPER_START
 

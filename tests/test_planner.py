@@ -253,8 +253,8 @@ def test_dense_excess_sees_either_side_of_a_one_sided_bound():
     """A bound unlimited on one side still catches an excess on the other."""
     from types import SimpleNamespace
 
-    from dpct.dense import excess as dense_excess
     from dpct.limits import Limits
+    from dpct.planning.dense import excess as dense_excess
 
     limits = Limits.unlimited(2).replace(
         torque=([-1.0, -np.inf], [np.inf, 2.0]), velocity=([-np.inf, -1.0], [1.0, np.inf])
@@ -268,9 +268,9 @@ def test_dense_excess_sees_either_side_of_a_one_sided_bound():
 def test_case2_refines_to_rows_uniform_in_x2_squared(paper_plans):
     """Case 2's jerk limit needs finer rows. Rows uniform in x2² give every speed the same
     steps of r̈; as many rows uniform in x2 leave no path within the window."""
-    from dpct.dp import EdgeTable, Tracking
-    from dpct.grid import Grid
-    from dpct.planner import _fit_window
+    from dpct.planning.dp import EdgeTable, Tracking
+    from dpct.planning.grid import Grid
+    from dpct.planning.planner import _fit_window
 
     result = paper_plans["case2"]
     grid, scenario = result.grid, result.scenario
@@ -286,7 +286,7 @@ def test_case2_refines_to_rows_uniform_in_x2_squared(paper_plans):
 def test_time_weight_is_the_smallest_that_fits_the_window(paper_plans):
     """Case 2 with the part seen 1 % of the line later needs λ > 0: the plan is the
     recursion's path at that λ, and a 2 % smaller λ leaves no path that starts at t0 or later."""
-    from dpct.dp import Tracking
+    from dpct.planning.dp import Tracking
 
     earlier = paper_plans["case2"]
     s = earlier.scenario

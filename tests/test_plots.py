@@ -2,8 +2,8 @@ import matplotlib
 import numpy as np
 import pytest
 
-from dpct import plots
 from dpct.cli import main
+from dpct.output import plots
 
 from conftest import EXAMPLES
 
@@ -75,9 +75,9 @@ def test_comparison_figures(paper_plans, tmp_path):
 def _fake_sweep():
     """A 4 x 3 x 2 sweep whose rows are made by hand, no planning. At torque_scale = 1 there
     is one point per map letter; at torque_scale = 2 every point settles after 0.5 s."""
-    from dpct.scenario import Scenario
-    from dpct.sweep_run import SweepResult, columns
-    from dpct.sweep_spec import SweepSpec
+    from dpct.model.scenario import Scenario
+    from dpct.sweeps.run import SweepResult, columns
+    from dpct.sweeps.spec import SweepSpec
 
     base = Scenario.from_toml(EXAMPLES / "paper_case2.toml")
     spec = SweepSpec(base, {"belt_speed": [0.1, 0.2, 0.3, 0.4], "part_offset": [0.05, 0.1, 0.2],
@@ -136,7 +136,7 @@ def test_sweep_map_marks_each_point_with_its_letter(quantity):
 def test_sweep_map_checks_its_axes_and_at():
     import matplotlib.pyplot as plt
 
-    from dpct.sweep_spec import SweepSpec
+    from dpct.sweeps.spec import SweepSpec
 
     result = _fake_sweep()
     with pytest.raises(ValueError, match="the sweep has no axis 'speed'"):
@@ -161,7 +161,7 @@ def test_tracking_figure_has_units_legends_and_the_replans():
     """dpct track's figure: part and hand along the line [mm], the error [mm], time [s], and
     one marker line per re-plan."""
     import dpct
-    from dpct.tracking import track
+    from dpct.simulation.tracking import track
 
     run = track(dpct.Scenario.from_toml(EXAMPLES / "paper_case1_belt_stop.toml"), encoder_rate=50.0)
     fig = plots.tracking(run)

@@ -751,7 +751,7 @@ def test_time_optimal_exact_jerk_stays_on_its_grid(monkeypatch):
     properties: the time-optimal traverse used to double its rows with the exact recursion
     (paper case 2 as a traverse, ``jerk_method = "exact"``, 50 x 100, took 218 s).
     """
-    from dpct.dp import EdgeTable
+    from dpct.planning.dp import EdgeTable
 
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case2.toml").replace(
         objective="time", jerk_method="exact", n1=10, n2=20, rate=50.0

@@ -39,7 +39,7 @@ import pytest
 import umsgpack
 
 import dpct
-from dpct.replay_page import FPS, replay
+from dpct.output.replay import FPS, replay
 
 from conftest import EXAMPLES
 
@@ -268,7 +268,7 @@ def test_replays_a_simulation_s_own_motion(plans, tmp_path):
 
 
 def test_replays_a_real_simulation_with_its_own_settling_point(plans, tmp_path):
-    from dpct.simulation import simulate
+    from dpct.simulation.closed_loop import simulate
 
     simulation = simulate(plans["paper_case1"])
     html = replay(simulation, tmp_path / "sim.html").path.read_text(encoding="utf-8")

@@ -11,7 +11,7 @@ from dpct.errors import (
     TaskMismatch,
     UnsupportedRobot,
 )
-from dpct.robot import Robot, parse_task
+from dpct.model.robot import Robot, parse_task
 from test_replay import objects
 
 from conftest import EXAMPLES, PLANAR2, two_link_mass_matrix
@@ -316,8 +316,8 @@ def test_tcp_is_the_tip_frame_times_the_offset():
 
 def test_a_tip_on_a_joint_axis_is_named_and_a_tcp_fixes_it():
     """The double pendulum's link2 frame lies on joint2's axis: joint2 cannot move it."""
-    from dpct.joint_path import build_joint_path
-    from dpct.line import Line
+    from dpct.model.joint_path import build_joint_path
+    from dpct.model.line import Line
 
     q0 = np.array([0.3, 0.5])
     bare = Robot.from_example("double_pendulum", "link2", "yz")
@@ -343,8 +343,8 @@ def test_a_tip_on_a_joint_axis_is_named_and_a_tcp_fixes_it():
 
 
 def test_a_coordinate_no_joint_moves_is_named():
-    from dpct.joint_path import build_joint_path
-    from dpct.line import Line
+    from dpct.model.joint_path import build_joint_path
+    from dpct.model.line import Line
 
     robot = Robot.from_urdf(PLANAR2, "hand", "xz")  # the arm moves in the x-y plane
     line = Line(np.array([-0.8, 1.732, 0.0]), np.array([-0.5, 1.732, 0.0]), np.eye(3))

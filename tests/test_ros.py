@@ -10,7 +10,7 @@ from scipy.interpolate import BPoly
 
 import dpct
 from dpct.cli import main
-from dpct.plan_result import peak_ratios
+from dpct.planning.plan_result import peak_ratios
 
 from conftest import EXAMPLES
 

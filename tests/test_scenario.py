@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dpct.errors import FrameNotFound, InvalidScenario, RobotLoadError, TaskMismatch
-from dpct.scenario import Scenario
+from dpct.model.scenario import Scenario
 
 from conftest import EXAMPLES, PLANAR2
 

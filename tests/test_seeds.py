@@ -8,7 +8,7 @@ import pytest
 
 import dpct
 from dpct.errors import InvalidScenario, Unreachable
-from dpct.seeds import find_branches, resolve_seed
+from dpct.model.seeds import find_branches, resolve_seed
 
 from conftest import EXAMPLES, two_link_ik
 

@@ -17,8 +17,7 @@ from scipy.integrate import solve_ivp
 
 import dpct
 from dpct.errors import InvalidInput
-from dpct.integrators import bpc, rk4
-from dpct.simulation import (
+from dpct.simulation.closed_loop import (
     STATES,
     BatchedDynamics,
     ClosedLoop,
@@ -32,6 +31,7 @@ from dpct.simulation import (
     stable_step,
     with_payload,
 )
+from dpct.simulation.integrators import bpc, rk4
 
 #: The keys docs/design.md §8 requires in the ``simulation`` result.
 SECTION_8_KEYS = {

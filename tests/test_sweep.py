@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 import dpct
-import dpct.planner
+import dpct.planning.planner
 from dpct.cli import main
 from dpct.errors import InvalidScenario
-from dpct.plan_result import peak_ratios
-from dpct.sweep_run import TIMING_COLUMNS, sweep
-from dpct.sweep_spec import Axis, SweepSpec
+from dpct.planning.plan_result import peak_ratios
+from dpct.sweeps.run import TIMING_COLUMNS, sweep
+from dpct.sweeps.spec import Axis, SweepSpec
 
 from conftest import EXAMPLES, PAPER_END, PAPER_START
 
@@ -118,13 +118,13 @@ def test_resume_computes_only_the_missing_points(small, tmp_path, monkeypatch):
     kept = [lines[0], lines[1], lines[3], lines[6], lines[4][:25]]
     (partial / "results.csv").write_text("".join(kept))
     planned = []
-    original = dpct.planner.plan
+    original = dpct.planning.planner.plan
 
     def spy(scenario, **options):
         planned.append((float(scenario.belt_velocity[0]), float(scenario.part_start[0])))
         return original(scenario, **options)
 
-    monkeypatch.setattr(dpct.planner, "plan", spy)
+    monkeypatch.setattr(dpct.planning.planner, "plan", spy)
     result = sweep(full.spec, partial, workers=1, progress=False)
     missing = [1, 3, 4]
     assert result.computed == tuple(missing)
@@ -146,13 +146,13 @@ def test_points_on_one_line_reuse_the_ik_of_the_point_before(small, tmp_path, mo
     (the rows still equal direct plans, as test_rows_match_direct_plans_... checks)."""
     _, _, full = small
     reused = []
-    original = dpct.planner.plan
+    original = dpct.planning.planner.plan
 
     def spy(scenario, **options):
         reused.append(options.get("reuse") is not None)
         return original(scenario, **options)
 
-    monkeypatch.setattr(dpct.planner, "plan", spy)
+    monkeypatch.setattr(dpct.planning.planner, "plan", spy)
     result = sweep(full.spec, tmp_path / "again", workers=1, progress=False)
     assert len(reused) == len(result.rows) and reused[1:] == [True] * (len(reused) - 1)
     assert deterministic(result.rows) == deterministic(full.rows)
@@ -160,14 +160,14 @@ def test_points_on_one_line_reuse_the_ik_of_the_point_before(small, tmp_path, mo
 
 def test_internal_errors_are_recorded_then_retried(tmp_path, monkeypatch, capsys):
     path = write(tmp_path, SMALL.replace("step = 0.1", "step = 0.2"))  # 0.1 and 0.3 m/s
-    original = dpct.planner.plan
+    original = dpct.planning.planner.plan
 
     def broken(scenario, **options):
         if scenario.belt_velocity[0] == 0.1 and scenario.part_start[0] == pytest.approx(-1.0):
             raise ZeroDivisionError("a bug")
         return original(scenario, **options)
 
-    monkeypatch.setattr(dpct.planner, "plan", broken)
+    monkeypatch.setattr(dpct.planning.planner, "plan", broken)
     out = tmp_path / "out"
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 1
     captured = capsys.readouterr()
@@ -175,7 +175,7 @@ def test_internal_errors_are_recorded_then_retried(tmp_path, monkeypatch, capsys
     rows = read_table(out / "results.csv")
     assert [r["status"] for r in rows] == ["ok", "error", "infeasible", "infeasible"]
     assert rows[1]["error"] == "internal error: ZeroDivisionError: a bug"
-    monkeypatch.setattr(dpct.planner, "plan", original)
+    monkeypatch.setattr(dpct.planning.planner, "plan", original)
     result = sweep(path, out, workers=1, progress=False)
     assert result.computed == (1,) and result.rows[1]["status"] == "ok"
 
@@ -463,7 +463,7 @@ def test_a_task_that_raises_gives_error_rows_without_a_new_pool(tmp_path, monkey
     import importlib
     import pickle
 
-    sweep_module = importlib.import_module("dpct.sweep_run")
+    sweep_module = importlib.import_module("dpct.sweeps.run")
 
     pools = []
 

@@ -34,7 +34,7 @@ import toppra.algorithm as ta
 import toppra.constraint as tc
 
 import dpct
-from dpct.dp import EdgeTable
+from dpct.planning.dp import EdgeTable
 
 from conftest import EXAMPLES
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import dpct
-from dpct.belt import BeltProfile
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario
-from dpct.tracking import _latest_stop, track
+from dpct.model.belt import BeltProfile
+from dpct.simulation.tracking import _latest_stop, track
 
 from conftest import EXAMPLES
 

@@ -80,64 +80,71 @@ __all__ = [
 #: ``import dpct`` does not load numba, Pinocchio and the compiled kernels until a name
 #: needs them.
 _LAZY = {
-    "Grid": "dpct.grid",
-    "JointPath": "dpct.joint_path",
-    "build_joint_path": "dpct.joint_path",
+    "Grid": "dpct.planning.grid",
+    "JointPath": "dpct.model.joint_path",
+    "build_joint_path": "dpct.model.joint_path",
     "Limits": "dpct.limits",
-    "Line": "dpct.line",
-    "max_velocity_curve": "dpct.max_velocity",
-    "PathDynamics": "dpct.path_dynamics",
-    "build_path_dynamics": "dpct.path_dynamics",
-    "Plan": "dpct.plan_result",
-    "plan": "dpct.planner",
-    "replan": "dpct.replanning",
-    "stop": "dpct.replanning",
-    "ReplayInfo": "dpct.replay_page",
-    "replay": "dpct.replay_page",
-    "Robot": "dpct.robot",
-    "Scenario": "dpct.scenario",
-    "SimulationSettings": "dpct.scenario",
-    "Simulation": "dpct.simulation",
-    "simulate": "dpct.simulation",
-    "SweepResult": "dpct.sweep_run",
-    "sweep": "dpct.sweep_run",
-    "SweepSpec": "dpct.sweep_spec",
-    "TrackingRun": "dpct.tracking",
-    "track": "dpct.tracking",
-    "Trajectory": "dpct.trajectory",
-    "Check": "dpct.verification",
-    "VerificationReport": "dpct.verification",
-    "verify": "dpct.verification",
+    "Line": "dpct.model.line",
+    "max_velocity_curve": "dpct.planning.max_velocity",
+    "PathDynamics": "dpct.model.path_dynamics",
+    "build_path_dynamics": "dpct.model.path_dynamics",
+    "Plan": "dpct.planning.plan_result",
+    "plan": "dpct.planning.planner",
+    "replan": "dpct.planning.replanning",
+    "stop": "dpct.planning.replanning",
+    "ReplayInfo": "dpct.output.replay",
+    "replay": "dpct.output.replay",
+    "Robot": "dpct.model.robot",
+    "Scenario": "dpct.model.scenario",
+    "SimulationSettings": "dpct.model.scenario",
+    "Simulation": "dpct.simulation.closed_loop",
+    "simulate": "dpct.simulation.closed_loop",
+    "SweepResult": "dpct.sweeps.run",
+    "sweep": "dpct.sweeps.run",
+    "SweepSpec": "dpct.sweeps.spec",
+    "TrackingRun": "dpct.simulation.tracking",
+    "track": "dpct.simulation.tracking",
+    "Trajectory": "dpct.planning.trajectory",
+    "Check": "dpct.planning.verification",
+    "VerificationReport": "dpct.planning.verification",
+    "verify": "dpct.planning.verification",
 }
 
 if TYPE_CHECKING:
-    from dpct.grid import Grid
-    from dpct.joint_path import JointPath, build_joint_path
     from dpct.limits import Limits
-    from dpct.line import Line
-    from dpct.max_velocity import max_velocity_curve
-    from dpct.path_dynamics import PathDynamics, build_path_dynamics
-    from dpct.plan_result import Plan
-    from dpct.planner import plan
-    from dpct.replanning import replan, stop
-    from dpct.replay_page import ReplayInfo, replay
-    from dpct.robot import Robot
-    from dpct.scenario import Scenario, SimulationSettings
-    from dpct.simulation import Simulation, simulate
-    from dpct.sweep_run import SweepResult, sweep
-    from dpct.sweep_spec import SweepSpec
-    from dpct.tracking import TrackingRun, track
-    from dpct.trajectory import Trajectory
-    from dpct.verification import Check, VerificationReport, verify
+    from dpct.model.joint_path import JointPath, build_joint_path
+    from dpct.model.line import Line
+    from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
+    from dpct.model.robot import Robot
+    from dpct.model.scenario import Scenario, SimulationSettings
+    from dpct.output.replay import ReplayInfo, replay
+    from dpct.planning.grid import Grid
+    from dpct.planning.max_velocity import max_velocity_curve
+    from dpct.planning.plan_result import Plan
+    from dpct.planning.planner import plan
+    from dpct.planning.replanning import replan, stop
+    from dpct.planning.trajectory import Trajectory
+    from dpct.planning.verification import Check, VerificationReport, verify
+    from dpct.simulation.closed_loop import Simulation, simulate
+    from dpct.simulation.tracking import TrackingRun, track
+    from dpct.sweeps.run import SweepResult, sweep
+    from dpct.sweeps.spec import SweepSpec
+
+
+#: Public modules, also loaded on first use: ``from dpct import plots``.
+_MODULES = {"plots": "dpct.output.plots"}
 
 
 def __getattr__(name: str) -> Any:
-    if name not in _LAZY:
+    if name in _MODULES:
+        value = importlib.import_module(_MODULES[name])
+    elif name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+    else:
         raise AttributeError(f"module 'dpct' has no attribute {name!r}")
-    value = getattr(importlib.import_module(_LAZY[name]), name)
     globals()[name] = value
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(__all__) | {name for name in globals() if name.startswith("__")})
+    return sorted(set(__all__) | set(_MODULES) | {n for n in globals() if n.startswith("__")})

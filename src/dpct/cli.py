@@ -38,12 +38,12 @@ def _plan_outputs(
     if csv_path:
         outputs[Path(csv_path)] = result.to_csv
     if plots_dir:
-        from dpct import plots
+        from dpct.output import plots
 
         for name in plots.FIGURES:
             outputs[Path(plots_dir) / f"{prefix}{name}.png"] = partial(plots.render, name, result)
     if html_path:
-        from dpct.replay_page import replay
+        from dpct.output.replay import replay
 
         outputs[Path(html_path)] = partial(replay, result)
     return outputs
@@ -53,7 +53,7 @@ def _check_geometry(scenario, html) -> None:
     """Before planning, warn once when the replay cannot draw the robot's own visuals."""
     if not html:
         return
-    from dpct.replay_page import robot_geometry
+    from dpct.output.replay import robot_geometry
 
     _, warning = robot_geometry(scenario.robot)
     if warning:
@@ -74,7 +74,7 @@ _default_show_warning = warnings.showwarning
 
 
 def _report(result) -> None:
-    from dpct.verification import verify
+    from dpct.planning.verification import verify
 
     print(result.summary())
     report = verify(result)
@@ -90,8 +90,8 @@ def _report(result) -> None:
 
 
 def _cmd_plan(args) -> int:
-    from dpct.planner import plan
-    from dpct.scenario import Scenario
+    from dpct.model.scenario import Scenario
+    from dpct.planning.planner import plan
 
     scenario = Scenario.from_toml(args.scenario)
     if args.rate is not None:
@@ -113,9 +113,9 @@ def _cmd_plan(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
-    from dpct.planner import plan
-    from dpct.scenario import Scenario
-    from dpct.simulation import simulate
+    from dpct.model.scenario import Scenario
+    from dpct.planning.planner import plan
+    from dpct.simulation.closed_loop import simulate
 
     scenario = Scenario.from_toml(args.scenario)
     _check_geometry(scenario, args.html)
@@ -130,7 +130,7 @@ def _cmd_simulate(args) -> int:
         text = json.dumps(document, allow_nan=False)
         outputs[Path(args.json)] = lambda path: Path(path).write_text(text)
     if args.html:
-        from dpct.replay_page import replay
+        from dpct.output.replay import replay
 
         outputs[Path(args.html)] = partial(replay, simulation)
     _write_all(outputs)
@@ -138,8 +138,8 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_track(args) -> int:
-    from dpct.scenario import Scenario
-    from dpct.tracking import track
+    from dpct.model.scenario import Scenario
+    from dpct.simulation.tracking import track
 
     scenario = Scenario.from_toml(args.scenario)
     _check_geometry(scenario, args.html)
@@ -157,11 +157,11 @@ def _cmd_track(args) -> int:
     if args.csv:
         outputs[Path(args.csv)] = run.to_csv
     if args.plots:
-        from dpct.plots import render_tracking
+        from dpct.output.plots import render_tracking
 
         outputs[Path(args.plots) / "tracking.png"] = partial(render_tracking, run)
     if args.html:
-        from dpct.replay_page import replay
+        from dpct.output.replay import replay
 
         outputs[Path(args.html)] = partial(replay, run.replay_view())
     _write_all(outputs)
@@ -169,8 +169,8 @@ def _cmd_track(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    from dpct.analysis import analyze
-    from dpct.scenario import Scenario
+    from dpct.model.scenario import Scenario
+    from dpct.planning.analysis import analyze
 
     result = analyze(Scenario.from_toml(args.scenario))
     print(result.summary())
@@ -179,7 +179,7 @@ def _cmd_check(args) -> int:
         raise problem
     outputs: dict[Path, Callable[[Path], object]] = {}
     if args.plots:
-        from dpct import plots
+        from dpct.output import plots
 
         outputs[Path(args.plots) / "analysis.png"] = partial(plots.render, "analysis", result)
     _write_all(outputs)
@@ -187,9 +187,9 @@ def _cmd_check(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from dpct.planner import plan
+    from dpct.model.scenario import Scenario
+    from dpct.planning.planner import plan
     from dpct.resources import shipped
-    from dpct.scenario import Scenario
 
     out = Path(args.out)
     results = {}
@@ -218,7 +218,7 @@ def _cmd_demo(args) -> int:
                 f"{case}_",
                 out / f"{case}.html",
             )
-        from dpct import plots
+        from dpct.output import plots
 
         for case in ("paper_case1", "paper_case2"):
             catch = plan(results[case].scenario.replace(objective="catch"))
@@ -248,13 +248,13 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from dpct.sweep_run import sweep
-    from dpct.sweep_spec import SweepSpec
+    from dpct.sweeps.run import sweep
+    from dpct.sweeps.spec import SweepSpec
 
     spec = SweepSpec.from_toml(args.sweep)
     x = y = None
     if args.plots:
-        from dpct.plots import sweep_axes
+        from dpct.output.plots import sweep_axes
 
         try:
             x, y = sweep_axes(spec, args.x, args.y)
@@ -289,7 +289,7 @@ def _cmd_sweep(args) -> int:
     print(result.summary())
     files = [out / "results.csv", out / "sweep.json"]
     if args.plots:
-        from dpct import plots
+        from dpct.output import plots
 
         maps = {
             out / f"map_{name}.png": partial(plots.render_sweep, name, result, x=x, y=y)

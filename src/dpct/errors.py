@@ -125,7 +125,7 @@ class Infeasible(DpctError):
 
     Attributes:
         blocking: names of the limits found to block the plan, e.g. ``["joint2 velocity"]``.
-        details: objects that describe them, e.g. :class:`dpct.analysis.SpeedLimit`.
+        details: objects that describe them, e.g. :class:`dpct.planning.analysis.SpeedLimit`.
     """
 
     exit_code = 3

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from dpct.limits import Limits
-from dpct.plan_result import peak_ratios
+from dpct.planning.plan_result import peak_ratios
 
 #: Relative excess over a limit that the dense check tolerates (round-off).
 TOLERANCE = 1e-9

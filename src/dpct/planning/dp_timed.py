@@ -1,6 +1,6 @@
 """The DPCT recursion with time in the state: exact tracking over grid paths, up to binning.
 
-Why. :meth:`dpct.dp.EdgeTable.solve` keeps one label per node, the cost and the time of its
+Why. :meth:`dpct.planning.dp.EdgeTable.solve` keeps one label per node, the cost and the time of its
 optimal tail, timed backward from tf. The cost of an edge into a node depends on that node's
 time, because the part x̃1(t) = x̃1(t0) + x̃2 t moves on. So a head may prefer a tail of another
 duration than the node's cheapest tail, Bellman's principle fails and the recursion's path is
@@ -12,7 +12,8 @@ cheapest label of its bin: the exact tail cost, the exact D (not the bin centre)
 pointer to its successor state (γ, b'). Going backward over the columns, every label of every
 end node (α + 1, γ) is extended through every statically feasible edge β → γ: D' = D + Δt,
 the edge starts at t = tf − D', and its cost is the closed-form integral of (19) over the
-segment, as in :func:`dpct.dp.segment_cost`, plus λ Δt. A label with D' > tf − t0 is dropped:
+segment, as in :func:`dpct.planning.dp.segment_cost`, plus λ Δt. A label with D' > tf − t0 is
+dropped:
 its motion would have to start before t0; so is one whose D' plus the shortest time from the
 root to its node (over statically feasible edges, a lower bound on any head) exceeds the
 window, which prunes most labels and changes nothing else. At the root (0, 0) the cost of
@@ -35,7 +36,8 @@ accepted, as an extra cost per second).
 
 Jerk. The jerk (25) of an edge needs the acceleration of the next edge. Each label knows its
 own outgoing edge (its pointer), so an edge is checked against the outgoing edge of the
-label it extends, with the formula of the pointer variant of :mod:`dpct.dp` (there per node),
+label it extends, with the formula of the pointer variant of :mod:`dpct.planning.dp` (there per
+node),
 and the root edge also from rest with zero acceleration. Every pair of consecutive edges of
 the path returned therefore meets the jerk limit. This is still a heuristic in the β_prev
 sense of docs/design.md §2.4: when two labels are merged in a bin, even two of exactly equal D, the
@@ -58,7 +60,14 @@ import math
 import numba
 import numpy as np
 
-from dpct.dp import DPSolution, EdgeTable, Tracking, dwell_cost, joint_acceleration, segment_cost
+from dpct.planning.dp import (
+    DPSolution,
+    EdgeTable,
+    Tracking,
+    dwell_cost,
+    joint_acceleration,
+    segment_cost,
+)
 
 
 @numba.njit(cache=True)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dpct.joint_path import JointPath
+from dpct.model.joint_path import JointPath
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,8 +1,8 @@
 """Re-planning from a moving state (:func:`replan`), and stopping (:func:`stop`).
 
 **The splice.** A plan's r(t) is its unsmoothed nodes averaged over [t − 0.75 w, t + 0.75 w]
-(:mod:`dpct.motion`). A re-plan at t keeps those nodes up to the anchor t + 0.75 w and goes on
-from the unsmoothed state there, r and ṙ exactly. The same average of the joined nodes then
+(:mod:`dpct.planning.motion`). A re-plan at t keeps those nodes up to the anchor t + 0.75 w and
+goes on from the unsmoothed state there, r and ṙ exactly. The same average of the joined nodes then
 equals the old motion at every instant up to t, with its r̈ and r⃛, and is C² after it: the old
 nodes between t and the anchor are the jerk history that the smoothed motion needs. With
 ``check = "nodes"`` (w = 0) the anchor is the first node at or after t, so that the discrete
@@ -45,13 +45,13 @@ import time
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dpct import dense, planner
-from dpct.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
-from dpct.grid import Grid
 from dpct.limits import Limits
-from dpct.motion import Motion, lead
-from dpct.plan_result import (
+from dpct.planning import dense, planner
+from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
+from dpct.planning.grid import Grid
+from dpct.planning.motion import Motion, lead
+from dpct.planning.plan_result import (
     Plan,
     output_trajectory,
     peak_ratios,
@@ -60,7 +60,7 @@ from dpct.plan_result import (
     settling_time,
     tracking_cost,
 )
-from dpct.verification import node_forms
+from dpct.planning.verification import node_forms
 
 #: How far an observed part may lie off the line before it is refused [m].
 OFF_LINE = 5e-3
@@ -546,7 +546,7 @@ def _search(grid, table, ride, start, tracking, first, last, weights):
     """The least-cost route riding the last ``ride`` columns, trying the weights λ in turn.
 
     The short meetings come first, which keep closest to the DP's own route; at the first
-    λ, the longer ones (:data:`dpct.dp.LONG_HALVES`) before λ moves.
+    λ, the longer ones (:data:`dpct.planning.dp.LONG_HALVES`) before λ moves.
 
     Returns:
         ``(route or None, the latest time a tail leaves its column [s])``.
@@ -668,7 +668,7 @@ def _inside(values: np.ndarray, bounds) -> np.ndarray:
 
 
 def _start_cost(x1, x2_from, rdd, duration, start, part, weight) -> float:
-    """:func:`dpct.dp.edge_cost` of the first segment, on the new part (tracking)."""
+    """:func:`dpct.planning.dp.edge_cost` of the first segment, on the new part (tracking)."""
     return float(edge_cost(x1, x2_from, 0.5 * rdd, duration, start, True, part, weight))
 
 

@@ -1,6 +1,6 @@
 """``sweep(spec)``: plan every point of a design sweep, locally or on a Dask cluster.
 
-Each point of a :class:`~dpct.sweep_spec.SweepSpec` is planned, verified and optionally
+Each point of a :class:`~dpct.sweeps.spec.SweepSpec` is planned, verified and optionally
 simulated, and gives one row: its axis values, a status, the error and the limit that blocks
 it when it fails, and the plan's figures. A failing point records its error; it never stops
 the sweep.
@@ -50,7 +50,7 @@ from dpct.errors import (
     WindowTooShort,
 )
 from dpct.numbers import is_count
-from dpct.sweep_spec import SweepSpec
+from dpct.sweeps.spec import SweepSpec
 
 #: The status of a point.
 STATUSES = ("ok", "infeasible", "invalid", "error")
@@ -139,8 +139,8 @@ def columns(spec: SweepSpec, simulate: bool = False) -> tuple[str, ...]:
     ``point``, the axes, ``status``, ``error``, ``blocking``, then the plan's
     ``settling_time`` [s], ``cost``, ``window`` [s], ``dwell`` [s], the peak ratios
     ``torque_ratio_<joint>`` of τ and ``velocity_ratio_<joint>`` of q̇ (each sample against
-    the bound on its own side, :func:`dpct.plan_result.peak_ratios`: 1 reaches a bound, 0 for a
-    joint without a finite bound), the ``grid`` and ``jerk_method`` used; with ``simulate``,
+    the bound on its own side, :func:`dpct.planning.plan_result.peak_ratios`: 1 reaches a bound,
+    0 for a joint without a finite bound), the ``grid`` and ``jerk_method`` used; with ``simulate``,
     ``sim_settling_time`` [s], ``sim_max_error`` and ``sim_max_error_after_settling`` [m],
     ``sim_torque_ratio_<joint>`` and ``sim_saturated_fraction``; last the timings of
     :data:`TIMING_COLUMNS` [s].
@@ -221,8 +221,8 @@ def run_point(payload: _Payload, index: int) -> dict:
 
 def evaluate(spec: SweepSpec, simulate: bool, index: int) -> dict:
     """Plan, verify and optionally simulate point ``index``; return its row."""
-    from dpct import planner
-    from dpct.verification import verify
+    from dpct.planning import planner
+    from dpct.planning.verification import verify
 
     started = time.perf_counter()
     values = spec.point(index)
@@ -246,7 +246,7 @@ def evaluate(spec: SweepSpec, simulate: bool, index: int) -> dict:
             failed = ", ".join(check.name for check in report.failures)
             row |= {"status": "error", "error": f"the plan fails its own verification: {failed}"}
         elif simulate:
-            from dpct.simulation import simulate as run_simulation
+            from dpct.simulation.closed_loop import simulate as run_simulation
 
             try:
                 _fill_simulation(row, run_simulation(result))
@@ -284,7 +284,7 @@ def _blocking(error: DpctError) -> str:
 
 def _ratios(values: np.ndarray, limits: tuple[np.ndarray, np.ndarray]) -> list[float]:
     """The peak ratio per joint, each side against its own bound (:func:`peak_ratios`)."""
-    from dpct.plan_result import peak_ratios
+    from dpct.planning.plan_result import peak_ratios
 
     return [float(r) for r in peak_ratios(values, *limits)]
 
@@ -486,7 +486,7 @@ def _pool_context():
     # parent's threads (a progress bar, a Dask client); spawn where there is no fork.
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["dpct.sweep_run"])
+        context.set_forkserver_preload(["dpct.sweeps.run"])
         return context
     return multiprocessing.get_context("spawn")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dpct.limits import Limits
-from dpct.path_dynamics import PathDynamics
+from dpct.model.path_dynamics import PathDynamics
 
 
 def max_velocity_curve(dynamics: PathDynamics, limits: Limits) -> np.ndarray:

@@ -20,12 +20,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from dpct.belt import BeltProfile
 from dpct.errors import InvalidInput, InvalidScenario
 from dpct.limits import CHECK_RATE, KINDS
-from dpct.line import Line
+from dpct.model.belt import BeltProfile
+from dpct.model.line import Line
+from dpct.model.robot import Robot, parse_task
 from dpct.numbers import is_count, is_number
-from dpct.robot import Robot, parse_task
 
 OBJECTIVES = ("tracking", "catch", "time")
 #: The edge costs of ``objective = "tracking"``: the paper's (30), or (19) integrated.
@@ -109,7 +109,7 @@ class Scenario:
         belt_velocity: v_b, shape (3,) [m/s]; required for ``objective = "tracking"``.
         part_start: x_p(t0), shape (3,) [m]; required for ``objective = "tracking"``.
         q0: seed that selects the IK branch at the start, shape (n,) [rad]; or ``"auto"``,
-            which :func:`dpct.seeds.resolve_seed` turns into the best conditioned branch
+            which :func:`dpct.model.seeds.resolve_seed` turns into the best conditioned branch
             that follows the whole line (the planner and ``dpct check`` do).
         orientation: fixed hand orientation, quaternion [x, y, z, w]; defaults to the tip's
             orientation at q0. Used by tasks that control rotation coordinates.
@@ -124,7 +124,8 @@ class Scenario:
         x2_max: top row of the grid [1/s]; default 2 x̃2 for tracking, from the limits for time.
         jerk_method: ``"auto"``, ``"pointer"`` (the paper's) or ``"exact"`` (docs/design.md §2.4).
         timing: ``"node"``, the paper's recursion, one time per node (the time of its optimal
-            tail), or ``"exact"``, time in the DP state (:mod:`dpct.dp_timed`, docs/design.md §2.5).
+            tail), or ``"exact"``, time in the DP state (:mod:`dpct.planning.dp_timed`,
+            docs/design.md §2.5).
         check: where the limits hold: ``"samples"`` (the default), on every sample of a C²
             trajectory, continuous in time; or ``"nodes"``, the paper's discrete acceleration
             and jerk forms (24)–(25) on node velocities, with a step in r̈ at every node

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from dpct.batched_dynamics import BatchedDynamics
 from dpct.errors import (
     FrameNotFound,
     InvalidInput,
@@ -24,8 +23,9 @@ from dpct.errors import (
     TaskMismatch,
     UnsupportedRobot,
 )
-from dpct.kinematics import Chain
 from dpct.limits import Limits
+from dpct.model.batched_dynamics import BatchedDynamics
+from dpct.model.kinematics import Chain
 from dpct.numbers import is_number
 
 #: Names of the six task coordinates, in world axes: position, then rotation vector.
@@ -597,7 +597,7 @@ class Robot:
 
     @functools.cached_property
     def chain(self) -> Chain:
-        """The tip's kinematic chain for the compiled kernels of :mod:`dpct.kinematics`."""
+        """The tip's kinematic chain for the compiled kernels of :mod:`dpct.model.kinematics`."""
         return Chain.from_model(self.model, self.tip_id, self.task_rows)
 
     def tip_placement(self, q: np.ndarray) -> pin.SE3:

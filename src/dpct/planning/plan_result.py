@@ -12,13 +12,13 @@ from numpy.typing import ArrayLike
 
 from dpct._version import __version__
 from dpct.atomic import write_text
-from dpct.dp import EdgeTable
-from dpct.grid import Grid
-from dpct.joint_path import JointPath
-from dpct.motion import Motion
-from dpct.path_dynamics import PathDynamics
-from dpct.scenario import Scenario
-from dpct.trajectory import Trajectory
+from dpct.model.joint_path import JointPath
+from dpct.model.path_dynamics import PathDynamics
+from dpct.model.scenario import Scenario
+from dpct.planning.dp import EdgeTable
+from dpct.planning.grid import Grid
+from dpct.planning.motion import Motion
+from dpct.planning.trajectory import Trajectory
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,7 +27,7 @@ class Plan:
 
     The hand rests at r = 0 until ``dwell``, then follows its nodes: one segment of
     constant r̈ between consecutive nodes, smoothed in time by moving averages over
-    ``smoothing`` seconds and half that (:mod:`dpct.motion`) so that r̈ and r⃛ are
+    ``smoothing`` seconds and half that (:mod:`dpct.planning.motion`) so that r̈ and r⃛ are
     continuous; with ``smoothing = 0`` (``check = "nodes"``) r̈ steps at every node. A
     re-plan (:func:`dpct.replan`) keeps the nodes of the plan it came from up to its splice
     and covers [``start_time``, tf].
@@ -261,11 +261,13 @@ class Plan:
         return text
 
     def to_ros(self, path: str | os.PathLike | None = None) -> str:
-        """The output samples as a ``trajectory_msgs/JointTrajectory`` YAML (:mod:`dpct.ros`).
+        """The output samples as a ``trajectory_msgs/JointTrajectory`` YAML.
+
+        See :mod:`dpct.planning.ros`.
 
         Times are from the plan's start; write the text to ``path`` when given.
         """
-        from dpct.ros import joint_trajectory_yaml
+        from dpct.planning.ros import joint_trajectory_yaml
 
         traj = self.trajectory
         text = joint_trajectory_yaml(

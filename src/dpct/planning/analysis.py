@@ -11,15 +11,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dpct.dp import EdgeTable
 from dpct.errors import Infeasible, WindowTooShort
-from dpct.grid import Grid
-from dpct.joint_path import JointPath, build_joint_path
 from dpct.limits import UNITS
-from dpct.max_velocity import forward_speed, steady_speeds
-from dpct.path_dynamics import PathDynamics, build_path_dynamics
-from dpct.scenario import Scenario
-from dpct.seeds import find_branches, resolve_seed
+from dpct.model.joint_path import JointPath, build_joint_path
+from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
+from dpct.model.scenario import Scenario
+from dpct.model.seeds import find_branches, resolve_seed
+from dpct.planning.dp import EdgeTable
+from dpct.planning.grid import Grid
+from dpct.planning.max_velocity import forward_speed, steady_speeds
 
 
 @dataclass(frozen=True, eq=False)

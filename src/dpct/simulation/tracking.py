@@ -2,7 +2,7 @@
 
 :func:`track` runs a conveyor line in simulated time:
 
-- **The belt** follows a :class:`~dpct.belt.BeltProfile`; the part rides it from
+- **The belt** follows a :class:`~dpct.model.belt.BeltProfile`; the part rides it from
   ``conveyor.part_start`` along the line.
 - **The encoder** reports the part's position along the line at ``encoder_rate``, with
   Gaussian noise of σ = ``noise`` [m], quantised to ``quantum`` [m], from a seeded generator.
@@ -48,16 +48,16 @@ from numpy.typing import ArrayLike
 
 from dpct._version import __version__
 from dpct.atomic import write_text
-from dpct.belt import BeltProfile
 from dpct.errors import DpctError, InvalidInput
 from dpct.limits import CHECK_RATE
+from dpct.model.belt import BeltProfile
+from dpct.model.scenario import Scenario
 from dpct.numbers import is_count, is_number
-from dpct.plan_result import Plan, peak_ratios, sample_path, sample_times
-from dpct.planner import plan as plan_scenario
-from dpct.replanning import replan, stop
-from dpct.scenario import Scenario
-from dpct.simulation import Simulation, simulate
-from dpct.verification import node_forms
+from dpct.planning.plan_result import Plan, peak_ratios, sample_path, sample_times
+from dpct.planning.planner import plan as plan_scenario
+from dpct.planning.replanning import replan, stop
+from dpct.planning.verification import node_forms
+from dpct.simulation.closed_loop import Simulation, simulate
 
 #: The filter's process noise: the belt's acceleration, as a white-noise density [m/s²].
 BELT_ACCELERATION = 0.05

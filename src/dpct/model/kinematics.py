@@ -2,13 +2,13 @@
 
 Pinocchio evaluates one configuration per Python call, a few microseconds each with the
 bindings' overhead, and the IK along a line needs about two thousand of them. These numba
-kernels are the forward kinematics, the damped Newton IK behind :mod:`dpct.ik` and the
-continuation behind :mod:`dpct.joint_path`, in compiled loops: 0.1 µs per evaluation of the
+kernels are the forward kinematics, the damped Newton IK behind :mod:`dpct.model.ik` and the
+continuation behind :mod:`dpct.model.joint_path`, in compiled loops: 0.1 µs per evaluation of the
 two-link arm's task error, 0.3 µs for a UR5 pose. The chain is read from the Pinocchio model
 (:meth:`Chain.from_model`) and checked against Pinocchio's ``computeFrameJacobian``, ``log3``
 and ``Jlog3`` in ``tests/test_kinematics.py``. Dynamics stay with Pinocchio.
 
-Conventions follow :func:`dpct.ik.task_error`: the error is ``[p - p_d, log3(R R_d^T)]`` in
+Conventions follow :func:`dpct.model.ik.task_error`: the error is ``[p - p_d, log3(R R_d^T)]`` in
 world axes, its Jacobian the tip's LOCAL_WORLD_ALIGNED Jacobian with the rotation rows
 multiplied by ``Jlog3(R R_d^T)^T``, both restricted to the task's rows.
 """
@@ -455,7 +455,7 @@ def _task_error(chain, q, position, rotation, error, jacobian, work) -> None:
 
 @numba.njit(cache=True)
 def task_errors(chain, q, positions, rotation):
-    """:func:`dpct.ik.task_error` at many configurations.
+    """:func:`dpct.model.ik.task_error` at many configurations.
 
     Args:
         chain: :attr:`Chain.arrays`.
@@ -505,7 +505,7 @@ def _ik_workspace(n):
 
 @numba.njit(cache=True)
 def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik):
-    """:func:`dpct.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``.
+    """:func:`dpct.model.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``.
 
     Each iteration evaluates one trial point, the Newton or damped step or, once converged,
     the polishing step, at a single call site.
@@ -570,7 +570,7 @@ def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, ja
 
 @numba.njit(cache=True)
 def solve_ik(chain, position, rotation, seed, tol, max_iterations):
-    """:func:`dpct.ik.solve_ik`: ``(q, error, jacobian, converged, iterations)``."""
+    """:func:`dpct.model.ik.solve_ik`: ``(q, error, jacobian, converged, iterations)``."""
     n = len(seed)
     q, error, jac = np.empty(n), np.empty(n), np.empty((n, n))
     work, ik = _workspace(chain), _ik_workspace(n)
@@ -582,7 +582,7 @@ def solve_ik(chain, position, rotation, seed, tol, max_iterations):
 
 @numba.njit(cache=True)
 def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
-    """:func:`dpct.ik.solve_ik_batch`: Newton from good seeds, point by point.
+    """:func:`dpct.model.ik.solve_ik_batch`: Newton from good seeds, point by point.
 
     Each point takes Newton steps until one from a converged iterate (the polish) or
     ``max_iterations + 1`` steps; a NaN error or a singular Jacobian stops that point.

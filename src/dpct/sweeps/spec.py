@@ -31,8 +31,8 @@ import numpy as np
 from dpct._version import __version__
 from dpct.errors import InvalidScenario
 from dpct.limits import SYMMETRIC_KINDS, UNITS
+from dpct.model.scenario import MAX_EDGES, Scenario, brief, check_count, read_toml
 from dpct.numbers import is_count, is_number
-from dpct.scenario import MAX_EDGES, Scenario, brief, check_count, read_toml
 
 #: Largest number of points in one sweep.
 MAX_POINTS = 100_000
@@ -114,7 +114,7 @@ class SweepSpec:
       hand.start − d u (after any translation). The base paper case has d = 0.1 m. A negative
       d puts the part already on the line, ahead of the hand; d must exceed −L. This is a
       distance in metres, positive upstream; it is not :attr:`Scenario.part_offset
-      <dpct.scenario.Scenario.part_offset>`, the dimensionless path coordinate x̃1(t0) of
+      <dpct.model.scenario.Scenario.part_offset>`, the dimensionless path coordinate x̃1(t0) of
       eq. 17, which is −d / L (the paper's case: d = 0.1 m on L = 0.3 m is x̃1(t0) = −1/3).
     - ``line_x``, ``line_y``, ``line_z`` [m]: the line is translated in the world: hand.start,
       hand.end and part_start move together. The arm stays where it is.
@@ -153,7 +153,7 @@ class SweepSpec:
                 self._fail(
                     "axes",
                     f"must be a mapping of name -> values or Axis objects, got {brief(given)}",
-                    "use {name: values} or a tuple of dpct.sweep_spec.Axis",
+                    "use {name: values} or a tuple of dpct.sweeps.spec.Axis",
                 )
             given = list(given)
             for axis in given:
@@ -161,7 +161,7 @@ class SweepSpec:
                     self._fail(
                         "axes",
                         f"must be Axis objects, got {brief(axis)}",
-                        "use dpct.sweep_spec.Axis",
+                        "use dpct.sweeps.spec.Axis",
                     )
             given = [(axis.name, axis.values) for axis in given]
         if not given:

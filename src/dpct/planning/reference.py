@@ -1,20 +1,20 @@
 """A plain NumPy reference implementation of the DPCT recursion, to check the compiled one.
 
-The same recursion as :mod:`dpct.dp`, written the straightforward way: per column, NumPy arrays
-over every (β, γ) edge, with no compiled code and no early exits. It is slow (tens to hundreds
-of times the compiled kernels) and exists to be compared with: ``tests/test_dp_reference.py``
-checks that the fast solver returns the same edges, the same path and the same J on every
-case; ``benchmarks/planning.py`` measures the speed-up against it.
+The same recursion as :mod:`dpct.planning.dp`, written the straightforward way: per column,
+NumPy arrays over every (β, γ) edge, with no compiled code and no early exits. It is slow (tens
+to hundreds of times the compiled kernels) and exists to be compared with:
+``tests/test_dp_reference.py`` checks that the fast solver returns the same edges, the same path
+and the same J on every case; ``benchmarks/planning.py`` measures the speed-up against it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from dpct.dp import DPSolution, EdgeTable, Tracking
-from dpct.grid import Grid
 from dpct.limits import Limits
-from dpct.path_dynamics import PathDynamics
+from dpct.model.path_dynamics import PathDynamics
+from dpct.planning.dp import DPSolution, EdgeTable, Tracking
+from dpct.planning.grid import Grid
 
 
 def _dwell_cost(tracking: Tracking, t):
@@ -57,7 +57,7 @@ def _within(start, middle, end, lower, upper):
 
 
 class ReferenceTable(EdgeTable):
-    """:class:`dpct.dp.EdgeTable` with NumPy masks and recursions."""
+    """:class:`dpct.planning.dp.EdgeTable` with NumPy masks and recursions."""
 
     def __init__(self, dynamics: PathDynamics, grid: Grid, limits: Limits) -> None:
         self.grid, self.limits = grid, limits

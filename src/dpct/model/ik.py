@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dpct import kinematics
-from dpct.kinematics import writable
-from dpct.robot import Robot
+from dpct.model import kinematics
+from dpct.model.kinematics import writable
+from dpct.model.robot import Robot
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,7 +42,7 @@ def task_error(
 
     The error is ``[p(q) - position, log3(R(q) rotation^T)]`` in world axes, restricted to
     ``robot.task_rows``. Its Jacobian is exact: the rotation rows use the left Jacobian of
-    log3, ``Jlog3(R R_d^T)^T J_angular``. Compiled (:mod:`dpct.kinematics`).
+    log3, ``Jlog3(R R_d^T)^T J_angular``. Compiled (:mod:`dpct.model.kinematics`).
 
     Args:
         robot: the arm.
@@ -74,7 +74,7 @@ def solve_ik(
     Near a solution the damping vanishes and the steps are Newton's, so the convergence is
     quadratic; far from one, the Levenberg–Marquardt damping keeps the steps short. A
     converged iterate is polished by one more Newton step where that lowers the error.
-    Compiled (:func:`dpct.kinematics.solve_ik`).
+    Compiled (:func:`dpct.model.kinematics.solve_ik`).
 
     Args:
         robot: the arm.

@@ -33,12 +33,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from dpct import kinematics
 from dpct.errors import BranchJump, InvalidInput, JointLimitCrossed, SingularLine, Unreachable
-from dpct.ik import IKResult, solve_ik, solve_ik_batch, task_error
-from dpct.kinematics import writable
-from dpct.line import Line
-from dpct.robot import Robot
+from dpct.model import kinematics
+from dpct.model.ik import IKResult, solve_ik, solve_ik_batch, task_error
+from dpct.model.kinematics import writable
+from dpct.model.line import Line
+from dpct.model.robot import Robot
 
 #: Condition number above which a continuation step that cannot be made is a singularity.
 _FAILING_STEP_CONDITION = 100.0
@@ -88,7 +88,7 @@ def fd_weights(offsets: tuple[int, ...], order: int) -> np.ndarray:
 
 
 #: Weights of the central five-point stencil for f' and f'' (rows), at offsets (0, *_CENTRAL),
-#: the order :func:`dpct.kinematics.stencil` takes them in.
+#: the order :func:`dpct.model.kinematics.stencil` takes them in.
 _STENCIL_WEIGHTS = np.array([fd_weights(_CENTRAL, order) for order in (1, 2)])
 
 
@@ -280,7 +280,7 @@ class JointPath:
 class _Tracer:
     """IK along a line: continuation with branch-jump checks and finite differences.
 
-    The continuation runs compiled (:func:`dpct.kinematics.trace`); this class turns its
+    The continuation runs compiled (:func:`dpct.model.kinematics.trace`); this class turns its
     failures into errors.
     """
 

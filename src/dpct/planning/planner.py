@@ -20,7 +20,7 @@ What the planner adds to the paper's recursion (docs/design.md §2):
   them still exceeds a limit, that limit is tightened by the excess and the plan redone.
 - Continuous time (``check = "samples"``, the default). The DP plans under the torque,
   velocity and continuous acceleration limits, without the jerk limit, and its motion is
-  smoothed by moving averages over a window w and then w/2 (:mod:`dpct.motion`): r̈ and r⃛
+  smoothed by moving averages over a window w and then w/2 (:mod:`dpct.planning.motion`): r̈ and r⃛
   are then continuous. The DP starts 0.75 w late, so that the smoothed motion leaves rest at
   or after t0, and rides with the part for 0.75 w at the end, so that the smoothed hand is on
   it by tf. w starts at ``SMOOTHING`` and widens until the jerk and the torque rate hold on
@@ -37,17 +37,19 @@ import time
 
 import numpy as np
 
-from dpct import dense
-from dpct.dp import DPSolution, EdgeTable, Tracking
-from dpct.dp_timed import solve_timed
 from dpct.errors import DpctError, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
-from dpct.grid import Grid
-from dpct.joint_path import build_joint_path
 from dpct.limits import UNITS, Limits
-from dpct.max_velocity import reachable_speed
-from dpct.motion import Motion, lead
-from dpct.path_dynamics import PathDynamics, build_path_dynamics
-from dpct.plan_result import (
+from dpct.model.joint_path import build_joint_path
+from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
+from dpct.model.scenario import MAX_EDGES, MAX_SAMPLES, Scenario
+from dpct.model.seeds import resolve_seed
+from dpct.planning import dense
+from dpct.planning.dp import DPSolution, EdgeTable, Tracking
+from dpct.planning.dp_timed import solve_timed
+from dpct.planning.grid import Grid
+from dpct.planning.max_velocity import reachable_speed
+from dpct.planning.motion import Motion, lead
+from dpct.planning.plan_result import (
     Plan,
     output_trajectory,
     sample_path,
@@ -55,8 +57,6 @@ from dpct.plan_result import (
     settling_time,
     tracking_cost,
 )
-from dpct.scenario import MAX_EDGES, MAX_SAMPLES, Scenario
-from dpct.seeds import resolve_seed
 
 #: Largest number of x2 rows for the O(N1 N2³) exact jerk recursion in ``"auto"`` mode.
 EXACT_MAX_ROWS = 121
@@ -706,7 +706,7 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
     """
     names = scenario.robot.joint_names
     if tracking is not None:
-        from dpct.analysis import speed_limits
+        from dpct.planning.analysis import speed_limits
 
         at_end = [s for s in speed_limits(scenario, dynamics) if s.interval[1] >= 1.0 - 1e-9]
         if at_end:

@@ -35,8 +35,8 @@ import pinocchio as pin
 from dpct.errors import InvalidInput
 
 if TYPE_CHECKING:
-    from dpct.plan_result import Plan
-    from dpct.simulation import Simulation
+    from dpct.planning.plan_result import Plan
+    from dpct.simulation.closed_loop import Simulation
 
 #: Animation frames per second of the page [Hz].
 FPS = 30.0

@@ -1,8 +1,9 @@
 """Figures of a plan: the paper's Figs. 3–7, the phase plane, and cases overlaid.
 
 matplotlib is imported lazily, when a figure is made. Each function takes a
-:class:`~dpct.plan_result.Plan` (or a :class:`~dpct.trajectory.Trajectory`, without the limits and
-the settling instant that only a plan knows) and returns a ``matplotlib.figure.Figure``.
+:class:`~dpct.planning.plan_result.Plan` (or a :class:`~dpct.planning.trajectory.Trajectory`,
+without the limits and the settling instant that only a plan knows) and returns a
+``matplotlib.figure.Figure``.
 """
 
 from __future__ import annotations
@@ -17,13 +18,13 @@ import numpy as np
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from dpct.analysis import Analysis
-    from dpct.plan_result import Plan
-    from dpct.simulation import Simulation
-    from dpct.sweep_run import SweepResult
-    from dpct.sweep_spec import SweepSpec
-    from dpct.tracking import TrackingRun
-    from dpct.trajectory import Trajectory
+    from dpct.planning.analysis import Analysis
+    from dpct.planning.plan_result import Plan
+    from dpct.planning.trajectory import Trajectory
+    from dpct.simulation.closed_loop import Simulation
+    from dpct.simulation.tracking import TrackingRun
+    from dpct.sweeps.run import SweepResult
+    from dpct.sweeps.spec import SweepSpec
 
 #: The figures :func:`save_all` writes, by file stem.
 FIGURES = (
@@ -193,11 +194,11 @@ def phase_plane(plan: Plan, others: dict | None = None) -> Figure:
     """The x1–x2 phase plane: grid, maximum-velocity curve, DP path and the part's state.
 
     Args:
-        plan: a :class:`~dpct.plan_result.Plan` (the grid and dynamics are the plan's).
+        plan: a :class:`~dpct.planning.plan_result.Plan` (the grid and dynamics are the plan's).
         others: more plans of the same scenario to draw beside it, by label, e.g. the
             catch (``objective = "catch"``) next to the tracking plan.
     """
-    from dpct.max_velocity import max_velocity_curve
+    from dpct.planning.max_velocity import max_velocity_curve
 
     plt = _pyplot()
     grid, traj, scenario = plan.grid, plan.trajectory, plan.scenario
@@ -353,7 +354,7 @@ def analysis(result: Analysis) -> Figure:
     and the highest steady hand speed each limit allows, against the belt speed.
 
     Args:
-        result: an :class:`~dpct.analysis.Analysis`.
+        result: an :class:`~dpct.planning.analysis.Analysis`.
     """
     plt = _pyplot()
     r = result.r
@@ -538,7 +539,7 @@ _SWEEP_LABELS = {"settling_time": "settling time [s]", "cost": "cost J (eq. 23)"
 
 def _sweep_letters(row: dict) -> str:
     """The map letters of a point: what blocks it, or its status."""
-    from dpct.sweep_run import blocking_kinds
+    from dpct.sweeps.run import blocking_kinds
 
     if row["status"] == "ok":
         return "–" if row.get("settling_time") is None else ""
@@ -552,7 +553,7 @@ def _sweep_letters(row: dict) -> str:
 def sweep_axes(
     spec: SweepSpec, x: str | None = None, y: str | None = None
 ) -> tuple[str, str | None]:
-    """The axes a map of a sweep (a :class:`~dpct.sweep_spec.SweepSpec`) is drawn over.
+    """The axes a map of a sweep (a :class:`~dpct.sweeps.spec.SweepSpec`) is drawn over.
 
     They are those given, else the first two axes that vary; y is None for a single axis.
 
@@ -626,7 +627,7 @@ def sweep_map(
     point has several).
 
     Args:
-        result: a :class:`~dpct.sweep_run.SweepResult`.
+        result: a :class:`~dpct.sweeps.run.SweepResult`.
         quantity: ``"settling_time"``, ``"cost"`` (colour scales), or ``"feasibility"``
             (one colour per status or blocking limit).
         x: the axis along the map's x; default: the first axis that varies.

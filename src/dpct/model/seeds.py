@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct.errors import DpctError, Unreachable
-from dpct.joint_path import build_joint_path
-from dpct.scenario import Scenario
+from dpct.model.joint_path import build_joint_path
+from dpct.model.scenario import Scenario
 
 #: Restarts of the branch search, and samples of the line each branch is followed on.
 RESTARTS, SAMPLES = 32, 41

@@ -7,7 +7,7 @@ computed-torque on the *planned* model,
 
 optionally saturated at the planned torque limits, and the arm is the forward dynamics
 q̈ = ABA(q, q̇, τ) of the *simulated* model, which may carry a payload at the tip (or be any
-other model of the same joints) to study robustness. :mod:`dpct.integrators` (BPC or RK4,
+other model of the same joints) to study robustness. :mod:`dpct.simulation.integrators` (BPC or RK4,
 fixed step) integrates it in a state that is the deviation from the plan, with the plan's
 steps of q̈_d at its nodes taken out (:class:`ClosedLoop` says why).
 
@@ -19,12 +19,12 @@ against 12 µs). A second thread helps only from about 4 UR5 states per batch on
 machine, and costs several times more when the cores are shared, so the default is one.
 
 The reference q_d = f(r), q̇_d = f′ṙ, q̈_d = f′r̈ + f″ṙ² uses the plan's exact r(t)
-(:meth:`~dpct.plan_result.Plan.path_state`) and the quintic Hermite interpolant of the plan's own IK
-samples, checked against exact IK (:meth:`~dpct.joint_path.JointPath.at`). It matches exact
-IK to about 1e-13 rad in q, 1e-10 in f′ and 3e-8 in f″ (the finite-difference noise of f″
-itself), costs no IK at run time and is defined at any time, so fixed-step and adaptive
-integrators see the same right-hand side. Before the plan's dwell ends the reference is rest
-at q(0); after tf it is rest at the end of the line (the hand stops; the part moves on).
+(:meth:`~dpct.planning.plan_result.Plan.path_state`) and the quintic Hermite interpolant of the
+plan's own IK samples, checked against exact IK (:meth:`~dpct.model.joint_path.JointPath.at`).
+It matches exact IK to about 1e-13 rad in q, 1e-10 in f′ and 3e-8 in f″ (the finite-difference
+noise of f″ itself), costs no IK at run time and is defined at any time, so fixed-step and
+adaptive integrators see the same right-hand side. Before the plan's dwell ends the reference is
+rest at q(0); after tf it is rest at the end of the line (the hand stops; the part moves on).
 """
 
 from __future__ import annotations
@@ -38,13 +38,13 @@ import numba
 import numpy as np
 import pinocchio as pin
 
-from dpct.batched_dynamics import THREADS, BatchedDynamics
 from dpct.errors import InvalidInput
-from dpct.integrators import BPC, RK4, RightHandSide, bpc, bpc_coefficients, rk4
+from dpct.model.batched_dynamics import THREADS, BatchedDynamics
+from dpct.model.robot import frame_id
+from dpct.model.scenario import INTEGRATORS, SimulationSettings
 from dpct.numbers import is_count, is_number
-from dpct.plan_result import Plan, first_settled
-from dpct.robot import frame_id
-from dpct.scenario import INTEGRATORS, SimulationSettings
+from dpct.planning.plan_result import Plan, first_settled
+from dpct.simulation.integrators import BPC, RK4, RightHandSide, bpc, bpc_coefficients, rk4
 
 #: The stability check asks the method to be stable at MARGIN times h·λ for every eigenvalue
 #: λ of the linearised closed loop, to cover what the linearisation leaves out (Coriolis
@@ -428,7 +428,8 @@ def amplification(integrator: RK4 | BPC, z: complex) -> float:
     block's k points to the next's. The method is stable at z when it is <= 1.
 
     Args:
-        integrator: an :class:`~dpct.integrators.RK4` or :class:`~dpct.integrators.BPC`.
+        integrator: an :class:`~dpct.simulation.integrators.RK4` or
+            :class:`~dpct.simulation.integrators.BPC`.
         z: h times an eigenvalue of the Jacobian.
     """
     if isinstance(integrator, RK4):

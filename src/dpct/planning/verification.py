@@ -15,7 +15,7 @@ import pinocchio as pin
 from dpct.limits import UNITS
 
 if TYPE_CHECKING:
-    from dpct.plan_result import Plan
+    from dpct.planning.plan_result import Plan
 
 #: Distance from the line, and orientation error, that a plan may show [m], [rad].
 ON_LINE = 1e-6
@@ -97,7 +97,7 @@ def verify(plan: Plan) -> VerificationReport:
     forms (24)–(25) on the nodes instead.
 
     Args:
-        plan: a :class:`~dpct.plan_result.Plan`.
+        plan: a :class:`~dpct.planning.plan_result.Plan`.
 
     Returns:
         The report; ``report.ok`` tells whether every check passed.

@@ -43,9 +43,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from dpct.grid import Grid
 from dpct.limits import Limits
-from dpct.path_dynamics import PathDynamics
+from dpct.model.path_dynamics import PathDynamics
+from dpct.planning.grid import Grid
 
 #: Limit kinds that the static edge table checks.
 STATIC_KINDS = ("torque", "velocity", "acceleration")

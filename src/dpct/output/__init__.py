@@ -1,0 +1,1 @@
+"""What a plan looks like: the replay page and the figures."""

@@ -1,0 +1,1 @@
+"""The arm in closed loop: the integrators, the closed-loop simulation and online tracking."""

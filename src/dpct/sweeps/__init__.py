@@ -1,0 +1,1 @@
+"""Design sweeps: the sweep file and the run over its points."""
