@@ -21,7 +21,6 @@ import functools
 import io
 import math
 import os
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass
@@ -32,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from dpct.atomic import write_text
 from dpct.errors import InvalidInput
 
 if TYPE_CHECKING:
@@ -115,7 +115,7 @@ def replay(
     settle = _settling_point(plan_or_simulation, plan)
     parts = getattr(plan_or_simulation, "part_positions", None)  # a belt that changes speed
     html = _export(plan, robot_visuals, frame_times, float(t[0]), frame_q, fps, settle, parts)
-    _write_atomically(target, html)
+    write_text(target, html)
     return ReplayInfo(
         path=target,
         size=target.stat().st_size,
@@ -733,19 +733,3 @@ def _stop(window) -> None:
     for stream in (proc.stdout, proc.stderr):
         if stream is not None:
             stream.close()
-
-
-def _write_atomically(target: Path, text: str) -> None:
-    """Write ``text`` to a temporary file next to ``target``, then rename it over it."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; use the usual mode
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
