@@ -11,7 +11,8 @@ import dpct.planning.planner
 from dpct.cli import main
 from dpct.errors import InvalidScenario
 from dpct.planning.plan_result import peak_ratios
-from dpct.sweeps.run import TIMING_COLUMNS, sweep
+from dpct.sweeps.point import TIMING_COLUMNS
+from dpct.sweeps.run import sweep
 from dpct.sweeps.spec import Axis, SweepSpec
 
 from conftest import EXAMPLES, PAPER_END, PAPER_START
@@ -463,7 +464,7 @@ def test_a_task_that_raises_gives_error_rows_without_a_new_pool(tmp_path, monkey
     import importlib
     import pickle
 
-    sweep_module = importlib.import_module("dpct.sweeps.run")
+    sweep_module = importlib.import_module("dpct.sweeps.point")
 
     pools = []
 
@@ -476,7 +477,7 @@ def test_a_task_that_raises_gives_error_rows_without_a_new_pool(tmp_path, monkey
         return cls("stale", pickle.dumps(("0.0.0", spec, simulate)))
 
     monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", Counted)
-    monkeypatch.setattr(sweep_module._Payload, "of", classmethod(stale))
+    monkeypatch.setattr(sweep_module.Payload, "of", classmethod(stale))
     spec = SweepSpec.from_toml(write(tmp_path, SMALL.replace("step = 0.1", "step = 0.2")))
     result = sweep(spec, workers=2, progress=False)
     assert len(pools) == 1
