@@ -44,8 +44,10 @@ from scipy.integrate import solve_ivp
 
 import dpct
 from dpct.errors import InvalidInput
-from dpct.simulation.closed_loop import ClosedLoop, arm_mass, simulate, with_payload
+from dpct.simulation.arm import arm_mass, with_payload
+from dpct.simulation.closed_loop import ClosedLoop
 from dpct.simulation.integrators import bpc, rk4
+from dpct.simulation.run import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 ARMS = {"planar2": "paper_case1.toml", "ur5": "ur5_tool_down.toml"}

@@ -268,7 +268,7 @@ def test_replays_a_simulation_s_own_motion(plans, tmp_path):
 
 
 def test_replays_a_real_simulation_with_its_own_settling_point(plans, tmp_path):
-    from dpct.simulation.closed_loop import simulate
+    from dpct.simulation.run import simulate
 
     simulation = simulate(plans["paper_case1"])
     html = replay(simulation, tmp_path / "sim.html").path.read_text(encoding="utf-8")

@@ -17,21 +17,14 @@ from scipy.integrate import solve_ivp
 
 import dpct
 from dpct.errors import InvalidInput
-from dpct.simulation.closed_loop import (
-    STATES,
-    BatchedDynamics,
-    ClosedLoop,
-    Reference,
-    Simulation,
-    amplification,
-    arm_mass,
-    jacobian_eigenvalues,
-    open_loop,
-    simulate,
-    stable_step,
-    with_payload,
-)
+from dpct.model.batched_dynamics import BatchedDynamics
+from dpct.simulation.arm import arm_mass, open_loop, with_payload
+from dpct.simulation.closed_loop import STATES, ClosedLoop
 from dpct.simulation.integrators import bpc, rk4
+from dpct.simulation.reference import Reference
+from dpct.simulation.result import Simulation
+from dpct.simulation.run import simulate
+from dpct.simulation.stability import amplification, jacobian_eigenvalues, stable_step
 
 #: The keys docs/design.md §8 requires in the ``simulation`` result.
 SECTION_8_KEYS = {

@@ -97,8 +97,8 @@ _LAZY = {
     "Robot": "dpct.model.robot",
     "Scenario": "dpct.model.scenario",
     "SimulationSettings": "dpct.model.scenario",
-    "Simulation": "dpct.simulation.closed_loop",
-    "simulate": "dpct.simulation.closed_loop",
+    "Simulation": "dpct.simulation.result",
+    "simulate": "dpct.simulation.run",
     "SweepResult": "dpct.sweeps.run",
     "sweep": "dpct.sweeps.run",
     "SweepSpec": "dpct.sweeps.spec",
@@ -125,7 +125,8 @@ if TYPE_CHECKING:
     from dpct.planning.replanning import replan, stop
     from dpct.planning.trajectory import Trajectory
     from dpct.planning.verification import Check, VerificationReport, verify
-    from dpct.simulation.closed_loop import Simulation, simulate
+    from dpct.simulation.result import Simulation
+    from dpct.simulation.run import simulate
     from dpct.simulation.tracking import TrackingRun, track
     from dpct.sweeps.run import SweepResult, sweep
     from dpct.sweeps.spec import SweepSpec

@@ -115,7 +115,7 @@ def _cmd_plan(args) -> int:
 def _cmd_simulate(args) -> int:
     from dpct.model.scenario import Scenario
     from dpct.planning.planner import plan
-    from dpct.simulation.closed_loop import simulate
+    from dpct.simulation.run import simulate
 
     scenario = Scenario.from_toml(args.scenario)
     _check_geometry(scenario, args.html)

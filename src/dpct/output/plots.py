@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from dpct.planning.analysis import Analysis
     from dpct.planning.plan_result import Plan
     from dpct.planning.trajectory import Trajectory
-    from dpct.simulation.closed_loop import Simulation
+    from dpct.simulation.result import Simulation
     from dpct.simulation.tracking import TrackingRun
     from dpct.sweeps.run import SweepResult
     from dpct.sweeps.spec import SweepSpec

@@ -36,7 +36,7 @@ from dpct.errors import InvalidInput
 
 if TYPE_CHECKING:
     from dpct.planning.plan_result import Plan
-    from dpct.simulation.closed_loop import Simulation
+    from dpct.simulation.result import Simulation
 
 #: Animation frames per second of the page [Hz].
 FPS = 30.0

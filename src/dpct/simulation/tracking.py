@@ -57,7 +57,8 @@ from dpct.planning.plan_result import Plan, peak_ratios, sample_path, sample_tim
 from dpct.planning.planner import plan as plan_scenario
 from dpct.planning.replanning import replan, stop
 from dpct.planning.verification import node_forms
-from dpct.simulation.closed_loop import Simulation, simulate
+from dpct.simulation.result import Simulation
+from dpct.simulation.run import simulate
 
 #: The filter's process noise: the belt's acceleration, as a white-noise density [m/s²].
 BELT_ACCELERATION = 0.05

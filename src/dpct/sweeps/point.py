@@ -131,7 +131,7 @@ def evaluate(spec: SweepSpec, simulate: bool, index: int) -> dict:
             failed = ", ".join(check.name for check in report.failures)
             row |= {"status": "error", "error": f"the plan fails its own verification: {failed}"}
         elif simulate:
-            from dpct.simulation.closed_loop import simulate as run_simulation
+            from dpct.simulation.run import simulate as run_simulation
 
             try:
                 _fill_simulation(row, run_simulation(result))
