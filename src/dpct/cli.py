@@ -53,7 +53,7 @@ def _check_geometry(scenario, html) -> None:
     """Before planning, warn once when the replay cannot draw the robot's own visuals."""
     if not html:
         return
-    from dpct.output.replay import robot_geometry
+    from dpct.output.meshes import robot_geometry
 
     _, warning = robot_geometry(scenario.robot)
     if warning:
