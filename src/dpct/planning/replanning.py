@@ -412,7 +412,7 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
     start = None
     if known is not None and known.grid.x2[known.grid.final_row] == scenario.part_speed:
         table = known.base  # the belt's speed unchanged: the plan's own edges serve
-    elif known is not None and (moved := _moved_row(known, scenario.part_speed, first)):
+    elif known is not None and (moved := _moved_row(known, scenario.part_speed, first)) is not None:
         table = moved  # the belt's speed moved: so does the plan's nearest row
     else:
         rows, top, spacing = _rows(plan, scenario, limits, anchor)
