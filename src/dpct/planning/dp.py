@@ -1178,20 +1178,9 @@ class EdgeTable:
         these tails. ``ride``: the last columns ride on the final row, as :meth:`riding`
         makes them without copying the masks.
         """
-        jerk = self.limits.has("jerk")
-        jerk_bounds = np.array(self.limits.bounds("jerk"))
-        grid = self.grid
         cost, times, acc, dt, pointers = _pointer_recursion(
-            self.masks,
-            self.spans,
-            self.dt,
-            self.rdd,
-            grid.x1,
-            grid.x2,
-            grid.final_row,
-            self.f1,
-            jerk_bounds,
-            jerk,
+            *self._recursion_args(),
+            self.limits.has("jerk"),
             True,
             tracking.part,
             weight,
@@ -1292,18 +1281,7 @@ class EdgeTable:
         grid = self.grid
         jerk = self.limits.has("jerk")
         part = tracking.part if tracking is not None else np.zeros(4)
-        jerk_bounds = np.array(self.limits.bounds("jerk"))
-        args = (
-            self.masks,
-            self.spans,
-            self.dt,
-            self.rdd,
-            grid.x1,
-            grid.x2,
-            grid.final_row,
-            self.f1,
-            jerk_bounds,
-        )
+        args = self._recursion_args()
         path = np.zeros(grid.n1 + 1, dtype=np.int64)
         if jerk and jerk_method == "exact":
             cost, first, pointers = _exact_recursion(*args, tracking is not None, part, weight)
@@ -1323,6 +1301,22 @@ class EdgeTable:
                 path[alpha + 1] = pointers[alpha, path[alpha]]
         method = "none" if not jerk else jerk_method
         return self._solution(path, float(cost), weight, method, tracking)
+
+    def _recursion_args(self) -> tuple:
+        """The edges, the grid and the jerk bounds, as the backward recursions take them."""
+        grid = self.grid
+        jerk_bounds = np.array(self.limits.bounds("jerk"))
+        return (
+            self.masks,
+            self.spans,
+            self.dt,
+            self.rdd,
+            grid.x1,
+            grid.x2,
+            grid.final_row,
+            self.f1,
+            jerk_bounds,
+        )
 
     def _solution(self, path, cost, weight, jerk_method, tracking):
         dt = self.dt[path[:-1], path[1:]]
