@@ -309,7 +309,7 @@ class Scenario:
                 f"missing, but objective '{self.objective}' needs the conveyor",
                 "give [conveyor] velocity and part_start, or use objective kind 'time'",
             )
-        speed = float(np.linalg.norm(self.belt_velocity))
+        speed = self.belt_speed
         if speed <= 0:
             self._fail(
                 "conveyor.velocity",
@@ -348,8 +348,8 @@ class Scenario:
         if self.orientation is not None:
             x, y, z, w = self.orientation
             return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-        if isinstance(self.q0, np.ndarray):  # not "auto"
-            return self.robot.tip_placement(self.q0).rotation
+        if self.seed is not None:
+            return self.robot.tip_placement(self.seed).rotation
         return np.eye(3)
 
     @property

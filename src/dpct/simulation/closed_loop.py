@@ -37,10 +37,6 @@ from dpct.model.batched_dynamics import THREADS, BatchedDynamics
 from dpct.planning.plan_result import Plan
 from dpct.simulation.reference import Reference
 
-#: A state whose joint speed exceeds this has diverged [rad/s].
-DIVERGED_SPEED = 1e6
-
-
 # ------------------------------------------------------------------------------------ closed loop
 
 
