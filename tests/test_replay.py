@@ -333,8 +333,9 @@ def test_bad_inputs_fail_before_any_server_starts(plans, tmp_path, monkeypatch):
     bad = types.SimpleNamespace(plan=plan, t=np.arange(3.0), q=np.zeros((3, 5)))
     with pytest.raises(dpct.InvalidInput, match=r"q of shape \(K, 2\)"):
         replay(bad, tmp_path / "page.html")
-    with pytest.raises(dpct.InvalidInput, match="fps"):
-        replay(plan, tmp_path / "page.html", fps=0)
+    for fps in (0, True):  # a bool is not a frame rate
+        with pytest.raises(dpct.InvalidInput, match="fps"):
+            replay(plan, tmp_path / "page.html", fps=fps)
     assert not spy.started
     assert not list(tmp_path.iterdir())
 

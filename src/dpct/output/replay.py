@@ -30,6 +30,7 @@ import pinocchio as pin
 
 from dpct.atomic import write_text
 from dpct.errors import InvalidInput
+from dpct.numbers import is_number
 
 if TYPE_CHECKING:
     from dpct.planning.plan_result import Plan
@@ -100,7 +101,7 @@ def replay(
     start = time.perf_counter()
     plan, t, q = _motion(plan_or_simulation)
     target = _output_path(path)
-    if not (isinstance(fps, int | float | np.number) and math.isfinite(fps) and fps > 0):
+    if not (is_number(fps) and math.isfinite(fps) and fps > 0):
         raise InvalidInput(f"fps is {fps!r}", "replay(fps=...)", "give a positive frame rate")
     _import_meshcat()
     robot_visuals = read_visuals(plan.scenario.robot)
