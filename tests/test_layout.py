@@ -31,3 +31,20 @@ def test_no_import_runs_upward():
     assert {p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__"} >= set(
         LAYERS[1:]
     )
+
+
+def test_every_public_name_loads_and_the_static_imports_match_the_lazy_map():
+    """The flat API is loaded on first use; the TYPE_CHECKING imports for tools list the same
+    names as the lazy map, and every name of __all__ resolves."""
+    import dpct
+
+    for name in dpct.__all__:
+        assert getattr(dpct, name) is not None, name
+    source = (PACKAGE / "__init__.py").read_text()
+    block = source[source.index("if TYPE_CHECKING:") : source.index("def __getattr__")]
+    static = {
+        name.strip()
+        for names in re.findall(r"^\s+from dpct\.[\w.]+ import (.+)$", block, re.M)
+        for name in names.split(",")
+    }
+    assert static == set(dpct._LAZY)
