@@ -77,6 +77,24 @@ def test_the_part_seen_ahead_and_a_re_plan_of_a_re_plan(plans):
     _check(first, 1.3, second)
 
 
+def test_a_share_of_the_ladder_finds_what_the_whole_ladder_finds(plans):
+    """Case 2 at 0.5 s with the belt 2 % faster: the whole ladder finds its route only at
+    its fourth weight, λ = 0.1 (after 0, 10⁻³ and 10⁻² fail). With two tries a re-plan, each
+    retry takes the predecessor's λ (0) and the next other one: the first two retries fail,
+    the third finds the same plan."""
+    plan = plans["paper_case2"]
+    belt = 1.02 * plan.scenario.belt_velocity
+    whole = dpct.replan(plan, 0.5, belt_velocity=belt)
+    assert plan.weight == 0.0 and whole.weight == pytest.approx(0.1)
+    for retry in (0, 1):
+        with pytest.raises(Infeasible):
+            dpct.replan(plan, 0.5, belt_velocity=belt, tries=2, retry=retry)
+    third = dpct.replan(plan, 0.5, belt_velocity=belt, tries=2, retry=2)
+    assert third.weight == whole.weight
+    np.testing.assert_array_equal(third.motion.rd, whole.motion.rd)
+    np.testing.assert_array_equal(third.trajectory.q, whole.trajectory.q)
+
+
 def test_a_re_plan_before_the_arm_moves_is_a_plan_from_rest(plans):
     plan = plans["ur10_tool_down"]
     scenario = plan.scenario
@@ -146,6 +164,9 @@ def test_stop_too_close_to_the_end_gives_the_distance(plans):
         ({"t": 1.0, "part_position": [-0.5, 1.74, 0.0]}, "mm off the line"),
         ({"t": 1.0, "belt_velocity": [0.2, 0.02, 0.0]}, "deg off the line"),
         ({"t": 1.0, "belt_velocity": [0.2, np.nan, 0.0]}, "3 finite numbers"),
+        ({"t": 1.0, "tries": 0}, "tries is 0"),
+        ({"t": 1.0, "tries": True}, "tries is True"),
+        ({"t": 1.0, "retry": -1}, "retry is -1"),
     ],
 )
 def test_bad_input_is_named(plans, kwargs, what):

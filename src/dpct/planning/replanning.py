@@ -19,7 +19,8 @@ no dwell, no rounding of the start state. The least-cost meeting that meets the 
 taken, runs of h = 1, 2 or 4 columns first, then (at the first λ) of 8. Where none does, λ
 moves away from 0 (it changes which label and which tail each node keeps): the
 predecessor's λ first, then the sign that hurries the hand when the part now arrives
-sooner. The catch objective bisects the longest ride with the part.
+sooner; a loop may try only a share of that ladder per re-plan (``tries``, ``retry``). The
+catch objective bisects the longest ride with the part.
 
 **Its table.** While the belt keeps its speed, the plan's edge table serves. A new speed
 moves the table's nearest row to it and re-checks only that row's edges, from the first
@@ -47,6 +48,7 @@ from numpy.typing import ArrayLike
 
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.limits import Limits
+from dpct.numbers import is_count
 from dpct.planning import dense, planner
 from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.planning.grid import Grid
@@ -80,6 +82,8 @@ def replan(
     *,
     part_position: ArrayLike | None = None,
     belt_velocity: ArrayLike | None = None,
+    tries: int | None = None,
+    retry: int = 0,
 ) -> Plan:
     """Plan again from the state of ``plan`` at ``t``, for the part as observed then.
 
@@ -95,6 +99,12 @@ def replan(
             Defaults to the plan's prediction.
         belt_velocity: the belt's velocity now, (3,) [m/s], along the line within 1°.
             Defaults to the plan's.
+        tries: how many weights λ of the ladder to try: the predecessor's, then
+            ``tries - 1`` others; None for the whole ladder (8). A loop that must re-plan
+            within one encoder period passes a few, and ``retry``.
+        retry: how many re-plans in a row have failed before this one: the others are
+            taken from the ladder's ``retry * (tries - 1)``-th on, so that successive retries
+            go through all of it.
 
     Returns:
         The re-plan, with ``start_time = t`` and ``origin`` the old plan's state at ``t``.
@@ -102,13 +112,19 @@ def replan(
 
     Raises:
         InvalidInput: ``t`` outside the plan, a part more than 5 mm off the line, a belt
-            velocity across the line or not finite, or a plan without a part.
+            velocity across the line or not finite, a plan without a part, or ``tries``
+            or ``retry`` not a count (``tries`` >= 1).
         WindowTooShort: the part leaves the line before the hand can catch it from here.
         Infeasible: no motion from this state reaches the part within the limits, or the
             part has already left the line.
     """
     started = time.perf_counter()
     t = _splice_time(plan, t)
+    if not (tries is None or (is_count(tries) and tries >= 1)):
+        raise InvalidInput(f"tries is {tries!r}", "replan(tries=...)", "give a count >= 1, or None")
+    if not (is_count(retry) and retry >= 0):
+        raise InvalidInput(f"retry is {retry!r}", "replan(retry=...)", "give a count >= 0")
+    share = (None if tries is None else int(tries), int(retry))
     scenario = plan.scenario
     if not scenario.tracks_part:
         raise InvalidInput(
@@ -169,7 +185,7 @@ def replan(
     limits = robot.limits.without("jerk") if smooth else robot.limits
     notes = []
     for _ in range(MAX_ROUNDS):
-        route = _route(moved, plan, limits, anchor)
+        route = _route(moved, plan, limits, anchor, share)
         motion = _joined_motion(plan, anchor, route)
         times = sample_times(moved.window, moved.check_rate, t)
         checked = sample_path(moved, plan.path, times, *motion.state(times))
@@ -375,14 +391,16 @@ class _Route:
     weight: float
 
 
-def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
+def _route(
+    scenario, plan: Plan, limits: Limits, anchor: _Anchor, share: tuple[int | None, int]
+) -> _Route:
     """The least-cost route from the anchor state to the part, meeting a DP tail exactly.
 
     A forward recursion labels the nodes past the anchor with their true times from the
     anchor state; the backward recursion gives every node its optimal tail, timed back
     from tf; they meet through one node of free speed (:meth:`EdgeTable.meet`). Where no
     meeting meets the limits at λ = 0, λ moves away from 0 either way: it changes which
-    label and which tail each node keeps.
+    label and which tail each node keeps. ``share``: :func:`replan`'s ``(tries, retry)``.
     """
     n1 = scenario.n1
     x1 = np.linspace(0.0, 1.0, n1 + 1)
@@ -430,7 +448,7 @@ def _route(scenario, plan: Plan, limits: Limits, anchor: _Anchor) -> _Route:
             "relax the limits, or stop the arm",
             ["torque", "acceleration"],
         )
-    weights = _weights(plan, scenario)
+    weights = _weights(plan, scenario, *share)
     route, latest = _search(grid, table, rides, start, tracking, first, last, weights)
     if route is not None and scenario.objective == "catch":
         # the earliest catch: the longest ride with the part that a route still reaches.
@@ -525,12 +543,14 @@ def _ride(plan: Plan) -> int:
     return int(len(rows) - 1 - off[-1]) if len(off) else len(rows) - 1
 
 
-def _weights(plan: Plan, scenario) -> list[float]:
+def _weights(plan: Plan, scenario, tries: int | None = None, retry: int = 0) -> list[float]:
     """The weights λ a re-plan tries, in order.
 
-    The predecessor's λ (most often the right one in a loop), then 0, then the sign that
-    hurries the hand when the part now reaches ``hand.end`` sooner than the plan's tf (and
-    slows it when later), 10⁻³ to 1, then the other sign, 10⁻³ to 0.1.
+    The ladder: the predecessor's λ (most often the right one in a loop), then 0, then the
+    sign that hurries the hand when the part now reaches ``hand.end`` sooner than the plan's
+    tf (and slows it when later), 10⁻³ to 1, then the other sign, 10⁻³ to 0.1. With
+    ``tries``, the predecessor's and ``tries - 1`` of the others, from the
+    ``retry * (tries - 1)``-th on, around the ladder.
     """
     sign = 1.0 if scenario.window <= plan.tf else -1.0
     weights = (
@@ -538,8 +558,12 @@ def _weights(plan: Plan, scenario) -> list[float]:
     )
     if plan.weight in weights:
         weights.remove(plan.weight)
-        weights.insert(0, plan.weight)
-    return weights
+    weights.insert(0, plan.weight)
+    if tries is None or tries >= len(weights):
+        return weights
+    others = weights[1:]
+    first = retry * (tries - 1)
+    return weights[:1] + [others[(first + k) % len(others)] for k in range(tries - 1)]
 
 
 def _search(grid, table, ride, start, tracking, first, last, weights):

@@ -73,6 +73,9 @@ MISS = 10.0
 #: filter's own prediction there before the loop re-plans: a move within the filter's
 #: noise is not one.
 GATE = 1.0
+#: The weights λ each re-plan tries (:func:`dpct.replan`'s ``tries``): the predecessor's and
+#: the next of the ladder, which successive failed re-plans go round.
+LOOP_WEIGHTS = 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -315,6 +318,7 @@ def track(
     start = float((scenario.part_start - line.start) @ direction)
     estimate = _Kalman(start, scenario.belt_speed, max(noise**2 + quantum**2 / 12.0, 1e-18))
     failing, stopped = None, None  # since when re-plans fail
+    retries = 0  # how many in a row
     last_stop: tuple[Plan | None, float] = (None, np.inf)  # a plan, and its latest stop [s]
     k = 1
     while k * period <= current.tf - latency and stopped is None:
@@ -339,11 +343,17 @@ def track(
         clock = time.perf_counter()
         try:
             nxt = replan(
-                current, splice, part_position=seen, belt_velocity=max(speed, 0.0) * direction
+                current,
+                splice,
+                part_position=seen,
+                belt_velocity=max(speed, 0.0) * direction,
+                tries=LOOP_WEIGHTS,
+                retry=retries,
             )
         except DpctError as e:
             events.append(Replan(now, splice, time.perf_counter() - clock, moved, str(e)))
             failing = now if failing is None else failing
+            retries += 1
             missed = moved > MISS * scenario.settle_position_tol
             gone = position + speed * latency >= line.length  # the part is past hand.end
             waited = now - failing >= GIVE_UP and missed
@@ -366,7 +376,7 @@ def track(
                     stopped += f"; and the arm could not stop on the line: {halt}"
             continue
         spent = time.perf_counter() - clock
-        failing = None
+        failing, retries = None, 0
         halted = not nxt.scenario.tracks_part
         events.append(Replan(now, splice, spent, moved, "stop" if halted else "ok"))
         current = nxt
