@@ -122,7 +122,7 @@ def test_paper_cost_reproduces_the_paper_closer():
         ({"cost": "median"}, "unknown cost"),
         ({"cost": "paper", "objective": "catch"}, "tracking"),
         ({"cost": "integral", "objective": "time"}, "tracking"),
-        ({"cost": "paper", "timing": "exact"}, "integrates"),
+        ({"cost": "paper", "timing": "state"}, "integrates"),
         ({"objective": "fastest"}, "unknown objective"),
     ],
 )

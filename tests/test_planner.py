@@ -185,7 +185,7 @@ def test_exact_timing_is_cheaper_and_never_worse_on_finer_rows():
     """
     base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
     paper = dpct.plan(base)
-    exact = [dpct.plan(base.replace(timing="exact", n2=n2)) for n2 in (100, 200)]
+    exact = [dpct.plan(base.replace(timing="state", n2=n2)) for n2 in (100, 200)]
     assert exact[0].jerk_method == "timed"
     assert exact[0].cost < paper.cost
     assert exact[1].cost <= exact[0].cost + 1e-6

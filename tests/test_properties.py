@@ -292,7 +292,7 @@ def planar2_specs(draw) -> dict:
         "n2": draw(st.integers(10, 80)),
         "x2_max": draw(st.one_of(st.none(), st.none(), st.floats(0.01, 20.0))),
         "jerk_method": draw(st.sampled_from(["auto", "auto", "pointer", "exact"])),
-        "timing": draw(st.sampled_from(["node", "node", "exact"])),
+        "timing": draw(st.sampled_from(["node", "node", "state"])),
         "rate": draw(st.sampled_from([100.0, 150.0, 200.0])),
     }
     if near_paper:  # a slower belt and looser limits: mostly plannable
@@ -468,7 +468,7 @@ def ur5_specs(draw) -> dict:
         "n2": draw(st.integers(10, 60)),
         "x2_max": draw(st.one_of(st.none(), st.none(), st.floats(0.01, 20.0))),
         "jerk_method": draw(st.sampled_from(["auto", "auto", "pointer", "exact"])),
-        "timing": draw(st.sampled_from(["node", "node", "exact"])),
+        "timing": draw(st.sampled_from(["node", "node", "state"])),
         "rate": 100.0,
     }
     # Torque and velocity: the URDF's (omitted), scaled down, or for velocity disabled.

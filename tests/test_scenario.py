@@ -96,6 +96,7 @@ def test_asymmetric_limits(tmp_path):
         ("[output]\nrate = 1e7\n", "output.rate"),
         ('[grid]\njerk_method = "fast"\n', "grid.jerk_method"),
         ('[grid]\ntiming = "slow"\n', "grid.timing"),
+        ('[grid]\ntiming = "exact"\n', "grid.timing"),
         ('[objective]\nkind = "energy"\n', "objective.kind"),
         ("[output]\nrate = 0\n", "output.rate"),
         ("[output]\nsettle_position_tol = inf\n", "output.settle_position_tol"),
@@ -108,6 +109,8 @@ def test_bad_values_name_their_key(tmp_path, extra, key):
         load(tmp_path, BASE + extra)
     assert info.value.key == key
     assert key in str(info.value)
+    if '"exact"' in extra and "timing" in extra:  # the old name of "state" says so
+        assert 'use timing = "state"' in str(info.value)
 
 
 @pytest.mark.parametrize(

@@ -42,7 +42,7 @@ _SECTIONS = {
     "simulation": {"integrator", "step", "block", "corrections", "kp", "kd"},
 }
 JERK_METHODS = ("auto", "pointer", "exact")
-TIMINGS = ("node", "exact")
+TIMINGS = ("node", "state")
 #: Where the limits hold: on the dense samples (continuous time, the default) or in the
 #: paper's discrete forms (24)–(25) on the nodes.
 CHECKS = ("samples", "nodes")
@@ -118,13 +118,13 @@ class Scenario:
         cost: for ``"tracking"``, the DP's edge cost: ``"paper"``, eq. (30) as written, the
             integrand of (19) at each segment's start times Δt; or ``"integral"``, (19)
             integrated over the segment. None: ``"paper"``, or ``"integral"`` with
-            ``timing = "exact"``, whose recursion integrates (19). See :attr:`edge_cost`.
+            ``timing = "state"``, whose recursion integrates (19). See :attr:`edge_cost`.
         n1: grid columns on x1 = r.
         n2: grid rows on x2 = ṙ.
         x2_max: top row of the grid [1/s]; default 2 x̃2 for tracking, from the limits for time.
         jerk_method: ``"auto"``, ``"pointer"`` (the paper's) or ``"exact"`` (docs/design.md §2.4).
         timing: ``"node"``, the paper's recursion, one time per node (the time of its optimal
-            tail), or ``"exact"``, time in the DP state (:mod:`dpct.planning.dp_timed`,
+            tail), or ``"state"``, time in the DP state (:mod:`dpct.planning.dp_timed`,
             docs/design.md §2.5).
         check: where the limits hold: ``"samples"`` (the default), on every sample of a C²
             trajectory, continuous in time; or ``"nodes"``, the paper's discrete acceleration
@@ -206,10 +206,10 @@ class Scenario:
                     f"unknown cost {self.cost!r}",
                     f"use one of {', '.join(COSTS)}",
                 )
-            if self.cost == "paper" and self.timing == "exact":
+            if self.cost == "paper" and self.timing == "state":
                 self._fail(
                     "objective.cost",
-                    'grid.timing = "exact" integrates (19) over each segment',
+                    'grid.timing = "state" integrates (19) over each segment',
                     'use cost = "integral" with it, or timing = "node"',
                 )
         if self.jerk_method not in JERK_METHODS:
@@ -217,6 +217,12 @@ class Scenario:
                 "grid.jerk_method",
                 f"unknown jerk method {self.jerk_method!r}",
                 f"use one of {', '.join(JERK_METHODS)}",
+            )
+        if self.timing == "exact":  # its old name; "exact" is now only a jerk method
+            self._fail(
+                "grid.timing",
+                'timing "exact" is now called "state" (time carried in the DP state)',
+                'use timing = "state"',
             )
         if self.timing not in TIMINGS:
             self._fail(
@@ -372,7 +378,7 @@ class Scenario:
         """The DP's edge cost, resolved: ``"paper"`` or ``"integral"`` (see ``cost``)."""
         if self.cost is not None:
             return self.cost
-        return "integral" if self.timing == "exact" else "paper"
+        return "integral" if self.timing == "state" else "paper"
 
     @property
     def check_rate(self) -> float:

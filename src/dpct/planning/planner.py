@@ -633,7 +633,7 @@ def _fit_window(
 ):
     """The optimal path that starts at or after t0, with λ bisected when needed (§2.5).
 
-    With ``timing = "exact"`` the recursion carries time in its state and drops every path
+    With ``timing = "state"`` the recursion carries time in its state and drops every path
     that would start before t0 itself, so no λ is needed. ``fastest_first`` solves for the
     fastest path first, which saves the λ = 0 solve when even that path is too long (the
     likely outcome where another recursion has already failed on this grid) and costs one
@@ -654,18 +654,18 @@ def _fit_window(
         duration = float(fastest.times[-1] - fastest.times[0])
         return (fastest, None) if duration <= tracking.window else (None, duration)
 
-    early = fastest_first and timing != "exact"
+    early = fastest_first and timing != "state"
     if early:
         fastest, duration = fastest_path()
         if fastest is None:
             return None, duration
-    if timing == "exact":
+    if timing == "state":
         try:
             solution = solve_timed(table, tracking)
         except ValueError as e:  # too many time bins for the window
             raise InvalidScenario(
                 "grid.timing",
-                f"the exact timing cannot run here: {e}",
+                f"timing = 'state' cannot run here: {e}",
                 'use timing = "node" or a coarser grid',
             ) from e
     else:
