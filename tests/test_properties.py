@@ -17,7 +17,10 @@ of the module, and ``--hypothesis-show-statistics`` shows them per test.
 Profiles, chosen with the environment variable ``HYPOTHESIS_PROFILE``:
 
 - ``ci`` (the default): few examples, derandomized, so that CI runs the same cases every time
-  and a red CI is never a fluke of the seed (the whole file takes well under a minute).
+  and a red CI is never a fluke of the seed (the whole file takes well under a minute). The
+  cases a seed draws change with hypothesis's version, which the test extra therefore pins;
+  the outcome shares asserted sit well below the shares of a thorough run, so that another
+  version's draws pass too.
 - ``thorough``: many random examples, a new seed every run, to explore::
 
       HYPOTHESIS_PROFILE=thorough pytest tests/test_properties.py --hypothesis-show-statistics
@@ -386,7 +389,9 @@ def planar2_examples(planar2, spec):
 
 def test_planar2_plans_verify_or_raise_dpct_error(planar2):
     counts = run_counted("planar2", planar2_examples, planar2)
-    assert_share(counts, "plan", 0.25)  # plans that verify, not only errors
+    # plans that verify, not only errors: about a quarter of random examples plan (27 of
+    # 103 in a thorough run), so a tenth leaves room for the draws of another hypothesis
+    assert_share(counts, "plan", 0.1)
     assert counts.total() > sum(c for o, c in counts.items() if o.startswith("plan"))
 
 
@@ -508,7 +513,8 @@ def ur5_examples(ur5, spec):
 
 
 def test_ur5_plans_verify_or_raise_dpct_error(ur5):
-    assert_share(run_counted("ur5", ur5_examples, ur5), "plan", 0.2)
+    # a third of random examples plan (21 of 61 in a thorough run)
+    assert_share(run_counted("ur5", ur5_examples, ur5), "plan", 0.1)
 
 
 # -------------------------------------------------------------------- malformed TOML
