@@ -16,10 +16,68 @@ multiplied by ``Jlog3(R R_d^T)^T``, both restricted to the task's rows.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
 import pinocchio as pin
+
+
+class ChainArrays(NamedTuple):
+    """:class:`Chain` as the compiled kernels take it (numba types a named tuple by field)."""
+
+    parents: np.ndarray
+    rotations: np.ndarray
+    translations: np.ndarray
+    axes: np.ndarray
+    prismatic: np.ndarray
+    support: np.ndarray
+    tip_joint: int
+    tip_rotation: np.ndarray
+    tip_translation: np.ndarray
+    rows: np.ndarray
+
+
+class _Work(NamedTuple):
+    """Scratch arrays of one kinematics evaluation with n joints."""
+
+    world_rotations: np.ndarray  # (n, 3, 3)
+    world_positions: np.ndarray  # (n, 3)
+    jacobian: np.ndarray  # (6, n), the tip's
+    tip_rotation: np.ndarray  # (3, 3)
+    tip_position: np.ndarray  # (3,)
+    error: np.ndarray  # (6,), the 6-vector error
+    relative: np.ndarray  # (3, 3), the relative rotation, then Jlog3
+    log: np.ndarray  # (3,), log3 of it
+    local: np.ndarray  # (3, 3), a joint's rotation in its parent's frame
+    joint: np.ndarray  # (3, 3), a joint's own rotation
+    shift: np.ndarray  # (3,), a joint's own translation, then a joint's world axis
+
+
+class _IKWork(NamedTuple):
+    """Scratch arrays of one IK solve with n joints."""
+
+    step: np.ndarray  # (n,)
+    trial: np.ndarray  # (n,)
+    trial_error: np.ndarray  # (n,)
+    trial_jacobian: np.ndarray  # (n, n)
+    normal: np.ndarray  # (n, n), the damped normal matrix
+    rhs: np.ndarray  # (n,)
+    elimination: np.ndarray  # (n, n + 1), :func:`_solve`'s scratch
+
+
+class _StepWork(NamedTuple):
+    """Scratch arrays of one continuation step with n joints."""
+
+    targets: np.ndarray  # (_MAX_DEPTH + 2,), the r of the pending steps
+    depths: np.ndarray  # (_MAX_DEPTH + 2,), their halvings
+    tangent: np.ndarray  # (n,)
+    seed: np.ndarray  # (n,)
+    solution: np.ndarray  # (n,), the new solution
+    error: np.ndarray  # (n,), its error
+    jacobian: np.ndarray  # (n, n), its Jacobian
+    point: np.ndarray  # (3,), the target point
+
 
 #: Status codes of :func:`trace`.
 OK, NOT_CONVERGED, JUMPED, SINGULAR_START = 0, 1, 2, 3
@@ -122,9 +180,9 @@ class Chain:
         return writable(rotation)
 
     @property
-    def arrays(self) -> tuple:
-        """The chain as the tuple the kernels take."""
-        return (
+    def arrays(self) -> ChainArrays:
+        """The chain as the kernels take it."""
+        return ChainArrays(
             self.parents,
             self.rotations,
             self.translations,
@@ -279,35 +337,34 @@ def jlog3(omega, out) -> None:
 @numba.njit(cache=True)
 def _workspace(chain):
     """Scratch arrays of one kinematics evaluation."""
-    n = len(chain[0])
-    return (
-        np.empty((n, 3, 3)),  # joint rotations in the world
-        np.empty((n, 3)),  # joint positions in the world
-        np.empty((6, n)),  # tip Jacobian
-        np.empty((3, 3)),  # tip rotation
-        np.empty(3),  # tip position
-        np.empty(6),  # 6-vector error
-        np.empty((3, 3)),  # relative rotation, then Jlog3
-        np.empty(3),  # log3
-        np.empty((3, 3)),  # a joint's rotation in its parent's frame
-        np.empty((3, 3)),  # a joint's own rotation
-        np.empty(3),  # a joint's own translation, then a joint's world axis
+    n = len(chain.parents)
+    return _Work(
+        np.empty((n, 3, 3)),
+        np.empty((n, 3)),
+        np.empty((6, n)),
+        np.empty((3, 3)),
+        np.empty(3),
+        np.empty(6),
+        np.empty((3, 3)),
+        np.empty(3),
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty(3),
     )
 
 
 @numba.njit(cache=True, inline="always")
 def _forward(chain, q, work) -> None:
-    """Joint and tip placements in the world at q, into work[0], work[1], work[3], work[4]."""
-    parents, rotations, translations, axes, prismatic = (
-        chain[0],
-        chain[1],
-        chain[2],
-        chain[3],
-        chain[4],
+    """Joint and tip placements in the world at q, into ``work``'s world and tip arrays."""
+    parents, rotations, translations = chain.parents, chain.rotations, chain.translations
+    axes, prismatic = chain.axes, chain.prismatic
+    tip_joint, tip_rotation, tip_translation = (
+        chain.tip_joint,
+        chain.tip_rotation,
+        chain.tip_translation,
     )
-    tip_joint, tip_rotation, tip_translation = chain[6], chain[7], chain[8]
-    world_r, world_p = work[0], work[1]
-    local, joint, shift = work[8], work[9], work[10]
+    world_r, world_p = work.world_rotations, work.world_positions
+    local, joint, shift = work.local, work.joint, work.shift
     for i in range(len(parents)):
         ax, ay, az = axes[i, 0], axes[i, 1], axes[i, 2]
         shift[0], shift[1], shift[2] = 0.0, 0.0, 0.0
@@ -363,7 +420,7 @@ def _forward(chain, q, work) -> None:
                         + world_r[parent, a, 1] * local[1, b]
                         + world_r[parent, a, 2] * local[2, b]
                     )
-    tip_r, tip_p = work[3], work[4]
+    tip_r, tip_p = work.tip_rotation, work.tip_position
     for a in range(3):
         if tip_joint < 0:
             tip_p[a] = tip_translation[a]
@@ -383,9 +440,10 @@ def _forward(chain, q, work) -> None:
 
 @numba.njit(cache=True, inline="always")
 def _jacobian(chain, work) -> None:
-    """The tip's LOCAL_WORLD_ALIGNED Jacobian into work[2], after :func:`_forward`."""
-    axes, prismatic, support = chain[3], chain[4], chain[5]
-    world_r, world_p, jac, tip_p, w = work[0], work[1], work[2], work[4], work[10]
+    """The tip's LOCAL_WORLD_ALIGNED Jacobian into ``work.jacobian``, after :func:`_forward`."""
+    axes, prismatic, support = chain.axes, chain.prismatic, chain.support
+    world_r, world_p, jac = work.world_rotations, work.world_positions, work.jacobian
+    tip_p, w = work.tip_position, work.shift
     for j in range(len(support)):
         if not support[j]:
             for a in range(6):
@@ -439,14 +497,14 @@ def _task_error(chain, q, position, rotation, error, jacobian, work) -> None:
     the kernels are then compiled without the rotation code, which would otherwise slow
     every evaluation about threefold.
     """
-    rows = chain[9]
+    rows = chain.rows
     _forward(chain, q, work)
     _jacobian(chain, work)
-    jac, tip_r, tip_p, full = work[2], work[3], work[4], work[5]
+    jac, full = work.jacobian, work.error
     for a in range(3):
-        full[a] = tip_p[a] - position[a]
+        full[a] = work.tip_position[a] - position[a]
     if rotation is not None:  # compiled away for position tasks, which pass None
-        _rotation_error(tip_r, rotation, full, jac, work[6], work[7])
+        _rotation_error(work.tip_rotation, rotation, full, jac, work.relative, work.log)
     for k in range(len(rows)):
         error[k] = full[rows[k]]
         for j in range(jac.shape[1]):
@@ -467,7 +525,7 @@ def task_errors(chain, q, positions, rotation):
         ``(errors (K, m), jacobians (K, m, n))``.
     """
     size, n = q.shape
-    m = len(chain[9])
+    m = len(chain.rows)
     errors, jacobians = np.empty((size, m)), np.empty((size, m, n))
     work = _workspace(chain)
     for k in range(size):
@@ -482,7 +540,7 @@ def tip_positions(chain, q):
     work = _workspace(chain)
     for k in range(q.shape[0]):
         _forward(chain, q[k], work)
-        _copy(work[4], out[k])
+        _copy(work.tip_position, out[k])
     return out
 
 
@@ -492,14 +550,14 @@ def tip_positions(chain, q):
 @numba.njit(cache=True)
 def _ik_workspace(n):
     """Scratch arrays of one IK solve with n joints."""
-    return (
-        np.empty(n),  # step
-        np.empty(n),  # trial
-        np.empty(n),  # trial error
-        np.empty((n, n)),  # trial Jacobian
-        np.empty((n, n)),  # normal matrix
-        np.empty(n),  # right-hand side
-        np.empty((n, n + 1)),  # elimination
+    return _IKWork(
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((n, n + 1)),
     )
 
 
@@ -649,15 +707,15 @@ def continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step):
 @numba.njit(cache=True)
 def _step_workspace(n):
     """Scratch arrays of one continuation step with n joints."""
-    return (
-        np.empty(_MAX_DEPTH + 2),  # targets
-        np.empty(_MAX_DEPTH + 2, dtype=np.int64),  # their depths
-        np.empty(n),  # tangent
-        np.empty(n),  # seed
-        np.empty(n),  # new solution
-        np.empty(n),  # its error
-        np.empty((n, n)),  # its Jacobian
-        np.empty(3),  # target point
+    return _StepWork(
+        np.empty(_MAX_DEPTH + 2),
+        np.empty(_MAX_DEPTH + 2, dtype=np.int64),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty((n, n)),
+        np.empty(3),
     )
 
 
@@ -692,7 +750,7 @@ def _advance(
     """
     n = len(q)
     targets, depths, tangent, seed, new_q, error, new_jac, point = steps
-    scratch = ik[6]
+    scratch = ik.elimination
     targets[0], depths[0], top = r_to, 0, 1
     current = r_from
     while top > 0:
