@@ -100,8 +100,8 @@ def replan(
         belt_velocity: the belt's velocity now, (3,) [m/s], along the line within 1°.
             Defaults to the plan's.
         tries: how many weights λ of the ladder to try: the predecessor's, then
-            ``tries - 1`` others; None for the whole ladder (8). A loop that must re-plan
-            within one encoder period passes a few, and ``retry``.
+            ``tries - 1`` others; None for the whole ladder (0, ±10⁻³ ... ±1). A loop that
+            must re-plan within one encoder period passes a few, and ``retry``.
         retry: how many re-plans in a row have failed before this one: the others are
             taken from the ladder's ``retry * (tries - 1)``-th on, so that successive retries
             go through all of it.
