@@ -20,6 +20,7 @@ SMOKE = {
     "toppra_comparison.py": ["--quick"],
     "sweep.py": ["--quick"],
     "arms.py": ["--quick"],
+    "first_run.py": ["--quick"],
 }
 
 
