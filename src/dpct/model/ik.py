@@ -55,7 +55,7 @@ def task_error(
     """
     chain = robot.chain
     errors, jacobians = kinematics.task_errors(
-        chain.arrays, writable(q)[None], writable(position)[None], chain.target_rotation(rotation)
+        chain, writable(q)[None], writable(position)[None], chain.target_rotation(rotation)
     )
     return errors[0], jacobians[0]
 
@@ -88,7 +88,7 @@ def solve_ik(
         The last iterate; check ``converged``.
     """
     q, error, jacobian, converged, iterations = kinematics.solve_ik(
-        robot.chain.arrays,
+        robot.chain,
         writable(position),
         robot.chain.target_rotation(rotation),
         writable(q_seed),
@@ -125,7 +125,7 @@ def solve_ik_batch(
         one Newton step past ``tol``.
     """
     return kinematics.solve_ik_batch(
-        robot.chain.arrays,
+        robot.chain,
         writable(positions),
         robot.chain.target_rotation(rotation),
         writable(seeds),

@@ -301,7 +301,7 @@ class _Tracer:
         self.task_delta = writable(task[list(robot.task_rows)])
         #: the compiled continuation's arguments that stay fixed along the line
         self.kernel_args = (
-            robot.chain.arrays,
+            robot.chain,
             writable(line.start),
             writable(line.delta),
             robot.chain.target_rotation(line.rotation),
@@ -615,7 +615,7 @@ def _check_free_coordinates(robot: Robot, line: Line, r: np.ndarray, q: np.ndarr
     free = [i for i in range(3) if i not in robot.task_rows]
     if not free:
         return
-    tips, points = kinematics.tip_positions(robot.chain.arrays, writable(q)), line.point(r)
+    tips, points = kinematics.tip_positions(robot.chain, writable(q)), line.point(r)
     gaps = np.abs(tips[:, free] - points[:, free])
     off = np.flatnonzero(~(_row_max(gaps) <= _FREE_TOLERANCE))
     if off.size:

@@ -15,27 +15,11 @@ multiplied by ``Jlog3(R R_d^T)^T``, both restricted to the task's rows.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numba
 import numpy as np
 import pinocchio as pin
-
-
-class ChainArrays(NamedTuple):
-    """:class:`Chain` as the compiled kernels take it (numba types a named tuple by field)."""
-
-    parents: np.ndarray
-    rotations: np.ndarray
-    translations: np.ndarray
-    axes: np.ndarray
-    prismatic: np.ndarray
-    support: np.ndarray
-    tip_joint: int
-    tip_rotation: np.ndarray
-    tip_translation: np.ndarray
-    rows: np.ndarray
 
 
 class _Work(NamedTuple):
@@ -93,11 +77,11 @@ def writable(x) -> np.ndarray:
     return np.require(x, np.float64, ("C", "W"))
 
 
-@dataclass(frozen=True, eq=False)
-class Chain:
-    """The arm's kinematic tree as arrays for the compiled kernels.
+class Chain(NamedTuple):
+    """The arm's kinematic tree as arrays, as the compiled kernels take it.
 
-    Joint i (0-based, Pinocchio's joint i + 1) moves coordinate i of q.
+    Numba types a named tuple by field. Joint i (0-based, Pinocchio's joint i + 1) moves
+    coordinate i of q.
 
     Attributes:
         parents: parent joint of each joint, -1 for the base (n,).
@@ -178,22 +162,6 @@ class Chain:
         if self.rows[-1] < 3:
             return None
         return writable(rotation)
-
-    @property
-    def arrays(self) -> ChainArrays:
-        """The chain as the kernels take it."""
-        return ChainArrays(
-            self.parents,
-            self.rotations,
-            self.translations,
-            self.axes,
-            self.prismatic,
-            self.support,
-            self.tip_joint,
-            self.tip_rotation,
-            self.tip_translation,
-            self.rows,
-        )
 
 
 # ------------------------------------------------------------------ small dense algebra
@@ -516,7 +484,7 @@ def task_errors(chain, q, positions, rotation):
     """:func:`dpct.model.ik.task_error` at many configurations.
 
     Args:
-        chain: :attr:`Chain.arrays`.
+        chain: :class:`Chain`.
         q: joint positions (K, n) [rad].
         positions: target tip positions (K, 3) [m].
         rotation: target tip orientation (3, 3), or None (:meth:`Chain.target_rotation`).
@@ -681,7 +649,7 @@ def continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step):
     """Continue many solutions at once: Newton from predictor seeds, then the step criterion.
 
     Args:
-        chain: :attr:`Chain.arrays`.
+        chain: :class:`Chain`.
         positions: target tip positions (K, 3) [m].
         rotation: the target orientation (3, 3), or None (:meth:`Chain.target_rotation`).
         q_from: the solutions continued from (K, n) [rad].
@@ -851,7 +819,7 @@ def stencil(
     predictor q + f' δ + f'' δ² / 2, f' = J⁻¹ ṗ exact and f'' from ``ddq_guess``.
 
     Args:
-        chain: :attr:`Chain.arrays`.
+        chain: :class:`Chain`.
         start: the line's start (3,) [m].
         delta: the line's end minus its start (3,) [m].
         rotation: the target orientation (3, 3), or None (:meth:`Chain.target_rotation`).
