@@ -21,6 +21,7 @@ SMOKE = {
     "sweep.py": ["--quick"],
     "arms.py": ["--quick"],
     "first_run.py": ["--quick"],
+    "tracking.py": ["--quick"],
 }
 
 
