@@ -61,7 +61,7 @@ def _check_against_pinocchio(model, tip_id, rows, rng, count=20):
     positions = rng.normal(size=(count, 3))
     rotation = pin.exp3(rng.normal(size=3))
     target = chain.target_rotation(rotation)  # None for a position task
-    errors, jacobians = kinematics.task_errors(chain, q, positions, target)
+    errors, jacobians, tips = kinematics.task_errors(chain, q, positions, target)
     data = model.createData()
     for k in range(count):
         expected = _pinocchio_task_error(model, tip_id, rows, q[k], positions[k], rotation)
@@ -69,8 +69,7 @@ def _check_against_pinocchio(model, tip_id, rows, rng, count=20):
         np.testing.assert_allclose(errors[k], expected[0], rtol=0, atol=1e-10)
         np.testing.assert_allclose(jacobians[k], expected[1], rtol=0, atol=1e-10)
         pin.framesForwardKinematics(model, data, q[k])
-        tip = kinematics.tip_positions(chain, q[k : k + 1])[0]
-        np.testing.assert_allclose(tip, data.oMf[tip_id].translation, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(tips[k], data.oMf[tip_id].translation, rtol=0, atol=1e-14)
     return chain
 
 

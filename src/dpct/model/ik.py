@@ -54,7 +54,7 @@ def task_error(
         ``(error (n,), jacobian (n, n))``.
     """
     chain = robot.chain
-    errors, jacobians = kinematics.task_errors(
+    errors, jacobians, _ = kinematics.task_errors(
         chain, writable(q)[None], writable(position)[None], chain.target_rotation(rotation)
     )
     return errors[0], jacobians[0]

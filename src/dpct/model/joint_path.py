@@ -615,7 +615,10 @@ def _check_free_coordinates(robot: Robot, line: Line, r: np.ndarray, q: np.ndarr
     free = [i for i in range(3) if i not in robot.task_rows]
     if not free:
         return
-    tips, points = kinematics.tip_positions(robot.chain, writable(q)), line.point(r)
+    points = line.point(r)
+    _, _, tips = kinematics.task_errors(
+        robot.chain, writable(q), writable(points), robot.chain.target_rotation(line.rotation)
+    )
     gaps = np.abs(tips[:, free] - points[:, free])
     off = np.flatnonzero(~(_row_max(gaps) <= _FREE_TOLERANCE))
     if off.size:

@@ -63,6 +63,15 @@ class _StepWork(NamedTuple):
     point: np.ndarray  # (3,), the target point
 
 
+class _Batch(NamedTuple):
+    """The solutions of K points at once, n joints."""
+
+    q: np.ndarray  # (K, n) [rad]
+    jacobians: np.ndarray  # (K, n, n)
+    converged: np.ndarray  # (K,)
+    accepted: np.ndarray  # (K,), by the continuation's step criterion
+
+
 #: Status codes of :func:`trace`.
 OK, NOT_CONVERGED, JUMPED, SINGULAR_START = 0, 1, 2, 3
 #: Step halvings of the continuation before a step counts as failed (as in ``_Tracer.step``).
@@ -302,10 +311,8 @@ def jlog3(omega, out) -> None:
 # ------------------------------------------------------------------ forward kinematics
 
 
-@numba.njit(cache=True)
-def _workspace(chain):
-    """Scratch arrays of one kinematics evaluation."""
-    n = len(chain.parents)
+def _work(n: int) -> _Work:
+    """Scratch arrays of one kinematics evaluation with n joints."""
     return _Work(
         np.empty((n, 3, 3)),
         np.empty((n, 3)),
@@ -479,9 +486,8 @@ def _task_error(chain, q, position, rotation, error, jacobian, work) -> None:
             jacobian[k, j] = jac[rows[k], j]
 
 
-@numba.njit(cache=True)
 def task_errors(chain, q, positions, rotation):
-    """:func:`dpct.model.ik.task_error` at many configurations.
+    """:func:`dpct.model.ik.task_error` at many configurations, and the tip positions.
 
     Args:
         chain: :class:`Chain`.
@@ -490,33 +496,28 @@ def task_errors(chain, q, positions, rotation):
         rotation: target tip orientation (3, 3), or None (:meth:`Chain.target_rotation`).
 
     Returns:
-        ``(errors (K, m), jacobians (K, m, n))``.
+        ``(errors (K, m), jacobians (K, m, n), tips (K, 3) [m])``. One kernel for both, so
+        that the tip positions need no kernel of their own to compile.
     """
     size, n = q.shape
     m = len(chain.rows)
-    errors, jacobians = np.empty((size, m)), np.empty((size, m, n))
-    work = _workspace(chain)
-    for k in range(size):
-        _task_error(chain, q[k], positions[k], rotation, errors[k], jacobians[k], work)
-    return errors, jacobians
+    errors, jacobians, tips = np.empty((size, m)), np.empty((size, m, n)), np.empty((size, 3))
+    _task_errors(chain, q, positions, rotation, errors, jacobians, tips, _work(n))
+    return errors, jacobians, tips
 
 
 @numba.njit(cache=True)
-def tip_positions(chain, q):
-    """Tip positions at many configurations (K, n) [rad] → (K, 3) [m]."""
-    out = np.empty((q.shape[0], 3))
-    work = _workspace(chain)
+def _task_errors(chain, q, positions, rotation, errors, jacobians, tips, work) -> None:
+    """:func:`task_errors` into errors, jacobians and tips."""
     for k in range(q.shape[0]):
-        _forward(chain, q[k], work)
-        _copy(work.tip_position, out[k])
-    return out
+        _task_error(chain, q[k], positions[k], rotation, errors[k], jacobians[k], work)
+        _copy(work.tip_position, tips[k])
 
 
 # ------------------------------------------------------------------ IK
 
 
-@numba.njit(cache=True)
-def _ik_workspace(n):
+def _ik_work(n: int) -> _IKWork:
     """Scratch arrays of one IK solve with n joints."""
     return _IKWork(
         np.empty(n),
@@ -594,19 +595,32 @@ def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, ja
     return _max_abs(error) <= tol, max_iterations
 
 
-@numba.njit(cache=True)
 def solve_ik(chain, position, rotation, seed, tol, max_iterations):
-    """:func:`dpct.model.ik.solve_ik`: ``(q, error, jacobian, converged, iterations)``."""
+    """:func:`dpct.model.ik.solve_ik`: ``(q, error, jacobian, converged, iterations)``.
+
+    The entry points make their arrays here, in Python, and pass them to the compiled
+    kernels: a compiled kernel that allocates compiles numba's allocators for each shape, and
+    each compiled entry point compiles its callees into itself again. Both cost seconds of a
+    cold compile (docs/design.md §15) for a microsecond per call.
+    """
     n = len(seed)
     q, error, jac = np.empty(n), np.empty(n), np.empty((n, n))
-    work, ik = _workspace(chain), _ik_workspace(n)
     converged, iterations = _solve_ik(
-        chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik
+        chain,
+        position,
+        rotation,
+        seed,
+        tol,
+        np.int64(max_iterations),
+        q,
+        error,
+        jac,
+        _work(n),
+        _ik_work(n),
     )
     return q, error, jac, converged, iterations
 
 
-@numba.njit(cache=True)
 def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
     """:func:`dpct.model.ik.solve_ik_batch`: Newton from good seeds, point by point.
 
@@ -617,12 +631,20 @@ def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
         ``(q (K, n), jacobian (K, n, n), converged (K,))``.
     """
     size, n = seeds.shape
-    q = seeds.copy()
-    jacobians = np.empty((size, n, n))
-    converged = np.zeros(size, dtype=np.bool_)
-    error, rhs, step = np.empty(n), np.empty(n), np.empty(n)
-    scratch = np.empty((n, n + 1))
-    work = _workspace(chain)
+    batch = _batch(size, n)
+    batch.q[...] = seeds
+    _solve_ik_batch(
+        chain, positions, rotation, tol, np.int64(max_iterations), batch, _work(n), _ik_work(n)
+    )
+    return batch.q, batch.jacobians, batch.converged
+
+
+@numba.njit(cache=True)
+def _solve_ik_batch(chain, positions, rotation, tol, max_iterations, batch, work, ik) -> None:
+    """:func:`solve_ik_batch` from the seeds in ``batch.q``, into ``batch``."""
+    q, jacobians, converged = batch.q, batch.jacobians, batch.converged
+    error, rhs, step, scratch = ik.trial_error, ik.rhs, ik.step, ik.elimination
+    size, n = q.shape
     for k in range(size):
         qk, jk, target = q[k], jacobians[k], positions[k]
         _task_error(chain, qk, target, rotation, error, jk, work)
@@ -638,13 +660,11 @@ def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
             if residual <= tol:  # that step polished a converged point
                 break
         converged[k] = _max_abs(error) <= tol
-    return q, jacobians, converged
 
 
 # ------------------------------------------------------------------ continuation along a line
 
 
-@numba.njit(cache=True)
 def continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step):
     """Continue many solutions at once: Newton from predictor seeds, then the step criterion.
 
@@ -659,21 +679,31 @@ def continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step):
     Returns:
         ``(q (K, n), jacobian (K, n, n), accepted (K,))``; see :func:`_accepted`.
     """
-    # np.int64: a bare 8 would type as Literal[int](8) and compile solve_ik_batch a second
+    size, n = seeds.shape
+    batch = _batch(size, n)
+    _continue_batch(
+        chain, positions, rotation, q_from, seeds, max_joint_step, batch, _work(n), _ik_work(n)
+    )
+    return batch.q, batch.jacobians, batch.accepted
+
+
+@numba.njit(cache=True)
+def _continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step, batch, work, ik):
+    """:func:`continue_batch` into ``batch``."""
+    q = batch.q
+    _copy2(seeds, q)
+    # np.int64: a bare 8 would type as Literal[int](8) and compile _solve_ik_batch a second
     # time, next to the int64 signature that Python callers compile.
-    q, jacobians, converged = solve_ik_batch(chain, positions, rotation, seeds, 1e-12, np.int64(8))
-    accepted = np.empty(len(q), dtype=np.bool_)
-    for k in range(len(q)):
+    _solve_ik_batch(chain, positions, rotation, 1e-12, np.int64(8), batch, work, ik)
+    for k in range(q.shape[0]):
         predicted, correction = 0.0, 0.0
         for i in range(q.shape[1]):
             predicted = max(predicted, abs(seeds[k, i] - q_from[k, i]))
             correction = max(correction, abs(q[k, i] - seeds[k, i]))
-        accepted[k] = _accepted(converged[k], predicted, correction, max_joint_step)
-    return q, jacobians, accepted
+        batch.accepted[k] = _accepted(batch.converged[k], predicted, correction, max_joint_step)
 
 
-@numba.njit(cache=True)
-def _step_workspace(n):
+def _step_work(n: int) -> _StepWork:
     """Scratch arrays of one continuation step with n joints."""
     return _StepWork(
         np.empty(_MAX_DEPTH + 2),
@@ -684,6 +714,16 @@ def _step_workspace(n):
         np.empty(n),
         np.empty((n, n)),
         np.empty(3),
+    )
+
+
+def _batch(size: int, n: int) -> _Batch:
+    """The arrays of K = size points' solutions with n joints."""
+    return _Batch(
+        np.empty((size, n)),
+        np.empty((size, n, n)),
+        np.zeros(size, dtype=np.bool_),
+        np.zeros(size, dtype=np.bool_),
     )
 
 
@@ -756,7 +796,6 @@ def _advance(
     return OK
 
 
-@numba.njit(cache=True)
 def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0):
     """Continue the solution (q0, jac0) at r[0] along all of r.
 
@@ -766,12 +805,50 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
     """
     size, n = len(r), len(q0)
     q, jacobians, out = np.empty((size, n)), np.empty((size, n, n)), np.zeros(4)
-    # Loops, not q[0] = q0: an array assigned into a slice compiles numba's shape-mismatch
-    # message, string formatting that costs seconds of a cold compile.
-    _copy(q0, q[0])
-    _copy2(jac0, jacobians[0])
-    current, current_jac = q0.copy(), jac0.copy()
-    work, ik, steps = _workspace(chain), _ik_workspace(n), _step_workspace(n)
+    q[0], jacobians[0] = q0, jac0
+    status, index = _trace(
+        chain,
+        start,
+        delta,
+        rotation,
+        task_delta,
+        max_joint_step,
+        r,
+        q,
+        jacobians,
+        out,
+        writable(q0).copy(),
+        writable(jac0).copy(),
+        _work(n),
+        _ik_work(n),
+        _step_work(n),
+    )
+    return status, index, q, jacobians, out
+
+
+@numba.njit(cache=True)
+def _trace(
+    chain,
+    start,
+    delta,
+    rotation,
+    task_delta,
+    max_joint_step,
+    r,
+    q,
+    jacobians,
+    out,
+    current,
+    current_jac,
+    work,
+    ik,
+    steps,
+):
+    """:func:`trace` into q and jacobians from their first rows: ``(status, index)``.
+
+    ``current`` and ``current_jac`` start as those rows, and follow the continuation.
+    """
+    size = len(r)
     for i in range(1, size):
         status = _advance(
             chain,
@@ -791,13 +868,12 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
         )
         if status != OK:
             _copy2(current_jac, jacobians[i])
-            return status, i, q, jacobians, out
+            return status, i
         _copy(current, q[i])
         _copy2(current_jac, jacobians[i])
-    return OK, size, q, jacobians, out
+    return OK, size
 
 
-@numba.njit(cache=True)
 def stencil(
     chain,
     start,
@@ -837,23 +913,78 @@ def stencil(
         ``(dq (K, n), ddq (K, n), accepted (K,))``; see :func:`_accepted`.
     """
     size, n = q.shape
-    tangent, scratch = np.empty((size, n)), np.empty((n, n + 1))
+    guess = np.zeros((size, n)) if estimate else ddq_guess
+    dq, ddq = np.empty((size, n)), np.empty((size, n))
+    accepted = np.empty(size, dtype=np.bool_)
+    _stencil(
+        chain,
+        start,
+        delta,
+        rotation,
+        task_delta,
+        max_joint_step,
+        r,
+        q,
+        jac,
+        h,
+        weights,
+        guess,
+        estimate,
+        np.empty((size, n)),
+        np.empty((4 * size, 3)),
+        np.empty((4 * size, n)),
+        np.empty((4 * size, n)),
+        _batch(4 * size, n),
+        dq,
+        ddq,
+        accepted,
+        _work(n),
+        _ik_work(n),
+    )
+    return dq, ddq, accepted
+
+
+@numba.njit(cache=True)
+def _stencil(
+    chain,
+    start,
+    delta,
+    rotation,
+    task_delta,
+    max_joint_step,
+    r,
+    q,
+    jac,
+    h,
+    weights,
+    guess,
+    estimate,
+    tangent,
+    points,
+    seeds,
+    origins,
+    batch,
+    dq,
+    ddq,
+    accepted,
+    work,
+    ik,
+) -> None:
+    """:func:`stencil` into dq, ddq and accepted, through scratch arrays.
+
+    The scratch: the tangents (K, n), the stencil's points (4K, 3), seeds and origins
+    (4K, n), and their continuation ``batch``.
+    """
+    size, n = q.shape
     for k in range(size):
-        _solve(jac[k], task_delta, tangent[k], scratch)
-    guess = ddq_guess
+        _solve(jac[k], task_delta, tangent[k], ik.elimination)
     if estimate:
-        guess = np.zeros((size, n))
         for k in range(size):
             lo, hi = max(k - 1, 0), min(k + 1, size - 1)
             if hi > lo:
                 for i in range(n):
                     guess[k, i] = (tangent[hi, i] - tangent[lo, i]) / (r[hi] - r[lo])
     offsets = (-2.0, -1.0, 1.0, 2.0)
-    points, seeds, origins = (
-        np.empty((4 * size, 3)),
-        np.empty((4 * size, n)),
-        np.empty((4 * size, n)),
-    )
     for j in range(4):
         step = offsets[j] * h
         for k in range(size):
@@ -863,9 +994,8 @@ def stencil(
             for i in range(n):
                 origins[row, i] = q[k, i]
                 seeds[row, i] = q[k, i] + tangent[k, i] * step + 0.5 * guess[k, i] * step * step
-    values, _, ok = continue_batch(chain, points, rotation, origins, seeds, max_joint_step)
-    dq, ddq = np.empty((size, n)), np.empty((size, n))
-    accepted = np.empty(size, dtype=np.bool_)
+    _continue_batch(chain, points, rotation, origins, seeds, max_joint_step, batch, work, ik)
+    values, ok = batch.q, batch.accepted
     for k in range(size):
         accepted[k] = ok[k] and ok[size + k] and ok[2 * size + k] and ok[3 * size + k]
         for i in range(n):
@@ -874,4 +1004,3 @@ def stencil(
                 first += weights[0, j + 1] * values[j * size + k, i]
                 second += weights[1, j + 1] * values[j * size + k, i]
             dq[k, i], ddq[k, i] = first / h, second / (h * h)
-    return dq, ddq, accepted
