@@ -97,17 +97,27 @@ def _row_max(x: np.ndarray) -> np.ndarray:
     return functools.reduce(np.maximum, x.T)
 
 
-@numba.njit(cache=True)
 def _evaluate_quintics(samples, coefficients, r):
-    """f, f' and f'' of the per-interval quintics (N - 1, 6, n) at r (K,); see interpolate."""
+    """f, f' and f'' of the per-interval quintics (N - 1, 6, n) at r (K,); see interpolate.
+
+    The intervals are found here, and the arrays made, so that the compiled kernel needs
+    neither numba's searchsorted nor its allocators (seconds of a cold compile).
+    """
+    intervals = np.clip(np.searchsorted(samples, r, side="right") - 1, 0, len(samples) - 2)
     size, n = len(r), coefficients.shape[2]
     q, dq, ddq = np.empty((size, n)), np.empty((size, n)), np.empty((size, n))
-    last = len(samples) - 2
-    for k in range(size):
-        i = min(max(np.searchsorted(samples, r[k], side="right") - 1, 0), last)
+    _quintics_into(samples, coefficients, r, intervals, q, dq, ddq)
+    return q, dq, ddq
+
+
+@numba.njit(cache=True)
+def _quintics_into(samples, coefficients, r, intervals, q, dq, ddq) -> None:  # pragma: no cover
+    """:func:`_evaluate_quintics` into q, dq and ddq."""
+    for k in range(len(r)):
+        i = intervals[k]
         width = samples[i + 1] - samples[i]
         s = (r[k] - samples[i]) / width
-        for j in range(n):
+        for j in range(coefficients.shape[2]):
             c = coefficients[i, :, j]
             f, f1, f2 = c[5], 5.0 * c[5], 20.0 * c[5]
             for p in range(4, -1, -1):
@@ -117,7 +127,6 @@ def _evaluate_quintics(samples, coefficients, r):
                 if p >= 2:
                     f2 = f2 * s + p * (p - 1) * c[p]
             q[k, j], dq[k, j], ddq[k, j] = f, f1 / width, f2 / (width * width)
-    return q, dq, ddq
 
 
 @dataclass(frozen=True, eq=False)

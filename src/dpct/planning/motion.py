@@ -92,7 +92,7 @@ class Motion:
             a, b = 0.5 * self.width, 0.5 * SECOND_WINDOW * self.width
             total = np.zeros((4, len(flat)))
             for shift, sign in ((a + b, 1.0), (a - b, -1.0), (b - a, -1.0), (-a - b, 1.0)):
-                total += sign * np.array(_levels(self.x1, self.rd, self.times, flat + shift)[:4])
+                total += sign * _levels(self.x1, self.rd, self.times, flat + shift)[:4]
             state = tuple(total / (4.0 * a * b))
         state = (np.clip(state[0], 0.0, 1.0), *state[1:])
         return tuple(value.reshape(t.shape) for value in state)
@@ -103,18 +103,25 @@ def lead(width: float) -> float:
     return 0.5 * (1.0 + SECOND_WINDOW) * width
 
 
-@numba.njit(cache=True)
-def _levels(x1, rd, times, t):  # pragma: no cover - compiled
-    """∬r, ∫r (from the start), r, ṙ and r̈ of the unsmoothed motion at times t (K,).
+def _levels(x1, rd, times, t) -> np.ndarray:
+    """∬r, ∫r (from the start), r, ṙ and r̈ of the unsmoothed motion at times t (K,), (5, K).
 
     Rest at r = 0 until times[0]; constant r̈ between nodes; after the last node, r goes on
-    at the last node's speed, from r = x1[-1].
+    at the last node's speed, from r = x1[-1]. The segments are found here, and the arrays
+    made, so that the compiled kernel needs neither numba's searchsorted nor its allocators.
     """
     n = len(x1) - 1
-    size = len(t)
-    out = np.zeros((5, size))
-    # ∬r and ∫r from times[0] to each node
-    second, first = np.zeros(n + 1), np.zeros(n + 1)
+    segments = np.clip(np.searchsorted(times, t, side="right") - 1, 0, n - 1)
+    out, integrals = np.zeros((5, len(t))), np.zeros((2, n + 1))
+    _levels_into(x1, rd, times, t, segments, out, integrals)
+    return out
+
+
+@numba.njit(cache=True)
+def _levels_into(x1, rd, times, t, segments, out, integrals) -> None:  # pragma: no cover
+    """:func:`_levels` into out; ``integrals`` (2, N + 1) receives ∫r and ∬r at the nodes."""
+    n = len(x1) - 1
+    first, second = integrals[0], integrals[1]
     for k in range(n):
         dt = times[k + 1] - times[k]
         a = (rd[k + 1] - rd[k]) / dt
@@ -122,13 +129,13 @@ def _levels(x1, rd, times, t):  # pragma: no cover - compiled
         second[k + 1] = second[k] + dt * (
             first[k] + dt * (0.5 * x1[k] + dt * (rd[k] / 6.0 + dt * a / 24.0))
         )
-    for j in range(size):
+    for j in range(len(t)):
         if t[j] <= times[0]:
             continue  # at rest
         if t[j] >= times[n]:
             k, a, tau = n, 0.0, t[j] - times[n]
         else:
-            k = min(max(np.searchsorted(times, t[j], side="right") - 1, 0), n - 1)
+            k = segments[j]
             a, tau = (rd[k + 1] - rd[k]) / (times[k + 1] - times[k]), t[j] - times[k]
         out[0, j] = second[k] + tau * (
             first[k] + tau * (0.5 * x1[k] + tau * (rd[k] / 6.0 + tau * a / 24.0))
@@ -137,4 +144,3 @@ def _levels(x1, rd, times, t):  # pragma: no cover - compiled
         out[2, j] = x1[k] + tau * (rd[k] + 0.5 * a * tau)
         out[3, j] = rd[k] + a * tau
         out[4, j] = a
-    return out[0], out[1], out[2], out[3], out[4]
