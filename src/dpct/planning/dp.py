@@ -280,8 +280,56 @@ def _search_from(table, row, value, hint, right):
     return i
 
 
+def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):
+    """Static feasibility of every edge: ``(masks, spans)``, see :func:`_static_masks_into`.
+
+    The arrays are made here, in Python, so that the compiled kernel needs none of numba's
+    allocators (seconds of a cold compile).
+    """
+    n1, size = (a.shape[0] - 1) // 2, x2.shape[0]
+    masks = np.zeros((n1, size, size), dtype=np.bool_)
+    spans = np.zeros((n1, size, 2), dtype=np.int64)
+    limited = np.isfinite(bounds[0::2]) | np.isfinite(bounds[1::2])  # (3, n): which bind
+    _static_masks_into(
+        x2,
+        dt,
+        rdd,
+        a,
+        b,
+        c,
+        f1,
+        bounds,
+        start,
+        start_rows,
+        masks,
+        spans,
+        limited,
+        np.empty(size, dtype=np.bool_),
+        np.empty(size),
+        np.zeros((n1 + 1, size), dtype=np.bool_),
+    )
+    return masks, spans
+
+
 @numba.njit(cache=True, error_model="numpy")
-def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):  # pragma: no cover
+def _static_masks_into(
+    x2,
+    dt,
+    rdd,
+    a,
+    b,
+    c,
+    f1,
+    bounds,
+    start,
+    start_rows,
+    masks,
+    spans,
+    limited,
+    ok,
+    speed_middle,
+    reached,
+):  # pragma: no cover
     """Static feasibility of every edge (α, β) → (α+1, γ): masks (N1, R, R), and spans.
 
     ``a, b, c, f1`` are sampled at r = j / (2 N1); ``bounds`` is (6, n): torque, velocity and
@@ -292,6 +340,10 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):  # pragm
     reaches (a re-plan from a moving state); and only the rows that ``band`` keeps are
     checked.
 
+    Into ``masks`` and ``spans``, zeroed by the caller, which also passes ``limited`` (3, n),
+    which of each joint's torque, velocity and acceleration bounds are finite, and the
+    scratch ``ok`` (R,) and ``speed_middle`` (R,), and ``reached`` (N1 + 1, R), all False.
+
     Under torque limits alone the feasible end rows of a node are one interval: the torque
     at the segment's start, middle and end is affine in r̈, so the extrema of the quadratic
     through them are convex and concave in r̈, and r̈ grows with the end row. Then only the
@@ -301,20 +353,11 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):  # pragm
     """
     n1 = (a.shape[0] - 1) // 2
     size, n = x2.shape[0], a.shape[1]
-    masks = np.zeros((n1, size, size), dtype=np.bool_)
-    spans = np.zeros((n1, size, 2), dtype=np.int64)
-    limited = np.zeros((3, n), dtype=np.bool_)
-    for kind in range(3):
-        for i in range(n):
-            limited[kind, i] = np.isfinite(bounds[2 * kind, i]) or np.isfinite(
-                bounds[2 * kind + 1, i]
-            )
     interval = not (limited[1].any() or limited[2].any())
     dx1 = 1.0 / n1
-
-    ok = np.empty(size, dtype=np.bool_)  # the check of one node's edges, by end row
+    # ok: the check of one node's edges, by end row; speed_middle: the path speed at the
+    # middle of each of those edges
     speed_limited = limited[1].any()
-    speed_middle = np.empty(size)  # the path speed at the middle of each of those edges
 
     def check(alpha, beta, first, stop):
         """The full static check of the edges (α, β) → (α+1, γ), γ in [first, stop), into ok.
@@ -421,7 +464,6 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):  # pragm
         )
         return first, stop
 
-    reached = np.zeros((n1 + 1, size), dtype=np.bool_)
     if start == 0:
         reached[0, 0] = True  # the motion starts at rest
     else:
@@ -478,7 +520,6 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):  # pragm
                 spans[alpha, beta, 0], spans[alpha, beta, 1] = lowest, highest + 1
                 for gamma in range(np.uint64(lowest), np.uint64(highest + 1)):
                     reached[alpha + 1, gamma] |= masks[alpha, beta, gamma]
-    return masks, spans
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -1072,13 +1113,18 @@ class EdgeTable:
         # the static checks' coefficients, for edges off the rows (:meth:`meet`)
         # C-contiguous and writable, whatever the path dynamics' flags: a read-only array
         # (those of a frozen PathDynamics) is another type to numba, and would compile
-        # _static_masks a second time next to the writable copies that np.hstack makes.
-        self.checks = tuple(np.require(v, np.float64, ("C", "W")) for v in (a, b, c, f1, bounds))
+        # the kernels a second time next to the writable copies that np.hstack makes.
+        a, b, c, f1, bounds = (np.require(v, np.float64, ("C", "W")) for v in (a, b, c, f1, bounds))
+        self.checks = (a, b, c, f1, bounds)
         self.masks, self.spans = _static_masks(
             np.require(x2, np.float64, ("C", "W")),
             self.dt,
             self.rdd,
-            *self.checks,
+            a,
+            b,
+            c,
+            f1,
+            bounds,
             self.start,
             np.ones(len(x2), np.bool_) if start_rows is None else start_rows,
         )
