@@ -5,7 +5,9 @@ Each measure is its own fresh process, as a user's shell would start it:
 - **cold**: ``dpct plan examples/paper_case1.toml`` with ``NUMBA_CACHE_DIR`` set to an empty
   folder, so that every kernel it needs compiles (the first run after ``pip install .``);
 - **warm**: the same command again, the kernels now loaded from that cache;
-- **import**: ``python -c "import dpct"`` (the public names load lazily).
+- **import**: ``python -c "import dpct"`` (the public names load lazily);
+- **probe**: a fixed pure-Python loop, before and after the rest, for the phase this VM
+  was in: its slow phases run everything up to twice as long.
 
 It also records where a cold plan's compile goes: every kernel that numba compiles from
 Python (not the kernels it compiles as their callees), in order, with its start and its
@@ -73,6 +75,21 @@ def wall(command: list[str], cache: str | None) -> float:
     return time.perf_counter() - began
 
 
+#: A fixed CPU workload, timed beside the measures: this VM runs in phases up to twice as
+#: slow as each other, and a figure over this probe's time compares across them.
+PROBE = "s = 0\nfor i in range(1_000_000):\n    s += i"
+
+
+def probe() -> float:
+    """The median wall time [s] of :data:`PROBE` over three runs, in this process."""
+    runs = []
+    for _ in range(3):
+        began = time.perf_counter()
+        exec(PROBE, {})
+        runs.append(time.perf_counter() - began)
+    return statistics.median(runs)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="cold runs (warm: 7)")
@@ -83,6 +100,7 @@ def main() -> None:
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
         "scenario": SCENARIO.name,
     }
+    results["probe_seconds"] = [probe()]
     with tempfile.TemporaryDirectory() as shared:
         if args.quick:
             wall(PLAN, None)  # compiles only what numba's own cache lacks, untimed
@@ -107,7 +125,12 @@ def main() -> None:
             results["warm_seconds"] = [wall(PLAN, shared) for _ in range(7)]
         import_ = [sys.executable, "-c", "import dpct"]
         results["import_seconds"] = [wall(import_, shared) for _ in range(1 if args.quick else 7)]
-    rows = [("warm `dpct plan`", "warm_seconds"), ("`import dpct`", "import_seconds")]
+    results["probe_seconds"].append(probe())
+    rows = [
+        ("warm `dpct plan`", "warm_seconds"),
+        ("`import dpct`", "import_seconds"),
+        ("CPU probe (before, after)", "probe_seconds"),
+    ]
     if "cold_seconds" in results:
         rows.insert(0, ("cold `dpct plan` (numba's cache empty)", "cold_seconds"))
     print(f"| {SCENARIO.name} | median [s] | runs [s] |\n|---|---|---|")
@@ -115,6 +138,11 @@ def main() -> None:
         runs = results[key]
         listed = ", ".join(f"{r:.2f}" for r in runs)
         print(f"| {label} | {statistics.median(runs):.2f} | {listed} |")
+    if "cold_seconds" in results:
+        ratio = statistics.median(results["cold_seconds"]) / statistics.median(
+            results["probe_seconds"]
+        )
+        print(f"\ncold plan / CPU probe: {ratio:.1f}")
     if "timeline" in results:
         timeline = results["timeline"]
         print(f"\nWhere one cold plan's compile goes ({timeline['total']:.1f} s in all):\n")
