@@ -22,3 +22,31 @@ def test_every_cited_section_of_the_design_exists():
     missing = {s: f for s, f in cited.items() if s not in headings}
     assert not missing, f"cited but not in docs/design.md: {missing}"
     assert not any("DESIGN §" in p.read_text() for p in (ROOT / "src" / "dpct").rglob("*.py"))
+
+
+def _anchors(path: Path) -> set[str]:
+    """GitHub's anchors of a Markdown file's headings (outside code blocks)."""
+    anchors, fenced = set(), False
+    for line in path.read_text().splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        elif not fenced and (match := re.match(r"#{1,6} (.+)", line)):
+            slug = re.sub(r"[^\w\- ]", "", match.group(1).strip().lower())
+            anchors.add(slug.replace(" ", "-"))
+    return anchors
+
+
+def test_every_relative_link_of_the_readme_and_docs_resolves():
+    pages = [ROOT / "README.md", *(ROOT / "docs").glob("*.md")]
+    links = 0
+    for page in pages:
+        for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text()):
+            if re.match(r"[a-z]+:", target):
+                continue  # http(s), mailto: not checked here
+            path, _, anchor = target.partition("#")
+            file = (page.parent / path).resolve() if path else page
+            assert file.is_file(), f"{page.name} links to {target}, which does not exist"
+            if anchor:
+                assert anchor in _anchors(file), f"{page.name} links to {target}: no such heading"
+            links += 1
+    assert links >= 20  # the README's links into docs/design.md, at least
