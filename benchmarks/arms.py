@@ -1,8 +1,9 @@
-"""A tracking catch on every arm of example-robot-data that dpct makes usable (tests/arms.py).
+"""A tracking catch on every arm of example-robot-data that dpct makes usable (examples/arms.toml).
 
-For each arm of ``tests/arms.py`` it loads the scenario, plans it once (this first plan loads
-the compiled kernels and resolves ``q0 = "auto"``), and then times 3 more ``dpct.plan`` calls,
-warm, each from the scenario (the branch search for ``q0 = "auto"`` included). An arm that
+For each arm of ``examples/arms.toml`` it loads the scenario, plans it once (this first
+plan loads the compiled kernels and resolves ``q0 = "auto"``), and then times 3 more
+``dpct.plan`` calls, warm, each from the scenario (the branch search for ``q0 = "auto"``
+included). An arm that
 cannot be planned gets an error row with the one-line message of its error, never a
 traceback; an error that is not a ``DpctError`` is shown as an internal error (a bug).
 
@@ -18,31 +19,36 @@ import platform
 import statistics
 import sys
 import time
+import tomllib
 from pathlib import Path
+
+import example_robot_data
 
 import dpct
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
-from arms import ARMS, BASE  # noqa: E402
+#: example-robot-data's robots directory: the base of the catalogue's URDF paths.
+ROBOTS = Path(example_robot_data.getModelPath("so_arm_description/urdf/so101.urdf"))
+ARMS = tomllib.loads((ROOT / "examples" / "arms.toml").read_text())["arm"]
 
 #: Locks listed one by one in the table; more are counted, and the arm's note names them.
 MAX_LISTED_LOCKS = 3
 
 
-def measure(name: str, data: dict, expected: dict, repeats: int) -> dict:
-    """Plan one arm: its row of the table, as a dict."""
+def measure(arm: dict, repeats: int) -> dict:
+    """Plan one arm of the catalogue: its row of the table, as a dict."""
+    name, data = arm["name"], arm["scenario"]
     robot_table = data["robot"]
     row = {
         "arm": name,
         "task": robot_table["task"],
         "lock": dict(robot_table.get("lock", {})),
-        "note": expected.get("note"),
-        "expected_error": expected["error"].__name__ if "error" in expected else None,
+        "note": arm.get("note"),
+        "expected_error": arm.get("error"),
     }
     started = time.perf_counter()
     try:
-        scenario = dpct.Scenario.from_dict(data, base=BASE, source=name)
+        scenario = dpct.Scenario.from_dict(data, base=ROBOTS, source=name)
         row["load_time"] = time.perf_counter() - started
         row["joints"] = scenario.robot.n
         row["model_joints"] = scenario.robot.n + len(scenario.robot.locks)
@@ -109,9 +115,9 @@ def main(argv=None) -> None:
     if args.quick:
         args.repeats = 1
     rows = []
-    for name, data, expected in ARMS[:3] if args.quick else ARMS:
-        rows.append(measure(name, data, expected, args.repeats))
-        print(f"planned {name}", file=sys.stderr, flush=True)
+    for arm in ARMS[:3] if args.quick else ARMS:
+        rows.append(measure(arm, args.repeats))
+        print(f"planned {arm['name']}", file=sys.stderr, flush=True)
     print(table(rows))
     planned = [row for row in rows if "error" not in row]
     print(
@@ -122,7 +128,7 @@ def main(argv=None) -> None:
         row["arm"] for row in rows if ("error" in row) != (row["expected_error"] is not None)
     ]
     if unexpected:
-        print(f"not as tests/arms.py expects: {', '.join(unexpected)}")
+        print(f"not as examples/arms.toml expects: {', '.join(unexpected)}")
     results = {
         "machine": {"cpu": platform.processor() or platform.machine(), "repeats": args.repeats},
         "dpct_version": dpct.__version__,

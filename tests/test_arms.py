@@ -1,4 +1,4 @@
-"""A tracking catch on every arm of example-robot-data that dpct makes usable (tests/arms.py).
+"""A tracking catch on every arm of example-robot-data that dpct makes usable (examples/arms.toml).
 
 Each arm that plans must pass ``verify``, settle on the part before tf and give one angle per
 planned joint (a continuous joint included, a locked one left out); each arm that cannot
@@ -7,31 +7,38 @@ must raise exactly its ``DpctError`` subclass, with a one-line message that name
 
 from __future__ import annotations
 
+import tomllib
+from pathlib import Path
+
+import example_robot_data
 import numpy as np
 import pytest
 
 import dpct
-from arms import ARMS, BASE
+
+from conftest import EXAMPLES
+
+#: example-robot-data's robots directory: the base of the catalogue's URDF paths.
+ROBOTS = Path(example_robot_data.getModelPath("so_arm_description/urdf/so101.urdf"))
+ARMS = tomllib.loads((EXAMPLES / "arms.toml").read_text())["arm"]
 
 
-@pytest.mark.parametrize(
-    ("name", "scenario", "expected"),
-    ARMS,
-    ids=[name.replace(" (URDF)", "-urdf") for name, _, _ in ARMS],
-)
-def test_arm_catches_and_tracks_the_part(name, scenario, expected):
-    if "error" in expected:
+@pytest.mark.parametrize("arm", ARMS, ids=[arm["name"].replace(" (URDF)", "-urdf") for arm in ARMS])
+def test_arm_catches_and_tracks_the_part(arm):
+    name, scenario = arm["name"], arm["scenario"]
+    if "error" in arm:
         with pytest.raises(dpct.DpctError) as caught:
-            dpct.plan(dpct.Scenario.from_dict(scenario, base=BASE, source=name))
+            dpct.plan(dpct.Scenario.from_dict(scenario, base=ROBOTS, source=name))
         error = caught.value
-        assert type(error) is expected["error"], f"{name}: {type(error).__name__}: {error}"
+        expected = getattr(dpct.errors, arm["error"])
+        assert type(error) is expected, f"{name}: {type(error).__name__}: {error}"
         message = str(error)
-        assert expected["match"] in message
+        assert arm["match"] in message
         assert "\n" not in message and "Traceback" not in message
         return
 
-    loaded = dpct.Scenario.from_dict(scenario, base=BASE, source=name)
-    robot, n = loaded.robot, expected["joints"]
+    loaded = dpct.Scenario.from_dict(scenario, base=ROBOTS, source=name)
+    robot, n = loaded.robot, arm["joints"]
     plan = dpct.plan(loaded)
 
     report = dpct.verify(plan)
