@@ -3,9 +3,9 @@
 For each arm of ``examples/arms.toml`` it loads the scenario, plans it once (this first
 plan loads the compiled kernels and resolves ``q0 = "auto"``), and then times 3 more
 ``dpct.plan`` calls, warm, each from the scenario (the branch search for ``q0 = "auto"``
-included). An arm that
-cannot be planned gets an error row with the one-line message of its error, never a
-traceback; an error that is not a ``DpctError`` is shown as an internal error (a bug).
+included). An arm that cannot be planned gets an error row with the one-line message of its
+error, never a traceback; an error that is not a ``DpctError`` is shown as an internal error
+(a bug).
 
 Run: ``python benchmarks/arms.py`` (about 1 minute on 2 cores); ``--repeats N`` times N warm
 calls. Prints a Markdown table and writes ``benchmarks/results/arms.json``.
