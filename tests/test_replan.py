@@ -7,6 +7,9 @@ computed from the old plan's own motion.
 
 from __future__ import annotations
 
+import gc
+import weakref
+
 import numpy as np
 import pytest
 
@@ -75,6 +78,21 @@ def test_the_part_seen_ahead_and_a_re_plan_of_a_re_plan(plans):
     np.testing.assert_allclose(first.scenario.part_position(1.0), seen, atol=1e-12)
     second = dpct.replan(first, 1.3, belt_velocity=0.98 * scenario.belt_velocity)
     _check(first, 1.3, second)
+
+
+def test_a_re_plans_edge_table_is_freed_with_its_plan(plans):
+    """No reference cycle holds a re-plan's table (3 MB of masks on case 2): a tracking
+    loop's plans are freed as it replaces them, not at the next garbage collection."""
+    plan = plans["paper_case2"]
+    replanned = dpct.replan(plan, 0.7, belt_velocity=1.02 * plan.scenario.belt_velocity)
+    table = weakref.ref(replanned.edge_table)
+    assert table() is not plan.edge_table and table().base is table()  # its own row moved
+    gc.disable()
+    try:
+        del replanned
+        assert table() is None
+    finally:
+        gc.enable()
 
 
 def test_a_share_of_the_ladder_finds_what_the_whole_ladder_finds(plans):

@@ -1070,7 +1070,6 @@ class EdgeTable:
 
     Attributes:
         ride: the last ``ride`` columns keep the final row (:meth:`riding`); 0 here.
-        base: the table without that restriction (this one, here).
     """
 
     def __init__(
@@ -1091,7 +1090,7 @@ class EdgeTable:
         self.check = check
         self.start = int(start)
         self.ride = 0
-        self.base = self
+        self._unridden: EdgeTable | None = None  # None: this table is its own base
         self._ridden: dict[int, EdgeTable] = {}
         self.f1 = np.ascontiguousarray(dynamics.path.dq[::2])  # f' at the columns, (N1+1, n)
         x2 = grid.x2
@@ -1129,6 +1128,16 @@ class EdgeTable:
             np.ones(len(x2), np.bool_) if start_rows is None else start_rows,
         )
 
+    @property
+    def base(self) -> EdgeTable:
+        """The table without the restriction to a ride (this one, for a table built here).
+
+        A reference to itself would make every table a reference cycle, freed only by the
+        garbage collector: a re-plan's table (3 MB of masks on paper case 2) would outlive
+        its plan, and each new one would fault in fresh pages.
+        """
+        return self if self._unridden is None else self._unridden
+
     def riding(self, columns: int) -> EdgeTable:
         """This table with its last ``columns`` columns kept on the final row.
 
@@ -1146,7 +1155,7 @@ class EdgeTable:
             masks[first - 1 :, :, final] = keep
             masks[first:, np.arange(masks.shape[1]) != final] = False
             table = copy.copy(base)
-            table.masks, table.ride = masks, int(columns)
+            table.masks, table.ride, table._unridden = masks, int(columns), base
             base._ridden[columns] = table
         return base._ridden[columns]
 
@@ -1182,7 +1191,7 @@ class EdgeTable:
         x2[row] = speed
         table = copy.copy(base)
         table.grid = Grid(base.grid.x1, x2, row)
-        table.base, table.ride, table._ridden = table, 0, {}
+        table.ride, table._unridden, table._ridden = 0, None, {}
         table.start = max(base.start, start)
         speed_sum = x2[:, None] + x2[None, :]
         with np.errstate(divide="ignore"):
@@ -1202,7 +1211,7 @@ class EdgeTable:
         if not self.fits(self.grid, limits, self.check):
             raise ValueError("the static bounds differ; build a new EdgeTable")
         table = copy.copy(self.base)
-        table.limits, table.base, table._ridden = limits, table, {}
+        table.limits, table._unridden, table._ridden = limits, None, {}
         table = table.riding(self.ride)
         return table
 
