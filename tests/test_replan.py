@@ -80,17 +80,23 @@ def test_the_part_seen_ahead_and_a_re_plan_of_a_re_plan(plans):
     _check(first, 1.3, second)
 
 
-def test_a_re_plans_edge_table_is_freed_with_its_plan(plans):
-    """No reference cycle holds a re-plan's table (3 MB of masks on case 2): a tracking
-    loop's plans are freed as it replaces them, not at the next garbage collection."""
+def test_edge_tables_are_freed_with_their_plans(plans):
+    """No reference cycle holds a plan's table (3 MB of masks on case 2): a tracking loop's
+    re-plans, or a sweep's plans, are freed as they go, not at the next garbage collection.
+    Case 1's plan rides its last columns (a table restricted from its base), and case 2's
+    re-plan has a row moved to the new belt speed (a table of its own)."""
     plan = plans["paper_case2"]
     replanned = dpct.replan(plan, 0.7, belt_velocity=1.02 * plan.scenario.belt_velocity)
-    table = weakref.ref(replanned.edge_table)
-    assert table() is not plan.edge_table and table().base is table()  # its own row moved
+    fresh = dpct.plan(plans["paper_case1"].scenario)
+    tables = [weakref.ref(p.edge_table) for p in (replanned, fresh)]
+    moved, ridden = (table() for table in tables)
+    assert moved.base is moved is not plan.edge_table  # a row moved: its own base
+    assert ridden.ride > 0 and ridden.base is not ridden  # restricted from its base
+    del moved, ridden
     gc.disable()
     try:
-        del replanned
-        assert table() is None
+        del replanned, fresh
+        assert [table() for table in tables] == [None, None]
     finally:
         gc.enable()
 

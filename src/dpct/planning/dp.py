@@ -1091,7 +1091,7 @@ class EdgeTable:
         self.start = int(start)
         self.ride = 0
         self._unridden: EdgeTable | None = None  # None: this table is its own base
-        self._ridden: dict[int, EdgeTable] = {}
+        self._ridden: dict[int, np.ndarray] = {}  # the masks of riding(columns), by columns
         self.f1 = np.ascontiguousarray(dynamics.path.dq[::2])  # f' at the columns, (N1+1, n)
         x2 = grid.x2
         speed_sum = x2[:, None] + x2[None, :]
@@ -1142,7 +1142,9 @@ class EdgeTable:
         """This table with its last ``columns`` columns kept on the final row.
 
         A tracking path then rides with the part over them, and is on it columns Δx1 / x̃2
-        before tf. The restricted masks are made once per ``columns`` and kept.
+        before tf. The restricted masks are made once per ``columns`` and kept by the base;
+        the table around them is made at each call, so that the base holds no table that
+        holds it (a reference cycle, which only the garbage collector frees).
         """
         base = self.base
         if columns <= 0:
@@ -1154,10 +1156,10 @@ class EdgeTable:
             masks[first - 1 :] = False  # into the final row, then along it
             masks[first - 1 :, :, final] = keep
             masks[first:, np.arange(masks.shape[1]) != final] = False
-            table = copy.copy(base)
-            table.masks, table.ride, table._unridden = masks, int(columns), base
-            base._ridden[columns] = table
-        return base._ridden[columns]
+            base._ridden[columns] = masks
+        table = copy.copy(base)
+        table.masks, table.ride, table._unridden = base._ridden[columns], int(columns), base
+        return table
 
     def fits(self, grid: Grid, limits: Limits, check: str = "nodes", start: int = 0) -> bool:
         """Whether this table is the one of ``grid`` under ``limits`` (same static bounds).
