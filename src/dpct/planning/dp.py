@@ -779,27 +779,70 @@ def _segment_ok(alpha, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compi
     return True
 
 
-@numba.njit(cache=True)
-def _move_row(masks, spans, x2, row, a, b, c, f1, bounds, start):  # pragma: no cover - compiled
+@numba.njit(cache=True, error_model="numpy")
+def _segments_ok(alpha, v0, v1, a, b, c, f1, bounds, limited, ok):  # pragma: no cover
+    """:func:`_segment_ok` of the segments (α, v0[k]) → (α+1, v1[k]), k < K, into ok (K,).
+
+    One pass per limit and joint without a branch, which compiles to vector instructions, as
+    ``check`` in :func:`_static_masks_into` does; ``limited`` (3, n) says which of each
+    joint's torque-like, velocity and (24) bounds are finite.
+    """
+    n1 = (a.shape[0] - 1) // 2
+    dx1 = 1.0 / n1
+    s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
+    rows = range(np.uint64(0), np.uint64(len(ok)))  # unsigned: see check
+    for k in rows:
+        ok[k] = v0[k] + v1[k] > 0.0
+    for i in range(a.shape[1]):
+        if limited[0, i]:
+            for k in rows:
+                sq0, sq1 = v0[k] * v0[k], v1[k] * v1[k]
+                sqm = 0.5 * (sq0 + sq1)
+                acc = (sq1 - sq0) / (2.0 * dx1)
+                ok[k] &= _within(
+                    a[s, i] * acc + b[s, i] * sq0 + c[s, i],
+                    a[m, i] * acc + b[m, i] * sqm + c[m, i],
+                    a[e, i] * acc + b[e, i] * sq1 + c[e, i],
+                    bounds[0, i],
+                    bounds[1, i],
+                )
+        if limited[1, i]:
+            for k in rows:
+                vm = np.sqrt(0.5 * (v0[k] * v0[k] + v1[k] * v1[k]))
+                ok[k] &= _within(
+                    f1[s, i] * v0[k], f1[m, i] * vm, f1[e, i] * v1[k], bounds[2, i], bounds[3, i]
+                )
+        if limited[2, i]:
+            for k in rows:
+                duration = 2.0 * dx1 / (v0[k] + v1[k])  # as dt: the same rounding
+                accel = (f1[e, i] * v1[k] - f1[s, i] * v0[k]) / duration
+                ok[k] &= (accel >= bounds[4, i]) & (accel <= bounds[5, i])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _move_row(
+    masks, spans, x2, row, a, b, c, f1, bounds, start, limited, speed, ok
+):  # pragma: no cover - compiled
     """Re-check every edge into and out of ``row`` after its speed moved to ``x2[row]``.
 
     ``masks`` and ``spans`` are updated in place, from column ``start`` on: the other edges
     are the same as before, since their ends are. A node whose span gains ``row`` grows to
     hold it; the moved row's own spans are found anew. Only nodes with edges before
     (reached) keep edges, and the moved row at a re-plan's start column (``start`` > 0),
-    which the re-plan labels itself.
+    which the re-plan labels itself. ``limited`` as in :func:`_segments_ok`; ``speed`` (R,)
+    holds ``x2[row]`` in every entry, and ``ok`` (R,) is scratch.
     """
     n1, size = masks.shape[0], masks.shape[1]
     for alpha in range(start, n1):
+        _segments_ok(alpha, x2, speed, a, b, c, f1, bounds, limited, ok)  # into the row
         for beta in range(size):
             if beta == row:
                 continue
             first, stop = spans[alpha, beta, 0], spans[alpha, beta, 1]
             if stop <= first:
                 continue  # not reached: no edges
-            ok = _segment_ok(alpha, x2[beta], x2[row], a, b, c, f1, bounds)
-            masks[alpha, beta, row] = ok
-            if ok:
+            masks[alpha, beta, row] = ok[beta]
+            if ok[beta]:
                 spans[alpha, beta, 0], spans[alpha, beta, 1] = min(first, row), max(stop, row + 1)
         reached = spans[alpha, row, 1] > spans[alpha, row, 0] or (alpha == start > 0)
         if not reached and alpha > 0:  # reached now through an edge into it?
@@ -807,11 +850,13 @@ def _move_row(masks, spans, x2, row, a, b, c, f1, bounds, start):  # pragma: no 
                 if masks[alpha - 1, beta, row]:
                     reached = True
                     break
+        if reached:
+            _segments_ok(alpha, speed, x2, a, b, c, f1, bounds, limited, ok)  # out of it
         lowest, highest = size, -1
         for gamma in range(size):
-            ok = reached and _segment_ok(alpha, x2[row], x2[gamma], a, b, c, f1, bounds)
-            masks[alpha, row, gamma] = ok
-            if ok:
+            edge = reached and ok[gamma]
+            masks[alpha, row, gamma] = edge
+            if edge:
                 lowest, highest = min(lowest, gamma), max(highest, gamma)
         if highest < 0:
             lowest, highest = 0, -1
@@ -1201,7 +1246,22 @@ class EdgeTable:
         table.rdd = (x2[None, :] ** 2 - x2[:, None] ** 2) / (2.0 * base.grid.dx1)
         table.masks, table.spans = base.masks.copy(), base.spans.copy()
         a, b, c, f1, bounds = base.checks
-        _move_row(table.masks, table.spans, x2, row, a, b, c, f1, bounds, table.start)
+        limited = np.isfinite(bounds[0::2]) | np.isfinite(bounds[1::2])
+        _move_row(
+            table.masks,
+            table.spans,
+            x2,
+            row,
+            a,
+            b,
+            c,
+            f1,
+            bounds,
+            table.start,
+            limited,
+            np.full(len(x2), speed),
+            np.empty(len(x2), dtype=np.bool_),
+        )
         return table
 
     def with_limits(self, limits: Limits) -> EdgeTable:
