@@ -280,7 +280,7 @@ def _search_from(table, row, value, hint, right):
     return i
 
 
-def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):
+def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, limited, start, start_rows):
     """Static feasibility of every edge: ``(masks, spans)``, see :func:`_static_masks_into`.
 
     The arrays are made here, in Python, so that the compiled kernel needs none of numba's
@@ -289,7 +289,6 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, start, start_rows):
     n1, size = (a.shape[0] - 1) // 2, x2.shape[0]
     masks = np.zeros((n1, size, size), dtype=np.bool_)
     spans = np.zeros((n1, size, 2), dtype=np.int64)
-    limited = np.isfinite(bounds[0::2]) | np.isfinite(bounds[1::2])  # (3, n): which bind
     _static_masks_into(
         x2,
         dt,
@@ -1160,6 +1159,8 @@ class EdgeTable:
         # the kernels a second time next to the writable copies that np.hstack makes.
         a, b, c, f1, bounds = (np.require(v, np.float64, ("C", "W")) for v in (a, b, c, f1, bounds))
         self.checks = (a, b, c, f1, bounds)
+        #: which of each joint's torque-like, velocity and (24) bounds are finite, (3, n)
+        self.limited = np.isfinite(bounds[0::2]) | np.isfinite(bounds[1::2])
         self.masks, self.spans = _static_masks(
             np.require(x2, np.float64, ("C", "W")),
             self.dt,
@@ -1169,6 +1170,7 @@ class EdgeTable:
             c,
             f1,
             bounds,
+            self.limited,
             self.start,
             np.ones(len(x2), np.bool_) if start_rows is None else start_rows,
         )
@@ -1246,7 +1248,6 @@ class EdgeTable:
         table.rdd = (x2[None, :] ** 2 - x2[:, None] ** 2) / (2.0 * base.grid.dx1)
         table.masks, table.spans = base.masks.copy(), base.spans.copy()
         a, b, c, f1, bounds = base.checks
-        limited = np.isfinite(bounds[0::2]) | np.isfinite(bounds[1::2])
         _move_row(
             table.masks,
             table.spans,
@@ -1258,7 +1259,7 @@ class EdgeTable:
             f1,
             bounds,
             table.start,
-            limited,
+            base.limited,
             np.full(len(x2), speed),
             np.empty(len(x2), dtype=np.bool_),
         )
