@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 from pathlib import Path
 
@@ -50,3 +52,15 @@ def test_every_relative_link_of_the_readme_and_docs_resolves():
                 assert anchor in _anchors(file), f"{page.name} links to {target}: no such heading"
             links += 1
     assert links >= 20  # the README's links into docs/design.md, at least
+
+
+def test_the_readmes_first_example_prints_what_the_readme_says(tmp_path, monkeypatch):
+    """The Python API example, run from the checkout, prints the block that follows it."""
+    text = (ROOT / "README.md").read_text()
+    code, printed = re.search(r"```python\n(.*?)```\n\nprints\n\n```\n(.*?)```", text, re.S).groups()
+    monkeypatch.chdir(ROOT)
+    code = code.replace('"case1.json"', repr(str(tmp_path / "case1.json")))
+    output = io.StringIO()
+    with contextlib.redirect_stdout(output):
+        exec(compile(code, "README.md", "exec"), {})
+    assert output.getvalue() == printed
