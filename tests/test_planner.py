@@ -167,7 +167,7 @@ def test_grid_refinement_study():
 
     The x2 rows are what limits the grid: a one-row speed change over a column needs
     r̈ ≈ (2β + 1) δ² / (2 Δx1), so the error scales with N1 / N2, and refining both axes
-    together (50×100 → 100×200 → 200×400) does not converge (see the README).
+    together (50×100 → 100×200 → 200×400) does not converge (docs/design.md §2.1).
     """
     base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
     plans = [dpct.plan(base.replace(n2=n2)) for n2 in (100, 200, 400)]

@@ -171,7 +171,7 @@ class TrackingRun:
         return _true_part(self.scenario, self.profile, np.asarray(times, dtype=float))
 
     def to_dict(self) -> dict:
-        """The report: the JSON key ``tracking`` (see the README for its schema)."""
+        """The report: the JSON key ``tracking`` (its schema: docs/design.md §12.3)."""
         latencies = self.latencies
         ok = [r for r in self.replans if r.outcome == "ok"]
         return {
