@@ -451,30 +451,13 @@ def _route(
     weights = _weights(plan, scenario, *share)
     route, latest = _search(grid, table, rides, start, tracking, first, last, weights)
     if route is not None and scenario.objective == "catch":
-        # the earliest catch: the longest ride with the part that a route still reaches.
-        # Riding more columns only removes paths, so it is bisected, from brackets grown
-        # around the plan's own ride (a re-plan's catch moves little).
-        def fits(columns):
-            return _search(
-                grid, table, columns, start, tracking, first, n1 - columns, [route.weight]
-            )[0]
+        # the earliest catch: the longest ride with the part that a route still reaches
+        weight = [route.weight]
 
-        low, high = rides, n1 - first - 3
-        hint = min(max(_ride(plan), low), high)
-        step = 1
-        while hint > low and (found := fits(hint)) is None:  # down to a ride that fits
-            high, hint = hint, max(hint - step, low)
-            step *= 2
-        if hint > low:
-            low, route = hint, found
-        step = 1
-        while low + step < high and (found := fits(low + step)) is not None:  # and up
-            low, route, step = low + step, found, 2 * step
-        high = min(high, low + step)
-        while high - low > 1:
-            middle = (low + high) // 2
-            found = fits(middle)
-            low, high, route = (middle, high, found) if found else (low, middle, route)
+        def fits(columns):
+            return _search(grid, table, columns, start, tracking, first, n1 - columns, weight)[0]
+
+        route = _longest_ride(route, rides, n1 - first - 3, _ride(plan.rows, plan.grid), fits)
     if route is not None:
         return route
     where = (
@@ -535,12 +518,43 @@ def _moved_row(known: EdgeTable, speed: float, first: int) -> EdgeTable | None:
     return known.with_row(row, speed, first)
 
 
-def _ride(plan: Plan) -> int:
-    """How many columns the plan's DP path rides on its final row at the end."""
-    rows = np.asarray(plan.rows)
-    final = plan.grid.final_row
-    off = np.flatnonzero(rows != final)
+def _ride(rows, grid: Grid) -> int:
+    """How many columns a DP path, by its rows, rides on the grid's final row at the end."""
+    rows = np.asarray(rows)
+    off = np.flatnonzero(rows != grid.final_row)
     return int(len(rows) - 1 - off[-1]) if len(off) else len(rows) - 1
+
+
+def _longest_ride(route: _Route, least: int, most: int, hint: int, fits) -> _Route:
+    """The route of the longest ride in [least, most] columns that ``fits`` still finds.
+
+    Riding more columns only removes paths, so the longest ride is bisected. ``route``
+    rides at least ``least`` columns, and as many as it rides are known to fit. The plan's
+    own ride (``hint``) is tried first, and then one column on or back: while the plan's
+    catch is still ahead, a re-plan's catch moves little. Once the plan rides with the part
+    its ride is past ``most``, and the bisection runs between the route's ride and ``most``.
+    """
+    low, high = max(least, min(_ride(route.rows, route.grid), most)), most + 1
+    if low < hint < high:
+        found = fits(hint)
+        if found is not None:
+            low, route, probe = hint, found, hint + 1
+        else:
+            high, probe = hint, hint - 1
+        if low < probe < high:
+            found = fits(probe)
+            if found is not None:
+                low, route = probe, found
+            else:
+                high = probe
+    while high - low > 1:
+        middle = (low + high) // 2
+        found = fits(middle)
+        if found is not None:
+            low, route = middle, found
+        else:
+            high = middle
+    return route
 
 
 def _weights(plan: Plan, scenario, tries: int | None = None, retry: int = 0) -> list[float]:
