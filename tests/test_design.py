@@ -57,7 +57,8 @@ def test_every_relative_link_of_the_readme_and_docs_resolves():
 def test_the_readmes_first_example_prints_what_the_readme_says(tmp_path, monkeypatch):
     """The Python API example, run from the checkout, prints the block that follows it."""
     text = (ROOT / "README.md").read_text()
-    code, printed = re.search(r"```python\n(.*?)```\n\nprints\n\n```\n(.*?)```", text, re.S).groups()
+    example = re.search(r"```python\n(.*?)```\n\nprints\n\n```\n(.*?)```", text, re.S)
+    code, printed = example.groups()
     monkeypatch.chdir(ROOT)
     code = code.replace('"case1.json"', repr(str(tmp_path / "case1.json")))
     output = io.StringIO()
