@@ -200,30 +200,24 @@ def test_bad_input_is_named(plans, kwargs, what):
 
 
 def test_the_longest_ride_is_found_from_any_hint():
-    """The catch's bisection over ride lengths, against a monotone oracle: for every longest
-    ride in [least, most], every ride of the first route below it and every hint (the plan's
-    own ride, in range or past it), the route is the one found at the longest ride, and the
-    search costs at most the hint, its neighbour and a bisection of what is left."""
-    from types import SimpleNamespace
-
-    from dpct.planning.replanning import _longest_ride
-
-    grid = SimpleNamespace(final_row=1)
-
-    def route(rides):  # a path of 10 columns that rides `rides` columns on row 1 at the end
-        return SimpleNamespace(rows=[0] * (10 - rides) + [1] * rides, grid=grid, id=rides)
+    """The catch's bisection over ride lengths (``longest_fit``, as plans and re-plans run it),
+    against a monotone oracle: for every longest ride in [least, most], every ride known to
+    fit below it and every hint (in range or past it), it finds that longest ride and the
+    value found there, and costs at most the hint, its neighbour and a bisection of the rest.
+    """
+    from dpct.planning.planner import longest_fit
 
     least, most = 2, 8
     for longest in range(least, most + 1):
-        for own in range(least, longest + 1):
-            for hint in range(0, most + 3):
+        for known in range(least, longest + 1):
+            for hint in [None, *range(0, most + 3)]:
                 asked = []
 
                 def fits(columns, longest=longest, asked=asked):
                     asked.append(columns)
-                    return route(columns) if columns <= longest else None
+                    return f"ride {columns}" if columns <= longest else None
 
-                found = _longest_ride(route(own), least, most, hint, fits)
-                assert found.id == longest, (longest, own, hint, asked)
-                assert all(own < c <= most for c in asked) and len(set(asked)) == len(asked)
-                assert len(asked) <= 2 + int(np.ceil(np.log2(most - own + 1)))
+                found = longest_fit(fits, known, most, f"ride {known}", hint)
+                assert found == (longest, f"ride {longest}"), (longest, known, hint, asked)
+                assert all(known < c <= most for c in asked) and len(set(asked)) == len(asked)
+                assert len(asked) <= 2 + int(np.ceil(np.log2(most - known + 1)))

@@ -1383,7 +1383,11 @@ class EdgeTable:
         )
 
     def solve(
-        self, tracking: Tracking | None, weight: float = 0.0, jerk_method: str = "pointer"
+        self,
+        tracking: Tracking | None,
+        weight: float = 0.0,
+        jerk_method: str = "pointer",
+        ride: int = 0,
     ) -> DPSolution | None:
         """Run the backward recursion and the forward march (Steps 1–13).
 
@@ -1391,6 +1395,8 @@ class EdgeTable:
             tracking: the part to track, or None for the time-optimal traverse.
             weight: the Lagrange weight λ on time (tracking only) [1/s].
             jerk_method: ``"pointer"`` or ``"exact"``; ignored without jerk limits.
+            ride: the last columns ride on the final row, as in :meth:`riding`: the pointer
+                recursion drops the other nodes there, without a copy of the masks.
 
         Returns:
             The optimal path, or None when no path reaches the final node (for tracking:
@@ -1402,6 +1408,8 @@ class EdgeTable:
         args = self._recursion_args()
         path = np.zeros(grid.n1 + 1, dtype=np.int64)
         if jerk and jerk_method == "exact":
+            if ride > self.ride:  # the exact recursion rides by the masks only
+                return self.riding(ride).solve(tracking, weight, jerk_method)
             cost, first, pointers = _exact_recursion(*args, tracking is not None, part, weight)
             if not np.isfinite(cost):
                 return None
@@ -1410,7 +1418,7 @@ class EdgeTable:
                 path[alpha + 1] = pointers[alpha, path[alpha], path[alpha - 1]]
         else:
             cost, _, _, _, pointers = _pointer_recursion(
-                *args, jerk, tracking is not None, part, weight, 0, 0
+                *args, jerk, tracking is not None, part, weight, 0, ride
             )
             cost = cost[0, 0]
             if not np.isfinite(cost):

@@ -406,28 +406,62 @@ def _ride_columns(grid: Grid, ride: float) -> int:
     return int(np.ceil(ride * speed / grid.dx1 - 1e-9)) if ride > 0 else 0
 
 
-def _earliest_catch(table: EdgeTable, tracking: Tracking, method: str) -> EdgeTable:
+def _earliest_catch(
+    table: EdgeTable, tracking: Tracking, method: str, hint: int | None = None
+) -> EdgeTable:
     """The table restricted to ride with the part over the most columns a path can.
 
     A path that rides on the final row over the last m columns is on the part from
     tf − m Δx1 / x̃2: the catch. Riding more columns only removes paths, so the largest m
-    whose fastest path still starts at or after t0 is found by bisection. ``table`` already
-    rides as long as the smoothing needs; with no path even so, it is returned as it is.
+    whose fastest path still starts at or after t0 is found by bisection (:func:`longest_fit`,
+    from ``hint``: an earlier plan's ride). ``table`` already rides as long as the smoothing
+    needs; with no path even so, it is returned as it is. The tries ride in the recursion,
+    without a copy of the masks; only the table returned has its own.
     """
 
-    def fits(columns: int) -> bool:
-        fastest = table.riding(columns).solve(None, 0.0, method)
-        return fastest is not None and fastest.times[-1] <= tracking.window
+    def fits(columns: int) -> int | None:
+        fastest = table.solve(None, 0.0, method, ride=columns)
+        return columns if fastest is not None and fastest.times[-1] <= tracking.window else None
 
-    low, high = table.ride, table.grid.n1 - 1  # the first segment leaves rest
-    if not fits(low):
+    low = table.ride
+    if fits(low) is None:
         return table
-    if fits(high):
-        return table.riding(high)
-    while high - low > 1:
-        middle = (low + high) // 2
-        low, high = (middle, high) if fits(middle) else (low, middle)
-    return table.riding(low)
+    longest, _ = longest_fit(fits, low, table.grid.n1 - 1, low, hint)  # the first leaves rest
+    return table.riding(longest)
+
+
+def longest_fit(fits, low: int, high: int, value, hint: int | None = None):
+    """The largest m in [low, high] that ``fits``, and what ``fits(m)`` returned.
+
+    ``fits(m)`` returns a value, or None where m does not fit; fitting must be monotone (all
+    below a fit fit too). ``low`` fits, with ``value``. A ``hint``, a likely answer (an earlier
+    plan's), is tried first, then one on from it if it fits or one back if not; the rest is
+    bisected. An earlier plan's answer is most often the answer again, or next to it.
+
+    Returns:
+        ``(m, value)``.
+    """
+    top = high + 1  # does not fit
+    if hint is not None and low < hint < top:
+        found = fits(hint)
+        if found is not None:
+            low, value, probe = hint, found, hint + 1
+        else:
+            top, probe = hint, hint - 1
+        if low < probe < top:
+            found = fits(probe)
+            if found is not None:
+                low, value = probe, found
+            else:
+                top = probe
+    while top - low > 1:
+        middle = (low + top) // 2
+        found = fits(middle)
+        if found is not None:
+            low, value = middle, found
+        else:
+            top = middle
+    return low, value
 
 
 def _refine_catch(scenario, dynamics, limits, grid, table, solution, tracking, known, ride):
@@ -445,7 +479,7 @@ def _refine_catch(scenario, dynamics, limits, grid, table, solution, tracking, k
         rows = 2 * (rows - 1) + 1
         fine = Grid.tracking(grid.n1, rows - 1, grid.x2_max, tracking.speed)
         fine_table = _table(dynamics, fine, limits, known, scenario.check, ride)
-        fine_table = _earliest_catch(fine_table, tracking, "pointer")
+        fine_table = _earliest_catch(fine_table, tracking, "pointer", hint=table.ride)
         finer, _ = _fit_window(fine_table, tracking, "pointer", scenario.timing)
         if finer is None or catch_time(fine_table) >= best:
             break
@@ -501,7 +535,8 @@ def _solve(
     method = scenario.jerk_method if jerk else "pointer"
     catch = scenario.objective == "catch"
     if catch:
-        table = _earliest_catch(table, tracking, "pointer" if method == "auto" else method)
+        hint = known.ride if known is not None and known.grid.n1 == grid.n1 else None
+        table = _earliest_catch(table, tracking, "pointer" if method == "auto" else method, hint)
     methods = (
         [method]
         if method != "auto"
@@ -564,7 +599,7 @@ def _solve(
         )
         fine_table = _table(dynamics, fine, limits, known, scenario.check, ride)
         if catch:
-            fine_table = _earliest_catch(fine_table, tracking, "pointer")
+            fine_table = _earliest_catch(fine_table, tracking, "pointer", hint=table.ride)
         solution, duration = _fit_window(fine_table, tracking, "pointer", scenario.timing)
         tried.append(f"{fine.n1} x {fine.n2} under x2_max = {fine.x2_max:.4g}/s")
         if solution is not None:

@@ -528,33 +528,13 @@ def _ride(rows, grid: Grid) -> int:
 def _longest_ride(route: _Route, least: int, most: int, hint: int, fits) -> _Route:
     """The route of the longest ride in [least, most] columns that ``fits`` still finds.
 
-    Riding more columns only removes paths, so the longest ride is bisected. ``route``
-    rides at least ``least`` columns, and as many as it rides are known to fit. The plan's
-    own ride (``hint``) is tried first, and then one column on or back: while the plan's
-    catch is still ahead, a re-plan's catch moves little. Once the plan rides with the part
-    its ride is past ``most``, and the bisection runs between the route's ride and ``most``.
+    ``route`` rides at least ``least`` columns, and as many as it rides are known to fit.
+    The plan's own ride (``hint``) is tried first: while its catch is still ahead, a
+    re-plan's catch moves little. Once the plan rides with the part its ride is past
+    ``most``, and the bisection runs between the route's ride and ``most``.
     """
-    low, high = max(least, min(_ride(route.rows, route.grid), most)), most + 1
-    if low < hint < high:
-        found = fits(hint)
-        if found is not None:
-            low, route, probe = hint, found, hint + 1
-        else:
-            high, probe = hint, hint - 1
-        if low < probe < high:
-            found = fits(probe)
-            if found is not None:
-                low, route = probe, found
-            else:
-                high = probe
-    while high - low > 1:
-        middle = (low + high) // 2
-        found = fits(middle)
-        if found is not None:
-            low, route = middle, found
-        else:
-            high = middle
-    return route
+    low = max(least, min(_ride(route.rows, route.grid), most))
+    return planner.longest_fit(fits, low, most, route, hint)[1]
 
 
 def _weights(plan: Plan, scenario, tries: int | None = None, retry: int = 0) -> list[float]:
