@@ -70,3 +70,35 @@ def test_moving_one_row_matches_a_table_built_on_the_moved_grid():
             assert both.sum() > 100
             np.testing.assert_array_equal(moved.masks[start:][both], fresh.masks[start:][both])
             np.testing.assert_allclose(moved.dt, fresh.dt)
+
+
+def test_a_ride_in_the_recursion_is_the_ride_of_the_masks():
+    """``EdgeTable.solve(ride=m)`` drops the nodes off the final row in the recursion;
+    ``riding(m)`` removes their edges from a copy of the masks: the same paths and costs,
+    with and without jerk limits, for the tracking cost and the traverse. A catch plan then
+    keeps the masks of its base table and of its final ride only."""
+    import dpct
+    from dpct.planning.dp import EdgeTable
+
+    from conftest import EXAMPLES
+
+    solved, costs = 0, set()
+    for name in ("paper_case1", "paper_case2"):
+        scenario = dpct.Scenario.from_toml(EXAMPLES / f"{name}.toml")
+        plan = dpct.plan(scenario)
+        table = EdgeTable(plan.dynamics, plan.grid, scenario.robot.limits)
+        tracking = Tracking(scenario.part_offset, scenario.part_speed, scenario.window)
+        for ride in (1, 20, 40, 45, 48):
+            for part in (tracking, None):
+                masked = table.riding(ride).solve(part, 0.0)
+                ridden = table.solve(part, 0.0, ride=ride)
+                assert (masked is None) == (ridden is None), (name, ride, part)
+                if masked is not None:
+                    np.testing.assert_array_equal(ridden.rows, masked.rows)
+                    assert ridden.cost == masked.cost
+                    solved, costs = solved + 1, costs | {ridden.cost}
+    assert solved >= 6 and len(costs) >= 4  # the rides bite: they change the paths
+    catch = dpct.plan(dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml").replace(
+        objective="catch", cost=None))  # fmt: skip
+    kept = catch.edge_table.base._ridden  # the smoothing's ride, and the catch's
+    assert catch.edge_table.ride in kept and len(kept) <= 2
