@@ -37,6 +37,7 @@ import dpct
 from dpct.planning.dp import EdgeTable, Tracking
 from dpct.planning.grid import Grid
 from dpct.planning.reference import ReferenceTable
+from first_run import probe  # benchmarks/: the VM's phase
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -140,6 +141,7 @@ def exact_jerk(repeats: int, quick: bool = False) -> list[dict]:
 def run(repeats: int, quick: bool = False) -> dict:
     """Every figure; ``quick``: a smoke run on small grids (for CI), not for the results."""
     dpct.plan(scenario("paper_case1.toml", 10, 20))  # load the compiled kernels
+    probes = [probe()]
     cases = {
         "paper case 1, 50x100": scenario("paper_case1.toml", 50, 100),
         "paper case 2, 50x100": scenario("paper_case2.toml", 50, 100),
@@ -207,6 +209,7 @@ def run(repeats: int, quick: bool = False) -> dict:
         slope = float(np.polyfit(np.log(size), np.log(seconds), 1)[0])
         results["scaling"][axis] = {"rows": rows, "slope": slope}
     results["machine"] = {"cpu": platform.processor() or platform.machine(), "repeats": repeats}
+    results["probe_seconds"] = [*probes, probe()]  # before and after
     return results
 
 
@@ -259,6 +262,8 @@ def report(results: dict) -> str:
                           for r in scaling["rows"])  # fmt: skip
         lines.append(f"\nDP scaling in {axis} (paper case 1): {cells}; log-log slope "
                      f"{scaling['slope']:.2f}")  # fmt: skip
+    before, after = results["probe_seconds"]
+    lines.append(f"\nCPU probe (first_run.py's), before / after: {before:.3f} / {after:.3f} s")
     return "\n".join(lines)
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 import dpct
+from first_run import probe  # benchmarks/: the VM's phase
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -92,6 +93,7 @@ def main() -> None:
     results: dict = {
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
         "examples": {},
+        "probe_seconds": [probe()],  # before and after
     }
     print(
         "| example | re-plans (late), failed | latency median / max [ms] | first catch [s] "
@@ -119,6 +121,9 @@ def main() -> None:
             f"| {min(factors):.2f}–{max(factors):.2f}× |",
             flush=True,
         )
+    results["probe_seconds"].append(probe())
+    before, after = results["probe_seconds"]
+    print(f"\nCPU probe (first_run.py's), before / after: {before:.3f} / {after:.3f} s")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2) + "\n")
     print(f"\nwrote {args.out}")
