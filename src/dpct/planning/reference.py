@@ -112,7 +112,11 @@ class ReferenceTable(EdgeTable):
     # ------------------------------------------------------------------ recursion
 
     def solve(
-        self, tracking: Tracking | None, weight: float = 0.0, jerk_method: str = "pointer"
+        self,
+        tracking: Tracking | None,
+        weight: float = 0.0,
+        jerk_method: str = "pointer",
+        ride: int = 0,
     ) -> DPSolution | None:
         """Run the backward recursion and the forward march (Steps 1–13).
 
@@ -120,11 +124,15 @@ class ReferenceTable(EdgeTable):
             tracking: the part to track, or None for the time-optimal traverse.
             weight: the Lagrange weight λ on time (tracking only) [1/s].
             jerk_method: ``"pointer"`` or ``"exact"``; ignored without jerk limits.
+            ride: 0 only: the reference does not ride (the compiled table's rides are
+                checked against its masks in ``tests/test_dp.py``).
 
         Returns:
             The optimal path, or None when no path reaches the final node (for tracking:
             none that starts at or after t0).
         """
+        if ride:
+            raise ValueError("the reference recursion does not ride")
         if not self.limits.has("jerk"):
             return self._solve(tracking, weight, jerk=None)
         if jerk_method == "exact":
