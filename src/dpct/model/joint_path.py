@@ -305,12 +305,10 @@ class _Tracer:
         self.line = line
         self.h = fd_step / line.length
         self.max_condition = max_condition
-        self.max_joint_step = max_joint_step
-        task = np.concatenate([line.delta, np.zeros(3)])
-        self.task_delta = writable(task[list(robot.task_rows)])
-        #: the compiled continuation's arguments that stay fixed along the line
-        self.kernel_args = (
-            robot.chain,
+        twist = np.concatenate([line.delta, np.zeros(3)])  # dp/dr, no rotation along the line
+        self.task_delta = writable(twist[list(robot.task_rows)])
+        #: the line, as the compiled continuation takes it
+        self.task = kinematics.LineTask(
             writable(line.start),
             writable(line.delta),
             robot.chain.target_rotation(line.rotation),
@@ -336,9 +334,14 @@ class _Tracer:
         """
         delta = (r - r_from)[:, None]
         seeds = q_from + dq_from * delta + 0.5 * ddq_from * delta**2
-        chain, _, _, rotation, _, max_joint_step = self.kernel_args
+        task = self.task
         return kinematics.continue_batch(
-            chain, self.line.point(r), rotation, writable(q_from), seeds, max_joint_step
+            self.robot.chain,
+            self.line.point(r),
+            task.rotation,
+            writable(q_from),
+            seeds,
+            task.max_joint_step,
         )
 
     def batch_derivatives(
@@ -359,7 +362,8 @@ class _Tracer:
         estimate = ddq_guess is None
         guess = np.empty_like(q) if estimate else writable(ddq_guess)
         return kinematics.stencil(
-            *self.kernel_args,
+            self.robot.chain,
+            self.task,
             writable(r),
             writable(q),
             writable(jacobian),
@@ -389,7 +393,7 @@ class _Tracer:
             Unreachable, SingularLine, BranchJump: see :meth:`fail`.
         """
         status, _, q, jacobian, failure = kinematics.trace(
-            *self.kernel_args, np.array([r_from, r]), writable(q), writable(jacobian)
+            self.robot.chain, self.task, np.array([r_from, r]), writable(q), writable(jacobian)
         )
         if status != kinematics.OK:
             self.fail(status, failure, jacobian[1])
@@ -509,7 +513,7 @@ def build_joint_path(
         raise _not_converged(robot, line, first)
     q_first = _wrap_into_limits(robot, first.q)
     status, reached, q, jacobian, failure = kinematics.trace(
-        *tracer.kernel_args, writable(r), q_first, writable(tracer.jacobian(r[0], q_first))
+        robot.chain, tracer.task, writable(r), q_first, writable(tracer.jacobian(r[0], q_first))
     )
     lo, hi = robot.limits.bounds("position")
     outside = np.argwhere((q[:reached] < lo - 1e-12) | (q[:reached] > hi + 1e-12))

@@ -72,6 +72,24 @@ class _Batch(NamedTuple):
     accepted: np.ndarray  # (K,), by the continuation's step criterion
 
 
+class LineTask(NamedTuple):
+    """The line the tip follows, as the compiled continuation takes it.
+
+    Attributes:
+        start: the line's start (3,) [m].
+        delta: the line's end minus its start (3,) [m].
+        rotation: the target orientation (3, 3), or None (:meth:`Chain.target_rotation`).
+        task_delta: the task rows of [delta, 0] (m,), so that f' = J⁻¹ task_delta.
+        max_joint_step: the largest predicted joint step a continuation step accepts [rad].
+    """
+
+    start: np.ndarray
+    delta: np.ndarray
+    rotation: np.ndarray | None
+    task_delta: np.ndarray
+    max_joint_step: float
+
+
 #: Status codes of :func:`trace`.
 OK, NOT_CONVERGED, JUMPED, SINGULAR_START = 0, 1, 2, 3
 #: Step halvings of the continuation before a step counts as failed (as in ``_Tracer.step``).
@@ -728,27 +746,13 @@ def _batch(size: int, n: int) -> _Batch:
 
 
 @numba.njit(cache=True)
-def _advance(
-    chain,
-    start,
-    delta,
-    rotation,
-    task_delta,
-    max_joint_step,
-    r_from,
-    q,
-    jac,
-    r_to,
-    out,
-    work,
-    ik,
-    steps,
-):
-    """Continue the solution (q, jac) at r_from to r_to, as ``_Tracer.step`` does.
+def _advance(chain, task, r_from, q, jac, r_to, out, work, ik, steps):
+    """Continue the solution (q, jac) at r_from to r_to along ``task``, as ``_Tracer.step`` does.
 
     A step is accepted when IK converges from the tangent predictor, the predicted joint step
-    is at most max_joint_step and Newton's correction at most a quarter of it; a failed step
-    is halved, up to ``_MAX_DEPTH`` times. On success q and jac hold the solution at r_to.
+    is at most ``task.max_joint_step`` and Newton's correction at most a quarter of it; a
+    failed step is halved, up to ``_MAX_DEPTH`` times. On success q and jac hold the solution
+    at r_to.
 
     ``out`` (4,) receives, for a failed step, its target r, the IK residual and Newton's
     correction; jac then holds the failed attempt's Jacobian.
@@ -758,6 +762,7 @@ def _advance(
     """
     n = len(q)
     targets, depths, tangent, seed, new_q, error, new_jac, point = steps
+    start, delta, rotation, task_delta, max_joint_step = task
     scratch = ik.elimination
     targets[0], depths[0], top = r_to, 0, 1
     current = r_from
@@ -796,8 +801,8 @@ def _advance(
     return OK
 
 
-def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0):
-    """Continue the solution (q0, jac0) at r[0] along all of r.
+def trace(chain, task, r, q0, jac0):
+    """Continue the solution (q0, jac0) at r[0] along all of r, on the :class:`LineTask`.
 
     Returns:
         ``(status, index, q (N, n), jacobian (N, n, n), failure (4,))``: on failure, index is
@@ -808,11 +813,7 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
     q[0], jacobians[0] = q0, jac0
     status, index = _trace(
         chain,
-        start,
-        delta,
-        rotation,
-        task_delta,
-        max_joint_step,
+        task,
         r,
         q,
         jacobians,
@@ -827,45 +828,14 @@ def trace(chain, start, delta, rotation, task_delta, max_joint_step, r, q0, jac0
 
 
 @numba.njit(cache=True)
-def _trace(
-    chain,
-    start,
-    delta,
-    rotation,
-    task_delta,
-    max_joint_step,
-    r,
-    q,
-    jacobians,
-    out,
-    current,
-    current_jac,
-    work,
-    ik,
-    steps,
-):
+def _trace(chain, task, r, q, jacobians, out, current, current_jac, work, ik, steps):
     """:func:`trace` into q and jacobians from their first rows: ``(status, index)``.
 
     ``current`` and ``current_jac`` start as those rows, and follow the continuation.
     """
     size = len(r)
     for i in range(1, size):
-        status = _advance(
-            chain,
-            start,
-            delta,
-            rotation,
-            task_delta,
-            max_joint_step,
-            r[i - 1],
-            current,
-            current_jac,
-            r[i],
-            out,
-            work,
-            ik,
-            steps,
-        )
+        status = _advance(chain, task, r[i - 1], current, current_jac, r[i], out, work, ik, steps)
         if status != OK:
             _copy2(current_jac, jacobians[i])
             return status, i
@@ -874,21 +844,7 @@ def _trace(
     return OK, size
 
 
-def stencil(
-    chain,
-    start,
-    delta,
-    rotation,
-    task_delta,
-    max_joint_step,
-    r,
-    q,
-    jac,
-    h,
-    weights,
-    ddq_guess,
-    estimate,
-):
+def stencil(chain, task, r, q, jac, h, weights, ddq_guess, estimate):
     """Five-point central f' and f'' at solutions, by one batched continuation to the stencil.
 
     Each stencil point r + k h (k = -2, -1, 1, 2) is continued from the solution at r with the
@@ -896,11 +852,7 @@ def stencil(
 
     Args:
         chain: :class:`Chain`.
-        start: the line's start (3,) [m].
-        delta: the line's end minus its start (3,) [m].
-        rotation: the target orientation (3, 3), or None (:meth:`Chain.target_rotation`).
-        task_delta: the task rows of [delta, 0] (m,), so that f' = J⁻¹ task_delta.
-        max_joint_step: largest predicted joint step accepted [rad].
+        task: the :class:`LineTask`.
         r: path parameters, increasing (K,).
         q: the solutions there (K, n) [rad].
         jac: their task Jacobians (K, n, n).
@@ -918,11 +870,7 @@ def stencil(
     accepted = np.empty(size, dtype=np.bool_)
     _stencil(
         chain,
-        start,
-        delta,
-        rotation,
-        task_delta,
-        max_joint_step,
+        task,
         r,
         q,
         jac,
@@ -947,11 +895,7 @@ def stencil(
 @numba.njit(cache=True)
 def _stencil(
     chain,
-    start,
-    delta,
-    rotation,
-    task_delta,
-    max_joint_step,
+    task,
     r,
     q,
     jac,
@@ -976,6 +920,7 @@ def _stencil(
     (4K, n), and their continuation ``batch``.
     """
     size, n = q.shape
+    start, delta, rotation, task_delta, max_joint_step = task
     for k in range(size):
         _solve(jac[k], task_delta, tangent[k], ik.elimination)
     if estimate:
