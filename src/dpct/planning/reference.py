@@ -118,18 +118,10 @@ class ReferenceTable(EdgeTable):
         jerk_method: str = "pointer",
         ride: int = 0,
     ) -> DPSolution | None:
-        """Run the backward recursion and the forward march (Steps 1–13).
+        """:meth:`dpct.planning.dp.EdgeTable.solve`, in NumPy; ``ride`` 0 only.
 
-        Args:
-            tracking: the part to track, or None for the time-optimal traverse.
-            weight: the Lagrange weight λ on time (tracking only) [1/s].
-            jerk_method: ``"pointer"`` or ``"exact"``; ignored without jerk limits.
-            ride: 0 only: the reference does not ride (the compiled table's rides are
-                checked against its masks in ``tests/test_dp.py``).
-
-        Returns:
-            The optimal path, or None when no path reaches the final node (for tracking:
-            none that starts at or after t0).
+        The reference does not ride: the compiled table's rides are checked against its
+        masks in ``tests/test_dp.py``.
         """
         if ride:
             raise ValueError("the reference recursion does not ride")
