@@ -91,10 +91,28 @@ def test_infeasible_exits_3_and_writes_nothing(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == [tmp_path / "scenario.toml"]
 
 
-def test_unwritable_output_exits_2(tmp_path, capsys):
-    code = main(["plan", str(CASE1), "--json", str(tmp_path / "no" / "dir" / "x.json")])
-    assert code == 2
-    assert "output directory does not exist" in capsys.readouterr().err
+def test_unwritable_output_exits_2_before_any_work(tmp_path, capsys):
+    for command in (["plan", str(CASE1)], ["track", str(CASE1)], ["simulate", str(CASE1)]):
+        code = main([*command, "--json", str(tmp_path / "no" / "dir" / "x.json")])
+        assert code == 2
+        captured = capsys.readouterr()
+        assert "output directory does not exist" in captured.err
+        assert captured.out == ""  # refused before planning: no summary printed
+    (tmp_path / "file").write_text("")
+    assert main(["plan", str(CASE1), "--plots", str(tmp_path / "file")]) == 2
+    assert capsys.readouterr().err.startswith("dpct: error: is a file, not a directory (--plots")
+
+
+def test_a_plots_directory_is_made_and_a_failed_write_takes_it_back(tmp_path, capsys):
+    figures = tmp_path / "new" / "figures"
+    assert main(["plan", str(CASE1), "--plots", str(figures)]) == 0
+    assert {"torques.png", "phase_plane.png"} <= {p.name for p in figures.iterdir()}
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "x.json").mkdir()  # a directory where the JSON file must go
+    json_path, plots = tmp_path / "taken" / "x.json", tmp_path / "more" / "figures"
+    code = main(["plan", str(CASE1), "--json", str(json_path), "--plots", str(plots)])
+    assert code == 2 and "cannot write x.json" in capsys.readouterr().err
+    assert not (tmp_path / "more").exists()
 
 
 def test_debug_shows_the_traceback(tmp_path, capsys):

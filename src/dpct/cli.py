@@ -28,6 +28,53 @@ from dpct._version import __version__
 from dpct.atomic import write_all as _write_all
 from dpct.errors import DpctError, InvalidInput
 
+#: The options that name an output file: its directory must exist.
+FILE_OPTIONS = ("json", "csv", "html", "ros")
+
+
+def _check_outputs(args) -> None:
+    """Before any work: every output file's directory exists, and ``--plots`` is no file.
+
+    ``--plots DIR`` (and ``dpct demo --out DIR``) are made when they are missing
+    (:func:`_write`).
+    """
+    for name in FILE_OPTIONS:
+        path = getattr(args, name, None)
+        if path and not Path(path).parent.is_dir():
+            raise InvalidInput(
+                "the output directory does not exist", path, "create it or choose another path"
+            )
+    for name in ("plots", "out"):
+        path = getattr(args, name, None)
+        if isinstance(path, str) and Path(path).exists() and not Path(path).is_dir():
+            raise InvalidInput("is a file, not a directory", f"--{name} {path}", "give a directory")
+
+
+def _write(outputs: dict[Path, Callable[[Path], object]], directory=None) -> None:
+    """Write the outputs all or none, making ``directory`` (``--plots DIR``) if it is missing.
+
+    A write that fails leaves no directory it made behind, as it leaves no file.
+    """
+    made = []
+    if directory:
+        directory = Path(directory)
+        made = [p for p in (directory, *directory.parents) if not p.exists()]
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise InvalidInput(
+                f"cannot make the directory: {e.strerror or e}",
+                str(directory),
+                "check the path and its permissions",
+            ) from e
+    try:
+        _write_all(outputs)
+    except BaseException:
+        for path in made:  # the deepest first
+            with contextlib.suppress(OSError):
+                path.rmdir()
+        raise
+
 
 def _plan_outputs(
     result, json_path=None, csv_path=None, plots_dir=None, prefix="", html_path=None
@@ -108,7 +155,7 @@ def _cmd_plan(args) -> int:
     outputs = _plan_outputs(result, args.json, args.csv, args.plots, html_path=args.html)
     if args.ros:
         outputs[Path(args.ros)] = result.to_ros
-    _write_all(outputs)
+    _write(outputs, args.plots)
     return 0
 
 
@@ -133,7 +180,7 @@ def _cmd_simulate(args) -> int:
         from dpct.output.replay import replay
 
         outputs[Path(args.html)] = partial(replay, simulation)
-    _write_all(outputs)
+    _write(outputs)
     return 0
 
 
@@ -164,7 +211,7 @@ def _cmd_track(args) -> int:
         from dpct.output.replay import replay
 
         outputs[Path(args.html)] = partial(replay, run.replay_view())
-    _write_all(outputs)
+    _write(outputs, args.plots)
     return 0
 
 
@@ -182,7 +229,7 @@ def _cmd_check(args) -> int:
         from dpct.output import plots
 
         outputs[Path(args.plots) / "analysis.png"] = partial(plots.render, "analysis", result)
-    _write_all(outputs)
+    _write(outputs, args.plots)
     return 0
 
 
@@ -205,44 +252,36 @@ def _cmd_demo(args) -> int:
         results[case] = plan(Scenario.from_toml(shipped("examples", f"{case}.toml")))
         _report(results[case])
         print()
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    try:
-        outputs: dict[Path, Callable[[Path], object]] = {}
-        for case, result in results.items():
-            outputs |= _plan_outputs(
-                result,
-                out / f"{case}.json",
-                out / f"{case}.csv",
-                out,
-                f"{case}_",
-                out / f"{case}.html",
-            )
-        from dpct.output import plots
+    outputs: dict[Path, Callable[[Path], object]] = {}
+    for case, result in results.items():
+        outputs |= _plan_outputs(
+            result,
+            out / f"{case}.json",
+            out / f"{case}.csv",
+            out,
+            f"{case}_",
+            out / f"{case}.html",
+        )
+    from dpct.output import plots
 
-        for case in ("paper_case1", "paper_case2"):
-            catch = plan(results[case].scenario.replace(objective="catch"))
-            print(
-                f'== {case}, kind = "catch": settles at {catch.settling_time:.3f} s, '
-                f"tracking at {results[case].settling_time:.3f} s"
-            )
-            outputs[out / f"{case}_phase_plane_catch.png"] = partial(
-                plots.render, "phase_plane", (results[case], {"catch": catch})
-            )
-        labels = {
-            "case 1: torque limits": results["paper_case1"],
-            "case 2: all limits, on the nodes": results["paper_case2"],
-            "case 2 on the samples, 5 cm upstream": results["paper_case2_samples"],
-        }
-        for quantity in plots.COMPARISONS:
-            name = f"compare_{quantity}"
-            outputs[out / f"{name}.png"] = partial(plots.render, name, labels)
-        _write_all(outputs)
-    except BaseException:
-        if created:
-            with contextlib.suppress(OSError):
-                out.rmdir()
-        raise
+    for case in ("paper_case1", "paper_case2"):
+        catch = plan(results[case].scenario.replace(objective="catch"))
+        print(
+            f'== {case}, kind = "catch": settles at {catch.settling_time:.3f} s, '
+            f"tracking at {results[case].settling_time:.3f} s"
+        )
+        outputs[out / f"{case}_phase_plane_catch.png"] = partial(
+            plots.render, "phase_plane", (results[case], {"catch": catch})
+        )
+    labels = {
+        "case 1: torque limits": results["paper_case1"],
+        "case 2: all limits, on the nodes": results["paper_case2"],
+        "case 2 on the samples, 5 cm upstream": results["paper_case2_samples"],
+    }
+    for quantity in plots.COMPARISONS:
+        name = f"compare_{quantity}"
+        outputs[out / f"{name}.png"] = partial(plots.render, name, labels)
+    _write(outputs, out)
     print(f"wrote {len(outputs)} files to {out}/: " + ", ".join(sorted(p.name for p in outputs)))
     return 0
 
@@ -461,6 +500,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     _announce_compiles()
     try:
+        _check_outputs(args)
         return args.run(args)
     except DpctError as e:
         if args.debug:
