@@ -7,6 +7,8 @@ import io
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -54,14 +56,22 @@ def test_every_relative_link_of_the_readme_and_docs_resolves():
     assert links >= 20  # the README's links into docs/design.md, at least
 
 
-def test_the_readmes_first_example_prints_what_the_readme_says(tmp_path, monkeypatch):
-    """The Python API example, run from the checkout, prints the block that follows it."""
+def test_the_readmes_python_examples_run_and_print_what_it_says(tmp_path, monkeypatch):
+    """Every Python block of the README runs, in order, as a user would paste them (paths
+    relative to the checkout; outputs into a temporary folder), and the first prints the
+    block that the README shows after it."""
     text = (ROOT / "README.md").read_text()
-    example = re.search(r"```python\n(.*?)```\n\nprints\n\n```\n(.*?)```", text, re.S)
-    code, printed = example.groups()
-    monkeypatch.chdir(ROOT)
-    code = code.replace('"case1.json"', repr(str(tmp_path / "case1.json")))
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    printed = re.search(r"```python\n.*?```\n\nprints\n\n```\n(.*?)```", text, re.S).group(1)
+    assert len(blocks) >= 4
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
     output = io.StringIO()
     with contextlib.redirect_stdout(output):
-        exec(compile(code, "README.md", "exec"), {})
-    assert output.getvalue() == printed
+        for block in blocks:
+            for folder in ("examples", "robots"):
+                block = block.replace(f'"{folder}/', f'"{ROOT / folder}/')
+            exec(compile(block, "README.md", "exec"), namespace)
+    assert output.getvalue().startswith(printed)
+    assert namespace["halted"].trajectory.qd[-1] == pytest.approx(0.0, abs=1e-9)
+    assert namespace["result"].counts()["ok"] > 0
