@@ -65,7 +65,7 @@ def test_the_readmes_python_examples_run_and_print_what_it_says(tmp_path, monkey
     printed = re.search(r"```python\n.*?```\n\nprints\n\n```\n(.*?)```", text, re.S).group(1)
     assert len(blocks) >= 4
     monkeypatch.chdir(tmp_path)
-    namespace: dict = {}
+    namespace: dict = {"__name__": "__main__"}  # as a script the user runs
     output = io.StringIO()
     with contextlib.redirect_stdout(output):
         for block in blocks:
