@@ -99,11 +99,14 @@ def scenario(case: str) -> dpct.Scenario:
         case: a key of ``CASES``.
 
     Returns:
-        The scenario, with ``objective = "time"`` and the case's limits.
+        The scenario, with ``objective = "time"``, the case's limits and ``check = "nodes"``:
+        toppra's motion, like the DP's nodes, steps in acceleration (``run`` adds dpct's C²
+        motion, ``check = "samples"``, on the requested grid).
     """
     toml, overrides = CASES[case]
     base = dpct.Scenario.from_toml(EXAMPLES / toml)
-    return base.replace(objective="time", robot=base.robot.with_limits(**overrides))
+    robot = base.robot.with_limits(**overrides)
+    return base.replace(objective="time", check="nodes", robot=robot)
 
 
 def _finite(values: np.ndarray) -> np.ndarray:
@@ -277,7 +280,13 @@ def run(cases, grids, repeats: int) -> dict:
                     error=row["duration"] / reference["duration"] - 1.0,
                 )
                 rows.append(row)
-        results[case] = {"toppra": reference, "dpct": rows}
+        smooth = dpct.plan(sc.replace(check="samples", n1=grids[0][0], n2=grids[0][1]))
+        results[case] = {
+            "toppra": reference,
+            "dpct": rows,
+            # the C² motion a controller can execute: the DP's smoothed over its window w
+            "samples": {"tf": smooth.tf, "smoothing": smooth.smoothing, "n2": smooth.grid.n2},
+        }
     return results
 
 
@@ -301,6 +310,18 @@ def tables(results: dict) -> str:
                 f"| {1e3 * row['plan_seconds']:.0f} | {1e3 * row['dp_seconds']:.1f} "
                 f"| {1e3 * fine['seconds']:.1f} (N={ref['n']}) |"
             )
+    lines += [
+        "",
+        "| case | grid | dpct.plan on the samples (C²): tf [s] (rows) | window w [s] | − toppra |",
+        "|---|---|---|---|---|",
+    ]
+    first = next(iter(results.values()))["dpct"][0]
+    for case, result in results.items():
+        smooth, ref = result["samples"], result["toppra"]
+        lines.append(
+            f"| {case} | {first['n1']}×{first['n2']} | {smooth['tf']:.4f} ({smooth['n2']}) "
+            f"| {smooth['smoothing']:.3f} | {100 * (smooth['tf'] / ref['duration'] - 1):+.2f} % |"
+        )
     lines += [
         "",
         "| case | toppra N | toppra tf [s] | vs converged | peak ṙ [1/s] | toppra [ms] |",
