@@ -1,4 +1,6 @@
+import errno
 import json
+import os
 import subprocess
 import sys
 
@@ -101,18 +103,30 @@ def test_unwritable_output_exits_2_before_any_work(tmp_path, capsys):
     (tmp_path / "file").write_text("")
     assert main(["plan", str(CASE1), "--plots", str(tmp_path / "file")]) == 2
     assert capsys.readouterr().err.startswith("dpct: error: is a file, not a directory (--plots")
+    code = main(["track", str(CASE1), "--plots", str(tmp_path / "file" / "figures")])
+    assert code == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith(f"dpct: error: holds a file, {tmp_path / 'file'}, not a")
+    assert captured.out == ""
+    assert main(["plan", str(CASE1), "--json", str(tmp_path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith("dpct: error: is a directory, not a file (--json")
+    assert captured.out == ""
 
 
-def test_a_plots_directory_is_made_and_a_failed_write_takes_it_back(tmp_path, capsys):
+def test_a_plots_directory_is_made_and_a_failed_write_takes_it_back(tmp_path, capsys, monkeypatch):
     figures = tmp_path / "new" / "figures"
     assert main(["plan", str(CASE1), "--plots", str(figures)]) == 0
     assert {"torques.png", "phase_plane.png"} <= {p.name for p in figures.iterdir()}
-    (tmp_path / "taken").mkdir()
-    (tmp_path / "taken" / "x.json").mkdir()  # a directory where the JSON file must go
-    json_path, plots = tmp_path / "taken" / "x.json", tmp_path / "more" / "figures"
+
+    def disk_full(self, path):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    monkeypatch.setattr(dpct.Plan, "to_json", disk_full)
+    json_path, plots = tmp_path / "x.json", tmp_path / "more" / "figures"
     code = main(["plan", str(CASE1), "--json", str(json_path), "--plots", str(plots)])
-    assert code == 2 and "cannot write x.json" in capsys.readouterr().err
-    assert not (tmp_path / "more").exists()
+    assert code == 2 and "cannot write x.json: No space left on device" in capsys.readouterr().err
+    assert not (tmp_path / "more").exists() and not json_path.exists()
 
 
 def test_debug_shows_the_traceback(tmp_path, capsys):

@@ -33,21 +33,43 @@ FILE_OPTIONS = ("json", "csv", "html", "ros")
 
 
 def _check_outputs(args) -> None:
-    """Before any work: every output file's directory exists, and ``--plots`` is no file.
+    """Before any work: every output can be written where it is asked for.
 
-    ``--plots DIR`` (and ``dpct demo --out DIR``) are made when they are missing
-    (:func:`_write`).
+    An output file's directory exists and it is no directory itself; ``--plots DIR`` (and
+    ``dpct demo --out DIR``) is no file, and where it is missing (:func:`_write` makes it),
+    its nearest existing ancestor is a directory. Each such directory must be writable.
     """
     for name in FILE_OPTIONS:
         path = getattr(args, name, None)
-        if path and not Path(path).parent.is_dir():
+        if not path:
+            continue
+        where = f"--{name} {path}"
+        if not Path(path).parent.is_dir():
             raise InvalidInput(
-                "the output directory does not exist", path, "create it or choose another path"
+                "the output directory does not exist", where, "create it or choose another path"
             )
+        if Path(path).is_dir():
+            raise InvalidInput("is a directory, not a file", where, "give a file's path")
+        _check_writable(Path(path).parent, where)
     for name in ("plots", "out"):
         path = getattr(args, name, None)
-        if isinstance(path, str) and Path(path).exists() and not Path(path).is_dir():
-            raise InvalidInput("is a file, not a directory", f"--{name} {path}", "give a directory")
+        if not isinstance(path, str):  # the sweep's --plots is a flag
+            continue
+        where = f"--{name} {path}"
+        existing = next(p for p in (Path(path), *Path(path).parents) if p.exists())
+        if not existing.is_dir():
+            what = "is a file" if existing == Path(path) else f"holds a file, {existing}"
+            raise InvalidInput(f"{what}, not a directory", where, "give a directory")
+        _check_writable(existing, where)
+
+
+def _check_writable(directory: Path, where: str) -> None:
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise InvalidInput(
+            f"the directory {directory} is not writable",
+            where,
+            "choose another path or change its permissions",
+        )
 
 
 def _write(outputs: dict[Path, Callable[[Path], object]], directory=None) -> None:
@@ -59,15 +81,16 @@ def _write(outputs: dict[Path, Callable[[Path], object]], directory=None) -> Non
     if directory:
         directory = Path(directory)
         made = [p for p in (directory, *directory.parents) if not p.exists()]
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise InvalidInput(
-                f"cannot make the directory: {e.strerror or e}",
-                str(directory),
-                "check the path and its permissions",
-            ) from e
     try:
+        if directory:
+            try:
+                directory.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise InvalidInput(
+                    f"cannot make the directory: {e.strerror or e}",
+                    str(directory),
+                    "check the path and its permissions",
+                ) from e
         _write_all(outputs)
     except BaseException:
         for path in made:  # the deepest first
