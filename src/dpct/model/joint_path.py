@@ -306,13 +306,12 @@ class _Tracer:
         self.h = fd_step / line.length
         self.max_condition = max_condition
         twist = np.concatenate([line.delta, np.zeros(3)])  # dp/dr, no rotation along the line
-        self.task_delta = writable(twist[list(robot.task_rows)])
         #: the line, as the compiled continuation takes it
         self.task = kinematics.LineTask(
             writable(line.start),
             writable(line.delta),
             robot.chain.target_rotation(line.rotation),
-            self.task_delta,
+            writable(twist[list(robot.task_rows)]),
             max_joint_step,
         )
 

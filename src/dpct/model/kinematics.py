@@ -79,7 +79,8 @@ class LineTask(NamedTuple):
         start: the line's start (3,) [m].
         delta: the line's end minus its start (3,) [m].
         rotation: the target orientation (3, 3), or None (:meth:`Chain.target_rotation`).
-        task_delta: the task rows of [delta, 0] (m,), so that f' = J⁻¹ task_delta.
+        task_delta: the task rows of the twist [delta, 0], d(task)/dr, shape (task size,)
+            [m or rad], so that f' = J⁻¹ task_delta.
         max_joint_step: the largest predicted joint step a continuation step accepts [rad].
     """
 
