@@ -88,7 +88,7 @@ def test_a_ride_in_the_recursion_is_the_ride_of_the_masks():
         plan = dpct.plan(scenario)
         table = EdgeTable(plan.dynamics, plan.grid, scenario.robot.limits)
         tracking = Tracking(scenario.part_offset, scenario.part_speed, scenario.window)
-        for ride in (1, 20, 40, 45, 48):
+        for ride in (1, 20, 40, 45, 48, 50):  # 50: every column but the first
             for part in (tracking, None):
                 masked = table.riding(ride).solve(part, 0.0)
                 ridden = table.solve(part, 0.0, ride=ride)

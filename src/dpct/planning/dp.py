@@ -620,7 +620,7 @@ def _pointer_recursion(
                 new_dt[beta] = duration
                 for i in range(n if use_jerk else 0):
                     new_acc[i, beta] = joint_acceleration(f1, x2, dt, alpha, beta, best_gamma, i)
-        if ride > 0 and alpha >= n1 - ride:
+        if ride > 0 and alpha >= max(n1 - ride, 1):  # as riding(): column 0 leaves rest
             for beta in range(size):
                 if beta != final_row:
                     new_cost[beta] = inf
@@ -1197,15 +1197,23 @@ class EdgeTable:
         if columns <= 0:
             return base
         if columns not in base._ridden:
-            masks = base.masks.copy()
-            first, final = max(base.grid.n1 - columns, 1), base.grid.final_row
-            keep = masks[first - 1 :, :, final].copy()
-            masks[first - 1 :] = False  # into the final row, then along it
-            masks[first - 1 :, :, final] = keep
-            masks[first:, np.arange(masks.shape[1]) != final] = False
-            base._ridden[columns] = masks
-        table = copy.copy(base)
-        table.masks, table.ride, table._unridden = base._ridden[columns], int(columns), base
+            base._ridden[columns] = base._ridden_masks(columns)
+        return base._around(base._ridden[columns], columns)
+
+    def _ridden_masks(self, columns: int) -> np.ndarray:
+        """A copy of this (base) table's masks with its last ``columns`` on the final row."""
+        masks = self.masks.copy()
+        first, final = max(self.grid.n1 - columns, 1), self.grid.final_row
+        keep = masks[first - 1 :, :, final].copy()
+        masks[first - 1 :] = False  # into the final row, then along it
+        masks[first - 1 :, :, final] = keep
+        masks[first:, np.arange(masks.shape[1]) != final] = False
+        return masks
+
+    def _around(self, masks: np.ndarray, columns: int) -> EdgeTable:
+        """A light table of this (base) one around ridden ``masks``."""
+        table = copy.copy(self)
+        table.masks, table.ride, table._unridden = masks, int(columns), self
         return table
 
     def fits(self, grid: Grid, limits: Limits, check: str = "nodes", start: int = 0) -> bool:
@@ -1396,7 +1404,8 @@ class EdgeTable:
             weight: the Lagrange weight λ on time (tracking only) [1/s].
             jerk_method: ``"pointer"`` or ``"exact"``; ignored without jerk limits.
             ride: the last columns ride on the final row, as in :meth:`riding`: the pointer
-                recursion drops the other nodes there, without a copy of the masks.
+                recursion drops the other nodes there, without a copy of the masks; the
+                exact one solves a ridden copy, not kept.
 
         Returns:
             The optimal path, or None when no path reaches the final node (for tracking:
@@ -1408,8 +1417,10 @@ class EdgeTable:
         args = self._recursion_args()
         path = np.zeros(grid.n1 + 1, dtype=np.int64)
         if jerk and jerk_method == "exact":
-            if ride > self.ride:  # the exact recursion rides by the masks only
-                return self.riding(ride).solve(tracking, weight, jerk_method)
+            if ride > self.ride:  # the exact recursion rides by the masks only: a copy,
+                base = self.base  # not kept, since a search tries many rides
+                table = base._around(base._ridden_masks(ride), ride)
+                return table.solve(tracking, weight, jerk_method)
             cost, first, pointers = _exact_recursion(*args, tracking is not None, part, weight)
             if not np.isfinite(cost):
                 return None

@@ -416,17 +416,23 @@ def _earliest_catch(
     whose fastest path still starts at or after t0 is found by bisection (:func:`longest_fit`,
     from ``hint``: an earlier plan's ride). ``table`` already rides as long as the smoothing
     needs; with no path even so, it is returned as it is. The tries ride in the recursion,
-    without a copy of the masks; only the table returned has its own.
+    without a copy of the masks (the exact jerk recursion makes one per try, not kept); only
+    the table returned keeps its own.
     """
 
     def fits(columns: int) -> int | None:
         fastest = table.solve(None, 0.0, method, ride=columns)
         return columns if fastest is not None and fastest.times[-1] <= tracking.window else None
 
-    low = table.ride
-    if fits(low) is None:
+    low, high = table.ride, table.grid.n1 - 1  # the first column leaves rest
+    if hint is not None and low < hint <= high:  # a hint that fits says that low does too
+        if fits(hint) is not None:
+            low = hint
+        else:
+            high = hint = hint - 1
+    if low == table.ride and fits(low) is None:
         return table
-    longest, _ = longest_fit(fits, low, table.grid.n1 - 1, low, hint)  # the first leaves rest
+    longest, _ = longest_fit(fits, low, high, low, hint)
     return table.riding(longest)
 
 
@@ -436,14 +442,15 @@ def longest_fit(fits, low: int, high: int, value, hint: int | None = None):
     ``fits(m)`` returns a value, or None where m does not fit; fitting must be monotone (all
     below a fit fit too). ``low`` fits, with ``value``. A ``hint``, a likely answer (an earlier
     plan's), is tried first, then one on from it if it fits or one back if not; the rest is
-    bisected. An earlier plan's answer is most often the answer again, or next to it.
+    bisected. An earlier plan's answer is most often the answer again, or next to it. A hint
+    outside [low, high] is ignored; with high < low the answer is low.
 
     Returns:
         ``(m, value)``.
     """
     top = high + 1  # does not fit
-    if hint is not None and low < hint < top:
-        found = fits(hint)
+    if hint is not None and low <= hint < top:
+        found = value if hint == low else fits(hint)
         if found is not None:
             low, value, probe = hint, found, hint + 1
         else:
