@@ -83,7 +83,9 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -
             the IK again: re-planning when only the part, the belt, the limits or the rows
             change (e.g. at each conveyor encoder update). Its final edge table is reused
             too wherever the grid and the static limits are the same (e.g. a part seen
-            later on a belt of the same speed).
+            later on a belt of the same speed). A catch re-plan stays on the earlier plan's
+            columns (twice n1 where those caught earlier) and does not try other columns,
+            so it may catch later than a fresh plan would.
         start: the earliest time the hand may leave rest, from t0 [s]: the plan's
             ``start_time``, where its trajectory begins (a re-plan of an arm still at rest,
             :func:`dpct.replan`). 0 by default.
@@ -108,21 +110,39 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -
             "plan start",
             "give a start time from t0 within the window",
         )
+    planned = _on_reused_columns(scenario, reuse)
     try:
-        result = _plan(scenario, reuse, start)
+        result = _plan(planned, reuse, start)
         if scenario.objective == "catch":
-            result = _earlier_catch(scenario, result, reuse, start)
+            result = _earlier_catch(planned, result, reuse, start)
     except DpctError:
         if scenario.objective != "catch":
             raise
         # Riding with the part longer can leave the smoothing's jerk rounds no path where
         # the tracking plan's own catch still fits: plan that, and say so.
-        result = _plan(scenario.replace(objective="tracking"), reuse, start)
+        result = _plan(planned.replace(objective="tracking"), reuse, start)
         note = "the catch search found no plan; this is the tracking plan's catch"
-        result = dataclasses.replace(result, scenario=scenario, notes=(*result.notes, note))
+        result = dataclasses.replace(result, notes=(*result.notes, note))
+    result = dataclasses.replace(result, scenario=scenario)
     if seed_note:
         result = dataclasses.replace(result, notes=(seed_note, *result.notes))
     return dataclasses.replace(result, solve_time=time.perf_counter() - started)
+
+
+def _on_reused_columns(scenario: Scenario, reuse: Plan | None) -> Scenario:
+    """The scenario on the columns of the catch plan it reuses.
+
+    A catch plan may have won on twice its scenario's columns (:func:`_earlier_catch`); its
+    re-plans plan on those, as :func:`dpct.replan` does, since its joint path is sampled there.
+    """
+    if (
+        reuse is not None
+        and scenario.objective == "catch"
+        and reuse.scenario.n1 == scenario.n1
+        and len(reuse.path.r) == 4 * scenario.n1 + 1
+    ):
+        return scenario.replace(n1=2 * scenario.n1)
+    return scenario
 
 
 def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None, start: float) -> Plan:

@@ -119,9 +119,12 @@ def evaluate(spec: SweepSpec, simulate: bool, index: int) -> dict:
         if scenario.tracks_part:
             row["window"] = scenario.window
         # Points that share the arm, line, seed and n1 share the IK; those on the same belt
-        # speed and limits share the edge table too. The result equals a fresh plan.
+        # speed and limits share the edge table too. The result equals a fresh plan, so a
+        # catch plans afresh: its re-plan does not try other columns (dpct.plan's reuse=).
         earlier = getattr(_LAST_PLAN, "plan", None)
-        if earlier is not None and not planner.reusable(scenario, earlier):
+        if earlier is not None and (
+            scenario.objective == "catch" or not planner.reusable(scenario, earlier)
+        ):
             earlier = None
         result = planner.plan(scenario, reuse=earlier)  # looked up now: tests wrap it
         _LAST_PLAN.plan = result
