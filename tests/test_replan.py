@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import dpct
-from dpct.errors import Infeasible, InvalidInput
+from dpct.errors import Infeasible, InvalidInput, WindowTooShort
 
 from conftest import EXAMPLES
 
@@ -153,9 +153,26 @@ def test_a_part_already_past_the_line_is_named(plans):
 def test_a_stopped_belt_stops_the_hand(plans):
     plan = plans["paper_case1"]
     halted = dpct.replan(plan, 1.0, belt_velocity=np.zeros(3))
-    assert "waits for the next re-plan" in halted.notes[-1]
+    assert "no re-plan resumes from there" in halted.notes[-1]
     assert halted.scenario.objective == "time"
     np.testing.assert_allclose(halted.trajectory.qd[-1], 0.0, atol=1e-9)
+    with pytest.raises(InvalidInput, match="a stop plan has no part to re-plan for"):
+        dpct.replan(halted, 1.1, belt_velocity=[0.2, 0.0, 0.0])  # the belt runs again
+
+
+def test_a_part_run_ahead_needs_the_time_to_catch_up(plans):
+    """A part seen 30 % faster late in the plan is ahead of the hand: the window left is
+    shorter than the time the hand needs to close the gap at the fastest speed the limits
+    allow, and the error says both."""
+    plan = plans["paper_case1"]
+    s = plan.scenario
+    for t in (1.455, 1.5):
+        seen = s.part_start + 1.3 * s.belt_velocity * t
+        with pytest.raises(WindowTooShort) as info:
+            dpct.replan(plan, t, part_position=seen, belt_velocity=1.3 * s.belt_velocity)
+        error = info.value
+        assert error.needed > error.window + 0.005  # visibly apart at the message's 1 ms
+        assert f"{error.window:.3f}" in str(error) and f"{error.needed:.3f}" in str(error)
 
 
 STOPS = [("paper_case1", 1.5), ("paper_case2", 0.8), ("ur10_tool_down", 1.2),

@@ -34,7 +34,8 @@ objects), with r̈ ramped from the old motion's at the jerk limit's pace, to res
 **A belt that (nearly) stops.** When the observed belt speed is below
 :data:`STOPPED_SPEED`, or the part would take more than :data:`HORIZON` seconds to reach
 ``hand.end``, :func:`replan` returns :func:`stop`'s plan with a note: the hand comes to rest
-on the line and waits for the next re-plan.
+on the line. A stop plan has no part, so nothing re-plans it: a belt that starts again needs
+a new plan from the rest state, and :func:`dpct.track` ends its run at the stop.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ from dpct.numbers import is_count
 from dpct.planning import dense, planner
 from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.planning.grid import Grid
+from dpct.planning.max_velocity import max_velocity_curve
 from dpct.planning.motion import Motion, lead
 from dpct.planning.plan_result import (
     Plan,
@@ -127,6 +129,13 @@ def replan(
     share = (None if tries is None else int(tries), int(retry))
     scenario = plan.scenario
     if not scenario.tracks_part:
+        if plan.origin is not None:  # only dpct.stop makes a plan without a part from a state
+            raise InvalidInput(
+                "a stop plan has no part to re-plan for: no re-plan resumes from rest mid-line",
+                "replan",
+                "re-plan the plan it stopped before the stop's start time, or plan anew from "
+                "the rest state (Scenario.replace(hand_start=..., q0=...))",
+            )
         raise InvalidInput(
             "a time-optimal traverse has no part to re-plan for",
             "replan",
@@ -139,8 +148,8 @@ def replan(
         halted = stop(plan, t)
         note = (
             f"the belt runs at {speed:.3g} m/s, too slow to bring the part to hand.end within "
-            f"{HORIZON:g} s: the hand stops at r = {halted.trajectory.r[-1]:.4f} and waits "
-            "for the next re-plan"
+            f"{HORIZON:g} s: the hand stops at r = {halted.trajectory.r[-1]:.4f}; no re-plan "
+            "resumes from there"
         )
         return dataclasses.replace(halted, notes=(*halted.notes, note))
     columns = (len(plan.dynamics.r) - 1) // 2  # the plan's own (a catch may have doubled them)
@@ -464,20 +473,39 @@ def _route(
         f"replan at r = {anchor.r:.4f} (hand {anchor.rd * length:.4g} m/s, belt "
         f"{scenario.part_speed * length:.4g} m/s)"
     )
+    gap = scenario.part_offset + scenario.part_speed * anchor.time - anchor.r  # part ahead
+    window = max(scenario.window - anchor.time, 0.0)
+    # The hand is at most as fast as the torque and velocity limits let it go anywhere on the
+    # rest of the line (1 % over the samples' largest, for between them).
+    curve = max_velocity_curve(plan.dynamics, limits)[plan.dynamics.r >= anchor.r]
+    fastest = 1.01 * float(curve.max()) if len(curve) else 0.0
+    allowed = f"; the limits allow the hand at most {fastest * length:.4g} m/s from here"
+    if gap > 0.0:  # it must close the gap before the part leaves the line
+        if fastest <= scenario.part_speed:
+            raise Infeasible(
+                f"the part is {gap * length * 1e3:.3g} mm ahead of the hand, and the limits let "
+                f"the hand go at most {fastest * length:.4g} m/s along the rest of the line: it "
+                "cannot catch up",
+                where,
+                "slow the belt, or stop the arm (dpct.stop)",
+                ["torque", "velocity"],
+            )
+        chase = gap / (fastest - scenario.part_speed)
+        if chase > window:
+            raise WindowTooShort(window, chase, where)
     if not np.isfinite(latest):
         raise Infeasible(
             "from its state at the splice the hand cannot reach the part on the line within "
-            "the limits",
+            f"the limits{allowed}",
             where,
             "slow the belt, or stop the arm (dpct.stop)",
             ["torque", "velocity"],
         )
     if latest < anchor.time:  # every tail has left before the hand gets there
-        raise WindowTooShort(
-            max(scenario.window - anchor.time, 0.0), scenario.window - latest, where
-        )
+        raise WindowTooShort(window, scenario.window - latest, where)
     raise Infeasible(
-        "from its state at the splice no route meets both the limits and the part's timing",
+        f"from its state at the splice no route meets both the limits and the part's timing"
+        f"{allowed}",
         where,
         "re-plan at the next update, slow the belt, or stop the arm (dpct.stop)",
     )
