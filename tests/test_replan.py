@@ -202,6 +202,10 @@ def test_stop_too_close_to_the_end_gives_the_distance(plans):
         ({"t": -0.1}, "outside the plan"),
         ({"t": 5.0}, "outside the plan"),
         ({"t": "soon"}, "must be a time"),
+        ({"t": "0.5"}, "must be a time"),
+        ({"t": True}, "must be a time"),
+        ({"t": 1.0, "part_position": ["-0.8", "1.732", "0"]}, "3 finite numbers"),
+        ({"t": 1.0, "belt_velocity": [True, False, False]}, "3 finite numbers"),
         ({"t": 1.0, "part_position": [-0.5, 1.74, 0.0]}, "mm off the line"),
         ({"t": 1.0, "belt_velocity": [0.2, 0.02, 0.0]}, "deg off the line"),
         ({"t": 1.0, "belt_velocity": [0.2, np.nan, 0.0]}, "3 finite numbers"),
@@ -238,3 +242,9 @@ def test_the_longest_ride_is_found_from_any_hint():
                 assert found == (longest, f"ride {longest}"), (longest, known, hint, asked)
                 assert all(known < c <= most for c in asked) and len(set(asked)) == len(asked)
                 assert len(asked) <= 2 + int(np.ceil(np.log2(most - known + 1)))
+
+
+@pytest.mark.parametrize("t", [-0.1, 10.0, float("nan"), "soon", [0.5, True]])
+def test_a_time_outside_the_plan_or_not_a_time_is_named_by_at_time(plans, t):
+    with pytest.raises(InvalidInput, match="Plan.at_time"):
+        plans["paper_case1"].at_time(t)

@@ -21,3 +21,22 @@ def is_number(value: object) -> TypeGuard[int | float | np.integer | np.floating
 def is_count(value: object) -> TypeGuard[int | np.integer]:
     """Whether ``value`` is an integer (NumPy's too), not a bool."""
     return isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
+
+
+def real_array(value: object) -> np.ndarray | None:
+    """``value`` as a float array when every entry is a real number (:func:`is_number`).
+
+    None for anything else: a bool or a string among the entries, ragged nesting, or an int
+    too large for a float; ``np.asarray(value, dtype=float)`` would make 1.0 of a bool and a
+    number of a string.
+    """
+    try:
+        entries = np.asarray(value, dtype=object)
+    except (TypeError, ValueError):
+        return None
+    if not all(is_number(entry) for entry in entries.flat):
+        return None
+    try:
+        return entries.astype(float)
+    except OverflowError:  # an int too large for a float
+        return None

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct.errors import InvalidInput
+from dpct.numbers import real_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,12 +36,10 @@ class BeltProfile:
             InvalidInput: not a list of finite (t, speed) pairs, a negative time or speed,
                 or times that do not increase. ``where`` names the input.
         """
-        try:
-            pairs = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            pairs = np.full((0, 0), np.nan)
+        pairs = real_array(value)
         if (
-            pairs.ndim != 2
+            pairs is None
+            or pairs.ndim != 2
             or pairs.shape[1] != 2
             or len(pairs) < 1
             or not np.all(np.isfinite(pairs))

@@ -12,9 +12,11 @@ from numpy.typing import ArrayLike
 
 from dpct._version import __version__
 from dpct.atomic import write_text
+from dpct.errors import InvalidInput
 from dpct.model.joint_path import JointPath
 from dpct.model.path_dynamics import PathDynamics
 from dpct.model.scenario import Scenario
+from dpct.numbers import real_array
 from dpct.planning.dp import EdgeTable
 from dpct.planning.grid import Grid
 from dpct.planning.motion import Motion
@@ -161,16 +163,21 @@ class Plan:
             times.
 
         Raises:
-            ValueError: a time outside [start_time, tf], or not finite.
+            InvalidInput: a time outside [start_time, tf], not finite, or not a number.
         """
-        times = np.asarray(t, dtype=float)
+        times = real_array(t)
+        if times is None:
+            raise InvalidInput(
+                f"t must be times in seconds, got {t!r}", "Plan.at_time", "give t from t0"
+            )
         flat = times.reshape(-1)
         outside = ~((flat >= self.start_time) & (flat <= self.tf))  # NaN is outside too
         if outside.any():
             bad = float(flat[np.flatnonzero(outside)[0]])
-            raise ValueError(
-                f"Plan.at_time: t = {bad} s is outside the plan's [{self.start_time}, "
-                f"{self.tf:.6g}] s"
+            raise InvalidInput(
+                f"t = {bad} s is outside the plan's [{self.start_time}, {self.tf:.6g}] s",
+                "Plan.at_time",
+                "give times within the plan",
             )
         q, qd, qdd = joint_state(self.path, *self.path_state(flat))[:3]
         if times.ndim == 0:

@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike
 
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.limits import Limits
-from dpct.numbers import is_count
+from dpct.numbers import is_count, is_number, real_array
 from dpct.planning import dense, planner
 from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.planning.grid import Grid
@@ -152,6 +152,12 @@ def replan(
             "resumes from there"
         )
         return dataclasses.replace(halted, notes=(*halted.notes, note))
+    if (
+        np.array_equal(position, scenario.part_position(t))
+        and scenario.belt_velocity is not None
+        and np.array_equal(velocity, scenario.belt_velocity)
+    ):
+        return _continued(plan, t, started)
     columns = (len(plan.dynamics.r) - 1) // 2  # the plan's own (a catch may have doubled them)
     try:
         moved = scenario.replace(
@@ -171,12 +177,6 @@ def replan(
             "stop the arm (dpct.stop)",
             ["window"],
         )
-    if (
-        np.array_equal(position, scenario.part_position(t))
-        and scenario.belt_velocity is not None
-        and np.array_equal(velocity, scenario.belt_velocity)
-    ):
-        return _continued(plan, t, started)
     anchor = _anchor(plan, t)
     if anchor.kept == 0:  # the arm has not left rest: a plan from rest, not before t
         fresh = planner.plan(moved, reuse=plan, start=t)
@@ -268,12 +268,11 @@ def _continued(plan: Plan, t: float, started: float) -> Plan:
 
 
 def _splice_time(plan: Plan, t) -> float:
-    try:
-        t = float(t)
-    except (TypeError, ValueError):
+    if not is_number(t):
         raise InvalidInput(
             f"t must be a time in seconds, got {t!r}", "replan", "give t on the plan's clock"
-        ) from None
+        )
+    t = float(t)
     if not plan.start_time <= t <= plan.tf:
         raise InvalidInput(
             f"t = {t:.6g} s is outside the plan's [{plan.start_time:.6g}, {plan.tf:.6g}] s",
@@ -319,11 +318,8 @@ def _observation(plan: Plan, t: float, part_position, belt_velocity):
 
 
 def _vector(value, name: str) -> np.ndarray:
-    try:
-        vector = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        vector = np.full(0, np.nan)
-    if vector.shape != (3,) or not np.all(np.isfinite(vector)):
+    vector = real_array(value)
+    if vector is None or vector.shape != (3,) or not np.all(np.isfinite(vector)):
         raise InvalidInput(
             f"{name} must be 3 finite numbers, got {value!r}",
             f"replan {name}",
