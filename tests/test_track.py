@@ -28,7 +28,8 @@ def test_the_belt_runs_the_integral_of_its_speed():
 @pytest.mark.parametrize(
     ("profile", "what"),
     [([[0.5, 0.2], [0.2, 0.2]], "increasing"), ([[-1, 0.2]], ">= 0"),
-     ([[0, -0.1]], "speeds must be >= 0"), ([[0, 0.2, 1]], "pairs"), ("fast", "pairs")],
+     ([[0, -0.1]], "speeds must be >= 0"), ([[0, 0.2, 1]], "pairs"), ("fast", "pairs"),
+     ([[0, True]], "pairs"), ([["0", "0.2"]], "pairs")],
 )  # fmt: skip
 def test_bad_profiles_are_named(profile, what):
     with pytest.raises(InvalidInput, match=what):
@@ -101,6 +102,9 @@ def test_a_belt_the_arm_cannot_follow_ends_with_a_stop_within_the_limits():
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1_belt_step.toml")
     run = track(scenario, profile=[(0.0, 0.2), (0.3, 0.2), (0.35, 0.5)], encoder_rate=50.0)
     assert run.stopped is not None and "past hand.end" in run.stopped
+    # the part passes the hand (within 1 mm of it at some instant), but is never caught
+    gap = np.linalg.norm(run.hand - run.part, axis=1)
+    assert gap.min() <= run.scenario.settle_position_tol and run.first_catch is None
     assert not run.plan.scenario.tracks_part
     np.testing.assert_allclose(run.plan.trajectory.qd[-1], 0.0, atol=1e-9)
     assert run.plan.trajectory.r[-1] <= 1.0
@@ -120,8 +124,9 @@ def test_the_latest_stop_is_the_last_instant_a_stop_fits():
 @pytest.mark.parametrize(
     ("kwargs", "what"),
     [({"encoder_rate": 0.0}, "encoder_rate"), ({"noise": -1.0}, "noise"),
-     ({"latency": float("nan")}, "latency"), ({"seed": 1.5}, "seed"),
-     ({"profile": [[1.0, 0.2], [0.5, 0.2]]}, "increasing")],
+     ({"latency": float("nan")}, "latency"), ({"seed": 1.5}, "seed"), ({"seed": -1}, "seed"),
+     ({"profile": [[1.0, 0.2], [0.5, 0.2]]}, "increasing"),
+     ({"latency": 5.0}, "never re-plan"), ({"encoder_rate": 1e-3}, "never re-plan")],
 )  # fmt: skip
 def test_bad_settings_are_named(kwargs, what):
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")

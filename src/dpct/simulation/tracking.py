@@ -76,6 +76,9 @@ GATE = 1.0
 #: The weights λ each re-plan tries (:func:`dpct.replan`'s ``tries``): the predecessor's and
 #: the next of the ladder, which successive failed re-plans go round.
 LOOP_WEIGHTS = 2
+#: The first catch also needs the hand's velocity within this many settling velocity
+#: tolerances of the part's: a part that only passes the hand is not caught.
+CATCH_SPEED = 10.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,8 +117,9 @@ class TrackingRun:
         measured: the encoder's times [s] and positions along the line [m], (M, 2).
         simulation: the closed-loop simulation along the reference.
         first_catch: the first instant the commanded hand comes within the settling
-            position tolerance of the true part [s], or None. (The velocity tolerance is
-            left out: a belt whose speed changes leaves it in a few milliseconds.)
+            position tolerance of the true part, moving within :data:`CATCH_SPEED` settling
+            velocity tolerances of it [s], or None. (Not within the velocity tolerance
+            itself: a belt whose speed changes leaves it in a few milliseconds.)
         errors: the tracking error after the first catch, ``{"reference": (max, rms),
             "simulation": (max, rms)}`` [m].
         peaks: each limit's peak ratio on the reference and in the simulation.
@@ -293,7 +297,8 @@ def track(
         seed: the noise generator's seed.
 
     Raises:
-        InvalidInput: a bad setting or profile, or a scenario without a part.
+        InvalidInput: a bad setting or profile, a scenario without a part, or an encoder
+            period and latency longer than the first plan.
         DpctError: the first plan fails (as :func:`dpct.plan`).
     """
     started = time.perf_counter()
@@ -314,6 +319,13 @@ def track(
     line, direction = scenario.line, scenario.line.direction
     current = plan_scenario(scenario)
     period = 1.0 / encoder_rate
+    if period > current.tf - latency:
+        raise InvalidInput(
+            f"the first encoder update ({period:.4g} s) and its latency ({latency:.4g} s) come "
+            f"after the plan's end ({current.tf:.4g} s): the loop would never re-plan",
+            "track(encoder_rate=..., latency=...)",
+            "raise the encoder rate or lower the latency",
+        )
     measured_t, measured_s, events = [], [], []
     start = float((scenario.part_start - line.start) @ direction)
     estimate = _Kalman(start, scenario.belt_speed, max(noise**2 + quantum**2 / 12.0, 1e-18))
@@ -436,8 +448,8 @@ def _settings(encoder_rate, noise, quantum, latency, threshold, seed) -> dict:
         if number is None or not np.isfinite(number) or not ok(number):
             raise InvalidInput(f"{name} is {value!r}", f"track({name}=...)", f"give {what}")
         settings[name] = float(number)
-    if not is_count(seed):
-        raise InvalidInput(f"seed is {seed!r}", "track(seed=...)", "give an integer")
+    if not (is_count(seed) and seed >= 0):
+        raise InvalidInput(f"seed is {seed!r}", "track(seed=...)", "give an integer >= 0")
     settings["seed"] = int(seed)
     return settings
 
@@ -482,7 +494,10 @@ def _report(scenario, belt, settings, last, events, measured_t, measured_s, stop
     reference = sample_path(last.scenario, last.path, t, *last.motion.state(t))
     part = _true_part(scenario, belt, t)
     simulation = simulate(last)
-    on = np.linalg.norm(reference.hand - part, axis=1) <= scenario.settle_position_tol
+    error = reference.hand - part
+    on = np.linalg.norm(error, axis=1) <= scenario.settle_position_tol
+    relative = np.linalg.norm(np.gradient(error, t, axis=0), axis=1)
+    on &= relative <= CATCH_SPEED * scenario.settle_velocity_tol
     first = float(t[np.argmax(on)]) if on.any() else None
     errors = {"reference": None, "simulation": None}
     if first is not None and last.scenario.tracks_part:
