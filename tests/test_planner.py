@@ -370,3 +370,21 @@ def test_motion_is_c2_from_rest_to_the_part(paper_plans):
     assert traj.rdd[-1] == pytest.approx(0.0, abs=1e-12)
     steps = np.abs(np.diff(traj.qdd, axis=0)).max()
     assert steps <= np.abs(traj.qddd).max() * 1e-3 * (1 + 1e-6)
+
+
+def test_the_peak_torque_is_the_checked_samples_whatever_the_output_rate(paper_plans):
+    """At 10 Hz the output samples miss case 1's torque peaks; the reported peak is the
+    one of the 1 kHz samples that verify checks, recomputed here by Pinocchio's RNEA."""
+    import pinocchio as pin
+
+    plan = paper_plans["case1"]
+    sparse = dpct.plan(plan.scenario.replace(rate=10.0))
+    assert len(sparse.trajectory.t) < 30
+    robot = plan.scenario.robot
+    model, data = robot.model, robot.model.createData()
+    dense = sparse.sample(1000.0)
+    tau = np.array(
+        [pin.rnea(model, data, *state) for state in zip(dense.q, dense.qd, dense.qdd, strict=True)]
+    )
+    np.testing.assert_allclose(sparse.max_abs_torque, np.abs(tau).max(axis=0), rtol=1e-9)
+    assert np.abs(sparse.trajectory.tau).max() < 0.99 * sparse.max_abs_torque.max()

@@ -246,5 +246,5 @@ def test_the_longest_ride_is_found_from_any_hint():
 
 @pytest.mark.parametrize("t", [-0.1, 10.0, float("nan"), "soon", [0.5, True]])
 def test_a_time_outside_the_plan_or_not_a_time_is_named_by_at_time(plans, t):
-    with pytest.raises(InvalidInput, match="Plan.at_time"):
+    with pytest.raises(InvalidInput, match=r"Plan\.at_time"):
         plans["paper_case1"].at_time(t)

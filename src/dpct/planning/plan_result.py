@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -143,8 +144,21 @@ class Plan:
 
     @property
     def max_abs_torque(self) -> np.ndarray:
-        """Peak |τ| per joint over the dense trajectory, shape (n,) [N m]."""
-        return np.abs(self.trajectory.tau).max(axis=0)
+        """Peak |τ| per joint over the checked samples, shape (n,) [N m].
+
+        Those of :attr:`checked`: at the check rate, which an output rate below it would
+        miss peaks at.
+        """
+        return np.abs(self.checked.tau).max(axis=0)
+
+    @functools.cached_property
+    def checked(self) -> Trajectory:
+        """The plan sampled at the scenario's check rate, as :func:`dpct.verify` checks it.
+
+        The dense trajectory itself where the output rate is the check rate.
+        """
+        rate = self.scenario.check_rate
+        return self.trajectory if rate == self.scenario.rate else self.sample(rate)
 
     # ---------------------------------------------------------------- sampling
 
@@ -318,7 +332,7 @@ class Plan:
             f"{'joint':<{width}}{'peak |tau| [N m]':>18}{'limit':>10}{'ratio':>8}",
         ]
         lo, hi = robot.limits.bounds("torque")
-        ratios = peak_ratios(self.trajectory.tau, lo, hi)
+        ratios = peak_ratios(self.checked.tau, lo, hi)
         for i, name in enumerate(robot.joint_names):
             limit = f"{hi[i]:.4g}" if lo[i] == -hi[i] else f"{lo[i]:.3g}/{hi[i]:.3g}"
             lines.append(

@@ -107,9 +107,7 @@ def verify(plan: Plan) -> VerificationReport:
     model = robot.model
     data = model.createData()
     samples = scenario.check == "samples"
-    traj = plan.trajectory
-    if scenario.check_rate != scenario.rate:
-        traj = plan.sample(scenario.check_rate)
+    traj = plan.checked
     limits = robot.limits
     line = scenario.line
     rows = list(robot.task_rows)
