@@ -1,3 +1,6 @@
+import re
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -387,3 +390,41 @@ def test_a_tip_named_by_a_link_and_a_joint_is_the_link():
     np.testing.assert_allclose(
         robot.tip_placement(q[:6]).homogeneous, data.oMf[body].homogeneous, atol=1e-12
     )
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "error", "what"),
+    [
+        ('<limit lower="-3.14159265" upper="3.14159265" effort="0.2"',
+         '<mimic joint="joint1"/><limit lower="-3.14159265" upper="3.14159265" effort="0.2"',
+         UnsupportedRobot, "joint 'joint2' mimics joint 'joint1'"),
+        ('<limit lower="-3.14159265" upper="3.14159265" effort="0.5"',
+         '<limit lower="1" upper="-1" effort="0.5"',
+         RobotLoadError, "lower = 1 > upper = -1"),
+        ('<mass value="1.0"/>', '<mass value="-1.0"/>', RobotLoadError, "mass -1 kg"),
+    ],
+)  # fmt: skip
+def test_a_urdf_dpct_would_plan_wrongly_is_refused(tmp_path, old, new, error, what):
+    """A mimic joint (planned as a joint of its own), inverted position limits and a
+    negative mass are refused when the arm loads, naming the joint."""
+    text = Path(PLANAR2).read_text()
+    assert old in text
+    path = tmp_path / "planar2.urdf"
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(error, match=re.escape(what)):
+        Robot.from_urdf(path, "hand", "xy")
+
+
+def test_locking_only_the_mimic_joint_is_refused(tmp_path):
+    text = (
+        Path(PLANAR2)
+        .read_text()
+        .replace(
+            '<limit lower="-3.14159265" upper="3.14159265" effort="0.2"',
+            '<mimic joint="joint1"/><limit lower="-3.14159265" upper="3.14159265" effort="0.2"',
+        )
+    )
+    path = tmp_path / "planar2.urdf"
+    path.write_text(text)
+    with pytest.raises(UnsupportedRobot, match="lock both"):
+        Robot.from_urdf(path, "hand", "x", lock={"joint2": 0.0})  # the leader still moves

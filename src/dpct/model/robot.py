@@ -365,8 +365,54 @@ def _urdf_limits(model: pin.Model, source: str) -> tuple[Limits, tuple[str, ...]
         for j in np.flatnonzero(pinned)
     )
     lo[pinned], hi[pinned] = -np.inf, np.inf
+    inverted = np.flatnonzero(lo > hi)
+    if inverted.size:
+        j = int(inverted[0])
+        raise RobotLoadError(
+            source,
+            f"joint {model.names[1 + j]!r} has position limits lower = {lo[j]:g} > upper = "
+            f"{hi[j]:g}",
+            "swap them in the URDF's <limit>",
+        )
     limits = Limits.unlimited(n).replace(torque=effort, velocity=velocity, position=(lo, hi))
     return limits, notes
+
+
+def _check_inertias(model: pin.Model, source: str) -> None:
+    """Every body's mass is finite and >= 0 and its rotational inertia positive semidefinite."""
+    for j in range(1, model.njoints):
+        mass = float(model.inertias[j].mass)
+        rotational = np.asarray(model.inertias[j].inertia, dtype=float)
+        finite = np.isfinite(mass) and bool(np.all(np.isfinite(rotational)))
+        least = float(np.linalg.eigvalsh(rotational).min()) if finite else np.nan
+        tolerance = 1e-9 * max(float(np.abs(rotational).max()), 1e-12) if finite else 0.0
+        if not (finite and mass >= 0.0 and least >= -tolerance):
+            raise RobotLoadError(
+                source,
+                f"the body moved by joint {model.names[j]!r} has mass {mass:g} kg and least "
+                f"principal inertia {least:g} kg m²: both must be >= 0",
+                "fix its <inertial> in the URDF",
+            )
+
+
+def _check_mimics(urdf: Path, model: pin.Model, source: str) -> None:
+    """No joint that mimics another moves in the model, nor one that a locked joint mimics.
+
+    dpct would plan a mimic joint as a joint of its own; both must be locked (a gripper's
+    fingers, say).
+    """
+    moving = set(model.names[1:])
+    for joint in ET.parse(urdf).getroot().iter("joint"):
+        mimic = joint.find("mimic")
+        if mimic is None:
+            continue
+        name, leader = joint.get("name"), mimic.get("joint")
+        if name in moving or leader in moving:
+            raise UnsupportedRobot(
+                f"joint {name!r} mimics joint {leader!r}, and dpct plans every joint on its own",
+                source,
+                "lock both ([robot] lock), or remove the <mimic>",
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -424,6 +470,8 @@ class Robot:
             extra = model.nv - len(rows)
             candidates = lock_candidates(list(model.names[1:]), extra) if extra > 0 else []
             raise TaskMismatch(self.task, len(rows), model.nv, self.source, candidates)
+        if self.urdf is not None:
+            _check_mimics(self.urdf, model, self.source)
         if self.limits.n != model.nv:
             raise ValueError(f"limits are for {self.limits.n} joints, the model has {model.nv}")
         object.__setattr__(self, "tip_id", frame_id(model, self.tip))
@@ -496,6 +544,7 @@ class Robot:
         dirs = tuple(str(d) for d in (package_dirs or ()))
         model, continuous = _continuous_as_revolute(model)
         model, locks = _locked(model, lock, str(path))
+        _check_inertias(model, str(path))
         model, tool, record = _with_tcp(model, tip, tcp, str(path))
         limits, notes = _urdf_limits(model, str(path))
         notes = _continuous_note(continuous) + notes
