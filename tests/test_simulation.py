@@ -398,6 +398,8 @@ def test_to_dict_is_json_safe_and_has_the_section_8_keys(nominal):
         ("step", "0.005"),
         ("block", 0),
         ("block", 2.5),
+        ("block", 9),  # beyond 8 the block's stable step collapses
+        ("step", 1e-9),  # 2e9 steps: refused rather than run out of memory
         ("corrections", True),
         ("kp", -1.0),
         ("kd", float("inf")),

@@ -52,6 +52,10 @@ MAX_GRID = 10_000
 MAX_EDGES = 1e9
 #: Largest number of dense samples, window x rate.
 MAX_SAMPLES = 10_000_000
+#: The largest BPC block: the equispaced quadrature's weights grow with k, and from k = 10
+#: on, the default 5 ms step is outside the stability region on paper case 1's loop (at
+#: k = 32 the stable step is 5e-11 s).
+MAX_BLOCK = 8
 #: The scenario's geometric checks (docs/design.md §2.7): the shortest line, the largest move along
 #: a coordinate the task leaves free and the part's path's miss of hand.start [m], and the
 #: belt's angle to the line [rad]. verify's ON_LINE is a plan's own, separate tolerance.
@@ -65,7 +69,7 @@ class SimulationSettings:
     Attributes:
         integrator: ``"bpc"`` or ``"rk4"``.
         step: integration step h [s].
-        block: BPC block size k.
+        block: BPC block size k, 1 to :data:`MAX_BLOCK`.
         corrections: BPC corrector sweeps m.
         kp: proportional gain of the computed-torque controller [1/s^2].
         kd: derivative gain [1/s].
@@ -86,7 +90,7 @@ class SimulationSettings:
                 f"use one of {', '.join(INTEGRATORS)}",
             )
         _positive("simulation.step", self.step)
-        check_count("simulation.block", self.block)
+        check_count("simulation.block", self.block, maximum=MAX_BLOCK)
         check_count("simulation.corrections", self.corrections)
         for key in ("kp", "kd"):
             value = getattr(self, key)

@@ -15,7 +15,7 @@ import pinocchio as pin
 from dpct.errors import InvalidInput
 from dpct.model.batched_dynamics import THREADS
 from dpct.model.robot import frame_id
-from dpct.model.scenario import INTEGRATORS, SimulationSettings
+from dpct.model.scenario import INTEGRATORS, MAX_BLOCK, MAX_SAMPLES, SimulationSettings
 from dpct.numbers import is_count, is_number
 from dpct.planning.plan_result import Plan, first_settled
 from dpct.simulation.arm import with_payload
@@ -93,6 +93,13 @@ def simulate(
     duration = plan.tf if duration is None else _number("duration", duration, 0.0, strict=True)
     if not is_count(threads) or threads < 1:
         raise _bad("threads", threads, "pass an integer >= 1")
+    if duration / settings.step > MAX_SAMPLES:
+        raise InvalidInput(
+            f"a {duration:.4g} s simulation at a step of {settings.step:.3g} s makes more than "
+            f"{MAX_SAMPLES:.0e} steps",
+            "simulate(step=...), or [simulation] step",
+            "raise the step",
+        )
     robot = plan.scenario.robot
     simulated = robot.model if model is None else _check_model(model, robot)
     if payload > 0:
@@ -266,10 +273,11 @@ def _settings(plan, integrator, step, block, corrections, kp, kd) -> SimulationS
         changes["integrator"] = integrator
     if step is not None:
         changes["step"] = _number("step", step, 0.0, strict=True)
-    for name, value in (("block", block), ("corrections", corrections)):
+    for name, value, most in (("block", block, MAX_BLOCK), ("corrections", corrections, None)):
         if value is not None:
-            if not is_count(value) or value < 1:
-                raise _bad(name, value, "pass an integer >= 1")
+            if not is_count(value) or value < 1 or (most is not None and value > most):
+                bound = "from 1 to " + str(most) if most is not None else ">= 1"
+                raise _bad(name, value, f"pass an integer {bound}")
             changes[name] = int(value)
     for name, value in (("kp", kp), ("kd", kd)):
         if value is not None:
