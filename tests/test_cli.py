@@ -88,7 +88,7 @@ def test_infeasible_exits_3_and_writes_nothing(tmp_path, capsys):
     code = main(["plan", write(tmp_path, text), "--json", str(out_json), "--csv", str(out_csv)])
     assert code == 3
     err = capsys.readouterr().err
-    assert err.startswith("dpct: error: the window is 0.250 s; catching the part needs")
+    assert err.startswith("dpct: error: the window is 0.250 s; the fastest catch found on the")
     assert not out_json.exists() and not out_csv.exists()
     assert list(tmp_path.iterdir()) == [tmp_path / "scenario.toml"]
 

@@ -145,7 +145,7 @@ def test_short_window_says_how_long_it_must_be():
     with pytest.raises(WindowTooShort) as info:
         dpct.plan(late)
     assert info.value.needed > 0.25
-    assert "the window is 0.250 s; catching the part needs at least" in str(info.value)
+    assert "the window is 0.250 s; the fastest catch found on the grids tried" in str(info.value)
 
 
 def test_belt_too_fast_to_match_is_infeasible():
@@ -358,7 +358,7 @@ def test_at_time_gives_the_samples_a_controller_receives(paper_plans):
     assert all(v.shape == (2,) for v in one)
     assert plan.duration == plan.tf - plan.start_time == plan.tf
     for bad in (-1e-3, plan.tf + 1e-3, np.nan):
-        with pytest.raises(ValueError, match="outside"):
+        with pytest.raises(InvalidInput, match="outside"):
             plan.at_time(bad)
 
 

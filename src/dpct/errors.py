@@ -197,15 +197,24 @@ class WindowTooShort(Infeasible):
 
     Attributes:
         window: the available window tf - t0 [s].
-        needed: the shortest window that would fit [s].
+        needed: the shortest window that would fit [s]: a bound, or with ``grids`` the
+            fastest catch the planner found on them, which a finer grid may shorten.
+        grids: the grids the planner tried, or None for a bound that holds on any grid.
     """
 
-    def __init__(self, window: float, needed: float, where: str, blocking=None) -> None:
+    def __init__(
+        self, window: float, needed: float, where: str, blocking=None, grids: str | None = None
+    ) -> None:
         self.window = float(window)
         self.needed = float(needed)
-        super().__init__(
-            f"the window is {window:.3f} s; catching the part needs at least {needed:.3f} s",
-            where,
-            "lengthen the line, slow the belt, or start the part further upstream",
-            blocking,
-        )
+        self.grids = grids
+        if grids is None:
+            what = f"catching the part needs at least {needed:.3f} s"
+            fix = "lengthen the line, slow the belt, or start the part further upstream"
+        else:
+            what = f"the fastest catch found on the grids tried ({grids}) takes {needed:.3f} s"
+            fix = (
+                "lengthen the line, slow the belt, start the part further upstream, or refine "
+                "the grid (grid.n1, grid.n2)"
+            )
+        super().__init__(f"the window is {window:.3f} s; {what}", where, fix, blocking)

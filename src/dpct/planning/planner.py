@@ -281,7 +281,7 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0)
             )
         except WindowTooShort as e:
             raise WindowTooShort(
-                scenario.window, e.needed + delay, scenario.source, e.blocking
+                scenario.window, e.needed + delay, scenario.source, e.blocking, e.grids
             ) from None
         motion = Motion(grid.x1, grid.x2[solution.rows], solution.times + delay + start, width)
         tf = float(start + tracking.window if tracking else motion.end)
@@ -659,7 +659,8 @@ def _solve(
             ["jerk"],
         )
     if durations:
-        raise WindowTooShort(tracking.window, min(durations), scenario.source)
+        sizes = f"{grid.n1} x {grid.n2}" + (f" to {fine.n1} x {fine.n2}" if len(tried) > 1 else "")
+        raise WindowTooShort(tracking.window, min(durations), scenario.source, grids=sizes)
     raise _infeasible(scenario, dynamics, grid, limits, tracking)
 
 
