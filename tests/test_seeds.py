@@ -82,3 +82,17 @@ def test_kinova_branches_are_distinct_modulo_2pi_and_plan():
     plan = dpct.plan(scenario)
     assert dpct.verify(plan).ok
     assert plan.trajectory.q.shape[1] == 6 and len(plan.to_dict()["scenario"]["robot"]["q0"]) == 6
+
+
+def test_no_branch_names_where_the_furthest_seed_stopped():
+    """A line that leaves the two-link arm's reach (l1 + l2 = 2 m from its base) halfway:
+    no seed follows it, and the error names the point where the reach ends, not the start."""
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    start, end = np.array([-0.5, 1.9, 0.0]), np.array([0.9, 1.9, 0.0])
+    long = base.replace(hand_start=start, hand_end=end, part_start=start - [0.1, 0, 0], q0="auto")
+    # |p(r)| = 2 on p(r) = start + r (end - start) where x² = 4 - 1.9²; the arm is singular
+    # there, stretched out, so a seed may stop a little before
+    edge = (np.sqrt(4.0 - 1.9**2) - start[0]) / (end[0] - start[0])
+    with pytest.raises(Unreachable, match="the furthest stops here") as info:
+        resolve_seed(long)
+    assert edge - 0.1 <= info.value.r <= edge + 1e-4  # a failed step halved to its depth

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dpct.errors import DpctError, Unreachable
+from dpct.errors import DpctError, IKFailed, Unreachable
 from dpct.model.joint_path import build_joint_path
 from dpct.model.scenario import Scenario
 
@@ -37,6 +37,11 @@ class Branch:
 
 def find_branches(scenario: Scenario) -> tuple[Branch, ...]:
     """The distinct IK branches that follow the scenario's line, best conditioned first."""
+    return _search(scenario)[0]
+
+
+def _search(scenario: Scenario) -> tuple[tuple[Branch, ...], IKFailed | None]:
+    """:func:`find_branches`, and the failure of the seed that got furthest along the line."""
     robot, line = scenario.robot, scenario.line
     lo, hi = robot.limits.bounds("position")
     lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
@@ -46,9 +51,13 @@ def find_branches(scenario: Scenario) -> tuple[Branch, ...]:
         seeds.insert(0, robot.posture)
     r = np.linspace(0.0, 1.0, SAMPLES)
     found: list[Branch] = []
+    furthest: IKFailed | None = None
     for seed in seeds:
         try:
             path = build_joint_path(robot, line, r, seed)
+        except IKFailed as e:
+            furthest = e if furthest is None or e.r > furthest.r else furthest
+            continue
         except DpctError:
             continue
         q0 = path.q[0].copy()
@@ -57,7 +66,7 @@ def find_branches(scenario: Scenario) -> tuple[Branch, ...]:
         if any(np.max(np.abs(q0 - b.q0)) < 1e-3 for b in found):
             continue
         found.append(Branch(q0, float(path.condition.max())))
-    return tuple(sorted(found, key=lambda b: b.max_condition))
+    return tuple(sorted(found, key=lambda b: b.max_condition)), furthest
 
 
 def resolve_seed(scenario: Scenario, branches=None) -> tuple[Scenario, str | None]:
@@ -74,12 +83,21 @@ def resolve_seed(scenario: Scenario, branches=None) -> tuple[Scenario, str | Non
         return scenario, None
     branches = find_branches(scenario) if branches is None else branches
     if not branches:
+        _, furthest = _search(scenario)
+        if furthest is None:
+            raise Unreachable(
+                0.0,
+                scenario.line.point(0.0),
+                f'q0 = "auto": none of {RESTARTS + 1} seed postures follows the whole line on '
+                "one IK branch",
+                "move the line, or give a seed q0",
+            )
         raise Unreachable(
-            0.0,
-            scenario.line.point(0.0),
+            furthest.r,
+            furthest.point,
             f'q0 = "auto": none of {RESTARTS + 1} seed postures follows the whole line on '
-            "one IK branch",
-            "check the line with dpct check, move it, or give a seed q0",
+            f"one IK branch; the furthest stops here: {furthest.what}",
+            furthest.fix,
         )
     best = branches[0]
     posture = ", ".join(f"{v:.4f}" for v in best.q0)
