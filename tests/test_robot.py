@@ -360,6 +360,7 @@ def test_a_coordinate_no_joint_moves_is_named():
     [
         ("{ position = [0, 0] }", "robot.tcp.position"),
         ("{ orientation = [0, 0, 0, 0] }", "robot.tcp.orientation"),
+        ("{ orientation = [0, 0, 0, 2] }", "robot.tcp.orientation"),  # not normalised silently
         ("{ offset = [0, 0, 1] }", "robot.tcp"),
     ],
 )

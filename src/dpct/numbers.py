@@ -40,3 +40,15 @@ def real_array(value: object) -> np.ndarray | None:
         return entries.astype(float)
     except OverflowError:  # an int too large for a float
         return None
+
+
+#: How far from 1 a quaternion's norm may be [1].
+QUATERNION_TOLERANCE = 1e-6
+
+
+def unit_norm_problem(quaternion: np.ndarray) -> str | None:
+    """What is wrong with a quaternion that should be of unit norm, or None."""
+    norm = float(np.linalg.norm(quaternion))
+    if abs(norm - 1.0) <= QUATERNION_TOLERANCE:
+        return None
+    return f"the quaternion's norm is {norm:.9g}, not 1 (within {QUATERNION_TOLERANCE:g})"

@@ -26,7 +26,7 @@ from dpct.errors import (
 from dpct.limits import Limits
 from dpct.model.batched_dynamics import BatchedDynamics
 from dpct.model.kinematics import Chain
-from dpct.numbers import is_number
+from dpct.numbers import is_number, unit_norm_problem
 
 #: Names of the six task coordinates, in world axes: position, then rotation vector.
 TASK_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
@@ -308,17 +308,15 @@ def _with_tcp(model: pin.Model, tip: str, tcp, source: str):
                 source,
             )
         values[key] = array
-    norm = np.linalg.norm(values["orientation"])
-    if norm < 1e-9:
+    problem = unit_norm_problem(values["orientation"])
+    if problem:
         raise InvalidScenario(
-            "robot.tcp.orientation",
-            "is a zero quaternion",
-            "give [x, y, z, w], e.g. [0, 0, 0, 1]",
-            source,
+            "robot.tcp.orientation", problem, "give a unit quaternion [x, y, z, w]", source
         )
     if not model.existFrame(tip):
         return model, tip, None  # Robot reports the missing frame
-    x, y, z, w = values["orientation"] / norm
+    unit = values["orientation"] / np.linalg.norm(values["orientation"])
+    x, y, z, w = unit
     offset = pin.SE3(pin.Quaternion(w, x, y, z).matrix(), values["position"])
     model = pin.Model(model)
     parent = frame_id(model, tip)
@@ -330,7 +328,7 @@ def _with_tcp(model: pin.Model, tip: str, tcp, source: str):
     record = {
         "frame": tip,
         "position": values["position"].tolist(),
-        "orientation": (values["orientation"] / norm).tolist(),
+        "orientation": unit.tolist(),
     }
     return model, name, record
 

@@ -25,7 +25,7 @@ from dpct.limits import CHECK_RATE, KINDS
 from dpct.model.belt import BeltProfile
 from dpct.model.line import Line
 from dpct.model.robot import Robot, parse_task
-from dpct.numbers import is_count, is_number
+from dpct.numbers import is_count, is_number, unit_norm_problem
 
 OBJECTIVES = ("tracking", "catch", "time")
 #: The edge costs of ``objective = "tracking"``: the paper's (30), or (19) integrated.
@@ -296,12 +296,9 @@ class Scenario:
                     f"which task {self.robot.task!r} does not control",
                     f"keep hand.end {'xyz'[i]} equal to hand.start's",
                 )
-        if self.orientation is not None and abs(np.linalg.norm(self.orientation) - 1) > 1e-6:
-            self._fail(
-                "hand.orientation",
-                "the quaternion is not of unit norm",
-                "give a unit quaternion [x, y, z, w]",
-            )
+        problem = None if self.orientation is None else unit_norm_problem(self.orientation)
+        if problem:
+            self._fail("hand.orientation", problem, "give a unit quaternion [x, y, z, w]")
         needs_rotation = self.robot.task_rows[-1] >= 3
         if needs_rotation and self.orientation is None and (self.q0 is None or self.seed_is_auto):
             self._fail(
@@ -662,7 +659,9 @@ class _Reader:
     def value(self, key: str, value, kind: type):
         if not isinstance(value, kind) or isinstance(value, bool):
             self.fail(
-                key, f"must be of type {kind.__name__}, got {value!r}", f"give a {kind.__name__}"
+                key,
+                f"must be of type {kind.__name__}, got {value!r}",
+                f"give {'an' if kind.__name__[0] in 'aeiou' else 'a'} {kind.__name__}",
             )
         return value
 
