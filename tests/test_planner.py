@@ -388,3 +388,13 @@ def test_the_peak_torque_is_the_checked_samples_whatever_the_output_rate(paper_p
     )
     np.testing.assert_allclose(sparse.max_abs_torque, np.abs(tau).max(axis=0), rtol=1e-9)
     assert np.abs(sparse.trajectory.tau).max() < 0.99 * sparse.max_abs_torque.max()
+
+
+def test_an_orientation_the_task_does_not_hold_is_noted(paper_plans):
+    """Case 1's task is xy: a hand.orientation given there is not held, and the plan says
+    so; the motion is the plan without it."""
+    plan = paper_plans["case1"]
+    turned = dpct.plan(plan.scenario.replace(orientation=np.array([0.0, 0.0, 0.0, 1.0])))
+    assert any("hand.orientation is not held" in note for note in turned.notes)
+    assert not any("hand.orientation" in note for note in plan.notes)
+    np.testing.assert_array_equal(turned.trajectory.q, plan.trajectory.q)

@@ -184,6 +184,11 @@ def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
     started = time.perf_counter()
     robot = scenario.robot
     notes = []
+    if scenario.orientation is not None and robot.task_rows[-1] < 3:
+        notes.append(
+            f"hand.orientation is not held: task {robot.task!r} controls no rotation, so the "
+            "hand turns as the arm's posture makes it"
+        )
     if reuse is None:
         r = np.linspace(0.0, 1.0, 2 * scenario.n1 + 1)
         path = build_joint_path(robot, scenario.line, r, scenario.seed)
