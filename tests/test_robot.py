@@ -429,3 +429,11 @@ def test_locking_only_the_mimic_joint_is_refused(tmp_path):
     path.write_text(text)
     with pytest.raises(UnsupportedRobot, match="lock both"):
         Robot.from_urdf(path, "hand", "x", lock={"joint2": 0.0})  # the leader still moves
+
+
+def test_a_rank_error_at_the_default_seed_says_that_q0_was_not_given():
+    """Without robot.q0 the two-link arm starts from the middle of its limits, q = 0, where
+    it is stretched out and no joint moves the hand along the links' line."""
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml").replace(q0=None)
+    with pytest.raises(InvalidInput, match=re.escape("the default seed (robot.q0 not given")):
+        dpct.plan(scenario)

@@ -502,10 +502,12 @@ def build_joint_path(
     r = np.asarray(r, dtype=float)
     if r.ndim != 1 or len(r) < 2 or np.any(np.diff(r) <= 0):
         raise ValueError("r must be an increasing (N,) array with N >= 2")
+    seed = "q0"
     if q0 is None:
         lo, hi = robot.limits.bounds("position")
         q0 = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
-    _check_rank(robot, np.asarray(q0, dtype=float))
+        seed = "the default seed (robot.q0 not given: the middle of the position limits)"
+    _check_rank(robot, np.asarray(q0, dtype=float), seed)
     tracer = _Tracer(robot, line, fd_step, max_condition)
     first = tracer.solve(r[0], np.asarray(q0, dtype=float))
     if not first.converged:
@@ -567,11 +569,12 @@ def _not_converged(robot: Robot, line: Line, result: IKResult) -> Unreachable:
 _COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
 
 
-def _check_rank(robot: Robot, q0: np.ndarray) -> None:
+def _check_rank(robot: Robot, q0: np.ndarray, seed: str = "q0") -> None:
     """Before any IK: every joint moves a controlled coordinate, and each is moved by one.
 
     A zero column of the task Jacobian at q0 is a joint that cannot move the tip there (e.g.
     a tip on the joint's own axis); a zero row, a controlled coordinate that no joint moves.
+    ``seed`` says in the message what q0 is.
 
     Raises:
         InvalidInput: either, naming the joint or the coordinate.
@@ -582,7 +585,7 @@ def _check_rank(robot: Robot, q0: np.ndarray) -> None:
         if np.abs(jacobian[:, j]).max() <= tiny:
             raise InvalidInput(
                 f"joint {robot.joint_names[j]!r} cannot move the tip {robot.tip!r} in any "
-                f"controlled coordinate of the task {robot.task!r} at q0",
+                f"controlled coordinate of the task {robot.task!r} at {seed}",
                 robot.source,
                 "move the tip off the joint's axis with [robot] tcp, choose another tip or "
                 "task, or lock the joint",
@@ -590,7 +593,7 @@ def _check_rank(robot: Robot, q0: np.ndarray) -> None:
     for i, row in enumerate(robot.task_rows):
         if np.abs(jacobian[i]).max() <= tiny:
             raise InvalidInput(
-                f"no joint moves the tip {robot.tip!r} along {_COORDINATES[row]} at q0",
+                f"no joint moves the tip {robot.tip!r} along {_COORDINATES[row]} at {seed}",
                 robot.source,
                 "drop that coordinate from the task, or choose another tip or seed q0",
             )
