@@ -468,8 +468,6 @@ class Robot:
             extra = model.nv - len(rows)
             candidates = lock_candidates(list(model.names[1:]), extra) if extra > 0 else []
             raise TaskMismatch(self.task, len(rows), model.nv, self.source, candidates)
-        if self.urdf is not None:
-            _check_mimics(self.urdf, model, self.source)
         if self.limits.n != model.nv:
             raise ValueError(f"limits are for {self.limits.n} joints, the model has {model.nv}")
         object.__setattr__(self, "tip_id", frame_id(model, self.tip))
@@ -546,7 +544,9 @@ class Robot:
         model, tool, record = _with_tcp(model, tip, tcp, str(path))
         limits, notes = _urdf_limits(model, str(path))
         notes = _continuous_note(continuous) + notes
-        return cls(model, tool, task, limits, path, dirs, str(path), notes, locks, record)
+        robot = cls(model, tool, task, limits, path, dirs, str(path), notes, locks, record)
+        _check_mimics(path, robot.model, robot.source)  # after the task's count of joints
+        return robot
 
     @classmethod
     def from_example(
@@ -588,9 +588,11 @@ class Robot:
                 "dpct plans the model it loaded",
             )
         posture = shipped if not locks and shipped.shape == (model.nq,) else None
-        return cls(
+        robot = cls(
             model, tool, task, limits, urdf, package_dirs, source, notes, locks, record, posture
         )
+        _check_mimics(urdf, robot.model, source)
+        return robot
 
     def describe(self) -> str:
         """One line naming the model: where it came from, its file and its joints."""
