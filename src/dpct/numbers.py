@@ -30,6 +30,8 @@ def real_array(value: object) -> np.ndarray | None:
     too large for a float; ``np.asarray(value, dtype=float)`` would make 1.0 of a bool and a
     number of a string.
     """
+    if isinstance(value, np.ndarray) and value.dtype.kind != "O":  # by its dtype, at once
+        return value.astype(float) if value.dtype.kind in "iuf" else None
     try:
         entries = np.asarray(value, dtype=object)
     except (TypeError, ValueError):
