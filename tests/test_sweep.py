@@ -252,6 +252,7 @@ def test_cli_writes_table_and_maps_and_refuses_another_sweep(small, tmp_path, ca
         (("step = 0.1}", "step = 0.1, nmu = 3}"), "axes.belt_speed.nmu"),
         (("step = 0.1}", "step = 0.1, num = 3}"), "axes.belt_speed"),
         (("step = 0.1}", "step = -0.1}"), "axes.belt_speed.step"),
+        (("step = 0.1}", "step = 0.15}"), "axes.belt_speed.step"),  # 0.3 not a step on
         (("[0.05, 0.2]", "[]"), "axes.part_offset"),
         (("[0.05, 0.2]", "[0.05, 0.05]"), "axes.part_offset"),
         (("[0.05, 0.2]", "[-0.35]"), "axes.part_offset"),

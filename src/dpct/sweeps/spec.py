@@ -560,7 +560,16 @@ def _range(key: str, table: dict, source: str) -> list:
                 "use a larger step",
                 source,
             )
-        values = float(start) + float(step) * np.arange(math.floor(count + 1e-9) + 1.0)
+        whole = round(count)
+        if abs(count - whole) > 1e-9 * max(1.0, count):
+            raise InvalidScenario(
+                f"{key}.step",
+                f"stop = {stop:g} is not start = {start:g} plus a whole number of steps "
+                f"{float(step):g} (it would end at {start + math.floor(count) * step:.12g})",
+                "give a step that divides stop - start, or use num",
+                source,
+            )
+        values = float(start) + float(step) * np.arange(whole + 1.0)
     integral = all(
         is_number(table[k]) and float(table[k]).is_integer()
         for k in ("start", "stop", "step")
