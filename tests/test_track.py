@@ -69,6 +69,10 @@ def test_the_report_and_its_files(constant, tmp_path):
     assert report["settings"]["encoder_rate"] == 100.0
     rows = constant.to_csv().splitlines()
     assert rows[0] == "t,part,hand,error,simulated_hand" and len(rows) == len(constant.t) + 1
+    # the simulated hand only where the simulation ran: none repeated past its last step
+    last = constant.simulation.t[-1]
+    cells = [row.split(",") for row in rows[1:]]
+    assert all((cell[4] == "") == (float(cell[0]) > last) for cell in cells)
 
 
 def test_the_same_seed_gives_the_same_run(constant):

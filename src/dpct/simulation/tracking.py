@@ -216,19 +216,23 @@ class TrackingRun:
         """The motion along the line, one row per reference sample.
 
         Columns: t [s], the true part's and the commanded hand's positions along the line,
-        their difference and the simulated hand's position [m].
+        their difference and the simulated hand's position [m], interpolated between the
+        simulation's steps and empty past its last one (the last step at or before tf).
         """
         line = self.scenario.line
         along = (self.part - line.start) @ line.direction
         hand = (self.hand - line.start) @ line.direction
         simulated = np.interp(
-            self.t, self.simulation.t, (self.simulation.hand - line.start) @ line.direction
+            self.t,
+            self.simulation.t,
+            (self.simulation.hand - line.start) @ line.direction,
+            right=np.nan,
         )
         out = io.StringIO()
         writer = csv.writer(out, lineterminator="\n")
         writer.writerow(["t", "part", "hand", "error", "simulated_hand"])
         for row in zip(self.t, along, hand, hand - along, simulated, strict=True):
-            writer.writerow([f"{v:.9g}" for v in row])
+            writer.writerow(["" if np.isnan(v) else f"{v:.9g}" for v in row])
         text = out.getvalue()
         if path is not None:
             write_text(path, text)
