@@ -550,6 +550,7 @@ def _range(key: str, table: dict, source: str) -> list:
                 "give a positive step",
                 source,
             )
+        step = float(step)
         count = (stop - start) / step
         if count < 0:
             fail(f"stop = {stop:g} is below start = {start:g}", "swap them")
@@ -565,11 +566,11 @@ def _range(key: str, table: dict, source: str) -> list:
             raise InvalidScenario(
                 f"{key}.step",
                 f"stop = {stop:g} is not start = {start:g} plus a whole number of steps "
-                f"{float(step):g} (it would end at {start + math.floor(count) * step:.12g})",
+                f"{step:g} (it would end at {start + math.floor(count) * step:.12g})",
                 "give a step that divides stop - start, or use num",
                 source,
             )
-        values = float(start) + float(step) * np.arange(whole + 1.0)
+        values = start + step * np.arange(whole + 1.0)
     integral = all(
         is_number(table[k]) and float(table[k]).is_integer()
         for k in ("start", "stop", "step")
