@@ -244,6 +244,29 @@ def test_the_longest_ride_is_found_from_any_hint():
                 assert len(asked) <= 2 + int(np.ceil(np.log2(most - known + 1)))
 
 
+def test_the_longest_ride_is_found_when_not_even_the_shortest_is_known_to_fit():
+    """As the catch plan asks it: low is tried only where neither the hint nor its neighbour
+    fits (a fit says that low fits too), each ride at most once; None when low does not fit."""
+    from dpct.planning.planner import longest_fit
+
+    least, most = 2, 8
+    for longest in range(least - 1, most + 1):  # least - 1: nothing fits
+        for hint in [None, *range(0, most + 3)]:
+            asked = []
+
+            def fits(columns, longest=longest, asked=asked):
+                asked.append(columns)
+                return f"ride {columns}" if columns <= longest else None
+
+            found = longest_fit(fits, least, most, hint=hint)
+            expected = None if longest < least else (longest, f"ride {longest}")
+            assert found == expected, (longest, hint, asked)
+            assert all(least <= c <= most for c in asked) and len(set(asked)) == len(asked)
+            assert len(asked) <= 3 + int(np.ceil(np.log2(most - least + 1)))
+            if hint is not None and least < hint <= longest:
+                assert least not in asked  # the hint fitted: low needs no try
+
+
 @pytest.mark.parametrize("t", [-0.1, 10.0, float("nan"), "soon", [0.5, True]])
 def test_a_time_outside_the_plan_or_not_a_time_is_named_by_at_time(plans, t):
     with pytest.raises(InvalidInput, match=r"Plan\.at_time"):

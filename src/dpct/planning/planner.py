@@ -449,43 +449,44 @@ def _earliest_catch(
         fastest = table.solve(None, 0.0, method, ride=columns)
         return columns if fastest is not None and fastest.times[-1] <= tracking.window else None
 
-    low, high = table.ride, table.grid.n1 - 1  # the first column leaves rest
-    if hint is not None and low < hint <= high:  # a hint that fits says that low does too
-        if fits(hint) is not None:
-            low = hint
-        else:
-            high = hint = hint - 1
-    if low == table.ride and fits(low) is None:
-        return table
-    longest, _ = longest_fit(fits, low, high, low, hint)
-    return table.riding(longest)
+    found = longest_fit(fits, table.ride, table.grid.n1 - 1, hint=hint)  # column 0 leaves rest
+    return table if found is None else table.riding(found[0])
 
 
-def longest_fit(fits, low: int, high: int, value, hint: int | None = None):
+def longest_fit(fits, low: int, high: int, value=None, hint: int | None = None):
     """The largest m in [low, high] that ``fits``, and what ``fits(m)`` returned.
 
     ``fits(m)`` returns a value, or None where m does not fit; fitting must be monotone (all
-    below a fit fit too). ``low`` fits, with ``value``. A ``hint``, a likely answer (an earlier
-    plan's), is tried first, then one on from it if it fits or one back if not; the rest is
-    bisected. An earlier plan's answer is most often the answer again, or next to it. A hint
-    outside [low, high] is ignored; with high < low the answer is low.
+    below a fit fit too). ``value`` is what ``fits(low)`` returned when the caller knows that
+    low fits; None has low tried, after the hint and its neighbour, either of which fitting
+    says that low does too. A ``hint``, a likely answer (an earlier plan's), is tried first,
+    then one on from it if it fits or one back if not; the rest is bisected. An earlier plan's
+    answer is most often the answer again, or next to it. A hint outside [low, high] is
+    ignored; with high < low the answer is low.
 
     Returns:
-        ``(m, value)``.
+        ``(m, value)``, or None when low does not fit.
     """
+    known = value is not None
     top = high + 1  # does not fit
     if hint is not None and low <= hint < top:
-        found = value if hint == low else fits(hint)
+        found = value if hint == low and known else fits(hint)
         if found is not None:
-            low, value, probe = hint, found, hint + 1
+            low, value, known, probe = hint, found, True, hint + 1
+        elif hint == low:
+            return None
         else:
             top, probe = hint, hint - 1
         if low < probe < top:
             found = fits(probe)
             if found is not None:
-                low, value = probe, found
+                low, value, known = probe, found, True
             else:
                 top = probe
+    if not known:
+        value = fits(low)
+        if value is None:
+            return None
     while top - low > 1:
         middle = (low + top) // 2
         found = fits(middle)
