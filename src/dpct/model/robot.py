@@ -393,14 +393,14 @@ def _check_inertias(model: pin.Model, source: str) -> None:
             )
 
 
-def _check_mimics(urdf: Path, model: pin.Model, source: str) -> None:
+def _check_mimics(root: ET.Element, model: pin.Model, source: str) -> None:
     """No joint that mimics another moves in the model, nor one that a locked joint mimics.
 
     dpct would plan a mimic joint as a joint of its own; both must be locked (a gripper's
     fingers, say).
     """
     moving = set(model.names[1:])
-    for joint in ET.parse(urdf).getroot().iter("joint"):
+    for joint in root.iter("joint"):
         mimic = joint.find("mimic")
         if mimic is None:
             continue
@@ -545,7 +545,7 @@ class Robot:
         limits, notes = _urdf_limits(model, str(path))
         notes = _continuous_note(continuous) + notes
         robot = cls(model, tool, task, limits, path, dirs, str(path), notes, locks, record)
-        _check_mimics(path, robot.model, robot.source)  # after the task's count of joints
+        _check_mimics(root, robot.model, robot.source)  # after the task's count of joints
         return robot
 
     @classmethod
@@ -591,7 +591,7 @@ class Robot:
         robot = cls(
             model, tool, task, limits, urdf, package_dirs, source, notes, locks, record, posture
         )
-        _check_mimics(urdf, robot.model, source)
+        _check_mimics(ET.parse(urdf).getroot(), robot.model, source)
         return robot
 
     def describe(self) -> str:

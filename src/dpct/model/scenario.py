@@ -25,7 +25,7 @@ from dpct.limits import CHECK_RATE, KINDS
 from dpct.model.belt import BeltProfile
 from dpct.model.line import Line
 from dpct.model.robot import Robot, parse_task
-from dpct.numbers import is_count, is_number, unit_norm_problem
+from dpct.numbers import is_count, is_number, real_array, unit_norm_problem
 
 OBJECTIVES = ("tracking", "catch", "time")
 #: The edge costs of ``objective = "tracking"``: the paper's (30), or (19) integrated.
@@ -267,7 +267,7 @@ class Scenario:
         raise InvalidScenario(key, what, fix, self.source)
 
     def _vector(self, key: str, value, size: int) -> np.ndarray:
-        array = _floats(value) if _numeric_list(value) else None
+        array = real_array(value)
         if array is None or array.shape != (size,):
             self._fail(
                 key,
