@@ -521,8 +521,52 @@ def _static_masks_into(
                     reached[alpha + 1, gamma] |= masks[alpha, beta, gamma]
 
 
-@numba.njit(cache=True, error_model="numpy")
+#: What the backward recursions take first: masks, spans, dt, rdd, x1, x2, the final row, f1
+#: and the jerk bounds (:meth:`EdgeTable._recursion_args`).
+_RecursionArgs = tuple[
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    int,
+    np.ndarray,
+    np.ndarray,
+]
+
+
 def _pointer_recursion(
+    masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part, weight,
+    last, ride,
+):  # fmt: skip
+    """Backward recursion with one label per node (Steps 1–12): see :func:`_pointer_into`.
+
+    The arrays are made here, in Python, so that the compiled kernel needs none of numba's
+    allocators (seconds of a cold compile).
+
+    Returns:
+        ``(cost, times, acc, dt, pointers)``: the labels of :func:`_pointer_into`.
+    """
+    n1, size, n = masks.shape[0], x2.shape[0], f1.shape[1]
+    labels = (
+        np.full((n1 + 1, size), np.inf),
+        np.zeros((n1 + 1, size)),
+        np.zeros((n1 + 1, n, size)),
+        np.full((n1 + 1, size), np.inf),
+        np.zeros((n1, size), dtype=np.int64),
+    )
+    scratch = (np.zeros((n, size)), np.full(size, np.inf), np.zeros((n, size)))
+    scratch += tuple(np.empty(size) for _ in range(4))
+    _pointer_into(
+        masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part,
+        weight, last, ride, *labels, *scratch,
+    )  # fmt: skip
+    return labels
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pointer_into(
     masks,
     spans,
     dt,
@@ -538,6 +582,18 @@ def _pointer_recursion(
     weight,
     last,
     ride,
+    all_cost,
+    all_times,
+    all_acc,
+    all_dt,
+    pointers,
+    next_acc,
+    next_dt,
+    new_acc,
+    new_cost,
+    new_times,
+    new_dt,
+    totals,
 ):  # pragma: no cover - compiled
     """Backward recursion with one label per node (Steps 1–12); the pointer jerk variant.
 
@@ -548,7 +604,10 @@ def _pointer_recursion(
     plan from rest, where only the root (0, 0) counts. Returns, for every node of the
     columns from ``last`` on, the cost to go (N1 + 1, R), the node's time (N1 + 1, R), and
     the (24) accelerations (N1 + 1, n, R) and duration (N1 + 1, R) of its optimal edge; and
-    the pointers (N1, R).
+    the pointers (N1, R), into all_cost, all_times, all_acc, all_dt and pointers, which
+    come filled with inf, 0, 0, inf and 0. The scratch: next_acc (n, R) of zeros and
+    next_dt (R,) of inf, the successors' edges; new_acc (n, R) of zeros, new_cost, new_times,
+    new_dt and totals (R,), the column's labels and a node's edges.
 
     For each node, one pass prices every edge and one pass per joint drops the edges whose
     jerk with the successor's optimal edge breaks the limit (the paper's Step 9b); numba
@@ -559,24 +618,12 @@ def _pointer_recursion(
     n = f1.shape[1]
     offset, speed, window = part[0], part[1], part[2]
     inf = np.inf
-    cost = np.full(size, inf)
-    times = np.zeros(size)
+    # the labels of the column after the current one: its cost to go and times
+    cost, times = all_cost[n1], all_times[n1]
     cost[final_row] = 0.0
     times[final_row] = window if tracking else 0.0
-    pointers = np.zeros((n1, size), dtype=np.int64)
-    next_acc = np.zeros((n, size))  # (24) of each node's optimal edge, by joint
-    next_dt = np.full(size, inf)
-    new_cost = np.empty(size)
-    new_times = np.empty(size)
-    new_acc = np.zeros((n, size))
-    new_dt = np.empty(size)
-    totals = np.empty(size)  # the cost through each edge out of one node, by end row
-    all_cost, all_times = np.full((n1 + 1, size), inf), np.zeros((n1 + 1, size))
-    all_acc, all_dt = np.zeros((n1 + 1, n, size)), np.full((n1 + 1, size), inf)
     # Rows are copied by loops throughout: an array assigned into a slice compiles numba's
     # shape-mismatch message, string formatting that costs seconds of a cold compile.
-    for g in range(size):
-        all_cost[n1, g], all_times[n1, g] = cost[g], times[g]
 
     for alpha in range(n1 - 1, last - 1, -1):
         rows = size if alpha > 0 else 1
@@ -624,14 +671,13 @@ def _pointer_recursion(
             for beta in range(size):
                 if beta != final_row:
                     new_cost[beta] = inf
+        cost, times = all_cost[alpha], all_times[alpha]
         for g in range(size):
             cost[g], times[g], next_dt[g] = new_cost[g], new_times[g], new_dt[g]
-            all_cost[alpha, g], all_times[alpha, g] = cost[g], times[g]
             all_dt[alpha, g] = next_dt[g]
             for i in range(n):
                 next_acc[i, g] = new_acc[i, g]
                 all_acc[alpha, i, g] = next_acc[i, g]
-    return all_cost, all_times, all_acc, all_dt, pointers
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -1439,7 +1485,7 @@ class EdgeTable:
         method = "none" if not jerk else jerk_method
         return self._solution(path, float(cost), weight, method, tracking)
 
-    def _recursion_args(self) -> tuple:
+    def _recursion_args(self) -> _RecursionArgs:
         """The edges, the grid and the jerk bounds, as the backward recursions take them."""
         grid = self.grid
         jerk_bounds = np.array(self.limits.bounds("jerk"))
