@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike
 
 from dpct.errors import BranchJump, InvalidInput, JointLimitCrossed, SingularLine, Unreachable
 from dpct.model import kinematics
-from dpct.model.ik import IKResult, solve_ik, solve_ik_batch, task_error
+from dpct.model.ik import IKResult, solve_ik, solve_ik_batch
 from dpct.model.kinematics import writable
 from dpct.model.line import Line
 from dpct.model.robot import Robot
@@ -281,8 +281,7 @@ class JointPath:
         dq, ddq, ok_fd = tracer.batch_derivatives(r, q, jacobian, self.ddq[nearest])
         for k in np.flatnonzero(~(ok & ok_fd)):  # the careful way, point by point
             j = nearest[k]
-            start = self.q[j], tracer.jacobian(self.r[j], self.q[j])
-            q[k], dq[k], ddq[k] = tracer.derivatives(r[k], *tracer.step(self.r[j], *start, r[k]))
+            q[k], dq[k], ddq[k] = tracer.derivatives(r[k], tracer.step(self.r[j], self.q[j], r[k]))
         return q, dq, ddq
 
 
@@ -372,31 +371,25 @@ class _Tracer:
             estimate,
         )
 
-    def jacobian(self, r: float, q: np.ndarray) -> np.ndarray:
-        """The task Jacobian of a known solution q at r."""
-        return task_error(self.robot, q, self.line.point(r), self.line.rotation)[1]
-
-    def step(
-        self, r_from: float, q: np.ndarray, jacobian: np.ndarray, r: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Continue the solution (q, jacobian) at r_from to r, halving the step as needed.
+    def step(self, r_from: float, q: np.ndarray, r: float) -> np.ndarray:
+        """Continue the solution q at r_from to r, halving the step as needed.
 
         A step is accepted when IK converges from the tangent predictor, the predicted joint
         step is at most ``max_joint_step``, and Newton's correction is at most a quarter of
         it: a correction of the order of the step itself means another branch was reached.
 
         Returns:
-            ``(q, jacobian)`` at r.
+            The solution at r (n,) [rad].
 
         Raises:
             Unreachable, SingularLine, BranchJump: see :meth:`fail`.
         """
-        status, _, q, jacobian, failure = kinematics.trace(
-            self.robot.chain, self.task, np.array([r_from, r]), writable(q), writable(jacobian)
+        status, _, q, jacobian, _, failure = kinematics.trace(
+            self.robot.chain, self.task, np.array([r_from, r]), q
         )
         if status != kinematics.OK:
             self.fail(status, failure, jacobian[1])
-        return q[1], jacobian[1]
+        return q[1]
 
     def fail(self, status: int, failure: np.ndarray, jacobian: np.ndarray) -> NoReturn:
         """Raise the error of a failed continuation step.
@@ -430,18 +423,18 @@ class _Tracer:
             "the line passes through a singularity; move the line or seed another branch",
         )
 
-    def derivatives(self, r: float, q: np.ndarray, jacobian: np.ndarray) -> tuple[np.ndarray, ...]:
+    def derivatives(self, r: float, q: np.ndarray) -> tuple[np.ndarray, ...]:
         """f, f' and f'' at r by five-point finite differences around a solution q."""
         for offsets in (_CENTRAL, _FORWARD, _BACKWARD):
-            solutions = {0: (q, jacobian)}
+            solutions = {0: q}
             try:
                 # Continue outwards from the centre, one step h at a time.
                 for k in sorted(offsets, key=abs):
                     inner = k - int(np.sign(k))
-                    solutions[k] = self.step(r + inner * self.h, *solutions[inner], r + k * self.h)
+                    solutions[k] = self.step(r + inner * self.h, solutions[inner], r + k * self.h)
             except (Unreachable, BranchJump, SingularLine):
                 continue
-            values = np.array([q] + [solutions[k][0] for k in offsets])
+            values = np.array([q] + [solutions[k] for k in offsets])
             dq = fd_weights(offsets, 1) @ values / self.h
             ddq = fd_weights(offsets, 2) @ values / self.h**2
             return q, dq, ddq
@@ -513,8 +506,8 @@ def build_joint_path(
     if not first.converged:
         raise _not_converged(robot, line, first)
     q_first = _wrap_into_limits(robot, first.q)
-    status, reached, q, jacobian, failure = kinematics.trace(
-        robot.chain, tracer.task, writable(r), q_first, writable(tracer.jacobian(r[0], q_first))
+    status, reached, q, jacobian, tips, failure = kinematics.trace(
+        robot.chain, tracer.task, writable(r), q_first
     )
     lo, hi = robot.limits.bounds("position")
     outside = np.argwhere((q[:reached] < lo - 1e-12) | (q[:reached] > hi + 1e-12))
@@ -528,8 +521,8 @@ def build_joint_path(
     condition = _conditions(jacobian, r, line, max_condition)
     dq, ddq, accepted = tracer.batch_derivatives(r, q, jacobian)
     for row in np.flatnonzero(~accepted):  # e.g. an end whose stencil leaves the workspace
-        _, dq[row], ddq[row] = tracer.derivatives(r[row], q[row], jacobian[row])
-    _check_free_coordinates(robot, line, r, q)
+        _, dq[row], ddq[row] = tracer.derivatives(r[row], q[row])
+    _check_free_coordinates(robot, line, r, tips)
     return JointPath(robot, line, r, q, dq, ddq, condition, fd_step)
 
 
@@ -620,20 +613,23 @@ def _conditions(jacobian: np.ndarray, r: np.ndarray, line: Line, max_condition: 
     return condition
 
 
-def _check_free_coordinates(robot: Robot, line: Line, r: np.ndarray, q: np.ndarray) -> None:
+def _check_free_coordinates(robot: Robot, line: Line, r: np.ndarray, tips: np.ndarray) -> None:
     """The tip must be on the line also in the coordinates the task does not control.
 
     IK holds only the task's coordinates, so a planar arm's line drawn at another height, or
     a tip that drifts off the line in a free coordinate, would leave the hand away from the
     part with every controlled coordinate on target.
+
+    Args:
+        robot: the arm.
+        line: the line.
+        r: path parameters (N,).
+        tips: the tip positions of the IK solutions there (N, 3) [m].
     """
     free = [i for i in range(3) if i not in robot.task_rows]
     if not free:
         return
     points = line.point(r)
-    _, _, tips = kinematics.task_errors(
-        robot.chain, writable(q), writable(points), robot.chain.target_rotation(line.rotation)
-    )
     gaps = np.abs(tips[:, free] - points[:, free])
     off = np.flatnonzero(~(_row_max(gaps) <= _FREE_TOLERANCE))
     if off.size:

@@ -706,7 +706,7 @@ def continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step):
     return batch.q, batch.jacobians, batch.accepted
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step, batch, work, ik):
     """:func:`continue_batch` into ``batch``."""
     q = batch.q
@@ -746,7 +746,7 @@ def _batch(size: int, n: int) -> _Batch:
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _advance(chain, task, r_from, q, jac, r_to, out, work, ik, steps):
     """Continue the solution (q, jac) at r_from to r_to along ``task``, as ``_Tracer.step`` does.
 
@@ -802,46 +802,65 @@ def _advance(chain, task, r_from, q, jac, r_to, out, work, ik, steps):
     return OK
 
 
-def trace(chain, task, r, q0, jac0):
-    """Continue the solution (q0, jac0) at r[0] along all of r, on the :class:`LineTask`.
+def trace(chain, task, r, q0):
+    """Continue the solution q0 at r[0] along all of r, on the :class:`LineTask`.
 
     Returns:
-        ``(status, index, q (N, n), jacobian (N, n, n), failure (4,))``: on failure, index is
-        the first r not reached and rows from it on are undefined; see :func:`_advance`.
+        ``(status, index, q (N, n), jacobian (N, n, n), tips (N, 3) [m], failure (4,))``:
+        on failure, index is the first r not reached and rows from it on are undefined,
+        but for the failed attempt's Jacobian; see :func:`_advance`.
     """
     size, n = len(r), len(q0)
-    q, jacobians, out = np.empty((size, n)), np.empty((size, n, n)), np.zeros(4)
-    q[0], jacobians[0] = q0, jac0
+    q, jacobians, tips = np.empty((size, n)), np.empty((size, n, n)), np.empty((size, 3))
+    out = np.zeros(4)
+    q[0] = q0
     status, index = _trace(
         chain,
         task,
         r,
         q,
         jacobians,
+        tips,
         out,
-        writable(q0).copy(),
-        writable(jac0).copy(),
+        np.empty(n),
+        np.empty((n, n)),
         _work(n),
         _ik_work(n),
         _step_work(n),
     )
-    return status, index, q, jacobians, out
+    return status, index, q, jacobians, tips, out
 
 
 @numba.njit(cache=True)
-def _trace(chain, task, r, q, jacobians, out, current, current_jac, work, ik, steps):
-    """:func:`trace` into q and jacobians from their first rows: ``(status, index)``.
+def _trace(chain, task, r, q, jacobians, tips, out, current, current_jac, work, ik, steps):
+    """:func:`trace` into q, jacobians and tips from q's first row: ``(status, index)``.
 
-    ``current`` and ``current_jac`` start as those rows, and follow the continuation.
+    ``current`` and ``current_jac`` follow the continuation. The task error is evaluated
+    once more at each solution, at one call site, for its tip (and at q[0] for the Jacobian
+    the continuation starts from): a second call site would cost a cold compile more than
+    the evaluations cost (0.1–0.3 µs each).
     """
+    start, delta, rotation = task.start, task.delta, task.rotation
+    point, error, jacobian = steps.point, steps.error, steps.jacobian
     size = len(r)
-    for i in range(1, size):
-        status = _advance(chain, task, r[i - 1], current, current_jac, r[i], out, work, ik, steps)
-        if status != OK:
+    for i in range(size):
+        if i > 0:
+            status = _advance(
+                chain, task, r[i - 1], current, current_jac, r[i], out, work, ik, steps
+            )
+            if status != OK:
+                _copy2(current_jac, jacobians[i])
+                return status, i
+            _copy(current, q[i])
             _copy2(current_jac, jacobians[i])
-            return status, i
-        _copy(current, q[i])
-        _copy2(current_jac, jacobians[i])
+        for a in range(3):
+            point[a] = start[a] + r[i] * delta[a]
+        _task_error(chain, q[i], point, rotation, error, jacobian, work)
+        _copy(work.tip_position, tips[i])
+        if i == 0:
+            _copy(q[0], current)
+            _copy2(jacobian, current_jac)
+            _copy2(jacobian, jacobians[0])
     return OK, size
 
 
