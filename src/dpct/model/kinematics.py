@@ -835,10 +835,10 @@ def trace(chain, task, r, q0):
 def _trace(chain, task, r, q, jacobians, tips, out, current, current_jac, work, ik, steps):
     """:func:`trace` into q, jacobians and tips from q's first row: ``(status, index)``.
 
-    ``current`` and ``current_jac`` follow the continuation. The task error is evaluated
-    once more at each solution, at one call site, for its tip (and at q[0] for the Jacobian
-    the continuation starts from): a second call site would cost a cold compile more than
-    the evaluations cost (0.1–0.3 µs each).
+    ``current`` and ``current_jac`` follow the continuation. The task error is evaluated once
+    more at each solution, for its tip (0.1–0.3 µs each), and at q[0] it gives the Jacobian
+    that the continuation starts from, so that a plan needs no kernel of its own for either
+    (docs/design.md §15).
     """
     start, delta, rotation = task.start, task.delta, task.rotation
     point, error, jacobian = steps.point, steps.error, steps.jacobian
