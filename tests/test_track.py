@@ -126,16 +126,36 @@ def test_the_latest_stop_is_the_last_instant_a_stop_fits():
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "what"),
-    [({"encoder_rate": 0.0}, "encoder_rate"), ({"noise": -1.0}, "noise"),
-     ({"latency": float("nan")}, "latency"), ({"seed": 1.5}, "seed"), ({"seed": -1}, "seed"),
-     ({"profile": [[1.0, 0.2], [0.5, 0.2]]}, "increasing"),
-     ({"latency": 5.0}, "never re-plan"), ({"encoder_rate": 1e-3}, "never re-plan")],
+    ("kwargs", "what", "arguments"),
+    [({"encoder_rate": 0.0}, "encoder rate", ("encoder_rate",)),
+     ({"noise": -1.0}, "noise", ("noise",)), ({"latency": float("nan")}, "latency", ("latency",)),
+     ({"seed": 1.5}, "seed", ("seed",)), ({"seed": -1}, "seed", ("seed",)),
+     ({"profile": [[1.0, 0.2], [0.5, 0.2]]}, "increasing", None),
+     ({"latency": 5.0}, "never re-plan", ("encoder_rate", "latency")),
+     ({"encoder_rate": 1e-3}, "never re-plan", ("encoder_rate", "latency"))],
 )  # fmt: skip
-def test_bad_settings_are_named(kwargs, what):
+def test_bad_settings_are_named(kwargs, what, arguments):
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
-    with pytest.raises(InvalidInput, match=what):
+    with pytest.raises(InvalidInput, match=what) as info:
         track(scenario, **kwargs)
+    if arguments is not None:  # the arguments at fault, which the command line names as flags
+        assert isinstance(info.value, dpct.InvalidArgument)
+        assert info.value.arguments == arguments
+        assert info.value.where == f"track({', '.join(a + '=...' for a in arguments)})"
+
+
+@pytest.mark.parametrize(
+    ("flags", "where"),
+    [(["--encoder-rate", "-5"], "(--encoder-rate);"), (["--seed", "-1"], "(--seed);"),
+     (["--latency", "5"], "(--encoder-rate, --latency);")],
+)  # fmt: skip
+def test_the_command_line_names_its_flags(flags, where, capsys):
+    from dpct.cli import main
+
+    assert main(["track", str(EXAMPLES / "paper_case1.toml"), *flags]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("dpct: error: ") and where in error and "track(" not in error
+    assert len(error.splitlines()) == 1
 
 
 def test_the_command_line_writes_every_output(tmp_path, capsys):

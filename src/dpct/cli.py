@@ -26,7 +26,7 @@ from pathlib import Path
 
 from dpct._version import __version__
 from dpct.atomic import write_all as _write_all
-from dpct.errors import DpctError, InvalidInput
+from dpct.errors import DpctError, InvalidArgument, InvalidInput
 
 #: The options that name an output file: its directory must exist.
 FILE_OPTIONS = ("json", "csv", "html", "ros")
@@ -213,13 +213,17 @@ def _cmd_track(args) -> int:
 
     scenario = Scenario.from_toml(args.scenario)
     _check_geometry(scenario, args.html)
-    run = track(
-        scenario,
-        encoder_rate=args.encoder_rate,
-        noise=args.noise,
-        latency=args.latency,
-        seed=args.seed,
-    )
+    try:
+        run = track(
+            scenario,
+            encoder_rate=args.encoder_rate,
+            noise=args.noise,
+            latency=args.latency,
+            seed=args.seed,
+        )
+    except InvalidArgument as error:  # name the flags the user gave, not track()'s arguments
+        flags = ", ".join("--" + name.replace("_", "-") for name in error.arguments)
+        raise InvalidInput(error.what, flags, error.fix) from None
     print(run.summary())
     outputs: dict[Path, Callable[[Path], object]] = {}
     if args.json:

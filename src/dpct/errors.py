@@ -47,6 +47,23 @@ class InvalidScenario(InvalidInput):
         super().__init__(what, where, fix)
 
 
+class InvalidArgument(InvalidInput):
+    """An argument of a dpct function is out of range.
+
+    The message names the arguments only in ``where``, ``function(name=...)``, so that the
+    command line can name its own flags there instead (docs/design.md §6).
+
+    Attributes:
+        function: the function, e.g. ``"track"``.
+        arguments: the arguments at fault, e.g. ``("encoder_rate",)``.
+    """
+
+    def __init__(self, function: str, arguments: tuple[str, ...], what: str, fix: str) -> None:
+        self.function, self.arguments = function, arguments
+        named = ", ".join(f"{name}=..." for name in arguments)
+        super().__init__(what, f"{function}({named})", fix)
+
+
 class RobotLoadError(InvalidInput):
     """A URDF file is missing or cannot be parsed.
 

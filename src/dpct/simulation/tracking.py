@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike
 
 from dpct._version import __version__
 from dpct.atomic import write_text
-from dpct.errors import DpctError, InvalidInput
+from dpct.errors import DpctError, InvalidArgument, InvalidInput
 from dpct.limits import CHECK_RATE
 from dpct.model.belt import BeltProfile
 from dpct.model.scenario import Scenario
@@ -324,10 +324,11 @@ def track(
     current = plan_scenario(scenario)
     period = 1.0 / encoder_rate
     if period > current.tf - latency:
-        raise InvalidInput(
+        raise InvalidArgument(
+            "track",
+            ("encoder_rate", "latency"),
             f"the first encoder update ({period:.4g} s) and its latency ({latency:.4g} s) come "
             f"after the plan's end ({current.tf:.4g} s): the loop would never re-plan",
-            "track(encoder_rate=..., latency=...)",
             "raise the encoder rate or lower the latency",
         )
     measured_t, measured_s, events = [], [], []
@@ -440,20 +441,20 @@ def _event(replan: Replan) -> dict:
 
 def _settings(encoder_rate, noise, quantum, latency, threshold, seed) -> dict:
     checks = {
-        "encoder_rate": (encoder_rate, lambda v: v > 0, "a rate > 0 [Hz]"),
-        "noise": (noise, lambda v: v >= 0, "a noise σ >= 0 [m]"),
-        "quantum": (quantum, lambda v: v >= 0, "a resolution >= 0 [m]"),
-        "latency": (latency, lambda v: v >= 0, "a latency >= 0 [s]"),
-        "threshold": (threshold, lambda v: v >= 0, "a threshold >= 0 [m]"),
+        "encoder_rate": (encoder_rate, lambda v: v > 0, "the encoder rate", "a rate > 0 [Hz]"),
+        "noise": (noise, lambda v: v >= 0, "the encoder noise", "a noise σ >= 0 [m]"),
+        "quantum": (quantum, lambda v: v >= 0, "the encoder resolution", "a resolution >= 0 [m]"),
+        "latency": (latency, lambda v: v >= 0, "the latency", "a latency >= 0 [s]"),
+        "threshold": (threshold, lambda v: v >= 0, "the re-plan threshold", "a threshold >= 0 [m]"),
     }
     settings: dict[str, float | int] = {}
-    for name, (value, ok, what) in checks.items():
+    for name, (value, ok, label, what) in checks.items():
         number = value if is_number(value) else None
         if number is None or not np.isfinite(number) or not ok(number):
-            raise InvalidInput(f"{name} is {value!r}", f"track({name}=...)", f"give {what}")
+            raise InvalidArgument("track", (name,), f"{label} is {value!r}", f"give {what}")
         settings[name] = float(number)
     if not (is_count(seed) and seed >= 0):
-        raise InvalidInput(f"seed is {seed!r}", "track(seed=...)", "give an integer >= 0")
+        raise InvalidArgument("track", ("seed",), f"the seed is {seed!r}", "give an integer >= 0")
     settings["seed"] = int(seed)
     return settings
 
