@@ -126,22 +126,26 @@ def test_the_latest_stop_is_the_last_instant_a_stop_fits():
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "what", "arguments"),
-    [({"encoder_rate": 0.0}, "encoder rate", ("encoder_rate",)),
-     ({"noise": -1.0}, "noise", ("noise",)), ({"latency": float("nan")}, "latency", ("latency",)),
-     ({"seed": 1.5}, "seed", ("seed",)), ({"seed": -1}, "seed", ("seed",)),
-     ({"profile": [[1.0, 0.2], [0.5, 0.2]]}, "increasing", None),
-     ({"latency": 5.0}, "never re-plan", ("encoder_rate", "latency")),
-     ({"encoder_rate": 1e-3}, "never re-plan", ("encoder_rate", "latency"))],
+    ("kwargs", "what", "arguments", "where"),
+    [({"encoder_rate": 0.0}, "encoder rate", ("encoder_rate",), "track(encoder_rate=...)"),
+     ({"noise": -1.0}, "noise", ("noise",), "track(noise=...)"),
+     ({"latency": float("nan")}, "latency", ("latency",), "track(latency=...)"),
+     ({"seed": 1.5}, "seed", ("seed",), "track(seed=...)"),
+     ({"seed": -1}, "seed", ("seed",), "track(seed=...)"),
+     ({"profile": [[1.0, 0.2], [0.5, 0.2]]}, "increasing", None, None),
+     ({"latency": 5.0}, "never re-plan", ("encoder_rate", "latency"),
+      "track(encoder_rate=..., latency=...)"),
+     ({"encoder_rate": 1e-3}, "never re-plan", ("encoder_rate", "latency"),
+      "track(encoder_rate=..., latency=...)")],
 )  # fmt: skip
-def test_bad_settings_are_named(kwargs, what, arguments):
+def test_bad_settings_are_named(kwargs, what, arguments, where):
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
     with pytest.raises(InvalidInput, match=what) as info:
         track(scenario, **kwargs)
     if arguments is not None:  # the arguments at fault, which the command line names as flags
         assert isinstance(info.value, dpct.InvalidArgument)
         assert info.value.arguments == arguments
-        assert info.value.where == f"track({', '.join(a + '=...' for a in arguments)})"
+        assert info.value.where == where
 
 
 @pytest.mark.parametrize(

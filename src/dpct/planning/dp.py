@@ -556,8 +556,9 @@ def _pointer_recursion(
         np.full((n1 + 1, size), np.inf),
         np.zeros((n1, size), dtype=np.int64),
     )
-    scratch = (np.zeros((n, size)), np.full(size, np.inf), np.zeros((n, size)))
-    scratch += tuple(np.empty(size) for _ in range(4))
+    next_acc, next_dt, new_acc = np.zeros((n, size)), np.full(size, np.inf), np.zeros((n, size))
+    new_cost, new_times, new_dt, totals = (np.empty(size) for _ in range(4))
+    scratch = (next_acc, next_dt, new_acc, new_cost, new_times, new_dt, totals)
     _pointer_into(
         masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part,
         weight, last, ride, *labels, *scratch,
