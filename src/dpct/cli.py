@@ -24,6 +24,7 @@ from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
+from dpct import interrupts
 from dpct._version import __version__
 from dpct.atomic import write_all as _write_all
 from dpct.errors import DpctError, InvalidArgument, InvalidInput
@@ -345,13 +346,14 @@ def _cmd_sweep(args) -> int:
         result = sweep(
             spec, out, workers=args.workers, scheduler=args.scheduler, simulate=args.simulate
         )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
+        what, code = interrupts.describe(e)
         print(
-            f"dpct: error: interrupted ({out / 'results.csv'} keeps the points done); rerun "
+            f"dpct: error: {what} ({out / 'results.csv'} keeps the points done); rerun "
             "the same command to resume",
             file=sys.stderr,
         )
-        return 130
+        return code
     print(result.summary())
     files = [out / "results.csv", out / "sweep.json"]
     if args.plots:
@@ -517,6 +519,12 @@ def _announce_compiles() -> None:
     event.register("numba:compile", Notice())
 
 
+def _interrupted(error: KeyboardInterrupt) -> int:
+    what, code = interrupts.describe(error)
+    print(f"dpct: error: {what} (no output written); rerun the command", file=sys.stderr)
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return its exit code."""
     parser = _parser()
@@ -527,23 +535,26 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     _announce_compiles()
     try:
-        _check_outputs(args)
-        return args.run(args)
+        with interrupts.handled():
+            _check_outputs(args)
+            return args.run(args)
     except DpctError as e:
         if args.debug:
             traceback.print_exc()
         print(f"dpct: error: {e}", file=sys.stderr)
         return e.exit_code
-    except KeyboardInterrupt:
-        print("dpct: error: interrupted (no output written)", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        return _interrupted(e)
     except BrokenPipeError:
         # The reader closed the pipe (`dpct plan ... | head -1`): stop quietly with the
         # status of a process ended by SIGPIPE, as other command-line tools do.
         with contextlib.suppress(OSError):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 128 + signal.SIGPIPE
-    except Exception as e:  # a bug: say so plainly
+    except Exception as e:  # a bug, unless an interrupt that a library swallowed caused it
+        interrupt = interrupts.received()
+        if interrupt is not None:
+            return _interrupted(interrupt)
         if args.debug:
             traceback.print_exc()
         print(
