@@ -26,6 +26,8 @@ from pathlib import Path
 
 from dpct import interrupts
 from dpct._version import __version__
+from dpct.atomic import target as output_target
+from dpct.atomic import unusable as unusable_path
 from dpct.atomic import write_all as _write_all
 from dpct.errors import DpctError, InvalidArgument, InvalidInput
 
@@ -36,7 +38,8 @@ FILE_OPTIONS = ("json", "csv", "html", "ros")
 def _check_outputs(args) -> None:
     """Before any work: every output can be written where it is asked for.
 
-    An output file's directory exists and it is no directory itself; ``--plots DIR`` (and
+    An output file's directory exists and it is no directory, block device or socket (see
+    :func:`dpct.atomic.target`; a link is followed); ``--plots DIR`` (and
     ``dpct demo --out DIR``) is no file, and where it is missing (:func:`_write` makes it),
     its nearest existing ancestor is a directory. Each such directory must be writable.
     """
@@ -45,19 +48,18 @@ def _check_outputs(args) -> None:
         if not path:
             continue
         where = f"--{name} {path}"
-        if not Path(path).parent.is_dir():
-            raise InvalidInput(
-                "the output directory does not exist", where, "create it or choose another path"
-            )
-        if Path(path).is_dir():
-            raise InvalidInput("is a directory, not a file", where, "give a file's path")
-        _check_writable(Path(path).parent, where)
+        place, in_place = output_target(path, where)
+        if not in_place:
+            _check_writable(place.parent, where)
     for name in ("plots", "out"):
         path = getattr(args, name, None)
         if not isinstance(path, str):  # the sweep's --plots is a flag
             continue
         where = f"--{name} {path}"
-        existing = next(p for p in (Path(path), *Path(path).parents) if p.exists())
+        try:
+            existing = next(p for p in (Path(path), *Path(path).parents) if p.exists())
+        except OSError as e:  # a name too long for the file system
+            raise unusable_path(e, where) from e
         if not existing.is_dir():
             what = "is a file" if existing == Path(path) else f"holds a file, {existing}"
             raise InvalidInput(f"{what}, not a directory", where, "give a directory")
