@@ -82,6 +82,31 @@ def test_missing_scenario_exits_2(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
+#: A path component longer than the 255 bytes a Linux file system allows.
+LONG = "a" * 300
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["plan", f"{LONG}.toml"],
+        ["plan", "{urdf}"],
+        ["plan", str(CASE1), "--json", f"{LONG}.json"],
+        ["plan", str(CASE1), "--plots", LONG],
+        ["sweep", str(EXAMPLES / "sweep_belt_speed.toml"), "--out", LONG],
+    ],
+    ids=["scenario", "robot.urdf", "--json", "--plots", "sweep --out"],
+)
+def test_a_name_too_long_exits_2_before_any_work(tmp_path, capsys, monkeypatch, arguments):
+    monkeypatch.chdir(tmp_path)
+    urdf = write(tmp_path, CASE1_TEXT.replace(str(PLANAR2), f"{LONG}.urdf"))
+    assert main([a.replace("{urdf}", urdf) for a in arguments]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith("dpct: error: cannot ") and captured.err.count("\n") == 1
+    assert "File name too long (" in captured.err and captured.out == ""
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scenario.toml"]
+
+
 def test_infeasible_exits_3_and_writes_nothing(tmp_path, capsys):
     text = CASE1_TEXT.replace("part_start = [-0.9,", "part_start = [-0.55,")
     out_json, out_csv = tmp_path / "a.json", tmp_path / "a.csv"

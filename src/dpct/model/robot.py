@@ -509,9 +509,15 @@ class Robot:
             FrameNotFound: ``tip`` is not a frame of the arm.
             TaskMismatch: the task size differs from the number of joints.
         """
-        path = Path(path).expanduser().resolve()
-        if not path.is_file():
-            raise RobotLoadError(str(path), "the URDF file does not exist", "check the path")
+        path = Path(path).expanduser().absolute()
+        try:
+            if not path.resolve().is_file():
+                raise RobotLoadError(str(path), "the URDF file does not exist", "check the path")
+        except OSError as e:  # a name too long, a loop of links
+            raise RobotLoadError(
+                str(path), f"cannot read the URDF file: {e.strerror or e}", "check the path"
+            ) from e
+        path = path.resolve()
         try:
             root = ET.parse(path).getroot()
         except ET.ParseError as e:

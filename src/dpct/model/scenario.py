@@ -554,16 +554,18 @@ def read_toml(path: Path, what: str) -> dict:
         what: what the file is, for the message, e.g. ``"scenario file"``.
     """
     source = str(path)
-    if not path.is_file():
-        raise InvalidScenario("<file>", f"the {what} does not exist", "check the path", source)
     try:
         with path.open("rb") as handle:
             return tomllib.load(handle)
     except tomllib.TOMLDecodeError as e:
         raise InvalidScenario("<file>", f"not valid TOML: {e}", "fix the syntax", source) from e
-    except (OSError, UnicodeDecodeError) as e:
+    except (FileNotFoundError, NotADirectoryError) as e:
+        missing = f"the {what} does not exist"
+        raise InvalidScenario("<file>", missing, "check the path", source) from e
+    except (OSError, UnicodeDecodeError) as e:  # a directory, a name too long, no permission
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else e
         raise InvalidScenario(
-            "<file>", f"cannot read the file: {e}", "check the file", source
+            "<file>", f"cannot read the file: {reason}", "check the path", source
         ) from e
 
 
