@@ -173,6 +173,21 @@ def test_robot_errors_pass_through(tmp_path):
         load(tmp_path, BASE.replace(str(PLANAR2), "missing.urdf"))
 
 
+@pytest.mark.parametrize(
+    ("extra", "key"),
+    [
+        ("lock = { nojoint = 0.1 }", "robot.lock"),
+        ("tcp = { position = [0, 0] }", "robot.tcp.position"),
+        ("tcp = { bogus = 1 }", "robot.tcp"),
+    ],
+)
+def test_lock_and_tcp_errors_name_the_scenario_not_the_urdf(tmp_path, extra, key):
+    with pytest.raises(InvalidScenario) as info:
+        load(tmp_path, BASE.replace('tip = "hand"', f'tip = "hand"\n{extra}'))
+    assert info.value.key == key
+    assert info.value.where == f"{key} in {tmp_path / 'scenario.toml'}"
+
+
 def test_relative_urdf_path_is_relative_to_the_file(tmp_path):
     (tmp_path / "robots").mkdir()
     (tmp_path / "robots" / "arm.urdf").write_text(PLANAR2.read_text())

@@ -13,6 +13,7 @@ import math
 import os
 import tomllib
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -704,16 +705,23 @@ def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
     tcp = table.get("tcp")
     if "example" in table:
         name = reader.value("robot.example", table["example"], str)
-        return Robot.from_example(name, tip, task, lock, tcp)
-    urdf = Path(reader.value("robot.urdf", table["urdf"], str)).expanduser()
-    dirs = table.get("package_dirs", [])
-    if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
-        reader.fail(
-            "robot.package_dirs",
-            "must be a list of directory paths",
-            'e.g. package_dirs = ["meshes"]',
+        load = partial(Robot.from_example, name, tip, task, lock, tcp)
+    else:
+        urdf = Path(reader.value("robot.urdf", table["urdf"], str)).expanduser()
+        dirs = table.get("package_dirs", [])
+        if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+            reader.fail(
+                "robot.package_dirs",
+                "must be a list of directory paths",
+                'e.g. package_dirs = ["meshes"]',
+            )
+        load = partial(
+            Robot.from_urdf, base / urdf, tip, task, [str(base / d) for d in dirs], lock, tcp
         )
-    return Robot.from_urdf(base / urdf, tip, task, [str(base / d) for d in dirs], lock, tcp)
+    try:
+        return load()
+    except InvalidScenario as e:  # robot.lock and robot.tcp are keys of this file, not the URDF's
+        raise InvalidScenario(e.key, e.what, e.fix, source) from e
 
 
 def _limits(reader: _Reader, n: int) -> dict:
