@@ -141,6 +141,20 @@ def test_bad_scenarios_name_their_key(tmp_path, old, new, key):
     assert info.value.key == key
 
 
+@pytest.mark.filterwarnings("error")  # numpy's overflow warning came before the error
+@pytest.mark.parametrize(
+    ("old", "new", "key"),
+    [
+        ("start = [-0.8,", "start = [1e300,", "hand.start"),
+        ("velocity = [0.2,", "velocity = [-1e7,", "conveyor.velocity"),
+        ("q0 = [1.699,", "q0 = [1e200,", "robot.q0"),
+    ],
+)
+def test_huge_vectors_are_refused_without_a_warning(tmp_path, old, new, key):
+    with pytest.raises(InvalidScenario, match=r"beyond ±1e\+06, far outside any workspace"):
+        load(tmp_path, BASE.replace(old, new))
+
+
 def test_belt_angle_is_reported(tmp_path):
     with pytest.raises(InvalidScenario, match=r"2\.862 deg"):
         load(tmp_path, BASE.replace("[0.2, 0.0, 0.0]", "[0.2, 0.01, 0.0]"))

@@ -61,6 +61,9 @@ MAX_BLOCK = 8
 #: a coordinate the task leaves free and the part's path's miss of hand.start [m], and the
 #: belt's angle to the line [rad]. verify's ON_LINE is a plan's own, separate tolerance.
 GEOMETRY_TOLERANCE = 1e-6
+#: The largest entry a scenario's vectors may have [m, m/s or rad]: no arm reaches 1000 km, and
+#: past 1e154 the squares that lengths and angles need overflow.
+MAGNITUDE = 1e6
 
 
 @dataclass(frozen=True)
@@ -277,6 +280,12 @@ class Scenario:
             )
         if not np.all(np.isfinite(array)):
             self._fail(key, f"must be finite, got {brief(value)}", "replace NaN or inf by a number")
+        if np.any(np.abs(array) > MAGNITUDE):
+            self._fail(
+                key,
+                f"{brief(value)} has an entry beyond ±{MAGNITUDE:g}, far outside any workspace",
+                "give positions in m, velocities in m/s and angles in rad",
+            )
         array.setflags(write=False)
         return array
 
