@@ -271,3 +271,25 @@ def test_the_longest_ride_is_found_when_not_even_the_shortest_is_known_to_fit():
 def test_a_time_outside_the_plan_or_not_a_time_is_named_by_at_time(plans, t):
     with pytest.raises(InvalidInput, match=r"Plan\.at_time"):
         plans["paper_case1"].at_time(t)
+
+
+def test_figures_in_an_outside_time_tell_the_time_from_the_end(plans):
+    plan = plans["paper_case1"]
+    late = plan.tf * (1 + 1e-9)  # printed with 6 digits, it equals tf
+    for call in (plan.at_time, lambda t: dpct.replan(plan, t), lambda t: dpct.stop(plan, t)):
+        with pytest.raises(InvalidInput) as info:
+            call(late)
+        shown = info.value.what.removeprefix("t = ").split(" s is outside the plan's [")
+        assert float(shown[0]) == late and float(shown[1].split(", ")[1][:-3]) == plan.tf
+
+
+def test_stop_names_itself_in_its_errors(plans):
+    with pytest.raises(InvalidInput) as info:
+        dpct.stop(plans["paper_case1"], -1.0)
+    assert info.value.where == "stop"
+
+
+def test_at_time_refuses_a_two_dimensional_array(plans):
+    """A (1, 2) array was flattened to two times and answered with shape (2, n)."""
+    with pytest.raises(InvalidInput, match=r"1-D array of times, got shape \(1, 2\)"):
+        plans["paper_case1"].at_time(np.array([[0.1, 0.2]]))

@@ -239,3 +239,12 @@ def test_torque_rate_and_check_are_read(tmp_path):
     assert scenario.check == "nodes"
     assert load(tmp_path, BASE).check == "samples"
     assert scenario.to_dict()["limits"]["check"] == "nodes"
+
+
+def test_a_grid_over_the_edge_cap_gives_exact_counts(tmp_path):
+    """1000 x 1000 has 1000 * 1001² = 1,002,001,000 edges: 1e+09 at 3 digits, like the cap."""
+    with pytest.raises(InvalidScenario) as info:
+        load(tmp_path, BASE + "\n[grid]\nn1 = 1000\nn2 = 1000\n")
+    assert info.value.what == (
+        "the 1000 x 1000 grid has 1,002,001,000 edges, more than 1,000,000,000"
+    )

@@ -54,3 +54,16 @@ def unit_norm_problem(quaternion: np.ndarray) -> str | None:
     if abs(norm - 1.0) <= QUATERNION_TOLERANCE:
         return None
     return f"the quaternion's norm is {norm:.9g}, not 1 (within {QUATERNION_TOLERANCE:g})"
+
+
+def figures(*values: float) -> tuple[str, ...]:
+    """``values`` printed with 6 significant digits, or as many more as tell them apart.
+
+    A message that compares two numbers must not print them equal: ``t = 2.0000001 s`` is
+    outside ``[0, 2]`` only when the figures say so.
+    """
+    for digits in range(6, 18):
+        printed = tuple(f"{float(v):.{digits}g}" for v in values)
+        if len(set(printed)) == len({float(v) for v in values}):
+            return printed
+    return tuple(repr(float(v)) for v in values)

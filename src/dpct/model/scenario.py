@@ -50,7 +50,7 @@ CHECKS = ("samples", "nodes")
 INTEGRATORS = ("bpc", "rk4")
 #: Largest grid size along either axis, and largest number of grid edges N1 (N2 + 1)².
 MAX_GRID = 10_000
-MAX_EDGES = 1e9
+MAX_EDGES = 1_000_000_000
 #: Largest number of dense samples, window x rate.
 MAX_SAMPLES = 10_000_000
 #: The largest BPC block: the equispaced quadrature's weights grow with k, and from k = 10
@@ -246,7 +246,7 @@ class Scenario:
             self._fail(
                 "grid.n2",
                 f"the {self.n1} x {self.n2} grid has "
-                f"{self.n1 * (self.n2 + 1) ** 2:.3g} edges, more than {MAX_EDGES:.0e}",
+                f"{self.n1 * (self.n2 + 1) ** 2:,} edges, more than {MAX_EDGES:,}",
                 "use fewer rows or columns",
             )
         if self.x2_max is not None:

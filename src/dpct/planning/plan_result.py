@@ -17,7 +17,7 @@ from dpct.errors import InvalidInput
 from dpct.model.joint_path import JointPath
 from dpct.model.path_dynamics import PathDynamics
 from dpct.model.scenario import Scenario
-from dpct.numbers import real_array
+from dpct.numbers import figures, real_array
 from dpct.planning.dp import EdgeTable
 from dpct.planning.grid import Grid
 from dpct.planning.motion import Motion
@@ -184,12 +184,18 @@ class Plan:
             raise InvalidInput(
                 f"t must be times in seconds, got {t!r}", "Plan.at_time", "give t from t0"
             )
+        if times.ndim > 1:
+            raise InvalidInput(
+                f"t must be a time or a 1-D array of times, got shape {times.shape}",
+                "Plan.at_time",
+                "give a scalar or K times, shape (K,)",
+            )
         flat = times.reshape(-1)
         outside = ~((flat >= self.start_time) & (flat <= self.tf))  # NaN is outside too
         if outside.any():
-            bad = float(flat[np.flatnonzero(outside)[0]])
+            bad, start, end = figures(flat[np.flatnonzero(outside)[0]], self.start_time, self.tf)
             raise InvalidInput(
-                f"t = {bad} s is outside the plan's [{self.start_time}, {self.tf:.6g}] s",
+                f"t = {bad} s is outside the plan's [{start}, {end}] s",
                 "Plan.at_time",
                 "give times within the plan",
             )

@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike
 
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.limits import Limits
-from dpct.numbers import is_count, is_number, real_array
+from dpct.numbers import figures, is_count, is_number, real_array
 from dpct.planning import dense, planner
 from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.planning.grid import Grid
@@ -121,7 +121,7 @@ def replan(
             part has already left the line.
     """
     started = time.perf_counter()
-    t = _splice_time(plan, t)
+    t = _splice_time(plan, t, "replan")
     if not (tries is None or (is_count(tries) and tries >= 1)):
         raise InvalidInput(f"tries is {tries!r}", "replan(tries=...)", "give a count >= 1, or None")
     if not (is_count(retry) and retry >= 0):
@@ -267,16 +267,18 @@ def _continued(plan: Plan, t: float, started: float) -> Plan:
 # -------------------------------------------------------------------- inputs
 
 
-def _splice_time(plan: Plan, t) -> float:
+def _splice_time(plan: Plan, t, function: str) -> float:
+    """``t`` as a float within the plan; ``function`` (replan, stop) is named in errors."""
     if not is_number(t):
         raise InvalidInput(
-            f"t must be a time in seconds, got {t!r}", "replan", "give t on the plan's clock"
+            f"t must be a time in seconds, got {t!r}", function, "give t on the plan's clock"
         )
     t = float(t)
     if not plan.start_time <= t <= plan.tf:
+        figure, start, end = figures(t, plan.start_time, plan.tf)
         raise InvalidInput(
-            f"t = {t:.6g} s is outside the plan's [{plan.start_time:.6g}, {plan.tf:.6g}] s",
-            "replan",
+            f"t = {figure} s is outside the plan's [{start}, {end}] s",
+            function,
             "give a time within the plan",
         )
     return t
@@ -789,7 +791,7 @@ def stop(plan: Plan, t: float) -> Plan:
         Infeasible: the hand cannot stop before r = 1; the message gives the distance.
     """
     started = time.perf_counter()
-    t = _splice_time(plan, t)
+    t = _splice_time(plan, t, "stop")
     scenario = plan.scenario.replace(objective="time", cost=None)
     anchor = _anchor(plan, t)
     robot = scenario.robot

@@ -219,7 +219,7 @@ class SweepSpec:
             key = "axes.n2" if "n2" in self.names else "axes.n1"
             self._fail(
                 key,
-                f"the {n1} x {n2} grid (n1 x n2) has {edges:.3g} edges, more than {MAX_EDGES:.0e}",
+                f"the {n1} x {n2} grid (n1 x n2) has {edges:,} edges, more than {MAX_EDGES:,}",
                 "use fewer rows (n2) or columns (n1)",
             )
 
