@@ -136,7 +136,9 @@ def test_the_latest_stop_is_the_last_instant_a_stop_fits():
      ({"latency": 5.0}, "never re-plan", ("encoder_rate", "latency"),
       "track(encoder_rate=..., latency=...)"),
      ({"encoder_rate": 1e-3}, "never re-plan", ("encoder_rate", "latency"),
-      "track(encoder_rate=..., latency=...)")],
+      "track(encoder_rate=..., latency=...)"),
+     ({"encoder_rate": 1e6}, r"1e\+06 Hz is above the controller's 1000 Hz \(output.rate\)",
+      ("encoder_rate",), "track(encoder_rate=...)")],
 )  # fmt: skip
 def test_bad_settings_are_named(kwargs, what, arguments, where):
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
@@ -151,7 +153,8 @@ def test_bad_settings_are_named(kwargs, what, arguments, where):
 @pytest.mark.parametrize(
     ("flags", "where"),
     [(["--encoder-rate", "-5"], "(--encoder-rate);"), (["--seed", "-1"], "(--seed);"),
-     (["--latency", "5"], "(--encoder-rate, --latency);")],
+     (["--latency", "5"], "(--encoder-rate, --latency);"),
+     (["--encoder-rate", "1e6"], "(--encoder-rate); give at most 1000 Hz")],
 )  # fmt: skip
 def test_the_command_line_names_its_flags(flags, where, capsys):
     from dpct.cli import main
@@ -174,3 +177,22 @@ def test_the_command_line_writes_every_output(tmp_path, capsys):
     assert "re-plans" in capsys.readouterr().out
     assert json.loads((tmp_path / "t.json").read_text())["tracking"]["stopped"]
     assert (tmp_path / "t.csv").stat().st_size > 0 and (out / "tracking.png").stat().st_size > 0
+
+
+def test_a_long_loop_shows_its_progress_in_simulated_time():
+    """Every update redrawn (tqdm reads TQDM_MININTERVAL as it is imported: a new process)."""
+    import os
+    import re
+    import subprocess
+    import sys
+
+    code = (
+        "import dpct; from dpct.simulation.tracking import track; "
+        f"run = track(dpct.Scenario.from_toml({str(EXAMPLES / 'paper_case1.toml')!r}), "
+        "encoder_rate=20.0, progress=True); print(run.t[-1])"
+    )
+    env = os.environ | {"TQDM_MININTERVAL": "0"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, timeout=300, check=True)  # fmt: skip
+    shown = [float(now) for now in re.findall(r"([\d.]+) of [\d.]+ s simulated", done.stderr)]
+    assert len(shown) >= 10 and shown == sorted(shown) and shown[-1] <= float(done.stdout)

@@ -34,10 +34,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import os
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -285,6 +287,7 @@ def track(
     latency: float = 0.005,
     threshold: float = 5e-4,
     seed: int = 0,
+    progress: bool | None = None,
 ) -> TrackingRun:
     """Track a part on a belt whose speed changes: encoder, filter, re-plans, simulated arm.
 
@@ -293,16 +296,21 @@ def track(
             plan assumes.
         profile: (t [s], speed [m/s]) pairs; default ``scenario.belt_profile``, else the
             constant belt.
-        encoder_rate: encoder updates per second [Hz].
+        encoder_rate: encoder updates per second [Hz], at most the controller's rate
+            (``output.rate``): an update between two of the samples it receives changes
+            nothing it does, and a faster encoder only multiplies the re-plans.
         noise: the encoder's Gaussian noise σ [m].
         quantum: its resolution [m]; 0 for none.
         latency: from an update to the splice of its re-plan [s].
         threshold: how far the predicted catch point must move to re-plan [m].
         seed: the noise generator's seed.
+        progress: show the loop's progress in simulated time on stderr; default: when
+            stderr is a terminal.
 
     Raises:
-        InvalidInput: a bad setting or profile, a scenario without a part, or an encoder
-            period and latency longer than the first plan.
+        InvalidInput: a bad setting or profile, a scenario without a part, an encoder
+            faster than the controller, or an encoder period and latency longer than the
+            first plan.
         DpctError: the first plan fails (as :func:`dpct.plan`).
     """
     started = time.perf_counter()
@@ -313,6 +321,14 @@ def track(
             "use a tracking or catch objective",
         )
     settings = _settings(encoder_rate, noise, quantum, latency, threshold, seed)
+    if encoder_rate > scenario.rate:
+        raise InvalidArgument(
+            "track",
+            ("encoder_rate",),
+            f"the encoder rate {encoder_rate:g} Hz is above the controller's "
+            f"{scenario.rate:g} Hz (output.rate): updates between its samples change nothing",
+            f"give at most {scenario.rate:g} Hz, or raise output.rate",
+        )
     if profile is None:
         profile = scenario.belt_profile
     if profile is None:
@@ -338,69 +354,90 @@ def track(
     retries = 0  # how many in a row
     last_stop: tuple[Plan | None, float] = (None, np.inf)  # a plan, and its latest stop [s]
     k = 1
-    while k * period <= current.tf - latency and stopped is None:
-        now = k * period
-        k += 1
-        true = float((_true_part(scenario, belt, now) - line.start) @ direction)
-        reading = true + noise * rng.standard_normal()
-        if quantum > 0.0:
-            reading = quantum * np.round(reading / quantum)
-        measured_t.append(now)
-        measured_s.append(reading)
-        position, speed = estimate.update(now, reading)
-        if now < SETTLE:
-            continue  # the filter is still settling
-        catch = max(current.settling_time or current.tf, now)
-        planned = float((current.scenario.part_position(catch) - line.start) @ direction)
-        moved = abs(position + speed * (catch - now) - planned)
-        if moved <= max(threshold, GATE * estimate.spread(catch - now)):
-            continue
-        splice = now + latency
-        seen = line.start + (position + speed * latency) * direction
-        clock = time.perf_counter()
-        try:
-            nxt = replan(
-                current,
-                splice,
-                part_position=seen,
-                belt_velocity=max(speed, 0.0) * direction,
-                tries=LOOP_WEIGHTS,
-                retry=retries,
-            )
-        except DpctError as e:
-            events.append(Replan(now, splice, time.perf_counter() - clock, moved, str(e)))
-            failing = now if failing is None else failing
-            retries += 1
-            missed = moved > MISS * scenario.settle_position_tol
-            gone = position + speed * latency >= line.length  # the part is past hand.end
-            waited = now - failing >= GIVE_UP and missed
-            if waited and not gone and last_stop[0] is not current:
-                last_stop = (current, _latest_stop(current, splice, period))
-            if (missed and gone) or (waited and splice + period > last_stop[1]):
-                stopped = (
-                    f"re-plans failed for {now - failing:.3g} s with the part "
-                    f"{moved * 1e3:.1f} mm off the plan"
-                    + (
-                        ", past hand.end"
-                        if gone
-                        else ", and the arm had to stop while it still could"
-                    )
-                    + f"; the last: {e}"
+    bar = _progress(current.tf, sys.stderr.isatty() if progress is None else progress)
+    with bar if bar is not None else contextlib.nullcontext():
+        while k * period <= current.tf - latency and stopped is None:
+            now = k * period
+            k += 1
+            if bar is not None:
+                bar.total = round(current.tf, 3)
+                bar.update(round(now - bar.n, 3))
+            true = float((_true_part(scenario, belt, now) - line.start) @ direction)
+            reading = true + noise * rng.standard_normal()
+            if quantum > 0.0:
+                reading = quantum * np.round(reading / quantum)
+            measured_t.append(now)
+            measured_s.append(reading)
+            position, speed = estimate.update(now, reading)
+            if now < SETTLE:
+                continue  # the filter is still settling
+            catch = max(current.settling_time or current.tf, now)
+            planned = float((current.scenario.part_position(catch) - line.start) @ direction)
+            moved = abs(position + speed * (catch - now) - planned)
+            if moved <= max(threshold, GATE * estimate.spread(catch - now)):
+                continue
+            splice = now + latency
+            seen = line.start + (position + speed * latency) * direction
+            clock = time.perf_counter()
+            try:
+                nxt = replan(
+                    current,
+                    splice,
+                    part_position=seen,
+                    belt_velocity=max(speed, 0.0) * direction,
+                    tries=LOOP_WEIGHTS,
+                    retry=retries,
                 )
-                try:
-                    current = stop(current, splice)
-                except DpctError as halt:
-                    stopped += f"; and the arm could not stop on the line: {halt}"
-            continue
-        spent = time.perf_counter() - clock
-        failing, retries = None, 0
-        halted = not nxt.scenario.tracks_part
-        events.append(Replan(now, splice, spent, moved, "stop" if halted else "ok"))
-        current = nxt
-        if halted:
-            stopped = nxt.notes[-1]
+            except DpctError as e:
+                events.append(Replan(now, splice, time.perf_counter() - clock, moved, str(e)))
+                failing = now if failing is None else failing
+                retries += 1
+                missed = moved > MISS * scenario.settle_position_tol
+                gone = position + speed * latency >= line.length  # the part is past hand.end
+                waited = now - failing >= GIVE_UP and missed
+                if waited and not gone and last_stop[0] is not current:
+                    last_stop = (current, _latest_stop(current, splice, period))
+                if (missed and gone) or (waited and splice + period > last_stop[1]):
+                    stopped = (
+                        f"re-plans failed for {now - failing:.3g} s with the part "
+                        f"{moved * 1e3:.1f} mm off the plan"
+                        + (
+                            ", past hand.end"
+                            if gone
+                            else ", and the arm had to stop while it still could"
+                        )
+                        + f"; the last: {e}"
+                    )
+                    try:
+                        current = stop(current, splice)
+                    except DpctError as halt:
+                        stopped += f"; and the arm could not stop on the line: {halt}"
+                continue
+            spent = time.perf_counter() - clock
+            failing, retries = None, 0
+            halted = not nxt.scenario.tracks_part
+            events.append(Replan(now, splice, spent, moved, "stop" if halted else "ok"))
+            current = nxt
+            if halted:
+                stopped = nxt.notes[-1]
     return _report(
         scenario, belt, settings, current, tuple(events), measured_t, measured_s, stopped, started
+    )
+
+
+def _progress(total: float, enabled: bool):
+    """A progress bar of the loop in simulated seconds, or None."""
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=round(total, 3),
+        desc="track",
+        file=sys.stderr,
+        leave=False,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f} of {total:.3f} s simulated "
+        "[{elapsed}]",
     )
 
 
