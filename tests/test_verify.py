@@ -6,6 +6,7 @@ its samples or its claims altered; verify must name the check that fails.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import numpy as np
@@ -13,7 +14,7 @@ import pytest
 
 import dpct
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, two_link_mass_matrix
 
 
 @pytest.fixture(scope="module")
@@ -98,3 +99,41 @@ def test_a_claimed_settling_that_does_not_hold_fails(paper_plans):
     plan = paper_plans["case1"]
     early = dataclasses.replace(plan, settling_time=0.5 * plan.settling_time)
     assert "position error after settling" in failing(early)
+
+
+def two_link_torque(q, qd, qdd):
+    """Closed-form τ of the paper's arm (no gravity in its plane): M q̈ + C(q, q̇) q̇ [N m]."""
+    h = -0.5 * np.sin(q[1])
+    coriolis = np.array([h * (2.0 * qd[0] * qd[1] + qd[1] ** 2), -h * qd[0] ** 2])
+    return two_link_mass_matrix(q) @ qdd + coriolis
+
+
+def node_torque_rate(plan):
+    """The discrete torque rate on the nodes, from the closed-form dynamics, (K - 1, 2).
+
+    Node k's torque has the acceleration (24) of the segment leaving it; the rate is the
+    change from node to node over the segment's time, from rest (τ = 0) before node 0.
+    """
+    q, dq, _ = plan.path.at(plan.node_r)
+    qd = dq * plan.node_rd[:, None]
+    dt = np.diff(plan.node_times)
+    acceleration = np.diff(qd, axis=0) / dt[:, None]
+    tau = [np.zeros(2)] + [two_link_torque(q[k], qd[k], a) for k, a in enumerate(acceleration)]
+    return np.diff(tau, axis=0) / dt[:, None]
+
+
+def test_a_torque_rate_below_a_nodes_plan_fails(paper_plans):
+    """check = "nodes" plans (the planner refuses a torque rate there) are still checked:
+    the discrete torque rate on the nodes, against the closed-form dynamics."""
+    plan = paper_plans["case2"]
+    name = "torque_rate limits nodes, d(tau)/dt"
+    assert dpct.verify(plan)[name].passed  # no torque rate limit: nothing to break
+    peak = np.abs(node_torque_rate(plan)).max(axis=0)
+    assert peak[0] == pytest.approx(1.1328, abs=1e-4)  # N m/s; the dense samples show 297
+    for factor, fails in ((0.9, True), (1.01, False)):
+        robot = plan.scenario.robot.with_limits(torque_rate=factor * peak)
+        scenario = copy.copy(plan.scenario)  # past the Scenario's own refusal
+        object.__setattr__(scenario, "robot", robot)
+        check = dpct.verify(dataclasses.replace(plan, scenario=scenario))[name]
+        assert check.passed is not fails
+        assert check.worst == pytest.approx(1.0 / factor, rel=1e-9)

@@ -94,7 +94,7 @@ def verify(plan: Plan) -> VerificationReport:
     with q̈ = 0, q̈ is the derivative of q̇, and the acceleration, the jerk (both q⃛ and the
     finite differences of q̈) and the torque rate (finite differences of τ) hold on every
     sample. With ``check = "nodes"`` the acceleration and jerk hold in the paper's discrete
-    forms (24)–(25) on the nodes instead.
+    forms (24)–(25) on the nodes instead, and the torque rate in :func:`node_torque_rate`'s.
 
     Args:
         plan: a :class:`~dpct.planning.plan_result.Plan`.
@@ -223,6 +223,14 @@ def verify(plan: Plan) -> VerificationReport:
         )
     )
     checks.append(_limit_check("jerk", jerk, limits.bounds("jerk"), names, times[:-1], "(25)"))
+    # The torque rate in its discrete form on the nodes (the planner refuses a torque rate
+    # limit with check = "nodes", so only a plan built around it can fail here).
+    rate = node_torque_rate(model, data, plan.node_r, plan.node_rd, times, plan.path)
+    checks.append(
+        _limit_check(
+            "torque_rate", rate, limits.bounds("torque_rate"), names, times[:-1], "nodes, d(tau)/dt"
+        )
+    )
 
     return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
 
@@ -246,6 +254,32 @@ def node_forms(r, rd, times, path) -> tuple[np.ndarray, np.ndarray]:
     previous = np.vstack([np.zeros((1, qd.shape[1])), acceleration[:-1]])
     spacing = 0.5 * (np.concatenate([[dt[0]], dt[:-1]]) + dt)
     return acceleration, (acceleration - previous) / spacing[:, None]
+
+
+def node_torque_rate(model, data, r, rd, times, path) -> np.ndarray:
+    """The discrete torque rate of nodes, (K - 1, n) [N m/s], in the manner of (24)–(25).
+
+    Node k's torque is RNEA(q_k, q̇_k, a_k), with a_k the acceleration (24) of the segment
+    that leaves it; the rate is its change from one node to the next over the time of the
+    segment between them, from rest (the holding torque g(q_0)) over the first segment. The
+    final node, which no segment leaves, has no torque of its own.
+
+    Args:
+        model: the Pinocchio model.
+        data: Pinocchio data of the model, used as scratch.
+        r: the nodes' path parameters, (K,).
+        rd: their path speeds, (K,) [1/s].
+        times: their times, (K,) [s].
+        path: the joint path.
+    """
+    q, dq = path.at(np.asarray(r, dtype=float))[:2]
+    qd = dq * np.asarray(rd, dtype=float)[:, None]
+    acceleration = node_forms(r, rd, times, path)[0]
+    tau = np.empty((len(acceleration) + 1, q.shape[1]))
+    tau[0] = pin.rnea(model, data, q[0], np.zeros_like(qd[0]), np.zeros_like(qd[0]))
+    for k, a in enumerate(acceleration):
+        tau[k + 1] = pin.rnea(model, data, q[k], qd[k], a)
+    return np.diff(tau, axis=0) / np.diff(times)[:, None]
 
 
 def _tracking_checks(plan, traj, hand, hand_velocity) -> list[Check]:
