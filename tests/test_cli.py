@@ -77,6 +77,21 @@ def test_bad_inputs_exit_2(tmp_path, capsys, text, needle):
     assert err.startswith("dpct: error: ") and needle in err and err.count("\n") == 1
 
 
+def test_a_torque_rate_with_check_nodes_exits_2(tmp_path, capsys):
+    """Issue 29: paper case 2 (check = "nodes") with a torque rate limit used to plan and
+    pass verify with the limit unheld; it is refused instead."""
+    text = (
+        (EXAMPLES / "paper_case2.toml").read_text().replace("../robots/planar2.urdf", str(PLANAR2))
+    )
+    text = text.replace("jerk = [0.96, 0.96]", "jerk = [0.96, 0.96]\ntorque_rate = [1e-9, 1e-9]")
+    out = tmp_path / "never.json"
+    assert main(["plan", write(tmp_path, text), "--json", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('dpct: error: check = "nodes" cannot hold a torque rate limit')
+    assert "(limits.torque_rate in " in err and 'limits.check = "samples"' in err
+    assert err.count("\n") == 1 and not out.exists()
+
+
 def test_missing_scenario_exits_2(tmp_path, capsys):
     assert main(["plan", str(tmp_path / "none.toml")]) == 2
     assert "does not exist" in capsys.readouterr().err

@@ -233,12 +233,26 @@ def test_python_construction_validates(planar2):
 
 
 def test_torque_rate_and_check_are_read(tmp_path):
-    scenario = load(tmp_path, BASE + '[limits]\ntorque_rate = [1000.0, inf]\ncheck = "nodes"\n')
+    scenario = load(tmp_path, BASE + '[limits]\ntorque_rate = [1000.0, inf]\ncheck = "samples"\n')
     lo, hi = scenario.robot.limits.bounds("torque_rate")
     assert list(hi) == [1000.0, np.inf] and list(lo) == [-1000.0, -np.inf]
-    assert scenario.check == "nodes"
     assert load(tmp_path, BASE).check == "samples"
-    assert scenario.to_dict()["limits"]["check"] == "nodes"
+    nodes = load(tmp_path, BASE + '[limits]\ncheck = "nodes"\n')
+    assert nodes.check == "nodes" and nodes.to_dict()["limits"]["check"] == "nodes"
+
+
+def test_a_torque_rate_limit_with_check_nodes_is_refused(tmp_path):
+    """The DP holds only (24)-(25) on the nodes: a torque rate there would go unheld."""
+    text = BASE + '[limits]\ntorque_rate = [1e-9, 1e-9]\ncheck = "nodes"\n'
+    with pytest.raises(InvalidScenario, match=r'check = "nodes" cannot hold') as info:
+        load(tmp_path, text)
+    assert info.value.key == "limits.torque_rate"
+    assert 'limits.check = "samples"' in str(info.value)
+    # a disabled torque rate is no limit; and the Python API refuses it as well
+    disabled = load(tmp_path, BASE + '[limits]\ntorque_rate = [inf, inf]\ncheck = "nodes"\n')
+    robot = disabled.robot.with_limits(torque_rate=[1.0, np.inf])
+    with pytest.raises(InvalidScenario, match=r"limits\.torque_rate"):
+        disabled.replace(robot=robot)
 
 
 def test_a_grid_over_the_edge_cap_gives_exact_counts(tmp_path):

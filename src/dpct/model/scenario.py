@@ -137,7 +137,7 @@ class Scenario:
         check: where the limits hold: ``"samples"`` (the default), on every sample of a C²
             trajectory, continuous in time; or ``"nodes"``, the paper's discrete acceleration
             and jerk forms (24)–(25) on node velocities, with a step in r̈ at every node
-            (for reproducing the paper).
+            (for reproducing the paper), which holds no torque rate limit.
         rate: dense trajectory samples per second [Hz].
         settle_position_tol: settling tolerance on |x_h - x_p| [m].
         settle_velocity_tol: settling tolerance on |ẋ_h - ẋ_p| [m/s].
@@ -239,6 +239,15 @@ class Scenario:
         if self.check not in CHECKS:
             self._fail(
                 "limits.check", f"unknown check {self.check!r}", f"use one of {', '.join(CHECKS)}"
+            )
+        if self.check == "nodes" and self.robot.limits.has("torque_rate"):
+            # the DP holds only (24)-(25) on the nodes; verify checks the torque rate's
+            # discrete form there all the same (docs/design.md §2.4)
+            self._fail(
+                "limits.torque_rate",
+                'check = "nodes" cannot hold a torque rate limit: the DP bounds only the '
+                "acceleration and jerk forms (24)-(25) on the nodes",
+                'remove limits.torque_rate (or make it inf), or use limits.check = "samples"',
             )
         for key, value in (("grid.n1", self.n1), ("grid.n2", self.n2)):
             check_count(key, value, minimum=2, source=self.source)
