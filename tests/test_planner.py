@@ -1,4 +1,5 @@
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import dpct
@@ -135,6 +136,30 @@ def test_tiny_torque_limits_are_infeasible_and_named():
     with pytest.raises(Infeasible) as info:
         dpct.plan(scenario.replace(robot=robot, n2=40))
     assert "joint2 torque" in info.value.blocking
+
+
+def test_a_torque_rate_limit_binds_on_the_samples_and_a_tiny_one_is_named(paper_plans):
+    """Case 1 on the samples: half its torque rate widens the smoothing and holds (Δτ/Δt of
+    RNEA on the samples); 1e-9 N m/s leaves no path, and the error names it, not the
+    limits that the DP holds (issue 29)."""
+    plan = paper_plans["case1"]
+    scenario = plan.scenario
+    model = scenario.robot.model
+    data = model.createData()
+
+    def torque_rate(trajectory):
+        states = zip(trajectory.q, trajectory.qd, trajectory.qdd, strict=True)
+        tau = [pin.rnea(model, data, *state) for state in states]
+        return np.diff(tau, axis=0) / np.diff(trajectory.t)[:, None]
+
+    limit = 0.5 * np.abs(torque_rate(plan.checked)).max(axis=0)
+    slower = dpct.plan(scenario.replace(robot=scenario.robot.with_limits(torque_rate=limit)))
+    assert slower.smoothing > plan.smoothing
+    assert np.all(np.abs(torque_rate(slower.checked)) <= limit * (1 + 1e-9))
+    tiny = scenario.replace(robot=scenario.robot.with_limits(torque_rate=1e-9))
+    with pytest.raises(Infeasible, match=r"^the torque rate limits widen the smoothing") as info:
+        dpct.plan(tiny)
+    assert set(info.value.blocking) == {"joint1 torque_rate", "joint2 torque_rate"}
 
 
 def test_short_window_says_how_long_it_must_be():

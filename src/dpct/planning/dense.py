@@ -43,16 +43,25 @@ def rate_ratio(trajectory, limits: Limits) -> float:
     The jerk is both q⃛ itself and the finite difference of q̈ between samples; the torque
     rate, the finite difference of τ.
     """
+    return max(rate_ratios(trajectory, limits).values(), default=0.0)
+
+
+def rate_ratios(trajectory, limits: Limits) -> dict:
+    """:func:`rate_ratio` of each limited (kind, joint): ``{("jerk", 1): 2.5, ...}``."""
     dt = np.diff(trajectory.t)[:, None]
-    ratio = 0.0
+    ratios: dict = {}
     for kind, values in (
         ("jerk", trajectory.qddd),
         ("jerk", np.diff(trajectory.qdd, axis=0) / dt),
         ("torque_rate", np.diff(trajectory.tau, axis=0) / dt),
     ):
         if limits.has(kind) and len(values):
-            ratio = max(ratio, float(peak_ratios(values, *limits.bounds(kind)).max()))
-    return ratio
+            lo, hi = limits.bounds(kind)
+            peaks = peak_ratios(values, lo, hi)
+            for j in np.flatnonzero(np.isfinite(lo) | np.isfinite(hi)):
+                key = (kind, int(j))
+                ratios[key] = max(ratios.get(key, 0.0), float(peaks[j]))
+    return ratios
 
 
 def tighten(limits: Limits, excess: dict) -> Limits:

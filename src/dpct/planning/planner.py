@@ -277,6 +277,7 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0)
     robot, smooth, notes = scenario.robot, width > 0.0, []
     check_rate = scenario.check_rate
     table = known  # each round reuses the last one's table where its grid and limits fit
+    widened: dict = {}  # the (kind, joint) rate limits that widened the window, by ratio
     for _ in range(MAX_ROUNDS):
         delay = lead(width)  # the smoothed motion leaves rest that long before the DP's does
         late = tracking.delayed(delay) if tracking is not None else None
@@ -288,6 +289,10 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0)
             raise WindowTooShort(
                 scenario.window, e.needed + delay, scenario.source, e.blocking, e.grids
             ) from None
+        except Infeasible as e:
+            if not widened:
+                raise
+            raise _too_smooth(scenario, widened, width) from e
         motion = Motion(grid.x1, grid.x2[solution.rows], solution.times + delay + start, width)
         tf = float(start + tracking.window if tracking else motion.end)
         if (tf - start) * check_rate > MAX_SAMPLES:
@@ -302,9 +307,13 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0)
         t = sample_times(tf, check_rate, start)
         checked = sample_path(scenario, path, t, *motion.state(t))
         excess = dense.excess(checked, robot.limits, smooth)
-        ratio = dense.rate_ratio(checked, robot.limits) if smooth else 0.0
+        ratios = dense.rate_ratios(checked, robot.limits) if smooth else {}
+        ratio = max(ratios.values(), default=0.0)
         if not excess and ratio <= 1.0 + dense.TOLERANCE:
             return grid, table, solution, motion, checked, notes + solve_notes
+        for key, value in ratios.items():
+            if value > 1.0 + dense.TOLERANCE:
+                widened[key] = max(widened.get(key, 0.0), value)
         if excess:
             limits = dense.tighten(limits, excess)
             notes.append(
@@ -328,6 +337,30 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0)
         scenario.source,
         'relax the jerk and torque rate limits, slow the belt, or use check = "nodes"',
         [over],
+    )
+
+
+def _too_smooth(scenario: Scenario, widened: dict, width: float) -> Infeasible:
+    """The jerk and torque rate limits that widened the smoothing window past every path.
+
+    Args:
+        scenario: the problem.
+        widened: each (kind, joint) that was over its limit on the samples, with its
+            largest ratio to the limit.
+        width: the smoothing window they called for [s].
+    """
+    names = scenario.robot.joint_names
+    order = sorted(widened, key=lambda key: -widened[key])
+    found = {kind for kind, _ in widened}
+    kinds = " and ".join(k.replace("_", " ") for k in ("jerk", "torque_rate") if k in found)
+    kind, j = order[0]
+    return Infeasible(
+        f"the {kinds} limits widen the smoothing window to {width:.3g} s, and no path fits "
+        f"the window so smoothed ({names[j]} {kind.replace('_', ' ')} up to "
+        f"{widened[order[0]]:.3g} times its limit)",
+        scenario.source,
+        f"relax the {kinds} limits, slow the belt, or start the part further upstream",
+        [f"{names[j]} {kind}" for kind, j in order],
     )
 
 
