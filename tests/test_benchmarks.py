@@ -22,6 +22,7 @@ SMOKE = {
     "arms.py": ["--quick"],
     "first_run.py": ["--quick"],
     "tracking.py": ["--quick"],
+    "faults.py": ["--quick"],
 }
 
 
