@@ -113,64 +113,34 @@ def objects(html: str) -> set[str]:
     return {c["path"] for c in commands(html) if c["type"] == "set_object"}
 
 
-class ServerSpy:
-    """Records the meshcat server processes that the export starts."""
+class NetworkSpy:
+    """Records every process started, and every socket made, bound or listened on.
+
+    Python's sockets (tornado's, meshcat's web server) and zmq's, which are made in C but
+    through ``zmq.Context.socket``.
+    """
 
     def __init__(self, monkeypatch):
-        import meshcat.visualizer
+        import zmq
 
-        self.started = []
-        original = meshcat.visualizer.start_zmq_server_as_subprocess
+        self.calls: list[str] = []
 
-        def spy(*args, **kwargs):
-            proc, zmq_url, web_url = original(*args, **kwargs)
-            self.started.append((proc, zmq_url, web_url))
-            return proc, zmq_url, web_url
+        def spy(name, original):
+            def recorded(*args, **kwargs):
+                self.calls.append(name)
+                return original(*args, **kwargs)
 
-        monkeypatch.setattr(meshcat.visualizer, "start_zmq_server_as_subprocess", spy)
+            return recorded
 
-    def assert_all_stopped(self) -> None:
-        assert self.started, "the export started no meshcat server"
-        for proc, zmq_url, web_url in self.started:
-            assert proc.returncode is not None, f"meshcat server {proc.pid} still runs"
-            assert not Path(f"/proc/{proc.pid}").exists(), f"process {proc.pid} is left behind"
-            for url in (zmq_url, web_url):
-                port = int(re.search(r":(\d+)", url.split("//", 1)[1]).group(1))
-                assert port not in listening_ports(), f"port {port} ({url}) is still open"
-                with socket.socket() as s:  # the port can be listened on again
-                    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-                    s.bind(("127.0.0.1", port))
-                    s.listen()
-        assert not meshcat_children(), "a meshcat server child process is left behind"
-
-
-def listening_ports() -> set[int]:
-    """TCP ports that something listens on, from /proc/net/tcp and tcp6."""
-    ports = set()
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
-        with open(table) as f:
-            for row in f.readlines()[1:]:
-                fields = row.split()
-                if fields[3] == "0A":  # LISTEN
-                    ports.add(int(fields[1].rsplit(":", 1)[1], 16))
-    return ports
-
-
-def meshcat_children() -> list[int]:
-    """Processes whose parent is this one and that run meshcat's server."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            cmdline = (entry / "cmdline").read_bytes().decode(errors="replace")
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(")", 1)[1].split()[1])
-        if ppid == os.getpid() and "meshcat.servers.zmqserver" in cmdline:
-            found.append(int(entry.name))
-    return found
+        for owner, name in (
+            (subprocess.Popen, "__init__"),
+            (socket.socket, "__init__"),
+            (socket.socket, "bind"),
+            (socket.socket, "listen"),
+            (zmq.Context, "socket"),
+        ):
+            original = getattr(owner, name)
+            monkeypatch.setattr(owner, name, spy(f"{owner.__name__}.{name}", original))
 
 
 def placements_at(robot, q) -> dict[str, np.ndarray]:
@@ -297,16 +267,16 @@ def test_time_objective_has_no_belt_and_no_part(plans, tmp_path):
 # ------------------------------------------------------------------ tidy export
 
 
-def test_server_is_stopped_and_ports_freed(plans, tmp_path, monkeypatch):
-    spy = ServerSpy(monkeypatch)
-    replay(plans["paper_case1"], tmp_path / "ok.html")
-    spy.assert_all_stopped()
+def test_the_export_starts_no_process_and_opens_no_socket(plans, tmp_path, monkeypatch):
+    spy = NetworkSpy(monkeypatch)
+    info = replay(plans["ur5_tool_down"], tmp_path / "ok.html")
+    assert not spy.calls
+    assert info.size > 1e6 and VIEWER_LINE in info.path.read_text()
 
 
-def test_server_is_stopped_on_error_and_nothing_is_written(plans, tmp_path, monkeypatch):
+def test_a_failed_export_writes_nothing(plans, tmp_path, monkeypatch):
     import meshcat
 
-    spy = ServerSpy(monkeypatch)
     target = tmp_path / "previous.html"
     target.write_text("previous")
 
@@ -316,13 +286,30 @@ def test_server_is_stopped_on_error_and_nothing_is_written(plans, tmp_path, monk
     monkeypatch.setattr(meshcat.Visualizer, "static_html", broken)
     with pytest.raises(RuntimeError, match="boom"):
         replay(plans["paper_case1"], target)
-    spy.assert_all_stopped()
     assert target.read_text() == "previous"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["previous.html"]
 
 
-def test_bad_inputs_fail_before_any_server_starts(plans, tmp_path, monkeypatch):
-    spy = ServerSpy(monkeypatch)
+def test_a_command_meshcat_refuses_is_an_error(plans, tmp_path, monkeypatch):
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    def refuse(self, frames):
+        self.zmq_socket.send(b"error: expected 3 frames")
+
+    monkeypatch.setattr(ZMQWebSocketBridge, "handle_zmq", refuse)
+    with pytest.raises(RuntimeError, match=r"refused the set_object command at /meshcat/robot/"):
+        replay(plans["paper_case1"], tmp_path / "page.html")
+    assert not list(tmp_path.iterdir())
+
+
+def test_bad_inputs_fail_before_any_work(plans, tmp_path, monkeypatch):
+    import dpct.output.replay as module
+
+    def export(*args, **kwargs):
+        pytest.fail("the export started")
+
+    monkeypatch.setattr(module, "_export", export)
+    monkeypatch.setattr(module, "_import_meshcat", export)
     plan = plans["paper_case1"]
     with pytest.raises(dpct.InvalidInput, match="directory"):
         replay(plan, tmp_path)
@@ -336,7 +323,6 @@ def test_bad_inputs_fail_before_any_server_starts(plans, tmp_path, monkeypatch):
     for fps in (0, True):  # a bool is not a frame rate
         with pytest.raises(dpct.InvalidInput, match="fps"):
             replay(plan, tmp_path / "page.html", fps=fps)
-    assert not spy.started
     assert not list(tmp_path.iterdir())
 
 

@@ -5,8 +5,9 @@ visuals, the conveyor belt under the part's path, the part riding it, the hand's
 tracking line and a marker where the hand settles on the part. The motion loops; meshcat's
 control panel (*Open Controls*, then *Animations*) has play, pause, reset and a time slider.
 
-The export starts meshcat's local server (a subprocess on 127.0.0.1) and always stops it,
-also when the export fails. meshcat and trimesh are imported only when :func:`replay` runs.
+The page is made in this process, with no server: meshcat's own server code keeps the scene
+and packs it into the page (:class:`_Scene`), so the export starts no process and opens no
+socket. meshcat and trimesh are imported only when :func:`replay` runs.
 
 The arm's meshes are read by :mod:`dpct.output.meshes`, the workcell and its camera placed by
 :mod:`dpct.output.scene`.
@@ -14,8 +15,6 @@ The arm's meshes are read by :mod:`dpct.output.meshes`, the workcell and its cam
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import os
 import time
@@ -45,9 +44,6 @@ FPS = 30.0
 #: meshcat paths of the scene's parts, under the visualizer's root ``/meshcat``.
 ROBOT, BELT, PART, LINE, SETTLE, FLOOR = "robot", "belt", "part", "line", "settle", "floor"
 
-#: Longest wait for one answer of the meshcat server [ms].
-_TIMEOUT_MS = 60_000
-
 _BELT_COLOR = 0x3A3A3A
 _PART_COLOR = 0xD62728
 _LINE_COLOR = 0x2CA02C
@@ -64,7 +60,7 @@ class ReplayInfo:
         size: its size [bytes].
         frames: number of animation frames.
         duration: animated time span from t0 [s].
-        export_time: wall time of the export, server start and stop included [s].
+        export_time: wall time of the export, imports included [s].
     """
 
     path: Path
@@ -96,7 +92,7 @@ def replay(
         InvalidInput: the object is neither a plan nor a simulation, its motion is
             malformed, or ``path`` cannot be written. A robot whose visuals cannot be read
             is drawn with stand-ins, with a warning (:func:`robot_geometry`).
-        RuntimeError: the meshcat server failed.
+        RuntimeError: meshcat refused a scene command (a bug).
     """
     start = time.perf_counter()
     plan, t, q = _motion(plan_or_simulation)
@@ -121,7 +117,10 @@ def replay(
 
 
 def _import_meshcat() -> None:
-    """Import meshcat, quietly: meshcat 0.3.2 imports a deprecated pyzmq module."""
+    """Import meshcat, quietly: meshcat 0.3.2 imports a deprecated pyzmq module.
+
+    Pinocchio's ``pinocchio.visualize`` also imports trimesh, for its viser visualizer.
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         import meshcat  # noqa: F401
@@ -206,7 +205,7 @@ def _frame_times(duration: float, fps: float) -> np.ndarray:
 
 
 def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=None) -> str:
-    """Build the scene in a fresh meshcat server and return its static HTML.
+    """Build the scene in meshcat, in this process (:class:`_Scene`), and return its page.
 
     Frame k shows joints ``frame_q[k]`` and the part at time ``t0 + frame_times[k]`` [s];
     ``settle`` is the settling point [m], or None.
@@ -214,7 +213,6 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
     import meshcat
     import meshcat.animation
     import meshcat.geometry as mg
-    import zmq
 
     scenario = plan.scenario
     model = scenario.robot.model
@@ -222,7 +220,7 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
     index = {g.name: i for i, g in enumerate(visual_model.geometryObjects)}
     line = scenario.line
 
-    # Every placement, the workcell and the camera first: the server runs only for meshcat.
+    # Every placement, the workcell and the camera first; then the scene's commands.
     data = model.createData()
     geom_data = visual_model.createData()
     placements = []
@@ -246,89 +244,106 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
     target, eye = frame_camera(points, base, line.direction, belt_center)
     floor = grid_floor(points.min(0), points.max(0))
 
-    said = io.StringIO()
-    try:
-        with contextlib.redirect_stdout(said):
-            vis = meshcat.Visualizer()
-    except Exception as e:
-        raise RuntimeError(f"the meshcat server did not start: {e}\n{said.getvalue()}") from e
-    window = vis.window
-    try:
-        window.zmq_socket.setsockopt(zmq.RCVTIMEO, _TIMEOUT_MS)
-        window.zmq_socket.setsockopt(zmq.SNDTIMEO, _TIMEOUT_MS)
-
-        for visual, placement in zip(visuals, placements[0], strict=True):
-            node = vis[f"{ROBOT}/{visual.name}"]
-            for k, (geometry, material) in enumerate(visual.parts):
-                node[str(k)].set_object(geometry, material)
-            node.set_transform(placement)
-        if cell.belt is not None:
-            belt_frame, size = cell.belt
-            vis[BELT].set_object(mg.Box(size), mg.MeshLambertMaterial(color=_BELT_COLOR))
-            vis[BELT].set_transform(belt_frame)
-        part_frame = None
-        if cell.parts is not None:
-            material = mg.MeshLambertMaterial(color=_PART_COLOR)
-            vis[PART].set_object(mg.Box([cell.part] * 3), material)
-            part_frame = frame_along(line.direction, cell.parts[0])
-            vis[PART].set_transform(part_frame)
-        # The line: a thin cylinder; meshcat's cylinders run along their y axis.
-        axis = frame_along(line.direction, 0.5 * (line.start + line.end))
-        axis[:3, :3] = axis[:3, :3] @ np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]])
-        vis[LINE].set_object(
-            mg.Cylinder(line.length, 0.08 * cell.part), mg.MeshLambertMaterial(color=_LINE_COLOR)
+    vis = meshcat.Visualizer(window=_Scene())
+    for visual, placement in zip(visuals, placements[0], strict=True):
+        node = vis[f"{ROBOT}/{visual.name}"]
+        for k, (geometry, material) in enumerate(visual.parts):
+            node[str(k)].set_object(geometry, material)
+        node.set_transform(placement)
+    if cell.belt is not None:
+        belt_frame, size = cell.belt
+        vis[BELT].set_object(mg.Box(size), mg.MeshLambertMaterial(color=_BELT_COLOR))
+        vis[BELT].set_transform(belt_frame)
+    part_frame = None
+    if cell.parts is not None:
+        material = mg.MeshLambertMaterial(color=_PART_COLOR)
+        vis[PART].set_object(mg.Box([cell.part] * 3), material)
+        part_frame = frame_along(line.direction, cell.parts[0])
+        vis[PART].set_transform(part_frame)
+    # The line: a thin cylinder; meshcat's cylinders run along their y axis.
+    axis = frame_along(line.direction, 0.5 * (line.start + line.end))
+    axis[:3, :3] = axis[:3, :3] @ np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]])
+    vis[LINE].set_object(
+        mg.Cylinder(line.length, 0.08 * cell.part), mg.MeshLambertMaterial(color=_LINE_COLOR)
+    )
+    vis[LINE].set_transform(axis)
+    if cell.settle is not None:
+        marker = mg.Sphere(0.3 * cell.part)
+        vis[SETTLE].set_object(marker, mg.MeshLambertMaterial(color=_SETTLE_COLOR))
+        vis[SETTLE].set_transform(translation(cell.settle))
+    vis[FLOOR].set_object(
+        mg.LineSegments(
+            mg.PointsGeometry(floor.astype(np.float32)),
+            mg.LineBasicMaterial(color=_FLOOR_COLOR),
         )
-        vis[LINE].set_transform(axis)
-        if cell.settle is not None:
-            marker = mg.Sphere(0.3 * cell.part)
-            vis[SETTLE].set_object(marker, mg.MeshLambertMaterial(color=_SETTLE_COLOR))
-            vis[SETTLE].set_transform(translation(cell.settle))
-        vis[FLOOR].set_object(
-            mg.LineSegments(
-                mg.PointsGeometry(floor.astype(np.float32)),
-                mg.LineBasicMaterial(color=_FLOOR_COLOR),
+    )
+
+    # The motion, in real time: frame k at k / fps.
+    animation = meshcat.animation.Animation(default_framerate=fps)
+    for k, frame in enumerate(placements):
+        with animation.at_frame(vis, k) as f:
+            for visual, placement in zip(visuals, frame, strict=True):
+                f[f"{ROBOT}/{visual.name}"].set_transform(placement)
+            if part_frame is not None and cell.parts is not None:
+                part_frame[:3, 3] = cell.parts[k]
+                f[PART].set_transform(part_frame)
+    vis.set_animation(animation, play=True, repetitions=math.inf)
+
+    # meshcat's camera looks at, and orbits about, the world origin: move the workcell's
+    # center there.
+    vis.set_transform(translation(-target))
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    # The camera sits in a frame turned by +90 degrees about x: its (x, y, z) are the
+    # world's (x, z, -y).
+    offset = eye - target
+    camera = vis["/Cameras/default/rotated/<object>"]
+    camera.set_property("fov", FOV)
+    camera.set_property("position", [float(offset[0]), float(offset[2]), float(-offset[1])])
+    return vis.static_html()
+
+
+class _Scene:
+    """meshcat's viewer window without its server, for :class:`meshcat.Visualizer`.
+
+    In meshcat 0.3.2 the static page is made by its ZMQ server: the server keeps the scene
+    tree from the commands it gets and packs it, with the viewer's script, into the page
+    (``get_scene``); the visualizer only sends commands. This window gives each command,
+    packed as ``ViewerWindow.send`` packs it, straight to the server's own handler
+    (``ZMQWebSocketBridge.handle_zmq``) on a bridge made without its ``__init__``, which
+    would bind the ports: the same scene and the same page, with no process and no socket.
+    """
+
+    def __init__(self) -> None:
+        from meshcat.servers.tree import SceneTree
+        from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+        self.replies: list[bytes] = []
+        bridge = object.__new__(ZMQWebSocketBridge)
+        bridge.tree = SceneTree()
+        bridge.websocket_pool = set()  # no browser to forward the commands to
+        bridge.zmq_socket = SimpleNamespace(send=self.replies.append)  # where it answers
+        self.bridge = bridge
+
+    def send(self, command) -> None:
+        """Add one meshcat command (``SetObject``, ``SetTransform``, ...) to the scene."""
+        import umsgpack
+
+        data = command.lower()
+        frames = [data["type"].encode("utf-8"), data["path"].encode("utf-8")]
+        reply = self._ask([*frames, umsgpack.packb(data)])
+        if reply != b"ok":
+            raise RuntimeError(
+                f"meshcat refused the {data['type']} command at {data['path']}: "
+                f"{reply.decode('utf-8', 'replace')} (dpct.output.replay); this is a bug"
             )
-        )
 
-        # The motion, in real time: frame k at k / fps.
-        animation = meshcat.animation.Animation(default_framerate=fps)
-        for k, frame in enumerate(placements):
-            with animation.at_frame(vis, k) as f:
-                for visual, placement in zip(visuals, frame, strict=True):
-                    f[f"{ROBOT}/{visual.name}"].set_transform(placement)
-                if part_frame is not None and cell.parts is not None:
-                    part_frame[:3, 3] = cell.parts[k]
-                    f[PART].set_transform(part_frame)
-        vis.set_animation(animation, play=True, repetitions=math.inf)
+    def get_scene(self) -> str:
+        """The static page of the scene: meshcat's viewer and every command, as one HTML."""
+        return self._ask([b"get_scene"]).decode("utf-8")
 
-        # meshcat's camera looks at, and orbits about, the world origin: move the workcell's
-        # center there.
-        vis.set_transform(translation(-target))
-        vis["/Grid"].set_property("visible", False)
-        vis["/Axes"].set_property("visible", False)
-        # The camera sits in a frame turned by +90 degrees about x: its (x, y, z) are the
-        # world's (x, z, -y).
-        offset = eye - target
-        camera = vis["/Cameras/default/rotated/<object>"]
-        camera.set_property("fov", FOV)
-        camera.set_property("position", [float(offset[0]), float(offset[2]), float(-offset[1])])
-        return vis.static_html()
-    except zmq.ZMQError as e:
-        raise RuntimeError(f"the meshcat server did not answer: {e}") from e
-    finally:
-        _stop(window)
-
-
-def _stop(window) -> None:
-    """Close the client socket and stop the meshcat server subprocess, waiting for it."""
-    with contextlib.suppress(Exception):
-        window.zmq_socket.close(linger=0)
-    proc = getattr(window, "server_proc", None)
-    if proc is None:
-        return
-    if proc.poll() is None:
-        proc.kill()
-    proc.wait()
-    for stream in (proc.stdout, proc.stderr):
-        if stream is not None:
-            stream.close()
+    def _ask(self, frames: list[bytes]) -> bytes:
+        self.replies.clear()
+        self.bridge.handle_zmq(frames)
+        (reply,) = self.replies
+        return reply
