@@ -28,12 +28,12 @@ import itertools
 from dataclasses import dataclass
 from typing import NoReturn
 
-import numba
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from dpct.errors import BranchJump, InvalidInput, JointLimitCrossed, SingularLine, Unreachable
+from dpct.kernel_cache import kernel
 from dpct.model import kinematics
 from dpct.model.ik import IKResult, solve_ik, solve_ik_batch
 from dpct.model.kinematics import writable
@@ -110,7 +110,7 @@ def _evaluate_quintics(samples, coefficients, r):
     return q, dq, ddq
 
 
-@numba.njit(cache=True)
+@kernel
 def _quintics_into(samples, coefficients, r, intervals, q, dq, ddq) -> None:  # pragma: no cover
     """:func:`_evaluate_quintics` into q, dq and ddq."""
     for k in range(len(r)):

@@ -17,9 +17,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba
 import numpy as np
 import pinocchio as pin
+
+from dpct.kernel_cache import kernel
 
 
 class _Work(NamedTuple):
@@ -195,7 +196,7 @@ class Chain(NamedTuple):
 # ------------------------------------------------------------------ small dense algebra
 
 
-@numba.njit(cache=True)
+@kernel
 def _solve(matrix, rhs, out, work) -> bool:
     """Solve matrix @ out = rhs by Gaussian elimination with partial pivoting (n <= 6).
 
@@ -229,7 +230,7 @@ def _solve(matrix, rhs, out, work) -> bool:
     return True
 
 
-@numba.njit(cache=True)
+@kernel
 def _max_abs(x) -> float:
     """Largest |x|, NaN if any entry is NaN (as numpy's max)."""
     best = 0.0
@@ -240,14 +241,14 @@ def _max_abs(x) -> float:
     return best
 
 
-@numba.njit(cache=True)
+@kernel
 def _copy(source, target) -> None:
     """target[:] = source for vectors; numba's slice assignment costs about 300 ns."""
     for i in range(len(source)):
         target[i] = source[i]
 
 
-@numba.njit(cache=True)
+@kernel
 def _copy2(source, target) -> None:
     """target[:] = source for matrices, as :func:`_copy`."""
     for i in range(source.shape[0]):
@@ -255,7 +256,7 @@ def _copy2(source, target) -> None:
             target[i, j] = source[i, j]
 
 
-@numba.njit(cache=True)
+@kernel
 def _accepted(converged, predicted, correction, max_joint_step) -> bool:
     """Whether a continuation step is accepted (``_Tracer.step``).
 
@@ -266,7 +267,7 @@ def _accepted(converged, predicted, correction, max_joint_step) -> bool:
     return converged and correction <= 0.25 * predicted + 1e-9 and predicted <= max_joint_step
 
 
-@numba.njit(cache=True)
+@kernel
 def _squared_norm(x) -> float:
     """Σ x², without the BLAS call of np.dot (costly for a few entries)."""
     total = 0.0
@@ -275,7 +276,7 @@ def _squared_norm(x) -> float:
     return total
 
 
-@numba.njit(cache=True)
+@kernel
 def log3(rotation, out) -> None:
     """The rotation vector ω with exp([ω]×) = rotation, |ω| <= π, written into out (3,)."""
     r = rotation
@@ -305,7 +306,7 @@ def log3(rotation, out) -> None:
         out[i] = factor * axis[i]
 
 
-@numba.njit(cache=True)
+@kernel
 def jlog3(omega, out) -> None:
     """Pinocchio's Jlog3 at the rotation exp([ω]×): the inverse right Jacobian of SO(3).
 
@@ -347,7 +348,7 @@ def _work(n: int) -> _Work:
     )
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _forward(chain, q, work) -> None:
     """Joint and tip placements in the world at q, into ``work``'s world and tip arrays."""
     parents, rotations, translations = chain.parents, chain.rotations, chain.translations
@@ -432,7 +433,7 @@ def _forward(chain, q, work) -> None:
             tip_p[a] = total
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _jacobian(chain, work) -> None:
     """The tip's LOCAL_WORLD_ALIGNED Jacobian into ``work.jacobian``, after :func:`_forward`."""
     axes, prismatic, support = chain.axes, chain.prismatic, chain.support
@@ -463,7 +464,7 @@ def _jacobian(chain, work) -> None:
                 jac[3 + a, j] = w[a]
 
 
-@numba.njit(cache=True)
+@kernel
 def _rotation_error(tip_r, rotation, full, jac, relative, omega) -> None:
     """The rotation rows: full[3:] = log3(R R_d^T), jac[3:] = Jlog3(R R_d^T)^T jac[3:]."""
     for a in range(3):
@@ -483,7 +484,7 @@ def _rotation_error(tip_r, rotation, full, jac, relative, omega) -> None:
             jac[3 + a, j] = relative[0, a] * w0 + relative[1, a] * w1 + relative[2, a] * w2
 
 
-@numba.njit(cache=True)
+@kernel
 def _task_error(chain, q, position, rotation, error, jacobian, work) -> None:
     """The task error (m,) and its Jacobian (m, n) at q, into error and jacobian.
 
@@ -525,7 +526,7 @@ def task_errors(chain, q, positions, rotation):
     return errors, jacobians, tips
 
 
-@numba.njit(cache=True)
+@kernel
 def _task_errors(chain, q, positions, rotation, errors, jacobians, tips, work) -> None:
     """:func:`task_errors` into errors, jacobians and tips."""
     for k in range(q.shape[0]):
@@ -549,7 +550,7 @@ def _ik_work(n: int) -> _IKWork:
     )
 
 
-@numba.njit(cache=True)
+@kernel
 def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik):
     """:func:`dpct.model.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``.
 
@@ -658,7 +659,7 @@ def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
     return batch.q, batch.jacobians, batch.converged
 
 
-@numba.njit(cache=True)
+@kernel
 def _solve_ik_batch(chain, positions, rotation, tol, max_iterations, batch, work, ik) -> None:
     """:func:`solve_ik_batch` from the seeds in ``batch.q``, into ``batch``."""
     q, jacobians, converged = batch.q, batch.jacobians, batch.converged
@@ -706,7 +707,7 @@ def continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step):
     return batch.q, batch.jacobians, batch.accepted
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step, batch, work, ik):
     """:func:`continue_batch` into ``batch``."""
     q = batch.q
@@ -746,7 +747,7 @@ def _batch(size: int, n: int) -> _Batch:
     )
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _advance(chain, task, r_from, q, jac, r_to, out, work, ik, steps):
     """Continue the solution (q, jac) at r_from to r_to along ``task``, as ``_Tracer.step`` does.
 
@@ -831,7 +832,7 @@ def trace(chain, task, r, q0):
     return status, index, q, jacobians, tips, out
 
 
-@numba.njit(cache=True)
+@kernel
 def _trace(chain, task, r, q, jacobians, tips, out, current, current_jac, work, ik, steps):
     """:func:`trace` into q, jacobians and tips from q's first row: ``(status, index)``.
 
@@ -912,7 +913,7 @@ def stencil(chain, task, r, q, jac, h, weights, ddq_guess, estimate):
     return dq, ddq, accepted
 
 
-@numba.njit(cache=True)
+@kernel
 def _stencil(
     chain,
     task,

@@ -40,9 +40,9 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from dpct.kernel_cache import kernel
 from dpct.limits import Limits
 from dpct.model.path_dynamics import PathDynamics
 from dpct.planning.grid import Grid
@@ -145,7 +145,7 @@ class Tails:
         return path
 
 
-@numba.njit(cache=True)
+@kernel
 def segment_cost(position, speed, half_rdd, dt):
     """∫₀^Δt (x1 − x̃1)² + (x2 − x̃2)² dτ over a segment of constant r̈, in closed form.
 
@@ -160,14 +160,14 @@ def segment_cost(position, speed, half_rdd, dt):
     return t * (a * a + b * b + t * (a * b + 2.0 * b * c + t * inner))
 
 
-@numba.njit(cache=True)
+@kernel
 def dwell_cost(offset, speed, t):
     """Cost of resting at x = (0, 0) from t0 until t [s]; see :meth:`Tracking.dwell_cost`."""
     x1 = offset + speed * t
     return (x1**3 - offset**3) / (3.0 * speed) + speed**2 * t
 
 
-@numba.njit(cache=True)
+@kernel
 def edge_cost(x1, x2_from, half_rdd, duration, start, tracking, part, weight):
     """Cost of one edge that starts at time ``start``: (19) + λ Δt, or Δt for the traverse.
 
@@ -182,7 +182,7 @@ def edge_cost(x1, x2_from, half_rdd, duration, start, tracking, part, weight):
     return segment_cost(position, speed, half_rdd, duration) + weight * duration
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def joint_acceleration(f1, x2, dt, alpha, beta, gamma, i):
     """Joint i's acceleration (24) on edge (α, β) → (α+1, γ) [rad/s²].
 
@@ -191,7 +191,7 @@ def joint_acceleration(f1, x2, dt, alpha, beta, gamma, i):
     return (f1[alpha + 1, i] * x2[gamma] - f1[alpha, i] * x2[beta]) / dt[beta, gamma]
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _within(start, middle, end, lower, upper):
     """Whether the quadratic through (0, start), (½, middle), (1, end) keeps within bounds.
 
@@ -212,7 +212,7 @@ def _within(start, middle, end, lower, upper):
     return ends & ((not inside) | vertex)
 
 
-@numba.njit(cache=True)
+@kernel
 def _keep(low, high, slope, value, lower, upper):
     """Narrow [low, high] of r̈ to where lower <= slope r̈ + value <= upper."""
     if slope > 0.0:
@@ -222,7 +222,7 @@ def _keep(low, high, slope, value, lower, upper):
     return low, high  # the full check decides
 
 
-@numba.njit(cache=True)
+@kernel
 def _quadratic_hull(p, q, r, lower, upper):
     """Hull [v_low, v_high] of {v >= 0 : lower <= p v² + q v + r <= upper}; empty if low > high.
 
@@ -257,7 +257,7 @@ def _quadratic_hull(p, q, r, lower, upper):
     return low, high
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _search_from(table, row, value, hint, right):
     """``np.searchsorted(table[row], value, side)`` of an increasing row, walking from a hint.
 
@@ -310,7 +310,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, limited, start, start_rows):
     return masks, spans
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _static_masks_into(
     x2,
     dt,
@@ -566,7 +566,7 @@ def _pointer_recursion(
     return labels
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _pointer_into(
     masks,
     spans,
@@ -681,7 +681,7 @@ def _pointer_into(
                 all_acc[alpha, i, g] = next_acc[i, g]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _exact_recursion(
     masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, tracking, part, weight
 ):  # pragma: no cover - compiled
@@ -791,7 +791,7 @@ def _exact_recursion(
     return best, first, pointers
 
 
-@numba.njit(cache=True)
+@kernel
 def _segment_ok(alpha, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compiled
     """The static check of one segment from (α, v0) to (α+1, v1) at any speeds [1/s].
 
@@ -825,7 +825,7 @@ def _segment_ok(alpha, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compi
     return True
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _segments_ok(alpha, v0, v1, a, b, c, f1, bounds, limited, ok):  # pragma: no cover
     """:func:`_segment_ok` of the segments (α, v0[k]) → (α+1, v1[k]), k < K, into ok (K,).
 
@@ -865,7 +865,7 @@ def _segments_ok(alpha, v0, v1, a, b, c, f1, bounds, limited, ok):  # pragma: no
                 ok[k] &= (accel >= bounds[4, i]) & (accel <= bounds[5, i])
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _move_row(
     masks, spans, x2, row, a, b, c, f1, bounds, start, limited, speed, ok
 ):  # pragma: no cover - compiled
@@ -909,7 +909,7 @@ def _move_row(
         spans[alpha, row, 0], spans[alpha, row, 1] = lowest, highest + 1
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _forward_recursion(
     masks,
     spans,
@@ -997,7 +997,7 @@ def _forward_recursion(
     return cost, times, acc, durations, parent
 
 
-@numba.njit(cache=True)
+@kernel
 def _run_ok(alpha, columns, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compiled
     """:func:`_segment_ok` over ``columns`` columns from α at one constant r̈, v0 → v1."""
     if columns == 1:
@@ -1012,7 +1012,7 @@ def _run_ok(alpha, columns, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - 
     return True
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _meet(
     forward_cost,
     forward_time,

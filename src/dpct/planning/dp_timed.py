@@ -57,9 +57,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from dpct.kernel_cache import kernel
 from dpct.planning.dp import (
     DPSolution,
     EdgeTable,
@@ -70,7 +70,7 @@ from dpct.planning.dp import (
 )
 
 
-@numba.njit(cache=True)
+@kernel
 def _head_times(dt, masks):  # pragma: no cover - compiled
     """Shortest time from the root (0, 0) to every node over statically feasible edges, [s].
 
@@ -91,7 +91,7 @@ def _head_times(dt, masks):  # pragma: no cover - compiled
     return head
 
 
-@numba.njit(cache=True)
+@kernel
 def _timed_kernel(
     x1,
     x2,

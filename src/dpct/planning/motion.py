@@ -28,8 +28,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
+
+from dpct.kernel_cache import kernel
 
 #: The second average's window, as a fraction of the first's.
 SECOND_WINDOW = 0.5
@@ -117,7 +118,7 @@ def _levels(x1, rd, times, t) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True)
+@kernel
 def _levels_into(x1, rd, times, t, segments, out, integrals) -> None:  # pragma: no cover
     """:func:`_levels` into out; ``integrals`` (2, N + 1) receives ∫r and ∬r at the nodes."""
     n = len(x1) - 1

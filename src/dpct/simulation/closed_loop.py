@@ -29,10 +29,10 @@ rest at q(0); after tf it is rest at the end of the line (the hand stops; the pa
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pinocchio as pin
 
+from dpct.kernel_cache import kernel
 from dpct.model.batched_dynamics import THREADS, BatchedDynamics
 from dpct.planning.plan_result import Plan
 from dpct.simulation.reference import Reference
@@ -40,7 +40,7 @@ from dpct.simulation.reference import Reference
 # ------------------------------------------------------------------------------------ closed loop
 
 
-@numba.njit(cache=True)
+@kernel
 def _command(y, table, j0, kp, kd):
     """q, q̇ and the commanded acceleration for states y (B, 2n), rows j0.. of a table."""
     batch, n = y.shape[0], y.shape[1] // 2
@@ -55,7 +55,7 @@ def _command(y, table, j0, kp, kd):
     return q, v, a
 
 
-@numba.njit(cache=True)
+@kernel
 def _clip(tau, lower, upper):
     """Clip τ (B, n) to [lower, upper] (n,) in place."""
     for b in range(tau.shape[0]):
@@ -63,7 +63,7 @@ def _clip(tau, lower, upper):
             tau[b, i] = min(max(tau[b, i], lower[i]), upper[i])
 
 
-@numba.njit(cache=True)
+@kernel
 def _finish(y, qdd, table, j0):
     """ẏ = [y_q̇, q̈ − c] for states y (B, 2n), accelerations q̈ (B, n), rows j0.."""
     batch, n = y.shape[0], y.shape[1] // 2
