@@ -4,7 +4,9 @@ Each run is a fresh process, since numba caches per process: it calls one small 
 dpct, ``closed_loop._clip``, and reports the kernels of dpct that numba compiled (its
 ``numba:compile`` event fires for compiles only, not for loads from the cache). Read-only
 folders are read-only bind mounts in a private mount namespace: permission bits do not
-stop root, but a read-only file system stops everyone.
+stop root, but a read-only file system stops everyone. Those runs also hide numba's in-tree
+cache beside the source, which the rest of the suite may have filled, behind an empty
+read-only folder.
 """
 
 from __future__ import annotations
@@ -47,8 +49,8 @@ _clip(tau, np.full(3, -1.0), np.full(3, 1.0))
 print(json.dumps({"tau": tau.tolist(), "compiles": compiles}))
 """
 CLIPPED = [[1.0, -1.0, 0.5]]
-#: A shell command that makes folder {p} read-only, in the current mount namespace.
-READ_ONLY = "mount --bind {p} {p} && mount -o remount,bind,ro {p}"
+#: A shell command that mounts folder {p} read-only on {q}, in the current mount namespace.
+READ_ONLY = "mount --bind {p} {q} && mount -o remount,bind,ro {q}"
 
 
 def _run(cache: Path, tmp: Path, read_only: tuple[Path, ...] = ()) -> tuple[dict, str]:
@@ -61,7 +63,11 @@ def _run(cache: Path, tmp: Path, read_only: tuple[Path, ...] = ()) -> tuple[dict
     }
     command = [sys.executable, "-c", RUN]
     if read_only:
-        mounts = " && ".join(READ_ONLY.format(p=p) for p in read_only)
+        in_tree, empty = SOURCE_DIR / "__pycache__", tmp / "empty"
+        in_tree.mkdir(exist_ok=True)
+        empty.mkdir(exist_ok=True)
+        pairs = [(p, p) for p in read_only] + [(empty, in_tree)]
+        mounts = " && ".join(READ_ONLY.format(p=p, q=q) for p, q in pairs)
         command = ["unshare", "-m", "sh", "-c", f'{mounts} && exec "$0" "$@"', *command]
     done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -73,7 +79,7 @@ def _can_mount_read_only(tmp: Path) -> bool:
     probe.mkdir()
     if shutil.which("unshare") is None:
         return False
-    script = f"{READ_ONLY.format(p=probe)} && ! touch {probe}/x"
+    script = f"{READ_ONLY.format(p=probe, q=probe)} && ! touch {probe}/x"
     done = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True)
     return done.returncode == 0
 
@@ -126,10 +132,25 @@ def test_a_corrupt_entry_is_a_miss(cache, tmp_path):
     assert _run(cache, tmp_path)[0]["compiles"] == []
 
 
+def test_an_entry_that_cannot_be_written_gives_one_warning_that_names_the_folder(cache, tmp_path):
+    for entry in _entries(cache, ".nbi"):
+        entry.unlink()
+        entry.mkdir()  # numba can neither read nor replace it
+    result, stderr = _run(cache, tmp_path)
+    assert result == {"tau": CLIPPED, "compiles": ["_clip"]}
+    (folder,) = {entry.parent for entry in _entries(cache, ".nbi")}
+    assert stderr.count("dpct.kernel_cache:") == 1, stderr
+    assert (
+        "dpct.kernel_cache: the numba cache cannot be written (Is a directory), "
+        f"so the kernels compile on every run ({folder}); make that folder writable or "
+        "delete it, or set NUMBA_CACHE_DIR to a writable one" in stderr
+    ), stderr
+
+
 def test_a_read_only_warm_cache_is_loaded(cache, tmp_path, read_only_mounts):
     """numba skips a folder it cannot write: it compiled on every run, or found no folder."""
     before = {p: p.stat().st_mtime_ns for p in cache.rglob("*")}
-    result, stderr = _run(cache, tmp_path, read_only=(cache, SOURCE_DIR, tmp_path / "xdg"))
+    result, stderr = _run(cache, tmp_path, read_only=(cache, tmp_path / "xdg"))
     assert (result, stderr) == ({"tau": CLIPPED, "compiles": []}, "")
     assert {p: p.stat().st_mtime_ns for p in cache.rglob("*")} == before
 
@@ -139,7 +160,7 @@ def test_a_read_only_cache_without_the_kernel_gives_way_to_a_writable_folder(tmp
     (tmp_path / "xdg").mkdir()
     if not _can_mount_read_only(tmp_path):
         pytest.skip("needs read-only bind mounts (unshare -m, as root)")
-    result, stderr = _run(tmp_path / "cache", tmp_path, read_only=(tmp_path / "cache", SOURCE_DIR))
+    result, stderr = _run(tmp_path / "cache", tmp_path, read_only=(tmp_path / "cache",))
     assert (result, stderr) == ({"tau": CLIPPED, "compiles": ["_clip"]}, "")
     assert _entries(tmp_path / "xdg", ".nbi")  # written to the user-wide folder
 
@@ -150,7 +171,7 @@ def test_with_no_usable_folder_the_kernels_compile_with_one_warning(tmp_path):
     (tmp_path / "xdg").mkdir()
     if not _can_mount_read_only(tmp_path):
         pytest.skip("needs read-only bind mounts (unshare -m, as root)")
-    result, stderr = _run(tmp_path / "cache", tmp_path, read_only=(tmp_path, SOURCE_DIR))
+    result, stderr = _run(tmp_path / "cache", tmp_path, read_only=(tmp_path,))
     assert result == {"tau": CLIPPED, "compiles": ["_clip"]}
     warning = (
         "dpct.kernel_cache: no folder can hold the numba cache, so the kernels compile on "

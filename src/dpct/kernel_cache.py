@@ -6,8 +6,8 @@ beside the source, else the user's cache folder), with three differences:
 
 - an entry that does not load (a truncated or corrupt ``.nbi`` index or ``.nbc`` data file)
   is a miss: the kernel compiles and the entry is written afresh;
-- a read-only folder that holds fresh entries for a kernel is used to load them, ahead of
-  the next writable folder (numba skips a folder it cannot write);
+- a folder that can be read but not written, which holds fresh entries for a kernel, is
+  used to load them, ahead of the next writable folder (numba skips a folder it cannot write);
 - when no folder is usable, or an entry cannot be written, the kernels compile without the
   cache and one warning says so, naming the folder and ``NUMBA_CACHE_DIR``.
 """
@@ -97,13 +97,9 @@ class KernelCache(caching.FunctionCache):
     def __init__(self, py_func: Callable) -> None:
         self._open(py_func)
         if self.read_only and not self._cache_file._load_index():
-            # Stale or empty for this kernel: a writable folder serves it better, if any.
+            # No fresh entry for this kernel there: numba's writable folders, if any.
             self._impl_class = caching.CompileResultCacheImpl
-            try:
-                self._open(py_func)
-            except Exception:
-                self._impl_class = _AnyImpl
-                self._open(py_func)
+            self._open(py_func)
 
     def _open(self, py_func: Callable) -> None:
         super().__init__(py_func)
@@ -135,8 +131,9 @@ class KernelCache(caching.FunctionCache):
         try:
             super().save_overload(sig, data)
         except Exception as e:
+            reason = e.strerror if isinstance(e, OSError) and e.strerror else repr(e)
             _warn(
-                f"the numba cache cannot be written ({type(e).__name__}: {e}), "
+                f"the numba cache cannot be written ({reason}), "
                 "so the kernels compile on every run",
                 self._cache_path,
                 "make that folder writable or delete it, or set NUMBA_CACHE_DIR to a writable one",
