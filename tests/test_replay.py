@@ -326,32 +326,6 @@ def test_bad_inputs_fail_before_any_work(plans, tmp_path, monkeypatch):
     assert not list(tmp_path.iterdir())
 
 
-def test_a_ctrl_c_while_held_is_raised_at_the_end_and_the_handler_put_back():
-    from dpct.output.replay import _interrupt_held
-
-    handler = signal.getsignal(signal.SIGINT)
-    done = []
-    with pytest.raises(KeyboardInterrupt), _interrupt_held():
-        signal.raise_signal(signal.SIGINT)
-        done.append("after the signal")  # not raised here: the block goes on
-    assert done == ["after the signal"]
-    assert signal.getsignal(signal.SIGINT) is handler
-    with _interrupt_held():  # no signal, nothing raised
-        pass
-    assert signal.getsignal(signal.SIGINT) is handler
-
-
-def test_a_ctrl_c_is_not_held_outside_the_main_thread():
-    from dpct.output.replay import _interrupt_held
-
-    def held() -> object:
-        with _interrupt_held():
-            return signal.getsignal(signal.SIGINT)
-
-    with ThreadPoolExecutor(1) as pool:
-        assert pool.submit(held).result() is signal.getsignal(signal.SIGINT)
-
-
 # ------------------------------------------------------------------ the browser
 
 

@@ -8,7 +8,8 @@ control panel (*Open Controls*, then *Animations*) has play, pause, reset and a 
 The page is made in this process, with no server: meshcat's own server code keeps the scene
 and packs it into the page (:class:`_Scene`), so the export starts no process and opens no
 socket. A Ctrl-C during it is never lost: while meshcat and trimesh are imported and the meshes
-read, it is held back and raised right after (:func:`_interrupt_held`; docs/design.md §3, §6).
+read, it is held back and raised right after (:func:`dpct.interrupts.held`; docs/design.md §3,
+§6).
 meshcat and trimesh are imported only when :func:`replay` runs.
 
 The arm's meshes are read by :mod:`dpct.output.meshes`, the workcell and its camera placed by
@@ -17,14 +18,10 @@ The arm's meshes are read by :mod:`dpct.output.meshes`, the workcell and its cam
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import signal
-import threading
 import time
 import warnings
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -33,6 +30,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from dpct import interrupts
 from dpct.atomic import write_text
 from dpct.errors import InvalidInput
 from dpct.numbers import is_number
@@ -106,7 +104,7 @@ def replay(
     target = _output_path(path)
     if not (is_number(fps) and math.isfinite(fps) and fps > 0):
         raise InvalidInput(f"fps is {fps!r}", "replay(fps=...)", "give a positive frame rate")
-    with _interrupt_held():  # trimesh would swallow a KeyboardInterrupt
+    with interrupts.held():  # trimesh would swallow a KeyboardInterrupt
         _import_meshcat()
         robot_visuals = read_visuals(plan.scenario.robot)
     frame_times = _frame_times(float(t[-1] - t[0]), fps)
@@ -133,34 +131,6 @@ def _import_meshcat() -> None:
         warnings.simplefilter("ignore", DeprecationWarning)
         import meshcat  # noqa: F401
         import pinocchio.visualize.meshcat_visualizer  # noqa: F401
-
-
-@contextlib.contextmanager
-def _interrupt_held() -> Iterator[None]:
-    """Hold a Ctrl-C (SIGINT) back until the block ends, then deliver it.
-
-    trimesh catches ``BaseException`` around most of its imports and some of its work, so a
-    KeyboardInterrupt raised inside is swallowed: the export went on and the run ended with
-    exit 0 (issue 29). In the block a SIGINT is only recorded; at its end the previous
-    handler is put back and the signal raised again, so it does what it would have done
-    (with Python's default handler, a KeyboardInterrupt from here): late by the rest of the
-    block at most, the imports and the meshes (for the UR5, 1.8-4.1 s on a busy 2-core
-    machine), but never lost, and trimesh is never left half imported. Nothing is held outside
-    the main thread, where Python runs no signal handler, nor when the handler was not set
-    from Python and could not be put back.
-    """
-    previous = signal.getsignal(signal.SIGINT)
-    if threading.current_thread() is not threading.main_thread() or previous is None:
-        yield
-        return
-    caught: list[int] = []
-    signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if caught:
-            signal.raise_signal(signal.SIGINT)
 
 
 # -------------------------------------------------------------------- inputs
