@@ -165,26 +165,24 @@ def signals(moments: int) -> dict:
 
 
 def _signalled(command, folder: Path, signum, delay: float, name: str, clean) -> dict:
-    process = subprocess.Popen(
-        command,
-        cwd=folder,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    log = folder.parent / f"{folder.name}.stderr"  # not a pipe: an orphan would hold it open
+    with open(log, "w") as stderr:
+        process = subprocess.Popen(
+            command, cwd=folder, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True
+        )
     time.sleep(delay)
     members = _session(process.pid)
     sockets_before = _listening(members)
     sent = time.perf_counter()
-    os.killpg(process.pid, signum) if signum == signal.SIGKILL else os.kill(process.pid, signum)
+    os.kill(process.pid, signum)  # the run's own process, as `kill PID` does
     try:
-        _, err = process.communicate(timeout=60)
+        process.wait(timeout=60)
     except subprocess.TimeoutExpired:
         os.killpg(process.pid, signal.SIGKILL)
-        _, err = process.communicate()
+        process.wait()
         return {"ok": False, "why": "did not end within 60 s"}
     ended = time.perf_counter() - sent
+    err = log.read_text()
     deadline = time.monotonic() + 10
     while _session(process.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -196,7 +194,8 @@ def _signalled(command, folder: Path, signum, delay: float, name: str, clean) ->
     if _listening(members):
         problems.append("a socket still listens")
     code = process.returncode
-    finished = code == 0  # the signal came after the run's end
+    # the signal came after the run's work, as it exited: its outputs are all there
+    finished = code in (0, -signum) and _complete(folder, name)
     lines = err.strip().splitlines()
     if signum != signal.SIGKILL and not finished:
         if code != 128 + signum:
@@ -211,6 +210,16 @@ def _signalled(command, folder: Path, signum, delay: float, name: str, clean) ->
         "ok": not problems,
         "why": "; ".join(problems),
     }
+
+
+def _complete(folder: Path, name: str) -> bool:
+    """Whether every output of the command is in place."""
+    expected = {
+        "plan": ["a.json", "a.csv", "p/phase_plane.png"],
+        "plan --html": ["a.html"],
+        "sweep": ["table/sweep.json"],
+    }[name]
+    return all((folder / path).is_file() for path in expected)
 
 
 def _leftovers(folder: Path, name: str, clean, finished: bool, killed: bool) -> list[str]:
