@@ -75,3 +75,20 @@ def test_no_smoothing_is_the_dp_motion(motion):
     np.testing.assert_allclose(r, motion.x1, atol=1e-15)
     np.testing.assert_allclose(rd, motion.rd, atol=1e-15)
     assert np.all(rddd == 0.0)
+
+
+def test_long_ride_keeps_its_precision():
+    """On a 400 s ride (a 1 mm/s belt on a 0.3 m line) the average of a line is the line.
+
+    The double differences once took ∬r from t0, 10⁵ by then, and kept only 1e-8 of r: a
+    plan at 1 mm/s failed its own q̇ = dq/dt check by 5e-7 rad/s.
+    """
+    speed = 1.0 / 300.0
+    x1 = np.array([0.0, 0.5 * speed, 1.0])
+    times = np.array([0.0, 1.0, 1.0 + (1.0 - 0.5 * speed) / speed])
+    ride = Motion(x1, np.array([0.0, speed, speed]), times, width=0.05)
+    t = np.linspace(2.0, times[-1] - 1.0, 4001)
+    r, rd, rdd, _ = ride.state(t)
+    np.testing.assert_allclose(r, x1[1] + speed * (t - 1.0), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(rd, speed, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(rdd, 0.0, rtol=0, atol=1e-11)

@@ -91,10 +91,7 @@ class Motion:
             state = (r, rd, rdd, np.zeros_like(r))
         else:
             a, b = 0.5 * self.width, 0.5 * SECOND_WINDOW * self.width
-            total = np.zeros((4, len(flat)))
-            for shift, sign in ((a + b, 1.0), (a - b, -1.0), (b - a, -1.0), (-a - b, 1.0)):
-                total += sign * _levels(self.x1, self.rd, self.times, flat + shift)[:4]
-            state = tuple(total / (4.0 * a * b))
+            state = tuple(_averaged(self.x1, self.rd, self.times, flat, a, b) / (4.0 * a * b))
         state = (np.clip(state[0], 0.0, 1.0), *state[1:])
         return tuple(value.reshape(t.shape) for value in state)
 
@@ -116,6 +113,72 @@ def _levels(x1, rd, times, t) -> np.ndarray:
     out, integrals = np.zeros((5, len(t))), np.zeros((2, n + 1))
     _levels_into(x1, rd, times, t, segments, out, integrals)
     return out
+
+
+#: The four corners of the double average, earliest first: shifts in units of (a, b) and signs.
+_CORNERS = ((-1.0, -1.0, 1.0), (-1.0, 1.0, -1.0), (1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
+
+
+def _averaged(x1, rd, times, t, a: float, b: float) -> np.ndarray:
+    """4ab times r̃ and its first three derivatives at times t (K,): double differences, (4, K).
+
+    Each is Σ ± L(t ± a ± b) of a level L of :func:`_levels` (∬r for r̃, ∫r for its speed,
+    r and ṙ for the rest). Affine terms in t cancel from that sum, so ∫r and ∬r are taken from
+    the earliest corner, t - a - b, on, in time measured from t, rather than from t0: ∬r from
+    t0 grows like t² (10⁵ after 400 s), and its double difference over a 50 ms window kept
+    only 10⁻⁸ of r, which differentiating q at 1 kHz turned into a velocity error of
+    10⁻⁷ rad/s on a slow belt (docs/design.md §10).
+    """
+    n = len(x1) - 1
+    shifts = np.array([da * a + db * b for da, db, _ in _CORNERS])
+    signs = np.array([sign for _, _, sign in _CORNERS])
+    corners = t[None, :] + shifts[:, None]
+    segments = np.clip(np.searchsorted(times, corners, side="right") - 1, 0, n - 1)
+    segments[corners >= times[n]] = n
+    out = np.zeros((4, len(t)))
+    _averaged_into(x1, rd, times, t, shifts, signs, segments, out)
+    return out
+
+
+@kernel
+def _averaged_into(x1, rd, times, t, shifts, signs, segments, out) -> None:  # pragma: no cover
+    """:func:`_averaged` into out (4, K); ``segments`` (4, K) holds each corner's segment.
+
+    Segment n is the ride after the last node. For each sample a walk steps from the
+    earliest corner (or node 0, if that is before the motion, where r and its integrals are
+    0) to the others through the nodes between, accumulating ∫r and ∬r, in time from t.
+    """
+    n = len(x1) - 1
+    for j in range(len(t)):
+        origin = t[j]
+        k, p, r, v, first, second = -1, 0.0, 0.0, 0.0, 0.0, 0.0
+        for c in range(4):
+            s = shifts[c]
+            if origin + s <= times[0]:
+                continue  # at rest: every level is 0
+            if k < 0:  # the walk starts at the first corner in motion, or at node 0
+                k, p = (segments[0, j], s) if c == 0 else (0, times[0] - origin)
+                acc = 0.0 if k == n else (rd[k + 1] - rd[k]) / (times[k + 1] - times[k])
+                tau = p - (times[k] - origin)
+                r, v = x1[k] + tau * (rd[k] + 0.5 * acc * tau), rd[k] + acc * tau
+            while True:  # on to the corner, one node at a time
+                acc = 0.0 if k == n else (rd[k + 1] - rd[k]) / (times[k + 1] - times[k])
+                last = k >= segments[c, j]
+                tau = (s if last else times[k + 1] - origin) - p
+                second += tau * (first + tau * (0.5 * r + tau * (v / 6.0 + tau * acc / 24.0)))
+                first += tau * (r + tau * (0.5 * v + tau * acc / 6.0))
+                r += tau * (v + 0.5 * acc * tau)
+                v += acc * tau
+                if last:
+                    p = s
+                    break
+                k += 1
+                p, r, v = times[k] - origin, x1[k], rd[k]
+            sign = signs[c]
+            out[0, j] += sign * second
+            out[1, j] += sign * first
+            out[2, j] += sign * r
+            out[3, j] += sign * v
 
 
 @kernel
