@@ -69,6 +69,10 @@ def test_invalid_scenario_exits_2_with_one_line(tmp_path, capsys):
         (CASE1_TEXT.replace('tip = "hand"', 'tip = "gripper"'), "frame 'gripper'"),
         (CASE1_TEXT.replace('task = "xy"', 'task = "pose"'), "6 coordinates"),
         (CASE1_TEXT.replace(str(PLANAR2), "nowhere.urdf"), "does not exist"),
+        (
+            CASE1_TEXT.replace("velocity = [0.2, 0.0, 0.0]", "velocity = [0.0005, 0.0, 0.0]"),
+            "the belt speed 0.0005 m/s is below 0.001 m/s, the settling velocity tolerance",
+        ),
     ],
 )
 def test_bad_inputs_exit_2(tmp_path, capsys, text, needle):

@@ -130,6 +130,28 @@ def test_ur5_example_plans_and_verifies():
     assert result.settling_time is not None
 
 
+@pytest.mark.parametrize("kind", ["tracking", "catch"])
+def test_the_slowest_belt_plans_and_verifies(kind):
+    """At 1 mm/s, the slowest belt the default tolerances take (docs/design.md §2.8).
+
+    The part starts at the hand on a 0.2 m line, a 200 s window: the smoothed motion once
+    lost r to round-off there, and these plans failed q̇ = dq/dt by 2.1e-7 rad/s against
+    an allowed 1.2e-7 (tracking) and 1.9e-7 (catch).
+    """
+    case1 = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    slow = case1.replace(
+        belt_velocity=[1e-3, 0.0, 0.0],
+        part_start=case1.hand_start,
+        hand_end=[-0.6, 1.732, 0.0],
+        n1=20,
+        n2=40,
+        objective=kind,
+    )
+    assert slow.belt_speed == slow.slowest_belt and slow.window == pytest.approx(200.0)
+    result = dpct.plan(slow)  # the conftest verifies every plan
+    assert result.settling_time is not None
+
+
 def test_tiny_torque_limits_are_infeasible_and_named():
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
     robot = scenario.robot.with_limits(torque=[0.5, 0.004])

@@ -262,3 +262,49 @@ def test_a_grid_over_the_edge_cap_gives_exact_counts(tmp_path):
     assert info.value.what == (
         "the 1000 x 1000 grid has 1,002,001,000 edges, more than 1,000,000,000"
     )
+
+
+@pytest.mark.parametrize("kind", ["tracking", "catch"])
+def test_a_belt_slower_than_the_velocity_tolerance_is_refused(tmp_path, kind):
+    """Below the settling velocity tolerance a hand at rest would count as riding the part."""
+    slow = BASE.replace("[0.2, 0.0, 0.0]", "[0.00099, 0.0, 0.0]")
+    with pytest.raises(InvalidScenario) as info:
+        load(tmp_path, slow + f'[objective]\nkind = "{kind}"\n')
+    assert info.value.key == "conveyor.velocity"
+    assert str(info.value).replace(f"{tmp_path}/", "") == (
+        "the belt speed 0.00099 m/s is below 0.001 m/s, the settling velocity tolerance, so a "
+        "hand standing still would count as moving with the part (conveyor.velocity in "
+        "scenario.toml); give a belt of at least 0.001 m/s, or a smaller "
+        "output.settle_velocity_tol"
+    )
+    at = load(tmp_path, BASE.replace("[0.2, 0.0, 0.0]", "[0.001, 0.0, 0.0]"))
+    assert at.slowest_belt == 0.001 and at.window == pytest.approx(400.0)
+
+
+def test_a_belt_whose_window_needs_too_many_samples_is_refused(tmp_path):
+    """With a tighter tolerance the bound is 10⁶ samples at 1 kHz over the part's 0.4 m."""
+    tight = BASE + "[output]\nsettle_velocity_tol = 1e-5\n"
+    assert load(tmp_path, tight).slowest_belt == pytest.approx(0.4e-3)
+    with pytest.raises(InvalidScenario) as info:
+        load(tmp_path, tight.replace("[0.2, 0.0, 0.0]", "[0.00039, 0.0, 0.0]"))
+    assert info.value.key == "conveyor.velocity"
+    assert str(info.value).replace(f"{tmp_path}/", "") == (
+        "the belt speed 0.00039 m/s is below 0.0004 m/s, at which the part takes 1000 s to "
+        "cover the 0.4 m to hand.end: 1e+06 samples at 1000 Hz, the most a plan is checked "
+        "on (conveyor.velocity in scenario.toml); give a belt of at least 0.0004 m/s, or "
+        "start the part closer to hand.end"
+    )
+    load(tmp_path, tight.replace("[0.2, 0.0, 0.0]", "[0.0004, 0.0, 0.0]"))
+    # a rate above the samples' 1 kHz is to blame where the belt would do at 1 kHz
+    fast = tight.replace("[0.2, 0.0, 0.0]", "[0.002, 0.0, 0.0]") + "rate = 10000\n"
+    with pytest.raises(InvalidScenario, match=r"below 0\.004 m/s.*or lower output\.rate$") as info:
+        load(tmp_path, fast)
+    assert info.value.key == "output.rate"
+
+
+def test_a_time_objective_ignores_a_slow_belt(tmp_path):
+    scenario = load(
+        tmp_path,
+        BASE.replace("[0.2, 0.0, 0.0]", "[1e-6, 0.0, 0.0]") + '[objective]\nkind = "time"\n',
+    )
+    assert not scenario.tracks_part

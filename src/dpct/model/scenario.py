@@ -53,6 +53,10 @@ MAX_GRID = 10_000
 MAX_EDGES = 1_000_000_000
 #: Largest number of dense samples, window x rate.
 MAX_SAMPLES = 10_000_000
+#: Largest number of samples a plan from rest is checked on, window x check rate: a 1000 s
+#: window at 1 kHz. On paper case 1 a plan and its verify take about 20 µs and 0.45 kB a
+#: sample, so about 25 s and 0.76 GB at this bound (docs/design.md §2.8).
+MAX_CHECKED_SAMPLES = 1_000_000
 #: The largest BPC block: the equispaced quadrature's weights grow with k, and from k = 10
 #: on, the default 5 ms step is outside the stability region on paper case 1's loop (at
 #: k = 32 the stable step is 5e-11 s).
@@ -266,13 +270,7 @@ class Scenario:
         self._check_line()
         if self.tracks_part:
             self._check_belt()
-            if self.window * self.rate > MAX_SAMPLES:
-                self._fail(
-                    "output.rate",
-                    f"the {self.window:.4g} s window at {self.rate:.4g} Hz "
-                    f"makes more than {MAX_SAMPLES:.0e} dense samples",
-                    "lower the rate, or speed up the belt",
-                )
+            self._check_belt_speed()
 
     # ---------------------------------------------------------------- validation
 
@@ -366,6 +364,34 @@ class Scenario:
                 "start the part upstream of hand.end",
             )
 
+    def _check_belt_speed(self) -> None:
+        """Refuse a belt slower than :attr:`slowest_belt` (docs/design.md §2.8)."""
+        speed, tolerance, slowest = self.belt_speed, self.settle_velocity_tol, self.slowest_belt
+        if speed < tolerance:
+            self._fail(
+                "conveyor.velocity",
+                f"the belt speed {speed:.3g} m/s is below {tolerance:.3g} m/s, the settling "
+                "velocity tolerance, so a hand standing still would count as moving with the "
+                "part",
+                f"give a belt of at least {slowest:.3g} m/s, or a smaller "
+                "output.settle_velocity_tol",
+            )
+        rate = self.check_rate
+        if speed < slowest:
+            travel = (1.0 - self.part_offset) * self.line.length
+            high_rate = rate > CHECK_RATE or self.check == "nodes"
+            # a rate above the samples' own 1 kHz is to blame when the belt would do at 1 kHz
+            blame_rate = high_rate and self.window * CHECK_RATE <= MAX_CHECKED_SAMPLES
+            self._fail(
+                "output.rate" if blame_rate else "conveyor.velocity",
+                f"the belt speed {speed:.3g} m/s is below {slowest:.3g} m/s, at which the "
+                f"part takes {MAX_CHECKED_SAMPLES / rate:.4g} s to cover the {travel:.3g} m "
+                f"to hand.end: {MAX_CHECKED_SAMPLES:.0e} samples at {rate:.4g} Hz, the most "
+                "a plan is checked on",
+                f"give a belt of at least {slowest:.3g} m/s, or start the part closer to "
+                "hand.end" + (", or lower output.rate" if high_rate else ""),
+            )
+
     # ---------------------------------------------------------------- derived quantities
 
     @property
@@ -408,6 +434,17 @@ class Scenario:
         the nodes.
         """
         return max(self.rate, CHECK_RATE) if self.check == "samples" else self.rate
+
+    @property
+    def slowest_belt(self) -> float:
+        """The slowest belt this scenario accepts [m/s] (docs/design.md §2.8).
+
+        The larger of the settling velocity tolerance, below which a hand at rest would
+        count as moving with the part, and the speed at which the part's travel to hand.end
+        lasts :data:`MAX_CHECKED_SAMPLES` samples at the check rate.
+        """
+        travel = (1.0 - self.part_offset) * self.line.length
+        return max(self.settle_velocity_tol, travel * self.check_rate / MAX_CHECKED_SAMPLES)
 
     @property
     def part_speed(self) -> float:
