@@ -160,6 +160,23 @@ def test_a_stopped_belt_stops_the_hand(plans):
         dpct.replan(halted, 1.1, belt_velocity=[0.2, 0.0, 0.0])  # the belt runs again
 
 
+def test_a_belt_below_the_velocity_tolerance_stops_the_hand(plans):
+    """A belt the scenario would refuse (docs/design.md §2.8) counts as stopped: the hand stops.
+
+    The part 5 mm from hand.end gets there within the horizon, even at 0.9 mm/s.
+    """
+    plan = plans["paper_case1"]
+    s = plan.scenario
+    seen, slow = s.hand_end - 0.005 * s.line.direction, 0.9e-3 * s.line.direction
+    halted = dpct.replan(plan, 1.5, part_position=seen, belt_velocity=slow)
+    assert halted.notes[-1].startswith(
+        "the belt runs at 0.0009 m/s, below the settling velocity tolerance 0.001 m/s, so a "
+        "hand at rest counts as moving with the part: the hand stops at r = "
+    )
+    assert halted.scenario.objective == "time"
+    _check(plan, 1.5, halted)
+
+
 def test_a_part_run_ahead_needs_the_time_to_catch_up(plans):
     """A part seen 30 % faster late in the plan is ahead of the hand: the window left is
     shorter than the time the hand needs to close the gap at the fastest speed the limits

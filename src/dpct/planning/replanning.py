@@ -32,7 +32,8 @@ largest rate the torque and acceleration limits allow (scaled back where a dense
 objects), with r̈ ramped from the old motion's at the jerk limit's pace, to rest on the line.
 
 **A belt that (nearly) stops.** When the observed belt speed is below
-:data:`STOPPED_SPEED`, or the part would take more than :data:`HORIZON` seconds to reach
+:data:`STOPPED_SPEED` or the settling velocity tolerance (the slowest belt a scenario takes,
+docs/design.md §2.8), or the part would take more than :data:`HORIZON` seconds to reach
 ``hand.end``, :func:`replan` returns :func:`stop`'s plan with a note: the hand comes to rest
 on the line. A stop plan has no part, so nothing re-plans it: a belt that starts again needs
 a new plan from the rest state, and :func:`dpct.track` ends its run at the stop.
@@ -110,7 +111,8 @@ def replan(
 
     Returns:
         The re-plan, with ``start_time = t`` and ``origin`` the old plan's state at ``t``.
-        For a belt that (nearly) stops: :func:`stop`'s plan, with a note.
+        For a belt that (nearly) stops, or runs below the settling velocity tolerance:
+        :func:`stop`'s plan, with a note.
 
     Raises:
         InvalidInput: ``t`` outside the plan, a part more than 5 mm off the line, a belt
@@ -144,12 +146,18 @@ def replan(
     position, velocity = _observation(plan, t, part_position, belt_velocity)
     speed = float(np.linalg.norm(velocity))
     remaining = float((scenario.hand_end - position) @ scenario.line.direction)
-    if speed < STOPPED_SPEED or remaining > HORIZON * speed:
+    tolerance = scenario.settle_velocity_tol
+    if speed < STOPPED_SPEED or remaining > HORIZON * speed or speed < tolerance:
         halted = stop(plan, t)
+        why = (
+            f"below the settling velocity tolerance {tolerance:.3g} m/s, so a hand at rest "
+            "counts as moving with the part"
+            if speed >= STOPPED_SPEED and remaining <= HORIZON * speed
+            else f"too slow to bring the part to hand.end within {HORIZON:g} s"
+        )
         note = (
-            f"the belt runs at {speed:.3g} m/s, too slow to bring the part to hand.end within "
-            f"{HORIZON:g} s: the hand stops at r = {halted.trajectory.r[-1]:.4f}; no re-plan "
-            "resumes from there"
+            f"the belt runs at {speed:.3g} m/s, {why}: the hand stops at "
+            f"r = {halted.trajectory.r[-1]:.4f}; no re-plan resumes from there"
         )
         return dataclasses.replace(halted, notes=(*halted.notes, note))
     if (
