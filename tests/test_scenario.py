@@ -307,4 +307,4 @@ def test_a_time_objective_ignores_a_slow_belt(tmp_path):
         tmp_path,
         BASE.replace("[0.2, 0.0, 0.0]", "[1e-6, 0.0, 0.0]") + '[objective]\nkind = "time"\n',
     )
-    assert not scenario.tracks_part
+    assert not scenario.tracks_part and scenario.slowest_belt == 0.0

@@ -441,8 +441,11 @@ class Scenario:
 
         The larger of the settling velocity tolerance, below which a hand at rest would
         count as moving with the part, and the speed at which the part's travel to hand.end
-        lasts :data:`MAX_CHECKED_SAMPLES` samples at the check rate.
+        lasts :data:`MAX_CHECKED_SAMPLES` samples at the check rate. 0 for ``objective =
+        "time"``, which has no part and ignores the belt.
         """
+        if not self.tracks_part:
+            return 0.0
         travel = (1.0 - self.part_offset) * self.line.length
         return max(self.settle_velocity_tol, travel * self.check_rate / MAX_CHECKED_SAMPLES)
 
