@@ -9,7 +9,8 @@ window w, then over w/2, each window centred on its instant,
 
 Averaging commutes with differentiation, and B_w f' = (f(t + w/2) − f(t − w/2)) / w, so each
 derivative of r̃ is a double difference, in closed form, of a lower derivative or an
-antiderivative of r: r̃ of ∬r, ṙ̃ of ∫r, r̃̈ of r and r̃⃛ of ṙ (:func:`_levels`). Since ṙ is
+antiderivative of r: r̃ of ∬r, ṙ̃ of ∫r, r̃̈ of r and r̃⃛ of ṙ (:func:`_averaged`, with
+the integrals taken from the window's start, so that a long window keeps r to 1e-15). Since ṙ is
 continuous, the jerk r̃⃛ is too (a controller that interpolates quintically between samples
 then sees no step of jerk to overshoot), and r̃⁗ is bounded. A jump Δ of r̈ becomes a ramp of
 r̃̈ over 1.5 w whose jerk peaks at Δ / w, as in an S-curve, so a wider window bounds the jerk
