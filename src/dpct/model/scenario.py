@@ -54,8 +54,8 @@ MAX_EDGES = 1_000_000_000
 #: Largest number of dense samples, window x rate.
 MAX_SAMPLES = 10_000_000
 #: Largest number of samples a plan from rest is checked on, window x check rate: a 1000 s
-#: window at 1 kHz. On paper case 1 a plan and its verify take about 20 µs and 0.45 kB a
-#: sample, so about 25 s and 0.76 GB at this bound (docs/design.md §2.8).
+#: window at 1 kHz. On paper case 1 a plan and its verify take 8-25 µs and 0.45 kB a
+#: sample, so 8-25 s and 0.76 GB at this bound (docs/design.md §2.8).
 MAX_CHECKED_SAMPLES = 1_000_000
 #: The largest BPC block: the equispaced quadrature's weights grow with k, and from k = 10
 #: on, the default 5 ms step is outside the stability region on paper case 1's loop (at
