@@ -186,6 +186,14 @@ def sweep(
 def _sweep(spec, out, workers, client, simulate, progress, names) -> SweepResult:
     table = Table(Path(out), spec, simulate, names) if out is not None else None
     rows = table.open() if table is not None else {}
+    try:
+        return _fill(spec, out, workers, client, simulate, progress, names, table, rows)
+    finally:
+        if table is not None:
+            table.release()
+
+
+def _fill(spec, out, workers, client, simulate, progress, names, table, rows) -> SweepResult:
     pending = [index for index in range(spec.size) if index not in rows]
     if progress is None:
         progress = sys.stderr.isatty()

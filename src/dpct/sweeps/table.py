@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import fcntl
 import io
 import json
+import os
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
@@ -29,8 +32,10 @@ class Table:
         self.spec, self.simulate, self.names = spec, simulate, names
         self.path = directory / "results.csv"
         self.manifest = directory / "sweep.json"
+        self.lock = directory / ".sweep.lock"
         self.handle: TextIO | None = None
         self.writer: Any = None  # a csv writer on handle
+        self.lock_fd: int | None = None
 
     def _fail(self, what: str, where: Path | None = None) -> NoReturn:
         raise InvalidInput(
@@ -58,6 +63,39 @@ class Table:
                 str(self.directory),
                 "check the path and its permissions",
             ) from e
+        self._lock()
+        try:
+            return self._open()
+        except BaseException:
+            self.release()
+            raise
+
+    def _lock(self) -> None:
+        """Take ``DIR/.sweep.lock`` for this sweep's life: one sweep writes a table at once.
+
+        An advisory ``flock``, which the kernel drops with the process, however it ends: a
+        killed sweep leaves no stale lock.
+        """
+        try:
+            fd = os.open(self.lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as e:
+            raise InvalidInput(
+                f"cannot create the sweep's lock file: {e.strerror or e}",
+                str(self.lock),
+                "check the path and its permissions",
+            ) from e
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            os.close(fd)
+            raise InvalidInput(
+                "another sweep is writing this results directory",
+                str(self.directory),
+                "wait for it to end, or use another --out directory",
+            ) from e
+        self.lock_fd = fd
+
+    def _open(self) -> dict[int, dict]:
         identity = self._identity()
         rows: dict[int, dict] = {}
         if self.manifest.exists():
@@ -66,7 +104,7 @@ class Table:
                 rows, clean = self._read()
                 if not clean:
                     self.rewrite(rows[i] for i in sorted(rows))
-        elif self.path.exists():
+        elif self.path.exists() and not self._empty():
             self._fail(
                 "results.csv is there without the sweep.json that says what made it", self.path
             )
@@ -123,12 +161,21 @@ class Table:
         if old.get("columns") != identity["columns"]:
             self._fail("the results there have other columns")
 
+    def _empty(self) -> bool:
+        """Whether the table is an empty file, which a sweep stopped as it began may leave."""
+        try:
+            return not self.path.read_text(encoding="utf-8").strip()
+        except (OSError, UnicodeDecodeError):
+            return False
+
     def _read(self) -> tuple[dict[int, dict], bool]:
         """The complete rows of the table; ``clean`` is False if some were dropped."""
         try:
             text = self.path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as e:
             self._fail(f"cannot read the table: {e}", self.path)
+        if not text.strip():  # made, but stopped before its header was written: no rows
+            return {}, False
         lines = text.split("\n")
         header = next(csv.reader(lines[:1]), None)
         if header != list(self.names):
@@ -200,10 +247,18 @@ class Table:
             ) from e
 
     def close(self) -> None:
-        """Close the file appended to."""
+        """Close the file appended to; the lock is kept until :meth:`release`."""
         if self.handle is not None:
             self.handle.close()
             self.handle = None
+
+    def release(self) -> None:
+        """Close the table and give up its lock."""
+        self.close()
+        if self.lock_fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(self.lock_fd)
+            self.lock_fd = None
 
     def rewrite(self, rows: Iterable[dict]) -> None:
         """Replace the table by these rows, atomically."""
