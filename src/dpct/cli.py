@@ -349,12 +349,13 @@ def _cmd_sweep(args) -> int:
             spec, out, workers=args.workers, scheduler=args.scheduler, simulate=args.simulate
         )
     except KeyboardInterrupt as e:
-        what, code = interrupts.describe(e)
-        print(
-            f"dpct: error: {what} ({out / 'results.csv'} keeps the points done); rerun "
-            "the same command to resume",
-            file=sys.stderr,
-        )
+        with interrupts.held():  # a second Ctrl-C now would print a second line
+            what, code = interrupts.describe(e)
+            print(
+                f"dpct: error: {what} ({out / 'results.csv'} keeps the points done); rerun "
+                "the same command to resume",
+                file=sys.stderr,
+            )
         return code
     print(result.summary())
     files = [out / "results.csv", out / "sweep.json"]

@@ -9,9 +9,9 @@ SIGTERM), and each records that it arrived. The record is what makes an interrup
 - trimesh catches ``BaseException`` around its optional imports, so a Ctrl-C there is lost.
 
 The command line therefore asks :func:`received` before it calls any other exception a bug,
-and code after such a library calls :func:`check` (docs/design.md §6). Where a library would
-be left half done by an exception (trimesh's imports), :func:`held` defers both signals to
-the end of the block instead.
+and code after such a library calls :func:`check` (docs/design.md §6). Where an exception
+would cut work in two (trimesh's imports, starting a process, stopping a pool), :func:`held`
+and :func:`deferred` hold both signals to the end of the block instead.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import sys
 import threading
 from collections.abc import Iterator
 
-#: The signals that end a command.
+#: The signals that :func:`handled` turns into exceptions.
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -40,7 +40,14 @@ def _handle(signum, frame) -> None:
 
 @contextlib.contextmanager
 def handled() -> Iterator[None]:
-    """Within this block, SIGINT and SIGTERM raise and are recorded (main thread only)."""
+    """Within this block, SIGINT and SIGTERM raise and are recorded (main thread only).
+
+    If one arrived, the handlers are not put back when the block ends: further signals are
+    ignored, so that a second Ctrl-C while the command exits neither cuts its clean-up short
+    nor changes its exit code (Python puts back the default action of a signal that has a
+    handler early in its exit, which a late Ctrl-C would then end with -SIGINT). This is for
+    a command line's ``main``, which ends the process after the block.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -57,37 +64,60 @@ def handled() -> Iterator[None]:
         yield
     finally:
         sys.unraisablehook = hook
-        for number, handler in previous.items():
+        if _received:  # the command ends because of a signal: ignore any other one
+            for number in previous:
+                signal.signal(number, signal.SIG_IGN)
+        else:
+            for number, handler in previous.items():
+                signal.signal(number, handler)
+
+
+@contextlib.contextmanager
+def held(block: bool = False) -> Iterator[list[int]]:
+    """Within this block, a SIGINT or SIGTERM that would raise is only recorded.
+
+    For work that an exception must not cut in two: starting a child process, writing a row,
+    stopping a process pool. The block yields the list of the signals that arrived in it;
+    :func:`deferred` raises them when it ends. A signal whose handler would not raise (the
+    default action of SIGTERM outside :func:`handled`, say) keeps it. Main thread only.
+
+    Args:
+        block: also block both signals in this thread, so that a process started in the
+            block (by fork and exec) starts with them blocked and can set up its own
+            handling first; one that arrives is delivered, and recorded, when the block ends.
+    """
+    arrived: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield arrived
+        return
+
+    def hold(signum, frame) -> None:
+        _received.append(signum)
+        arrived.append(signum)
+
+    previous = {s: signal.getsignal(s) for s in SIGNALS}
+    swapped = {s: signal.signal(s, hold) for s, h in previous.items() if callable(h)}
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS) if block else None
+    try:
+        yield arrived
+    finally:
+        if mask is not None:  # what arrived meanwhile runs `hold`, still in place
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        for number, handler in swapped.items():
             signal.signal(number, handler)
 
 
 @contextlib.contextmanager
-def held() -> Iterator[None]:
-    """Within this block SIGINT and SIGTERM are only recorded; at its end they are raised.
+def deferred(block: bool = False) -> Iterator[None]:
+    """Like :func:`held`, then raise the interrupt that arrived in the block, if one did.
 
-    trimesh catches ``BaseException`` around most of its imports and some of its work, so an
-    interrupt raised inside is swallowed (the export went on, and the run ended with exit 0).
-    Held, it arrives late by the rest of the block at most (the replay's imports and meshes:
-    1.8-4.1 s for the UR5 on a busy 2-core machine), but it is never lost, and the library
-    is never left half imported. At the end each handler is put back and each signal that
-    came is raised again, so it does what it would have done. Nothing is held outside the
-    main thread, where Python runs no signal handler, nor where a handler was not set from
-    Python and could not be put back.
+    Raises:
+        KeyboardInterrupt: SIGINT arrived in the block (:class:`Terminated` for SIGTERM).
     """
-    previous = {s: signal.getsignal(s) for s in SIGNALS}
-    if threading.current_thread() is not threading.main_thread() or None in previous.values():
+    with held(block) as arrived:
         yield
-        return
-    caught: list[int] = []
-    for number in SIGNALS:
-        signal.signal(number, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
-        for number in dict.fromkeys(caught):
-            signal.raise_signal(number)
+    if arrived:
+        raise Terminated() if signal.SIGTERM in arrived else KeyboardInterrupt()
 
 
 def received() -> KeyboardInterrupt | None:

@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
+import os
 import signal
+import threading
+import time
 from collections import deque
 from collections.abc import Callable
+from functools import partial
+from typing import TypeVar
 
+from dpct import interrupts
 from dpct.errors import (
     InvalidInput,
 )
@@ -16,19 +23,43 @@ from dpct.sweeps.spec import SweepSpec
 #: How many tasks per worker the local pool holds at once (a crash affects only these).
 _IN_FLIGHT = 2
 
+T = TypeVar("T")
+
 # -------------------------------------------------------------------- engines
 
 
 _WORKER_PAYLOAD: Payload | None = None
+#: How long stopping a pool may wait for its workers and its thread [s].
+_STOP_TIMEOUT = 10.0
 
 
 def _init_worker(payload: Payload) -> None:
-    """Pool initializer: load the sweep; leave Ctrl-C to the parent, which stops the pool."""
+    """Pool initializer: load the sweep; leave signals to the parent, and die with it.
+
+    Ctrl-C is the parent's to handle: it stops the pool. SIGTERM keeps its default action,
+    which the pool uses to stop a broken pool's workers. A thread watches the parent: if
+    it dies without stopping the pool (SIGKILL, the OOM killer), the worker exits, and with
+    the last worker the forkserver and the resource tracker, whose pipes then close.
+    """
     global _WORKER_PAYLOAD
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, interrupts.SIGNALS)  # see _start
+    parent = multiprocessing.parent_process()
+    if parent is not None and parent.sentinel is not None:
+        threading.Thread(
+            target=_exit_with, args=(parent.sentinel,), name="dpct-parent", daemon=True
+        ).start()
     _WORKER_PAYLOAD = payload
     with contextlib.suppress(Exception):  # a failure shows in the first task
         load_payload(payload)
+
+
+def _exit_with(sentinel: int) -> None:
+    """End this worker when the parent process is gone (its sentinel pipe closes)."""
+    from multiprocessing.connection import wait
+
+    wait([sentinel])
+    os._exit(1)
 
 
 def _pool_task(index: int) -> dict:
@@ -38,15 +69,68 @@ def _pool_task(index: int) -> dict:
 
 
 def _pool_context():
-    import multiprocessing
-
     # forkserver: workers fork from a clean server that has imported dpct once, without the
     # parent's threads (a progress bar, a Dask client); spawn where there is no fork.
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["dpct.sweeps.engines"])
+        context.set_forkserver_preload(["dpct.sweeps.engines", "dpct.sweeps.preload"])
         return context
     return multiprocessing.get_context("spawn")
+
+
+def _start(step: Callable[[], T]) -> T:
+    """Start processes (the forkserver, a worker) with SIGINT and SIGTERM held.
+
+    A signal then neither cuts a start in two, which leaves a child that prints a traceback
+    as it finds its parent gone, nor reaches a child before it has set up its own handling:
+    the children start with both blocked (the forkserver unblocks them in
+    :mod:`dpct.sweeps.preload`, a worker in :func:`_init_worker`). The interrupt is raised
+    once the start is done, and wins over an error that it caused.
+    """
+    try:
+        with interrupts.held(block=True) as arrived:
+            result = step()
+    except Exception:
+        if arrived:
+            raise _interrupt(arrived) from None
+        raise
+    if arrived:
+        raise _interrupt(arrived)
+    return result
+
+
+def _start_forkserver() -> None:
+    from multiprocessing import forkserver, resource_tracker
+
+    resource_tracker.ensure_running()  # which unblocks both signals once it has started
+    signal.pthread_sigmask(signal.SIG_BLOCK, interrupts.SIGNALS)
+    forkserver.ensure_running()
+
+
+def _interrupt(arrived: list[int]) -> KeyboardInterrupt:
+    return interrupts.Terminated() if signal.SIGTERM in arrived else KeyboardInterrupt()
+
+
+def _stop(pool) -> None:
+    """Stop a pool now: kill its workers, then join them and the pool's thread.
+
+    The points they were planning are dropped (the table keeps the rows done). Killing them
+    first, rather than letting them finish their tasks, makes this prompt, and leaves
+    nothing for the interpreter's exit to wait on: concurrent.futures joins its pools'
+    threads at exit, without a timeout, which is where a second Ctrl-C used to hang.
+    """
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    thread = getattr(pool, "_executor_manager_thread", None)
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + _STOP_TIMEOUT
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.join(max(0.0, deadline - time.monotonic()))
+    if thread is not None:
+        thread.join(max(0.0, deadline - time.monotonic()))
 
 
 def run_pool(
@@ -63,6 +147,10 @@ def run_pool(
     If a worker dies (a crash in native code, the kernel's OOM killer), the pool is broken:
     it is shut down, its workers gone, and the points whose rows were lost are rerun one at
     a time in a new pool; one that kills its worker alone is recorded as an error.
+
+    An interrupt (SIGINT, SIGTERM) or any other exception stops the pool at once: its
+    workers are killed and joined before it propagates, and further signals meanwhile are
+    held, so that a second Ctrl-C neither interrupts the stop nor leaves a process behind.
     """
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
@@ -70,6 +158,8 @@ def run_pool(
     payload = Payload.of(spec, simulate)
     queue, suspects = deque(pending), deque[int]()
     context = _pool_context()
+    if context.get_start_method() == "forkserver":
+        _start(_start_forkserver)
 
     def finish(future, index: int) -> bool:
         """Record the row of a done task; False if its pool broke before it gave one."""
@@ -83,18 +173,18 @@ def run_pool(
         record(row)
         return True
 
-    while queue or suspects:
-        pool = ProcessPoolExecutor(workers, context, _init_worker, (payload,))
+    def serve(pool) -> None:
+        """Run the queue on the pool; put the points of a pool that broke back in line."""
         in_flight: dict = {}  # future -> (point, whether it runs alone)
         try:
             while queue or suspects or in_flight:
                 if suspects:  # alone in the pool, so that a crash names its point
                     if not in_flight:
-                        future = pool.submit(_pool_task, suspects[0])
+                        future = _start(partial(pool.submit, _pool_task, suspects[0]))
                         in_flight[future] = (suspects.popleft(), True)
                 else:
                     while queue and len(in_flight) < _IN_FLIGHT * workers:
-                        future = pool.submit(_pool_task, queue[0])
+                        future = _start(partial(pool.submit, _pool_task, queue[0]))
                         in_flight[future] = (queue.popleft(), False)
                 done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
                 for future in done:  # only these: others may finish while this loop runs
@@ -112,10 +202,16 @@ def run_pool(
                     record(error_row(spec, simulate, index, message))
                 else:
                     suspects.append(index)
+
+    while queue or suspects:
+        pool = ProcessPoolExecutor(workers, context, _init_worker, (payload,))
+        try:
+            serve(pool)
+            pool.shutdown(wait=True, cancel_futures=True)  # no old worker outlives its pool
         except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
+            with interrupts.held():
+                _stop(pool)
             raise
-        pool.shutdown(wait=True, cancel_futures=True)  # no old worker outlives its pool
     return f"a local pool of {workers} worker processes"
 
 
