@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from dpct._version import __version__
 from dpct.errors import (
     BranchJump,
+    ClusterLost,
     DpctError,
     FrameNotFound,
     IKFailed,
@@ -34,6 +35,7 @@ from dpct.errors import (
 __all__ = [
     "BranchJump",
     "Check",
+    "ClusterLost",
     "DpctError",
     "FrameNotFound",
     "Grid",

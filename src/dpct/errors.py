@@ -3,7 +3,8 @@
 Every error that dpct raises on purpose is a :class:`DpctError`. Its message reads
 ``<what> (<where>); <how to fix>``, the form the command line prints after ``dpct: error:``.
 Each subclass carries the data it talks about as attributes, and an ``exit_code`` that the
-command line returns (docs/design.md §6): 2 for invalid input, 3 for an infeasible problem.
+command line returns (docs/design.md §6): 2 for invalid input, 3 for an infeasible problem,
+4 for a Dask cluster lost in the middle of a sweep.
 """
 
 from __future__ import annotations
@@ -235,3 +236,25 @@ class WindowTooShort(Infeasible):
                 "the grid (grid.n1, grid.n2)"
             )
         super().__init__(f"the window is {window:.3f} s; {what}", where, fix, blocking)
+
+
+class ClusterLost(DpctError):
+    """The Dask cluster of a sweep went away: its scheduler, or every worker (exit code 4).
+
+    The points that were not done have no row, so that a rerun on a working cluster with
+    the same results directory plans them.
+
+    Attributes:
+        scheduler: the scheduler's address.
+    """
+
+    exit_code = 4
+
+    def __init__(self, scheduler: str, what: str) -> None:
+        self.scheduler = scheduler
+        super().__init__(
+            what,
+            scheduler,
+            "start the cluster again (or use another) and rerun the same command: the points "
+            "done are kept, and the others are planned",
+        )

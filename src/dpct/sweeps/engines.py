@@ -9,12 +9,13 @@ import signal
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from functools import partial
 from typing import TypeVar
 
 from dpct import interrupts
 from dpct.errors import (
+    ClusterLost,
     InvalidInput,
 )
 from dpct.sweeps.point import Payload, error_row, load_payload, one_line, run_point
@@ -31,6 +32,11 @@ T = TypeVar("T")
 _WORKER_PAYLOAD: Payload | None = None
 #: How long stopping a pool may wait for its workers and its thread [s].
 _STOP_TIMEOUT = 10.0
+#: How often a Dask sweep looks at its cluster [s], and how long it waits for a worker when
+#: none is left before it gives up [s].
+_POLL = 1.0
+_NO_WORKER_TIMEOUT = 60.0
+_LOST = "lost the Dask scheduler in the middle of the sweep"
 
 
 def _init_worker(payload: Payload) -> None:
@@ -238,28 +244,99 @@ def connect(scheduler):
         ) from e
 
 
+@contextlib.contextmanager
+def quiet_dask() -> Iterator[None]:
+    """Hide distributed's log while a client that lost its scheduler closes.
+
+    Its reconnection, cancelled by the close, logs a long traceback that says no more than
+    :class:`ClusterLost`.
+    """
+    import logging
+
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]
+    loggers = [logging.getLogger(name) for name in ["distributed", *names]]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.setLevel(level)
+
+
+def _the_sweep(payload: Payload) -> Payload:
+    """A task whose result is the sweep: lost with its worker, the scheduler remakes it."""
+    return payload
+
+
+def _check_cluster(client, address: str, idle: list[float]) -> None:
+    """Raise ClusterLost if the client lost its scheduler, or no worker is left for long.
+
+    ``idle`` holds when the cluster was first seen without a worker (empty while it has
+    some); tasks wait for workers that come back until then.
+    """
+    if client.status not in ("running", "connecting"):
+        raise ClusterLost(address, _LOST)
+    try:
+        workers = client.scheduler_info().get("workers") or {}
+    except Exception:  # the client's view of the cluster is gone with its scheduler
+        workers = {}
+    if workers:
+        idle.clear()
+    elif not idle:
+        idle.append(time.monotonic())
+    elif time.monotonic() - idle[0] > _NO_WORKER_TIMEOUT:
+        raise ClusterLost(
+            address, f"the Dask cluster has had no worker for {_NO_WORKER_TIMEOUT:g} s"
+        )
+
+
 def run_dask(
     spec: SweepSpec, simulate: bool, pending: list[int], client, record: Callable[[dict], None]
 ) -> str:
-    """Plan the points on a Dask distributed cluster; the sweep is scattered once."""
-    from distributed import as_completed
+    """Plan the points on a Dask distributed cluster; the sweep is sent once.
 
-    futures = []
+    The sweep goes to the cluster as a task's result, not as scattered data, so that the
+    scheduler can make it again if the workers that held it die. The tasks of a worker that
+    dies are rerun on the others, or on new ones: the scheduler does this, and gives up on a
+    point only when it has killed three workers (``KilledWorker``, an ``error`` row). If the
+    scheduler is lost, or no worker is left for ``_NO_WORKER_TIMEOUT`` seconds, the sweep
+    raises :class:`ClusterLost`; the points not done have no row, so a rerun plans them.
+    """
+    from concurrent.futures import CancelledError
+
+    from distributed import wait as wait_for
+
+    address = str(client.scheduler.address)
+    futures: dict = {}
     try:
-        data = client.scatter(Payload.of(spec, simulate), broadcast=True)
-        futures = [client.submit(run_point, data, index, pure=False) for index in pending]
-        index_of = {future.key: index for future, index in zip(futures, pending, strict=True)}
-        for future in as_completed(futures, loop=client.loop):
-            index = index_of[future.key]
+        data = client.submit(_the_sweep, Payload.of(spec, simulate), pure=False)
+        for index in pending:
+            futures[client.submit(run_point, data, index, pure=False)] = index
+        remaining, idle = set(futures), list[float]()
+        while remaining:
             try:
-                row = future.result()
-            except Exception as e:  # KilledWorker, a lost connection, a worker's RuntimeError
-                message = f"internal error: the Dask task failed: {type(e).__name__}: {e}"
-                row = error_row(spec, simulate, index, message)
-            record(row)
-            future.release()
+                with client.as_current():
+                    done, remaining = wait_for(remaining, _POLL, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                done = set()
+            except CancelledError as cancelled:  # all of them, when the scheduler is lost
+                raise ClusterLost(address, _LOST) from cancelled
+            for future in done:
+                if future.status == "finished":
+                    row = future.result()
+                elif future.status == "error":  # KilledWorker, or a worker's RuntimeError
+                    e = future.exception()
+                    message = f"internal error: the Dask task failed: {type(e).__name__}: {e}"
+                    row = error_row(spec, simulate, futures[future], message)
+                else:  # cancelled: the client lost its scheduler
+                    raise ClusterLost(address, _LOST)
+                record(row)
+                future.release()
+            _check_cluster(client, address, idle)
     except BaseException:
         with contextlib.suppress(Exception):
-            client.cancel(futures)
+            client.cancel(list(futures))
         raise
-    return f"the Dask cluster at {client.scheduler.address}"
+    return f"the Dask cluster at {address}"

@@ -30,10 +30,11 @@ from typing import Any
 import numpy as np
 
 from dpct.errors import (
+    ClusterLost,
     InvalidInput,
 )
 from dpct.numbers import is_count
-from dpct.sweeps.engines import connect, run_dask, run_pool
+from dpct.sweeps.engines import connect, quiet_dask, run_dask, run_pool
 from dpct.sweeps.point import STATUSES, STRING_COLUMNS, columns, evaluate
 from dpct.sweeps.spec import SweepSpec
 from dpct.sweeps.table import Table
@@ -154,8 +155,13 @@ def sweep(
 
     Raises:
         InvalidScenario: the sweep file or its base scenario is invalid.
-        InvalidInput: ``out`` holds another sweep's results, the scheduler cannot be
-            reached, or the options are inconsistent.
+        InvalidInput: ``out`` holds another sweep's results or another sweep is writing
+            it, the scheduler cannot be reached, or the options are inconsistent.
+        ClusterLost: the Dask scheduler was lost, or no worker was left for a minute; the
+            points not done have no row, and a rerun with the same ``out`` plans them.
+        KeyboardInterrupt: SIGINT (``Terminated`` for SIGTERM, within
+            :func:`dpct.interrupts.handled`): the pool is stopped, its workers gone, and the
+            table keeps the rows done.
     """
     if not isinstance(spec, SweepSpec):
         spec = SweepSpec.from_toml(spec)
@@ -178,6 +184,12 @@ def sweep(
     client, own = connect(scheduler) if scheduler is not None else (None, False)
     try:
         return _sweep(spec, out, workers, client, simulate, progress, names)
+    except ClusterLost:
+        if own and client is not None:
+            with quiet_dask():
+                client.close(timeout=5)
+            own = False
+        raise
     finally:
         if own and client is not None:
             client.close()
