@@ -534,3 +534,57 @@ def test_bad_worker_counts_name_the_call_or_the_flag(small, tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(tmp_path / "b"), "--workers", "0"]) == 2
     assert "(--workers)" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+#: Two points that plan in a blink.
+TINY = f"""
+base = "{CASE2}"
+[axes]
+belt_speed = [0.1]
+part_offset = [0.05, 0.2]
+n1 = [20]
+n2 = [40]
+"""
+
+
+def test_a_directory_another_sweep_writes_is_refused_in_one_line(tmp_path, capsys):
+    import fcntl
+    import os
+
+    path = write(tmp_path, TINY)
+    out = tmp_path / "out"
+    out.mkdir()
+    held = os.open(out, os.O_RDONLY)  # as a running sweep holds it
+    try:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 2
+        assert capsys.readouterr().err == (
+            f"dpct: error: another sweep is writing this results directory ({out}); wait for "
+            "it to end, or use another --out directory\n"
+        )
+        assert list(out.iterdir()) == []
+    finally:
+        os.close(held)
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    # The lock goes with the sweep, also when it fails.
+    (out / "sweep.json").write_text("{")
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 2
+    assert capsys.readouterr().err.startswith("dpct: error: cannot read the sweep record")
+    again = os.open(out, os.O_RDONLY)
+    try:
+        fcntl.flock(again, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    finally:
+        os.close(again)
+
+
+def test_an_empty_table_is_read_as_no_rows(tmp_path):
+    path = write(tmp_path, TINY)
+    out = tmp_path / "out"
+    full = sweep(path, out, workers=1, progress=False)
+    (out / "results.csv").write_text("")  # a sweep stopped as it made the table
+    again = sweep(path, out, workers=1, progress=False)
+    assert again.computed == (0, 1) and deterministic(again.rows) == deterministic(full.rows)
+    (out / "sweep.json").unlink()
+    (out / "results.csv").write_text("")  # and before it wrote its record
+    third = sweep(path, out, workers=1, progress=False)
+    assert third.computed == (0, 1) and deterministic(third.rows) == deterministic(full.rows)

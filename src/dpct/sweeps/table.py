@@ -32,7 +32,6 @@ class Table:
         self.spec, self.simulate, self.names = spec, simulate, names
         self.path = directory / "results.csv"
         self.manifest = directory / "sweep.json"
-        self.lock = directory / ".sweep.lock"
         self.handle: TextIO | None = None
         self.writer: Any = None  # a csv writer on handle
         self.lock_fd: int | None = None
@@ -71,17 +70,18 @@ class Table:
             raise
 
     def _lock(self) -> None:
-        """Take ``DIR/.sweep.lock`` for this sweep's life: one sweep writes a table at once.
+        """Lock the directory for this sweep's life: one sweep writes a table at once.
 
-        An advisory ``flock``, which the kernel drops with the process, however it ends: a
-        killed sweep leaves no stale lock.
+        An advisory ``flock`` on the directory itself (no lock file to leave behind), which
+        the kernel drops with the process however it ends: a killed sweep leaves no stale
+        lock.
         """
         try:
-            fd = os.open(self.lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+            fd = os.open(self.directory, os.O_RDONLY | os.O_CLOEXEC)
         except OSError as e:
             raise InvalidInput(
-                f"cannot create the sweep's lock file: {e.strerror or e}",
-                str(self.lock),
+                f"cannot open the output directory: {e.strerror or e}",
+                str(self.directory),
                 "check the path and its permissions",
             ) from e
         try:
