@@ -142,6 +142,7 @@ WHAT = {"SIGINT": "interrupted", "SIGTERM": "terminated (SIGTERM)"}
         (["SIGINT", "SIGINT"], "running"),
         (["SIGINT", "SIGINT", "SIGINT"], "starting"),
         (["SIGTERM"], "running"),
+        (["SIGINT"], "forking"),
         (["SIGKILL"], "running"),
     ],
 )
@@ -155,6 +156,11 @@ def test_a_signal_ends_the_sweep_cleanly_and_it_resumes(slow, tmp_path, signals,
             wait_until(
                 lambda: any("forkserver" in c for _, c in session(process.pid)),
                 what="the pool's forkserver",
+            )
+        elif moment == "forking":  # a first worker is forked, and loads the sweep
+            wait_until(
+                lambda: sum("forkserver" in c for _, c in session(process.pid)) >= 2,
+                what="a first worker",
             )
         else:
             wait_until(lambda: rows_done(table) >= 1, what="a first row")
