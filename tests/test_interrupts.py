@@ -1,4 +1,4 @@
-"""SIGINT and SIGTERM: raised and recorded while handled, deferred while held."""
+"""SIGINT and SIGTERM: raised and recorded while handled, held or deferred in a block."""
 
 import signal
 from concurrent.futures import ThreadPoolExecutor
@@ -8,37 +8,47 @@ import pytest
 from dpct import interrupts
 
 
+@pytest.fixture
+def handlers():
+    """Put this process's handlers back: a signal in handled() leaves them ignored."""
+    before = {s: signal.getsignal(s) for s in interrupts.SIGNALS}
+    yield before
+    for number, handler in before.items():
+        signal.signal(number, handler)
+
+
 @pytest.mark.parametrize(
     ("signum", "raised"),
     [(signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, interrupts.Terminated)],
 )
-def test_a_signal_while_held_is_raised_at_the_end_and_the_handlers_put_back(signum, raised):
+def test_a_signal_while_deferred_is_raised_at_the_end(handlers, signum, raised):
     with interrupts.handled():
-        handlers = [signal.getsignal(s) for s in interrupts.SIGNALS]
+        inside = [signal.getsignal(s) for s in interrupts.SIGNALS]
         done = []
-        with pytest.raises(raised), interrupts.held():
+        with pytest.raises(raised), interrupts.deferred():
             signal.raise_signal(signum)
             done.append("after the signal")  # not raised here: the block goes on
         assert done == ["after the signal"]
-        assert [signal.getsignal(s) for s in interrupts.SIGNALS] == handlers
-        with interrupts.held():  # no signal, nothing raised
+        assert [signal.getsignal(s) for s in interrupts.SIGNALS] == inside
+        with interrupts.deferred():  # no signal, nothing raised
             pass
     assert isinstance(interrupts.received(), raised)
+    # the command ends because of a signal: a second one, as it exits, is ignored
+    assert [signal.getsignal(s) for s in interrupts.SIGNALS] == [signal.SIG_IGN] * 2
 
 
 def test_nothing_is_held_outside_the_main_thread():
     def held() -> object:
-        with interrupts.held():
+        with interrupts.deferred():
             return signal.getsignal(signal.SIGINT)
 
     with ThreadPoolExecutor(1) as pool:
         assert pool.submit(held).result() is signal.getsignal(signal.SIGINT)
 
 
-def test_handled_puts_the_handlers_back_and_names_each_signal():
-    before = [signal.getsignal(s) for s in interrupts.SIGNALS]
-    with pytest.raises(interrupts.Terminated), interrupts.handled():
-        signal.raise_signal(signal.SIGTERM)
-    assert [signal.getsignal(s) for s in interrupts.SIGNALS] == before
+def test_handled_without_a_signal_puts_the_handlers_back(handlers):
+    with interrupts.handled():
+        assert signal.getsignal(signal.SIGTERM) is not handlers[signal.SIGTERM]
+    assert {s: signal.getsignal(s) for s in interrupts.SIGNALS} == handlers
     assert interrupts.describe(interrupts.Terminated()) == ("terminated (SIGTERM)", 143)
     assert interrupts.describe(KeyboardInterrupt()) == ("interrupted", 130)

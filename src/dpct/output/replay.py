@@ -8,7 +8,7 @@ control panel (*Open Controls*, then *Animations*) has play, pause, reset and a 
 The page is made in this process, with no server: meshcat's own server code keeps the scene
 and packs it into the page (:class:`_Scene`), so the export starts no process and opens no
 socket. A Ctrl-C during it is never lost: while meshcat and trimesh are imported and the meshes
-read, it is held back and raised right after (:func:`dpct.interrupts.held`; docs/design.md §3,
+read, it is held back and raised right after (:func:`dpct.interrupts.deferred`; docs/design.md §3,
 §6).
 meshcat and trimesh are imported only when :func:`replay` runs.
 
@@ -104,7 +104,7 @@ def replay(
     target = _output_path(path)
     if not (is_number(fps) and math.isfinite(fps) and fps > 0):
         raise InvalidInput(f"fps is {fps!r}", "replay(fps=...)", "give a positive frame rate")
-    with interrupts.held():  # trimesh would swallow a KeyboardInterrupt
+    with interrupts.deferred():  # trimesh would swallow a KeyboardInterrupt
         _import_meshcat()
         robot_visuals = read_visuals(plan.scenario.robot)
     frame_times = _frame_times(float(t[-1] - t[0]), fps)
