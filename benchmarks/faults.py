@@ -40,6 +40,7 @@ import dpct
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 from fuzzing import cases  # noqa: E402
+from processes import listening, session  # noqa: E402
 
 EXAMPLES = ROOT / "examples"
 #: Every example that ``dpct plan`` takes (the sweep file and the arms table are not scenarios).
@@ -85,39 +86,6 @@ def fuzz(count: int, seed: int, timeout: float) -> dict:
         "max_s": max(seconds),
         "failures": failures,
     }
-
-
-def _session(pid: int) -> list[int]:
-    """The live processes of the session that ``pid`` leads."""
-    alive = []
-    for entry in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[3]) == pid and fields[0] != "Z":
-            alive.append(int(entry))
-    return alive
-
-
-def _listening(pids: list[int]) -> list[str]:
-    """The listening TCP sockets that any of ``pids`` holds, as ``address:port``."""
-    inodes = set()
-    for pid in pids:
-        try:
-            for fd in os.listdir(f"/proc/{pid}/fd"):
-                link = os.readlink(f"/proc/{pid}/fd/{fd}")
-                if link.startswith("socket:["):
-                    inodes.add(link[8:-1])
-        except OSError:
-            continue
-    found = []
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
-        for line in Path(table).read_text().splitlines()[1:]:
-            fields = line.split()
-            if fields[3] == "0A" and fields[9] in inodes:  # 0A: LISTEN
-                found.append(fields[1])
-    return found
 
 
 def _commands(folder: Path) -> dict[str, list[str]]:
@@ -171,8 +139,8 @@ def _signalled(command, folder: Path, signum, delay: float, name: str, clean) ->
             command, cwd=folder, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True
         )
     time.sleep(delay)
-    members = _session(process.pid)
-    sockets_before = _listening(members)
+    members = [pid for pid, _ in session(process.pid)]
+    sockets_before = listening(members)
     sent = time.perf_counter()
     os.kill(process.pid, signum)  # the run's own process, as `kill PID` does
     try:
@@ -184,14 +152,14 @@ def _signalled(command, folder: Path, signum, delay: float, name: str, clean) ->
     ended = time.perf_counter() - sent
     err = log.read_text()
     deadline = time.monotonic() + 10
-    while _session(process.pid) and time.monotonic() < deadline:
+    while [pid for pid, _ in session(process.pid)] and time.monotonic() < deadline:
         time.sleep(0.1)
-    left = _session(process.pid)
+    left = [pid for pid, _ in session(process.pid)]
     problems = []
     if left:
         problems.append(f"{len(left)} processes left")
         os.killpg(process.pid, signal.SIGKILL)
-    if _listening(members):
+    if listening(members):
         problems.append("a socket still listens")
     code = process.returncode
     # the signal came after the run's work, as it exited: its outputs are all there

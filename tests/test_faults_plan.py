@@ -16,6 +16,7 @@ import time
 import pytest
 
 from conftest import EXAMPLES
+from processes import gone
 
 CASE1 = EXAMPLES / "paper_case1.toml"
 
@@ -41,21 +42,6 @@ def _wait_for(process: subprocess.Popen, text: str, timeout: float = 240.0) -> N
             return
         assert time.monotonic() < deadline, f"no {text!r} in {timeout} s"
     raise AssertionError(f"the run ended before printing {text!r}")
-
-
-def _session_alive(process: subprocess.Popen) -> list[int]:
-    """The processes still in the run's session (its children, if any were left)."""
-    alive = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as handle:
-                    fields = handle.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[3]) == process.pid and fields[0] != "Z":  # field 6: the session
-                alive.append(int(entry))
-    return alive
 
 
 def _outputs(tmp_path) -> list[str]:
@@ -92,7 +78,7 @@ def test_a_signal_ends_the_run_with_one_line_and_no_output(tmp_path, signum, mom
     assert process.returncode == code
     assert err == f"dpct: error: {what} (no output written); rerun the command\n"
     assert _outputs(tmp_path) == []  # --plots figures/, made for the run, is taken back too
-    assert _session_alive(process) == []
+    assert gone(process.pid) == []
 
 
 def test_sigkill_while_writing_leaves_no_torn_output_and_the_rerun_cleans_up(tmp_path):

@@ -24,6 +24,7 @@ from dpct.sweeps.point import TIMING_COLUMNS
 from dpct.sweeps.run import sweep
 
 from conftest import EXAMPLES, ROOT
+from processes import gone, session
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses /proc")
 
@@ -51,33 +52,6 @@ def slow(tmp_path_factory):
 
 def deterministic(rows):
     return [{k: str(v) for k, v in row.items() if k not in TIMING_COLUMNS} for row in rows]
-
-
-def session(sid: int) -> list[tuple[int, str]]:
-    """The live processes of a session: (pid, command line)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:
-            continue
-        state, _, _, session_id = stat[stat.rindex(")") + 2 :].split()[:4]
-        if int(session_id) == sid and state != "Z":
-            found.append((int(entry.name), command))
-    return found
-
-
-def gone(sid: int, timeout: float = 15.0) -> list[tuple[int, str]]:
-    """Wait for a session to empty; what is left after the timeout (killed then)."""
-    deadline = time.monotonic() + timeout
-    while (left := session(sid)) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    for pid, _ in left:
-        kill_quietly(pid)
-    return left
 
 
 def kill_quietly(pid: int) -> None:
