@@ -8,10 +8,10 @@ SIGTERM), and each records that it arrived. The record is what makes an interrup
   an unrelated ``RuntimeError``;
 - trimesh catches ``BaseException`` around its optional imports, so a Ctrl-C there is lost.
 
-The command line therefore asks :func:`received` before it calls any other exception a bug,
-and code after such a library calls :func:`check` (docs/design.md §6). Where an exception
-would cut work in two (trimesh's imports, starting a process, stopping a pool), :func:`held`
-and :func:`deferred` hold both signals to the end of the block instead.
+The command line therefore asks :func:`received` before it calls any other exception a bug
+(docs/design.md §6). Where an exception would cut work in two (trimesh's imports, starting a
+process, stopping a pool), :func:`held` and :func:`deferred` hold both signals to the end of
+the block instead.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ _received: list[int] = []
 
 def _handle(signum, frame) -> None:
     _received.append(signum)
-    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+    raise interrupt([signum])
 
 
 @contextlib.contextmanager
@@ -117,25 +117,19 @@ def deferred(block: bool = False) -> Iterator[None]:
     with held(block) as arrived:
         yield
     if arrived:
-        raise Terminated() if signal.SIGTERM in arrived else KeyboardInterrupt()
+        raise interrupt(arrived)
 
 
 def received() -> KeyboardInterrupt | None:
     """The interrupt that arrived in the :func:`handled` block, or None."""
     if not _received:
         return None
-    return Terminated() if signal.SIGTERM in _received else KeyboardInterrupt()
+    return interrupt(_received)
 
 
-def check() -> None:
-    """Raise the interrupt that arrived, if a library swallowed it.
-
-    Raises:
-        KeyboardInterrupt: SIGINT arrived (:class:`Terminated` for SIGTERM).
-    """
-    error = received()
-    if error is not None:
-        raise error
+def interrupt(arrived: list[int]) -> KeyboardInterrupt:
+    """The exception for the signals that arrived: :class:`Terminated` if SIGTERM is one."""
+    return Terminated() if signal.SIGTERM in arrived else KeyboardInterrupt()
 
 
 def describe(error: KeyboardInterrupt) -> tuple[str, int]:

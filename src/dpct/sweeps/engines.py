@@ -98,10 +98,10 @@ def _start(step: Callable[[], T]) -> T:
             result = step()
     except Exception:
         if arrived:
-            raise _interrupt(arrived) from None
+            raise interrupts.interrupt(arrived) from None
         raise
     if arrived:
-        raise _interrupt(arrived)
+        raise interrupts.interrupt(arrived)
     return result
 
 
@@ -111,10 +111,6 @@ def _start_forkserver() -> None:
     resource_tracker.ensure_running()  # which unblocks both signals once it has started
     signal.pthread_sigmask(signal.SIG_BLOCK, interrupts.SIGNALS)
     forkserver.ensure_running()
-
-
-def _interrupt(arrived: list[int]) -> KeyboardInterrupt:
-    return interrupts.Terminated() if signal.SIGTERM in arrived else KeyboardInterrupt()
 
 
 def _stop(pool) -> None:
