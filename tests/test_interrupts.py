@@ -1,5 +1,6 @@
 """SIGINT and SIGTERM: raised and recorded while handled, held or deferred in a block."""
 
+import contextlib
 import signal
 from concurrent.futures import ThreadPoolExecutor
 
@@ -52,3 +53,25 @@ def test_handled_without_a_signal_puts_the_handlers_back(handlers):
     assert {s: signal.getsignal(s) for s in interrupts.SIGNALS} == handlers
     assert interrupts.describe(interrupts.Terminated()) == ("terminated (SIGTERM)", 143)
     assert interrupts.describe(KeyboardInterrupt()) == ("interrupted", 130)
+
+
+def test_an_interrupt_a_library_swallowed_is_raised_by_check(handlers):
+    """numba's callbacks swallow the KeyboardInterrupt; the record still ends the command."""
+    with pytest.raises(KeyboardInterrupt), interrupts.handled():
+        interrupts.check()  # nothing arrived: nothing raised
+        with contextlib.suppress(KeyboardInterrupt):  # as a ctypes callback does
+            signal.raise_signal(signal.SIGINT)
+        interrupts.check()
+
+
+def test_native_code_prints_no_traceback_for_an_interrupt(handlers, capsys):
+    """An extension's PyErr_Print reports through sys.excepthook: quiet for an interrupt."""
+    import sys
+
+    before = sys.excepthook
+    with interrupts.handled():
+        sys.excepthook(KeyboardInterrupt, KeyboardInterrupt(), None)
+        sys.excepthook(ValueError, ValueError("shown"), None)
+    assert sys.excepthook is before
+    err = capsys.readouterr().err
+    assert "KeyboardInterrupt" not in err and "ValueError: shown" in err

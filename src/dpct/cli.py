@@ -84,6 +84,7 @@ def _write(outputs: dict[Path, Callable[[Path], object]], directory=None) -> Non
     if directory:
         directory = Path(directory)
         made = [p for p in (directory, *directory.parents) if not p.exists()]
+    interrupts.check()  # one that a library swallowed: write nothing
     try:
         if directory:
             try:
@@ -348,6 +349,7 @@ def _cmd_sweep(args) -> int:
         result = sweep(
             spec, out, workers=args.workers, scheduler=args.scheduler, simulate=args.simulate
         )
+        interrupts.check()  # one that a library swallowed: the maps are not drawn
     except KeyboardInterrupt as e:
         with interrupts.held():  # a second Ctrl-C now would print a second line
             what, code = interrupts.describe(e)
@@ -540,7 +542,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with interrupts.handled():
             _check_outputs(args)
-            return args.run(args)
+            code = args.run(args)
+            if code == 0:  # an interrupt that a library swallowed: the run is not done
+                interrupts.check()
+            return code
     except DpctError as e:
         if args.debug:
             traceback.print_exc()
@@ -568,5 +573,21 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+def run() -> None:
+    """The ``dpct`` command: exit with :func:`main`'s code.
+
+    After an interrupt, every clean-up has run by the time :func:`main` returns, and the
+    process ends at once with 130 or 143: CPython itself would end it by SIGINT instead, when
+    the KeyboardInterrupt passed through a native call on its way to :func:`main`'s handler
+    (a PyRun_* call in an extension), however cleanly it was handled.
+    """
+    code = main()
+    if interrupts.received() is not None:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -8,10 +8,10 @@ SIGTERM), and each records that it arrived. The record is what makes an interrup
   an unrelated ``RuntimeError``;
 - trimesh catches ``BaseException`` around its optional imports, so a Ctrl-C there is lost.
 
-The command line therefore asks :func:`received` before it calls any other exception a bug
-(docs/design.md §6). Where an exception would cut work in two (trimesh's imports, starting a
-process, stopping a pool), :func:`held` and :func:`deferred` hold both signals to the end of
-the block instead.
+The command line therefore asks :func:`received` before it calls any other exception a bug,
+and calls :func:`check` before it writes its outputs and as it ends (docs/design.md §6).
+Where an exception would cut work in two (trimesh's imports, starting a process, stopping a
+pool), :func:`held` and :func:`deferred` hold both signals to the end of the block instead.
 """
 
 from __future__ import annotations
@@ -53,17 +53,23 @@ def handled() -> Iterator[None]:
         return
     _received.clear()
     previous = {s: signal.signal(s, _handle) for s in SIGNALS}
-    hook = sys.unraisablehook
+    hooks = sys.unraisablehook, sys.excepthook
 
-    def quiet(unraisable) -> None:  # the interrupt a callback swallowed: no traceback
+    # An interrupt that native code reports and drops (a ctypes callback, an extension's
+    # PyErr_Print as it imports): no traceback; the command line reports it in one line.
+    def quiet_unraisable(unraisable) -> None:
         if not isinstance(unraisable.exc_value, KeyboardInterrupt):
-            hook(unraisable)
+            hooks[0](unraisable)
 
-    sys.unraisablehook = quiet
+    def quiet_except(kind, value, trace) -> None:
+        if not isinstance(value, KeyboardInterrupt):
+            hooks[1](kind, value, trace)
+
+    sys.unraisablehook, sys.excepthook = quiet_unraisable, quiet_except
     try:
         yield
     finally:
-        sys.unraisablehook = hook
+        sys.unraisablehook, sys.excepthook = hooks
         if _received:  # the command ends because of a signal: ignore any other one
             for number in previous:
                 signal.signal(number, signal.SIG_IGN)
@@ -130,6 +136,19 @@ def received() -> KeyboardInterrupt | None:
 def interrupt(arrived: list[int]) -> KeyboardInterrupt:
     """The exception for the signals that arrived: :class:`Terminated` if SIGTERM is one."""
     return Terminated() if signal.SIGTERM in arrived else KeyboardInterrupt()
+
+
+def check() -> None:
+    """Raise the interrupt that arrived in the :func:`handled` block, if a library swallowed it.
+
+    numba's compile and cache callbacks swallow the exception; where nothing fails after it,
+    the run would go on as if no signal had come.
+
+    Raises:
+        KeyboardInterrupt: SIGINT arrived (:class:`Terminated` for SIGTERM).
+    """
+    if _received:
+        raise interrupt(_received)
 
 
 def describe(error: KeyboardInterrupt) -> tuple[str, int]:
