@@ -7,7 +7,8 @@ reuse=earlier)`` for the part seen 1 % of the line later: the IK and path dynami
 earlier plan are reused. "Moving re-plan" is ``dpct.replan`` halfway from the motion's start
 to the catch, from the arm's state then: for the part seen 1 mm ahead of its prediction (the
 belt's speed, and so the edge table, unchanged) and for a belt 2 % faster (a new edge table).
-The profile splits one plan into its stages (cProfile, cumulative).
+The profile splits one plan into its stages (cProfile, cumulative). Last, every shipped
+example is planned with the tracking and the catch objective, side by side.
 
 Run::
 
@@ -191,6 +192,7 @@ def run(repeats: int, quick: bool = False) -> dict:
         row["profile"] = profile(sc)
         results["cases"][name] = row
     results["exact_jerk"] = exact_jerk(repeats, quick)
+    results["catch_vs_tracking"] = catch_vs_tracking(repeats, quick)
     base = scenario("paper_case1.toml", 50, 100)
     scaling = (("N1", [(25, 100), (50, 100), (100, 100), (200, 100)]),
                ("N2", [(50, 50), (50, 100), (50, 200), (50, 400)]))  # fmt: skip
@@ -211,6 +213,40 @@ def run(repeats: int, quick: bool = False) -> dict:
     results["machine"] = {"cpu": platform.processor() or platform.machine(), "repeats": repeats}
     results["probe_seconds"] = [*probes, probe()]  # before and after
     return results
+
+
+#: The examples that plan a part (not the sweep file, the arms table or the time traverse).
+CATCH_EXAMPLES = sorted(
+    p.name for p in EXAMPLES.glob("*.toml") if p.stem not in {"arms", "sweep_belt_speed"}
+)
+
+
+def catch_vs_tracking(repeats: int, quick: bool) -> dict:
+    """Each example planned with ``kind = "tracking"`` and ``kind = "catch"``, side by side.
+
+    A row holds, for each objective, the median plan time [s] and the settling time [s], or
+    the error's class where the objective has no plan (paper case 2's window, say).
+    """
+    names = ["paper_case1.toml", "paper_case2_samples.toml"] if quick else CATCH_EXAMPLES
+    rows = {}
+    for name in names:
+        base = dpct.Scenario.from_toml(EXAMPLES / name)
+        row = {}
+        for kind in ("tracking", "catch"):
+            sc = base.replace(objective=kind, cost=None)
+            try:
+                plan = dpct.plan(sc)
+            except dpct.DpctError as e:
+                row[kind] = {"error": type(e).__name__}
+                continue
+            row[kind] = {
+                "seconds": median_time(lambda sc=sc: dpct.plan(sc), repeats),
+                "settling_time": plan.settling_time,
+            }
+        if all("seconds" in row[kind] for kind in ("tracking", "catch")):
+            row["ratio"] = row["catch"]["seconds"] / row["tracking"]["seconds"]
+        rows[name] = row
+    return rows
 
 
 def report(results: dict) -> str:
@@ -262,6 +298,22 @@ def report(results: dict) -> str:
                           for r in scaling["rows"])  # fmt: skip
         lines.append(f"\nDP scaling in {axis} (paper case 1): {cells}; log-log slope "
                      f"{scaling['slope']:.2f}")  # fmt: skip
+    lines += [
+        "",
+        "The catch against the tracking plan, each example as shipped:",
+        "",
+        "| example | tracking | catch | catch / tracking |",
+        "|---|---|---|---|",
+    ]
+    for name, row in results.get("catch_vs_tracking", {}).items():
+        cells = [
+            row[k]["error"]
+            if "error" in row[k]
+            else f"{1e3 * row[k]['seconds']:.1f} ms, settles {row[k]['settling_time']:.3f} s"
+            for k in ("tracking", "catch")
+        ]
+        ratio = f"{row['ratio']:.1f}x" if "ratio" in row else ""
+        lines.append(f"| {name} | {cells[0]} | {cells[1]} | {ratio} |")
     before, after = results["probe_seconds"]
     lines.append(f"\nCPU probe (first_run.py's), before / after: {before:.3f} / {after:.3f} s")
     return "\n".join(lines)
