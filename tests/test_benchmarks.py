@@ -23,6 +23,7 @@ SMOKE = {
     "first_run.py": ["--quick"],
     "tracking.py": ["--quick"],
     "faults.py": ["--quick"],
+    "catch_replan.py": ["--quick"],
 }
 
 
