@@ -75,3 +75,12 @@ def test_native_code_prints_no_traceback_for_an_interrupt(handlers, capsys):
     assert sys.excepthook is before
     err = capsys.readouterr().err
     assert "KeyboardInterrupt" not in err and "ValueError: shown" in err
+
+
+def test_an_interrupt_in_a_deferred_block_wins_over_the_error_it_caused(handlers):
+    """A start cut short by Ctrl-C fails; the command ends because of the Ctrl-C."""
+    with interrupts.handled(), pytest.raises(KeyboardInterrupt), interrupts.deferred():
+        signal.raise_signal(signal.SIGINT)
+        raise OSError("the child's pipe closed")
+    with pytest.raises(OSError, match="no signal"), interrupts.deferred():
+        raise OSError("no signal: the error stands")

@@ -117,11 +117,19 @@ def held(block: bool = False) -> Iterator[list[int]]:
 def deferred(block: bool = False) -> Iterator[None]:
     """Like :func:`held`, then raise the interrupt that arrived in the block, if one did.
 
+    The interrupt wins over an error that the block raised after it: an error it caused (a
+    start cut short, a library that gave up) is not the reason the command ends.
+
     Raises:
         KeyboardInterrupt: SIGINT arrived in the block (:class:`Terminated` for SIGTERM).
     """
-    with held(block) as arrived:
-        yield
+    try:
+        with held(block) as arrived:
+            yield
+    except Exception:
+        if arrived:
+            raise interrupt(arrived) from None
+        raise
     if arrived:
         raise interrupt(arrived)
 
@@ -147,8 +155,9 @@ def check() -> None:
     Raises:
         KeyboardInterrupt: SIGINT arrived (:class:`Terminated` for SIGTERM).
     """
-    if _received:
-        raise interrupt(_received)
+    error = received()
+    if error is not None:
+        raise error
 
 
 def describe(error: KeyboardInterrupt) -> tuple[str, int]:

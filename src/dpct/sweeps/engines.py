@@ -93,16 +93,8 @@ def _start(step: Callable[[], T]) -> T:
     :mod:`dpct.sweeps.preload`, a worker in :func:`_init_worker`). The interrupt is raised
     once the start is done, and wins over an error that it caused.
     """
-    try:
-        with interrupts.held(block=True) as arrived:
-            result = step()
-    except Exception:
-        if arrived:
-            raise interrupts.interrupt(arrived) from None
-        raise
-    if arrived:
-        raise interrupts.interrupt(arrived)
-    return result
+    with interrupts.deferred(block=True):
+        return step()
 
 
 def _start_forkserver() -> None:
