@@ -39,11 +39,11 @@ import numpy as np
 
 from dpct.errors import DpctError, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.limits import UNITS, Limits
-from dpct.model.joint_path import build_joint_path
+from dpct.model.joint_path import JointPath, build_joint_path
 from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.model.scenario import MAX_EDGES, MAX_SAMPLES, Scenario
 from dpct.model.seeds import resolve_seed
-from dpct.planning import dense
+from dpct.planning import catch, dense
 from dpct.planning.dp import DPSolution, EdgeTable, Tracking
 from dpct.planning.dp_timed import solve_timed
 from dpct.planning.grid import Grid
@@ -71,6 +71,12 @@ TIME_TOLERANCE = 5e-3
 SMOOTHING = 0.05
 #: Rounds of smoothing and tightening before the planner gives up.
 MAX_ROUNDS = 10
+#: How much wider than the jerk or torque rate ratio asks a catch's window grows: the jerk
+#: of the smoothed motion falls about like 1 / w, and each 1 % of w costs the catch 0.75 %.
+WIDEN = 1.01
+#: A catch's window that holds the jerk and torque rate below this share of their limits
+#: on the samples is narrowed once by that share.
+NARROW = 0.97
 
 
 def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -> Plan:
@@ -111,10 +117,18 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -
             "give a start time from t0 within the window",
         )
     planned = _on_reused_columns(scenario, reuse)
+    result, why = (
+        _catch(scenario, reuse, start)
+        if scenario.objective == "catch" and scenario.check == "samples"
+        else (None, None)
+    )
     try:
-        result = _plan(planned, reuse, start)
-        if scenario.objective == "catch":
-            result = _earlier_catch(planned, result, reuse, start)
+        if result is None:
+            result = _plan(planned, reuse, start)
+            if scenario.objective == "catch":
+                result = _earlier_catch(planned, result, reuse, start)
+            if why is not None:
+                result = dataclasses.replace(result, notes=(*result.notes, why))
     except DpctError:
         if scenario.objective != "catch":
             raise
@@ -179,9 +193,8 @@ def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None, start: 
     return result
 
 
-def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
-    """:func:`plan` on the scenario's own grid."""
-    started = time.perf_counter()
+def _path(scenario: Scenario, reuse: Plan | None) -> tuple[JointPath, PathDynamics, list[str]]:
+    """The joint path and path dynamics (an earlier plan's where reused), and notes on them."""
     robot = scenario.robot
     notes = []
     if scenario.orientation is not None and robot.task_rows[-1] < 3:
@@ -197,8 +210,113 @@ def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
         _check_reuse(scenario, reuse)
         path, dynamics = reuse.path, reuse.dynamics
         notes.append("reused the joint path and path dynamics of an earlier plan")
-    known = reuse.edge_table if reuse is not None else None
     _check_holding_torque(scenario, dynamics)
+    return path, dynamics, notes
+
+
+def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan | None, str | None]:
+    """The earliest catch by reachable sets (:mod:`dpct.planning.catch`), held on the samples.
+
+    Each round finds the earliest catch on the limits as tightened so far, smooths it over
+    the window w and checks it on the samples. A torque, velocity or acceleration sample
+    over its limit narrows that limit at the nodes the sample averages over, and only
+    there; a jerk or torque rate over its limit widens w by the ratio.
+
+    Returns:
+        ``(plan, None)``, or ``(None, why)`` when no catch held within the rounds (the DP
+        then plans, and diagnoses).
+    """
+    started = time.perf_counter()
+    path, dynamics, notes = _path(scenario, reuse)
+    limits = scenario.robot.limits
+    base = catch.stages(dynamics, limits)
+    width, factors, widened, tightened = SMOOTHING, {}, 0, 0
+    # the window estimated from the nodes (catch.window) is trusted until the samples have
+    # had their say; a window the samples find too wide is narrowed once by their ratio
+    best, estimated = None, True
+    for _ in range(MAX_ROUNDS):
+        delay = lead(width)
+        try:
+            found = catch.earliest(
+                base,
+                scenario.part_offset,
+                scenario.part_speed,
+                catch.Start(time=start + delay),
+                1.0 - scenario.part_speed * delay,
+            )
+        except catch.NoCatch as e:
+            if best is not None:
+                break
+            return None, f"the reachable-set catch found none ({e.reason}); the DP planned"
+        if estimated:
+            need = catch.window(found, dynamics, limits, width)
+            if need > width * (1.0 + 1e-6):  # too narrow for the jerk: widen before sampling
+                width = need
+                widened += 1
+                continue
+        motion = Motion(found.r, found.rd, found.times, width)
+        t = sample_times(float(scenario.window), scenario.check_rate, start)
+        checked = sample_path(scenario, path, t, *motion.state(t))
+        excess = dense.excess(checked, limits, True)
+        ratio = dense.rate_ratio(checked, limits)
+        if not excess and ratio <= 1.0 + dense.TOLERANCE:
+            best = (found, motion, checked)
+            if not (estimated and width > SMOOTHING and ratio < NARROW):
+                break
+            estimated, width = False, max(SMOOTHING, width * ratio * WIDEN)
+            continue
+        if best is not None:  # the narrower window did not hold: keep the wider one
+            break
+        if excess:
+            factors = catch.tightened(factors, base, motion, checked, limits, excess)
+            base = catch.stages(dynamics, limits, factors)
+            tightened += 1
+        if ratio > 1.0 + dense.TOLERANCE:
+            width *= ratio * WIDEN
+            widened += 1
+    if best is None:
+        return None, (
+            f"the reachable-set catch still passed a limit on the samples after {MAX_ROUNDS} "
+            "rounds; the DP planned"
+        )
+    found, motion, checked = best
+    width = motion.width
+    notes.append(
+        f"the earliest catch by reachable sets, at r = {found.position:.5f}"
+        + (f", the limits narrowed locally {tightened} times" if tightened else "")
+        + (f", the smoothing window widened {widened} times to {width:.3g} s" if widened else "")
+    )
+    grid = _default_grid(scenario, dynamics, limits)
+    tf = float(scenario.window)
+    speeds = np.interp(grid.x1, motion.x1, motion.rd)
+    rows = np.abs(grid.x2[None, :] - speeds[:, None]).argmin(axis=1)
+    settle = settling_time(scenario, checked)
+    return Plan(
+        scenario=scenario,
+        path=path,
+        dynamics=dynamics,
+        grid=grid,
+        rows=rows,
+        motion=motion,
+        tf=tf,
+        trajectory=output_trajectory(scenario, path, motion, checked),
+        settling_time=settle,
+        cost=tracking_cost(scenario, checked),
+        dp_cost=np.nan,
+        weight=0.0,
+        jerk_method="none",
+        notes=tuple(notes),
+        solve_time=time.perf_counter() - started,
+        start_time=start,
+    ), None
+
+
+def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
+    """:func:`plan` on the scenario's own grid."""
+    started = time.perf_counter()
+    robot = scenario.robot
+    path, dynamics, notes = _path(scenario, reuse)
+    known = reuse.edge_table if reuse is not None else None
     tracking = (
         Tracking(scenario.part_offset, scenario.part_speed, scenario.window, scenario.edge_cost)
         if scenario.tracks_part

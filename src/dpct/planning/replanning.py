@@ -51,7 +51,7 @@ from numpy.typing import ArrayLike
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.limits import Limits
 from dpct.numbers import figures, is_count, is_number, real_array
-from dpct.planning import dense, planner
+from dpct.planning import catch, dense, planner
 from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.planning.grid import Grid
 from dpct.planning.max_velocity import max_velocity_curve
@@ -198,6 +198,10 @@ def replan(
         )
     robot = moved.robot
     smooth = plan.smoothing > 0.0
+    if moved.objective == "catch" and smooth:
+        caught = _caught(moved, plan, anchor, t, started)
+        if caught is not None:
+            return caught
     # jerk and torque rate held by the smoothing on the samples, by (25) on the nodes
     limits = robot.limits.without("jerk") if smooth else robot.limits
     notes = []
@@ -248,6 +252,114 @@ def replan(
         start_time=t,
         origin=plan.at_time(t),
     )
+
+
+def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> Plan | None:
+    """The earliest catch from the anchor state by reachable sets (:mod:`dpct.planning.catch`).
+
+    The window is the old plan's, so a jerk over its limit on the samples narrows the
+    acceleration bounds where the samples passed it, and only there; a torque, velocity or
+    acceleration sample over its limit narrows that limit likewise.
+
+    Returns:
+        The re-plan, or None when no catch held within the rounds (the DP route then plans,
+        and diagnoses).
+    """
+    limits = scenario.robot.limits
+    stages_limits, factors = limits, {}
+    dynamics = plan.dynamics
+    width = plan.smoothing
+    begin = catch.Start(anchor.r, anchor.rd**2, anchor.time, moving=True)
+    spliced, pace = _splice_rows(plan, anchor, limits), 1.0
+    base = spliced(catch.stages(dynamics, stages_limits))
+    for _ in range(MAX_ROUNDS):
+        try:
+            found = catch.earliest(
+                base,
+                scenario.part_offset,
+                scenario.part_speed,
+                begin,
+                1.0 - scenario.part_speed * lead(width),
+            )
+        except catch.NoCatch:
+            return None
+        motion = _spliced(plan, anchor, found.r, found.rd, found.times)
+        times = sample_times(scenario.window, scenario.check_rate, t)
+        checked = sample_path(scenario, plan.path, times, *motion.state(times))
+        excess = dense.excess(checked, limits, True)
+        ratio = dense.rate_ratio(checked, limits)
+        if not excess and ratio <= 1.0 + dense.TOLERANCE:
+            break
+        if excess:
+            factors = catch.tightened(factors, base, motion, checked, limits, excess)
+        if ratio > 1.0 + dense.TOLERANCE:
+            lo, hi = stages_limits.bounds("acceleration")
+            if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+                peak = 2.0 * np.abs(checked.qdd).max(axis=0) + 1e-9
+                stages_limits = stages_limits.replace(
+                    acceleration=(
+                        np.where(np.isfinite(lo), lo, -peak),
+                        np.where(np.isfinite(hi), hi, peak),
+                    )
+                )
+            factors = catch.calmed(factors, base, motion, checked, stages_limits, limits)
+            pace /= 1.01 * ratio
+        base = spliced(catch.stages(dynamics, stages_limits, factors), pace)
+    else:
+        return None
+    grid = plan.grid
+    speeds = np.interp(grid.x1[grid.x1 >= anchor.r], motion.x1, motion.rd)
+    return Plan(
+        scenario=scenario,
+        path=plan.path,
+        dynamics=dynamics,
+        grid=grid,
+        rows=np.abs(grid.x2[None, :] - speeds[:, None]).argmin(axis=1),
+        motion=motion,
+        tf=float(scenario.window),
+        trajectory=output_trajectory(scenario, plan.path, motion, checked),
+        settling_time=settling_time(scenario, checked),
+        cost=tracking_cost(scenario, checked),
+        dp_cost=np.nan,
+        weight=0.0,
+        jerk_method="none",
+        notes=(
+            f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
+            f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s): the earliest catch by reachable "
+            f"sets, at r = {found.position:.5f}",
+        ),
+        solve_time=time.perf_counter() - started,
+        start_time=t,
+        origin=plan.at_time(t),
+    )
+
+
+def _splice_rows(plan: Plan, anchor: _Anchor, limits: Limits):
+    """What bounds r̈ after the anchor, so that the change from the old r̈ keeps the jerk.
+
+    Averaged over the old window w, r̈ changing by Δ within w becomes a jerk of up to Δ / w
+    on each joint, |f'_j| Δ / w. So a node τ after the anchor (on the old motion's clock)
+    keeps r̈ within J_r max(w, τ) of the old r̈, J_r = min_j J_j / |f'_j|, up to τ = 4 w.
+
+    Returns:
+        A function from :class:`catch.Stages` (and a scale on those bounds' width) to the
+        same with those bounds.
+    """
+    lo, hi = limits.bounds("jerk")
+    bound = np.minimum(-lo, hi)
+    f1 = np.abs(plan.path.at(np.array([anchor.r]))[1][0])
+    with np.errstate(divide="ignore"):
+        pace = float(np.min(np.where(f1 > 0.0, bound / f1, np.inf)))
+    if not np.isfinite(pace):
+        return lambda stages: stages
+    width, old = plan.smoothing, plan.motion
+
+    def spliced(stages: catch.Stages, scale: float = 1.0) -> catch.Stages:
+        after = np.interp(stages.r, old.x1, old.times) - anchor.time
+        step = np.where(after <= 4.0 * width, scale * pace * np.maximum(width, after), np.inf)
+        return stages.bounded(anchor.rdd - step, anchor.rdd + step)
+
+    return spliced
 
 
 def _continued(plan: Plan, t: float, started: float) -> Plan:
