@@ -10,12 +10,15 @@ and the part the position tolerance earlier.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import dpct
 from dpct.errors import InvalidScenario, WindowTooShort
+from dpct.planning import catch
 from test_joint_path import closed_form_derivatives
 
 from conftest import EXAMPLES, PAPER_END, PAPER_START, PLANAR2, two_link_ik
@@ -142,3 +145,77 @@ def test_a_catch_that_cannot_fit_the_window_says_how_long_it_needs():
     with pytest.raises(WindowTooShort) as info:
         dpct.plan(scenario)
     assert info.value.window == pytest.approx(0.25) and info.value.needed > 0.25
+
+
+# ------------------------------------------------ the reachable-set search on its own
+
+
+def double_integrator(size: int, length: float, accel: float):
+    """Stages of a path whose only limit is |r̈| <= accel, on ``size`` nodes over [0, length]."""
+    r = np.linspace(0.0, length, size)
+    ones = np.ones((size, 1))
+    return catch.Stages(
+        r, np.hstack([ones, -ones]), np.zeros((size, 2)), accel * np.hstack([ones, ones]),
+        np.full(size, np.inf),
+    )  # fmt: skip
+
+
+def test_the_earliest_catch_from_rest_is_the_closed_form():
+    """|r̈| <= a, the part d behind at speed v: the hand waits, then reaches v at r = v²/2a
+    just as the part does, at (v²/2a + d)/v."""
+    a, v, d = 2.0, 0.5, 0.1
+    found = catch.earliest(double_integrator(401, 1.0, a), -d, v, catch.Start(), 1.0)
+    assert found.time == pytest.approx((v**2 / (2 * a) + d) / v, abs=1e-6)
+    assert found.position == pytest.approx(v**2 / (2 * a), abs=1e-6)
+    assert found.rd[0] == 0.0 and found.times[1] - found.times[0] > 0.0
+
+
+def test_the_earliest_catch_from_a_moving_state_is_the_closed_form():
+    """|r̈| <= a, the hand riding at the part's speed v with the part d ahead: full
+    acceleration for τ, then full deceleration for τ, gains a τ² = d, so the catch is at
+    2 sqrt(d / a), and the hand cannot wait or be slower."""
+    a, v, d = 2.0, 0.5, 0.01
+    start = catch.Start(0.0, v * v, 0.0, moving=True)
+    found = catch.earliest(double_integrator(2001, 1.0, a), d, v, start, 1.0)
+    assert found.time == pytest.approx(2.0 * np.sqrt(d / a), rel=2e-3)
+    assert found.rd.max() == pytest.approx(v + a * np.sqrt(d / a), rel=2e-3)
+
+
+def brute_force_time(stages, k: int, target: float, levels: int) -> float:
+    """The fastest time from rest at node 0 to x = target at node k, every intermediate x on
+    ``levels`` levels up to four times the target (or the velocity bound), by enumeration;
+    each segment's constant r̈ checked against the rows of both its nodes, as the stages
+    define them."""
+    top = min(float(stages.xv[: k + 1].min()), 4.0 * target)
+    grid = np.linspace(0.0, top, levels)
+    middle = np.array(list(itertools.product(grid, repeat=k - 1)))
+    x = np.hstack([np.zeros((len(middle), 1)), middle, np.full((len(middle), 1), target)])
+    h = np.diff(stages.r[: k + 1])
+    u = np.diff(x, axis=1) / (2.0 * h)
+    ok = np.ones(len(x), bool)
+    for i in range(k):
+        for node, xi in ((i, x[:, i]), (i + 1, x[:, i + 1])):
+            rows = stages.A[node] * u[:, i, None] + stages.B[node] * xi[:, None]
+            ok &= np.all(rows <= stages.C[node] + 1e-12, axis=1)
+    speed = np.sqrt(x[ok])
+    with np.errstate(divide="ignore"):
+        times = np.sum(2.0 * h / (speed[:, :-1] + speed[:, 1:]), axis=1)
+    return float(times.min()) if len(times) else np.inf
+
+
+def test_the_fastest_motion_beats_every_motion_on_a_grid_of_speeds():
+    """Paper case 1's stages on 5 nodes: the reachable-set motion to the part's speed at
+    the last node is no slower than the best of every motion through 25 speed levels per
+    node (and than the best through 121, which comes within 3 % of it)."""
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    plan = dpct.plan(scenario.replace(objective="catch"))
+    full = catch.stages(plan.dynamics, scenario.robot.limits)
+    k = 4
+    nodes = full.part(0, 5 * 4)  # every 4th sample over the first 20: a wider spacing
+    nodes = catch.Stages(*(getattr(nodes, n)[::4] for n in ("r", "A", "B", "C", "xv")))
+    target = (0.6 * scenario.part_speed) ** 2
+    found = catch.reach(nodes.part(0, k + 1), 0.0, (target, target))
+    coarse, brute = (brute_force_time(nodes, k, target, levels) for levels in (25, 121))
+    assert np.isfinite(coarse) and found is not None
+    assert found.duration <= brute * (1 + 1e-9) and brute <= coarse
+    assert found.duration >= brute / 1.03

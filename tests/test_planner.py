@@ -272,19 +272,17 @@ def test_replanning_at_the_same_belt_speed_reuses_the_edge_table(paper_plans, ca
     assert reused.cost == fresh.cost and reused.settling_time == fresh.settling_time
 
 
-def test_a_catch_plan_on_twice_its_columns_can_be_reused():
-    """The UR5's catch comes earlier on 2 n1 columns, where its joint path is then sampled:
-    re-planning on it stays on those columns (it was refused as a plan of another n1), and
-    gives the fresh plan's catch, which is on them too."""
+def test_a_reused_catch_plan_gives_the_fresh_plans_catch():
+    """The UR5's catch re-planned for a part seen 1 cm later, on the earlier plan's joint
+    path and path dynamics: the same nodes and catch as a fresh plan."""
     scenario = dpct.Scenario.from_toml(EXAMPLES / "ur5_tool_down.toml").replace(
         objective="catch", cost=None
     )
     earlier = dpct.plan(scenario)
-    assert earlier.grid.n1 == 2 * scenario.n1 and earlier.scenario.n1 == scenario.n1
     moved = scenario.replace(part_start=scenario.part_start + 0.01 * scenario.line.delta)
     fresh, reused = dpct.plan(moved), dpct.plan(moved, reuse=earlier)
     assert reused.path is earlier.path and reused.scenario.n1 == scenario.n1
-    assert fresh.grid.n1 == reused.grid.n1 == 2 * scenario.n1
+    np.testing.assert_array_equal(reused.node_times, fresh.node_times)
     assert reused.settling_time == fresh.settling_time
     assert dpct.verify(reused).ok
 

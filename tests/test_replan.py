@@ -69,6 +69,51 @@ def test_a_re_plan_with_nothing_changed_settles_as_planned(plans, name, t):
     assert "goes on unchanged" in same.notes[0]
 
 
+CATCHES = [("paper_case1", 0.25), ("paper_case1", 0.5), ("ur10_tool_down", 0.5),
+           ("ur10_tool_down", 0.75), ("paper_case2_samples", 0.5)]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def catches():
+    return {name: dpct.plan(dpct.Scenario.from_toml(EXAMPLES / f"{name}.toml").replace(
+                objective="catch", cost=None))
+            for name in {name for name, _ in CATCHES}}  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "share"), CATCHES)
+def test_a_catch_re_planned_with_nothing_changed_settles_where_the_plan_does(
+    catches, name, share
+):
+    """A belt 1e-9 faster, at a share of the way to the catch: the whole re-plan from the
+    moving state (or from rest, before the arm leaves it) catches when the plan does."""
+    plan = catches[name]
+    t = share * plan.settling_time
+    replanned = dpct.replan(plan, t, belt_velocity=(1 + 1e-9) * plan.scenario.belt_velocity)
+    _check(plan, t, replanned)
+    step = 1.0 / plan.scenario.rate
+    assert abs(replanned.settling_time - plan.settling_time) <= 2 * step
+
+
+@pytest.mark.parametrize(("name", "share"), CATCHES)
+def test_a_catch_re_planned_at_rest_is_never_later_than_from_rest(catches, name, share):
+    """Re-planned for a 2 % faster belt while the arm is still at rest, or from the moving
+    state: never later than a plan from rest at the splice that knew the belt, where the arm
+    has not moved (the same problem), and caught before tf either way."""
+    plan = catches[name]
+    scenario = plan.scenario
+    t = share * plan.settling_time
+    faster = 1.02 * scenario.belt_velocity
+    replanned = dpct.replan(plan, t, belt_velocity=faster)
+    _check(plan, t, replanned)
+    assert replanned.settling_time is not None
+    if replanned.origin is None:  # the arm was at rest: the same as a plan from there
+        moved = scenario.replace(
+            part_start=scenario.part_position(t) - t * faster, belt_velocity=faster
+        )
+        fresh = dpct.plan(moved, start=t)
+        assert replanned.settling_time <= fresh.settling_time + 1.0 / scenario.rate
+
+
 def test_the_part_seen_ahead_and_a_re_plan_of_a_re_plan(plans):
     plan = plans["paper_case1"]
     scenario = plan.scenario

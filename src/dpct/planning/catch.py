@@ -225,8 +225,9 @@ class NoCatch(Exception):
     """No catch fits.
 
     ``reason`` is ``"speed"`` (the hand cannot reach the part's speed and ride with it on
-    the rest of the line) or ``"window"`` (it can, but not before the part leaves);
-    ``needed`` is how much longer the window would have to be [s] (``"window"`` only).
+    the rest of the line), ``"window"`` (it can, but not before the part leaves) or
+    ``"ahead"`` (a moving hand cannot slow down enough for the part to reach it on the
+    line); ``needed`` is how much longer the window would have to be [s] (``"window"``).
     """
 
     def __init__(self, reason: str, needed: float = np.nan) -> None:
@@ -285,7 +286,9 @@ def earliest(base: Stages, offset: float, speed: float, start: Start, latest: fl
         raise NoCatch("speed")
     if not fits:
         late = part_time(top) - start.time
-        raise NoCatch("window", fast.duration - late if fast is not None else np.nan)
+        if fast.duration > late:
+            raise NoCatch("window", fast.duration - late)
+        raise NoCatch("ahead")
     # bisection over the nodes, then between two of them
     low_k = int(np.searchsorted(base.r, lowest, side="right"))
     high_k = int(np.searchsorted(base.r, top - 1e-12, side="left"))  # base.r[high_k] >= top

@@ -272,7 +272,7 @@ def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> 
     begin = catch.Start(anchor.r, anchor.rd**2, anchor.time, moving=True)
     spliced, pace = _splice_rows(plan, anchor, limits), 1.0
     base = spliced(catch.stages(dynamics, stages_limits))
-    for _ in range(MAX_ROUNDS):
+    for attempt in range(MAX_ROUNDS):
         try:
             found = catch.earliest(
                 base,
@@ -281,8 +281,10 @@ def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> 
                 begin,
                 1.0 - scenario.part_speed * lead(width),
             )
-        except catch.NoCatch:
-            return None
+        except catch.NoCatch as e:
+            if attempt:  # the narrowed limits may be to blame: the DP route tries
+                return None
+            raise _no_catch(scenario, anchor, e) from None
         motion = _spliced(plan, anchor, found.r, found.rd, found.times)
         times = sample_times(scenario.window, scenario.check_rate, t)
         checked = sample_path(scenario, plan.path, times, *motion.state(times))
@@ -331,6 +333,33 @@ def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> 
         solve_time=time.perf_counter() - started,
         start_time=t,
         origin=plan.at_time(t),
+    )
+
+
+def _no_catch(scenario, anchor: _Anchor, e: catch.NoCatch) -> Infeasible | WindowTooShort:
+    """The error for no catch from the anchor state on the full limits, with its figures."""
+    length = scenario.line.length
+    where = (
+        f"replan at r = {anchor.r:.4f} (hand {anchor.rd * length:.4g} m/s, belt "
+        f"{scenario.part_speed * length:.4g} m/s)"
+    )
+    window = max(scenario.window - anchor.time, 0.0)
+    if e.reason == "window":
+        return WindowTooShort(window, window + e.needed, where)
+    if e.reason == "ahead":
+        return Infeasible(
+            "from its state at the splice the hand cannot slow down enough for the part to "
+            "reach it before the end of the line",
+            where,
+            "re-plan at the next update, or stop the arm (dpct.stop)",
+            ["acceleration", "torque"],
+        )
+    return Infeasible(
+        "from its state at the splice the hand cannot reach the part's speed and ride with it "
+        "to the end of the line within the limits",
+        where,
+        "slow the belt, or stop the arm (dpct.stop)",
+        ["torque", "velocity"],
     )
 
 
