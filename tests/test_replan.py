@@ -81,9 +81,7 @@ def catches():
 
 
 @pytest.mark.parametrize(("name", "share"), CATCHES)
-def test_a_catch_re_planned_with_nothing_changed_settles_where_the_plan_does(
-    catches, name, share
-):
+def test_a_catch_re_planned_with_nothing_changed_settles_where_the_plan_does(catches, name, share):
     """A belt 1e-9 faster, at a share of the way to the catch: the whole re-plan from the
     moving state (or from rest, before the arm leaves it) catches when the plan does."""
     plan = catches[name]
