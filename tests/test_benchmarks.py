@@ -24,6 +24,7 @@ SMOKE = {
     "tracking.py": ["--quick"],
     "faults.py": ["--quick"],
     "catch_replan.py": ["--quick"],
+    "catch_bound.py": ["--quick"],
 }
 
 

@@ -69,6 +69,10 @@ TIME_TOLERANCE = 5e-3
 #: The smoothing window w without a jerk or torque-rate limit [s]: r̈ then ramps between
 #: the DP's segments in 50 ms, a jerk of at most the spread of q̈ over 50 ms divided by 50 ms.
 SMOOTHING = 0.05
+#: The narrowest window of a catch [s]: r̈ ramps in 30 ms. A catch pays 0.75 w of settling
+#: time for its window (the smoothed hand is on the part 0.75 w after the nodes are), so it
+#: smooths no more than this unless its jerk or torque rate limits ask for more.
+CATCH_SMOOTHING = 0.02
 #: Rounds of smoothing and tightening before the planner gives up.
 MAX_ROUNDS = 10
 #: How much wider than the jerk or torque rate ratio asks a catch's window grows: the jerk
@@ -230,7 +234,7 @@ def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan |
     path, dynamics, notes = _path(scenario, reuse)
     limits = scenario.robot.limits
     base = catch.stages(dynamics, limits)
-    width, factors, widened, tightened = SMOOTHING, {}, 0, 0
+    width, factors, widened, tightened = CATCH_SMOOTHING, {}, 0, 0
     # the window estimated from the nodes (catch.window) is trusted until the samples have
     # had their say; a window the samples find too wide is narrowed once by their ratio
     best, estimated = None, True
@@ -261,9 +265,9 @@ def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan |
         ratio = dense.rate_ratio(checked, limits)
         if not excess and ratio <= 1.0 + dense.TOLERANCE:
             best = (found, motion, checked)
-            if not (estimated and width > SMOOTHING and ratio < NARROW):
+            if not (estimated and width > CATCH_SMOOTHING and ratio < NARROW):
                 break
-            estimated, width = False, max(SMOOTHING, width * ratio * WIDEN)
+            estimated, width = False, max(CATCH_SMOOTHING, width * ratio * WIDEN)
             continue
         if best is not None:  # the narrower window did not hold: keep the wider one
             break
