@@ -74,9 +74,10 @@ def column_travel(scenario) -> float:
 
 
 def test_case1_catches_at_the_physical_bound():
-    """Torque limits only: within 1 % of the bound or one column's part travel (whichever is
-    larger), plus one sample, the resolution of the settling time. On the samples, the
-    smoothing's ramps (at most 1.5 w) come on top."""
+    """Torque limits only. On the samples (the reachable-set catch): at or above the bound
+    with the tolerances, and within 2 % of the exact one. On the nodes (the DP's): within
+    1 % of the bound or one column's part travel (whichever is larger), plus one sample,
+    the resolution of the settling time."""
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
     bound, lowest = catch_bound(scenario), catch_bound(scenario, tolerant=True)
     assert bound == pytest.approx(0.825, abs=0.003)  # the issue's estimate: 65 mm to speed
@@ -84,7 +85,7 @@ def test_case1_catches_at_the_physical_bound():
     nodes = dpct.plan(scenario.replace(objective="catch", check="nodes"))
     assert lowest <= nodes.settling_time <= bound + allowed
     samples = dpct.plan(scenario.replace(objective="catch"))
-    assert lowest <= samples.settling_time <= bound + allowed + 1.5 * samples.smoothing
+    assert lowest <= samples.settling_time <= 1.02 * bound
 
 
 def test_case2_catches_within_the_jerk_allowance():

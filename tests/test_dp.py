@@ -75,8 +75,8 @@ def test_moving_one_row_matches_a_table_built_on_the_moved_grid():
 def test_a_ride_in_the_recursion_is_the_ride_of_the_masks():
     """``EdgeTable.solve(ride=m)`` drops the nodes off the final row in the recursion;
     ``riding(m)`` removes their edges from a copy of the masks: the same paths and costs,
-    with and without jerk limits, for the tracking cost and the traverse. A catch plan then
-    keeps the masks of its base table and of its final ride only."""
+    with and without jerk limits, for the tracking cost and the traverse. A catch plan on the
+    nodes (the DP's) then keeps the masks of its base table and of its final ride only."""
     import dpct
     from dpct.planning.dp import EdgeTable
 
@@ -99,6 +99,6 @@ def test_a_ride_in_the_recursion_is_the_ride_of_the_masks():
                     solved, costs = solved + 1, costs | {ridden.cost}
     assert solved >= 6 and len(costs) >= 4  # the rides bite: they change the paths
     catch = dpct.plan(dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml").replace(
-        objective="catch", cost=None))  # fmt: skip
+        objective="catch", cost=None, check="nodes"))  # fmt: skip
     kept = catch.edge_table.base._ridden  # the smoothing's ride, and the catch's
     assert catch.edge_table.ride in kept and len(kept) <= 2

@@ -68,7 +68,8 @@ class Stages:
         def mix(v):
             return ((1.0 - w) * v[k] + w * v[k + 1])[None]
 
-        xv = min(self.xv[k], self.xv[k + 1]) if w not in (0.0, 1.0) else self.xv[k + int(w)]
+        a, b = self.xv[k], self.xv[k + 1]
+        xv = (1.0 - w) * a + w * b if np.isfinite(a) and np.isfinite(b) else min(a, b)
         return Stages(np.array([s]), mix(self.A), mix(self.B), mix(self.C), np.array([xv]))
 
     def joined(self, first: Stages | None, lo: int, hi: int, last: Stages | None) -> Stages:
@@ -253,6 +254,8 @@ def earliest(base: Stages, offset: float, speed: float, start: Start, latest: fl
     # the first segment runs from the start to a node a quarter spacing or more past it
     first = int(np.searchsorted(base.r, start.r + 0.25 * (base.r[1] - base.r[0]), side="left"))
     head = base.at(start.r)
+    if start.x > head.xv[0]:  # a moving state a little over the bound between two nodes
+        head = Stages(head.r, head.A, head.B, head.C, np.array([start.x]))
     rides = base.riding(target)
     # the earliest node from which the hand can ride with the part to the end of the line
     tail = len(rides) - int(np.argmin(rides[::-1])) if not rides.all() else 0
@@ -383,47 +386,6 @@ def tightened(factors: dict, base: Stages, motion, checked, limits: Limits, exce
         nodes = ((base.r[:, None] >= low) & (base.r[:, None] <= high)).any(axis=1)
         factor = factors.setdefault(kind, np.ones((len(base.r), limits.n)))
         factor[nodes, j] *= 1.0 - 2.0 * e - 1e-9
-    return factors
-
-
-def calmed(factors: dict, base: Stages, motion, checked, limits: Limits, jerk: Limits) -> dict:
-    """The acceleration factors narrowed where the smoothed motion passed a jerk limit.
-
-    The smoothed jerk is the change of q̈ over the window; where a sample's jerk is ρ times
-    its limit, the nodes it averages over get their acceleration bound on that joint cut to
-    the smaller of the bound so far and the largest |q̈| the samples there reach, over ρ
-    (and 1 %).
-
-    Args:
-        factors: ``{kind: (K, n) array}`` so far (not changed).
-        base: the constraints at the path's samples.
-        motion: the motion checked.
-        checked: its dense samples.
-        limits: the limits the stages are built from; their acceleration bounds must be
-            finite on every joint the jerk limits (the caller puts the samples' peak there).
-        jerk: the limits with the jerk bounds checked.
-    """
-    factors = {kind: value.copy() for kind, value in factors.items()}
-    lo, hi = jerk.bounds("jerk")
-    bound = np.minimum(-lo, hi)
-    dt = np.diff(checked.t)[:, None]
-    rate = np.maximum(np.abs(checked.qddd[1:]), np.abs(np.diff(checked.qdd, axis=0) / dt))
-    reach = motion.lead + 1e-9
-    spacing = float(np.max(np.diff(base.r)))
-    _, top = limits.bounds("acceleration")
-    for j in np.flatnonzero(np.isfinite(bound)):
-        over = rate[:, j] > bound[j] * (1.0 + 1e-9)
-        if not over.any():
-            continue
-        ratio = float(rate[over, j].max() / bound[j])
-        times = checked.t[1:][over]
-        low = np.interp(times - reach, motion.times, motion.x1) - spacing
-        high = np.interp(times + reach, motion.times, motion.x1) + spacing
-        near = (checked.t >= times.min() - 2.0 * reach) & (checked.t <= times.max() + 2.0 * reach)
-        peak = float(np.abs(checked.qdd[near, j]).max())
-        nodes = ((base.r[:, None] >= low) & (base.r[:, None] <= high)).any(axis=1)
-        factor = factors.setdefault("acceleration", np.ones((len(base.r), limits.n)))
-        factor[nodes, j] = np.minimum(factor[nodes, j], peak / top[j]) / (1.01 * ratio)
     return factors
 
 

@@ -45,13 +45,15 @@ class Motion:
         x1: path parameter at the nodes, increasing from 0 to 1, shape (N + 1,).
         rd: path speed at the nodes, shape (N + 1,) [1/s]; rd[0] = 0 (from rest).
         times: node times from t0, increasing, shape (N + 1,) [s].
-        width: the first average's window w [s], the second's is w / 2; 0 for none.
+        width: the first average's window w [s]; 0 for none.
+        second: the second average's window as a fraction of w, in (0, 1].
     """
 
     x1: np.ndarray
     rd: np.ndarray
     times: np.ndarray
     width: float = 0.0
+    second: float = SECOND_WINDOW
 
     def __post_init__(self) -> None:
         size = len(self.x1)
@@ -63,11 +65,13 @@ class Motion:
             object.__setattr__(self, name, value)
         if not (np.isfinite(self.width) and self.width >= 0.0):
             raise ValueError(f"Motion.width must be finite and >= 0, got {self.width}")
+        if not 0.0 < self.second <= 1.0:
+            raise ValueError(f"Motion.second must be in (0, 1], got {self.second}")
 
     @property
     def lead(self) -> float:
         """How long before the DP motion the smoothed one leaves rest [s]; :func:`lead`."""
-        return lead(self.width)
+        return lead(self.width, self.second)
 
     @property
     def start(self) -> float:
@@ -91,15 +95,18 @@ class Motion:
             _, _, r, rd, rdd = _levels(self.x1, self.rd, self.times, flat)
             state = (r, rd, rdd, np.zeros_like(r))
         else:
-            a, b = 0.5 * self.width, 0.5 * SECOND_WINDOW * self.width
+            a, b = 0.5 * self.width, 0.5 * self.second * self.width
             state = tuple(_averaged(self.x1, self.rd, self.times, flat, a, b) / (4.0 * a * b))
         state = (np.clip(state[0], 0.0, 1.0), *state[1:])
         return tuple(value.reshape(t.shape) for value in state)
 
 
-def lead(width: float) -> float:
-    """How long the motion averaged over ``width`` [s] leads its DP motion: 0.75 w [s]."""
-    return 0.5 * (1.0 + SECOND_WINDOW) * width
+def lead(width: float, second: float = SECOND_WINDOW) -> float:
+    """How long a motion averaged over ``width`` [s], then ``second`` of it, leads its nodes.
+
+    That is (1 + second) w / 2 [s]: 0.75 w with the default second window.
+    """
+    return 0.5 * (1.0 + second) * width
 
 
 def _levels(x1, rd, times, t) -> np.ndarray:

@@ -39,7 +39,8 @@ class Plan:
         scenario: the problem.
         path: the joint path, sampled at the columns and the segment middles.
         dynamics: the path dynamics at the same samples.
-        grid: the phase-plane grid the DP ran on.
+        grid: the phase-plane grid the DP ran on (a catch by reachable sets: the default
+            grid, on which ``rows`` are the rows nearest its speeds at the columns).
         rows: the DP path's row at each column from the one it started at (0 from rest) to
             N1, shape (N1 + 1 − start column,).
         motion: the nodes (r, ṙ and their times from t0) and the smoothing window; its first
@@ -49,7 +50,8 @@ class Plan:
         trajectory: the dense trajectory at the scenario's rate.
         settling_time: first instant after which the hand stays on the part, or None [s].
         cost: J of eq. 23 on the dense, true timeline (the traverse time for ``time``).
-        dp_cost: the recursion's own optimum, with the λ term.
+        dp_cost: the recursion's own optimum, with the λ term; for a catch by reachable
+            sets (:mod:`dpct.planning.catch`), when its nodes reach the part [s].
         weight: the Lagrange weight λ on time that made the plan fit the window [1/s].
         jerk_method: the jerk recursion that ran: ``"pointer"``, ``"exact"`` or ``"none"``.
         notes: what the planner did beyond the plain recursion, e.g. grid refinement.
@@ -243,6 +245,7 @@ class Plan:
             "settling_time": self.settling_time,
             "dwell": self.dwell,
             "smoothing": float(self.smoothing),
+            "second_window": float(self.motion.second),
             "cost": float(self.cost),
             "solve_time": float(self.solve_time),
             "max_abs_torque": self.max_abs_torque.tolist(),

@@ -73,6 +73,11 @@ SMOOTHING = 0.05
 #: time for its window (the smoothed hand is on the part 0.75 w after the nodes are), so it
 #: smooths no more than this unless its jerk or torque rate limits ask for more.
 CATCH_SMOOTHING = 0.02
+#: A catch's second window, as a share of its first. A step Δ of r̈ becomes a ramp over
+#: (1 + share) w whose jerk peaks at Δ / w: 1.1 w here, against 1.5 w with the default
+#: half, is 0.4 w nearer the jerk-limited optimum at every step, and the ramp of r⃛ (over
+#: 0.1 w, at least 2 ms) keeps the jerk continuous.
+CATCH_SECOND = 0.1
 #: Rounds of smoothing and tightening before the planner gives up.
 MAX_ROUNDS = 10
 #: How much wider than the jerk or torque rate ratio asks a catch's window grows: the jerk
@@ -239,7 +244,7 @@ def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan |
     # had their say; a window the samples find too wide is narrowed once by their ratio
     best, estimated = None, True
     for _ in range(MAX_ROUNDS):
-        delay = lead(width)
+        delay = lead(width, CATCH_SECOND)
         try:
             found = catch.earliest(
                 base,
@@ -258,7 +263,7 @@ def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan |
                 width = need
                 widened += 1
                 continue
-        motion = Motion(found.r, found.rd, found.times, width)
+        motion = Motion(found.r, found.rd, found.times, width, CATCH_SECOND)
         t = sample_times(float(scenario.window), scenario.check_rate, start)
         checked = sample_path(scenario, path, t, *motion.state(t))
         excess = dense.excess(checked, limits, True)
@@ -306,7 +311,7 @@ def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan |
         trajectory=output_trajectory(scenario, path, motion, checked),
         settling_time=settle,
         cost=tracking_cost(scenario, checked),
-        dp_cost=np.nan,
+        dp_cost=found.time,
         weight=0.0,
         jerk_method="none",
         notes=tuple(notes),

@@ -55,7 +55,7 @@ from dpct.planning import catch, dense, planner
 from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.planning.grid import Grid
 from dpct.planning.max_velocity import max_velocity_curve
-from dpct.planning.motion import Motion, lead
+from dpct.planning.motion import Motion
 from dpct.planning.plan_result import (
     Plan,
     output_trajectory,
@@ -257,29 +257,30 @@ def replan(
 def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> Plan | None:
     """The earliest catch from the anchor state by reachable sets (:mod:`dpct.planning.catch`).
 
-    The window is the old plan's, so a jerk over its limit on the samples narrows the
-    acceleration bounds where the samples passed it, and only there; a torque, velocity or
-    acceleration sample over its limit narrows that limit likewise.
+    The window is the old plan's, so the jerk is held by a band on r̈ about the old r̈ near
+    the anchor (:class:`_Pace`), narrowed while the samples pass the jerk limit. A torque,
+    velocity or acceleration sample over its limit narrows that limit where it passed it.
 
     Returns:
         The re-plan, or None when no catch held within the rounds (the DP route then plans,
         and diagnoses).
+
+    Raises:
+        WindowTooShort, Infeasible: no catch from the anchor state on the full limits.
     """
     limits = scenario.robot.limits
-    stages_limits, factors = limits, {}
     dynamics = plan.dynamics
-    width = plan.smoothing
     begin = catch.Start(anchor.r, anchor.rd**2, anchor.time, moving=True)
-    spliced, pace = _splice_rows(plan, anchor, limits), 1.0
-    base = spliced(catch.stages(dynamics, stages_limits))
+    stages = catch.stages(dynamics, limits)
+    pace, factors = _Pace(plan, anchor, limits), {}
     for attempt in range(MAX_ROUNDS):
         try:
             found = catch.earliest(
-                base,
+                pace.bound(stages),
                 scenario.part_offset,
                 scenario.part_speed,
                 begin,
-                1.0 - scenario.part_speed * lead(width),
+                1.0 - scenario.part_speed * plan.motion.lead,
             )
         except catch.NoCatch as e:
             if attempt:  # the narrowed limits may be to blame: the DP route tries
@@ -293,20 +294,10 @@ def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> 
         if not excess and ratio <= 1.0 + dense.TOLERANCE:
             break
         if excess:
-            factors = catch.tightened(factors, base, motion, checked, limits, excess)
+            factors = catch.tightened(factors, stages, motion, checked, limits, excess)
+            stages = catch.stages(dynamics, limits, factors)
         if ratio > 1.0 + dense.TOLERANCE:
-            lo, hi = stages_limits.bounds("acceleration")
-            if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
-                peak = 2.0 * np.abs(checked.qdd).max(axis=0) + 1e-9
-                stages_limits = stages_limits.replace(
-                    acceleration=(
-                        np.where(np.isfinite(lo), lo, -peak),
-                        np.where(np.isfinite(hi), hi, peak),
-                    )
-                )
-            factors = catch.calmed(factors, base, motion, checked, stages_limits, limits)
-            pace /= 1.01 * ratio
-        base = spliced(catch.stages(dynamics, stages_limits, factors), pace)
+            pace.calm(ratio)
     else:
         return None
     grid = plan.grid
@@ -322,7 +313,7 @@ def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> 
         trajectory=output_trajectory(scenario, plan.path, motion, checked),
         settling_time=settling_time(scenario, checked),
         cost=tracking_cost(scenario, checked),
-        dp_cost=np.nan,
+        dp_cost=found.time,
         weight=0.0,
         jerk_method="none",
         notes=(
@@ -363,32 +354,36 @@ def _no_catch(scenario, anchor: _Anchor, e: catch.NoCatch) -> Infeasible | Windo
     )
 
 
-def _splice_rows(plan: Plan, anchor: _Anchor, limits: Limits):
-    """What bounds r̈ after the anchor, so that the change from the old r̈ keeps the jerk.
+class _Pace:
+    """Bounds on a re-plan's r̈ near the anchor that keep its jerk under the old window w.
 
-    Averaged over the old window w, r̈ changing by Δ within w becomes a jerk of up to Δ / w
-    on each joint, |f'_j| Δ / w. So a node τ after the anchor (on the old motion's clock)
-    keeps r̈ within J_r max(w, τ) of the old r̈, J_r = min_j J_j / |f'_j|, up to τ = 4 w.
-
-    Returns:
-        A function from :class:`catch.Stages` (and a scale on those bounds' width) to the
-        same with those bounds.
+    Averaged over w, r̈ changing by Δ within w becomes a jerk of up to |f'_j| Δ / w on each
+    joint. So a node τ after the anchor (on the old motion's clock) keeps r̈ within
+    J_r max(w, τ) of the old r̈, J_r = min_j J_j / |f'_j| at the node, up to τ = 4 w. A
+    re-plan whose samples still pass the jerk narrows that band by the ratio.
     """
-    lo, hi = limits.bounds("jerk")
-    bound = np.minimum(-lo, hi)
-    f1 = np.abs(plan.path.at(np.array([anchor.r]))[1][0])
-    with np.errstate(divide="ignore"):
-        pace = float(np.min(np.where(f1 > 0.0, bound / f1, np.inf)))
-    if not np.isfinite(pace):
-        return lambda stages: stages
-    width, old = plan.smoothing, plan.motion
 
-    def spliced(stages: catch.Stages, scale: float = 1.0) -> catch.Stages:
-        after = np.interp(stages.r, old.x1, old.times) - anchor.time
-        step = np.where(after <= 4.0 * width, scale * pace * np.maximum(width, after), np.inf)
-        return stages.bounded(anchor.rdd - step, anchor.rdd + step)
+    def __init__(self, plan: Plan, anchor: _Anchor, limits: Limits):
+        lo, hi = limits.bounds("jerk")
+        bound = np.minimum(-lo, hi)
+        f1 = np.abs(plan.path.dq)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.rate = np.min(np.where(f1 > 0.0, bound / f1, np.inf), axis=1)  # J_r (K,)
+        width, old = plan.smoothing, plan.motion
+        after = np.interp(plan.path.r, old.x1, old.times) - anchor.time
+        self.band = np.where(after <= 4.0 * width, self.rate * np.maximum(width, after), np.inf)
+        self.rdd, self.scale = anchor.rdd, 1.0
 
-    return spliced
+    def bound(self, stages: catch.Stages) -> catch.Stages:
+        """The stages (at the path's samples) with these bounds on r̈."""
+        if not np.isfinite(self.band).any():
+            return stages
+        band = self.scale * self.band
+        return stages.bounded(self.rdd - band, self.rdd + band)
+
+    def calm(self, ratio: float) -> None:
+        """Narrow the band after the samples passed the jerk limit by ``ratio``."""
+        self.scale /= 1.01 * ratio
 
 
 def _continued(plan: Plan, t: float, started: float) -> Plan:
@@ -510,7 +505,7 @@ def _anchor(plan: Plan, t: float) -> _Anchor:
     times = motion.times
     n = plan.scenario.robot.n
     if motion.width > 0.0:
-        at = t + lead(motion.width)
+        at = t + motion.lead
     else:  # the first node at or after t, so that (24)-(25) see whole segments
         k = int(np.searchsorted(times, t - 1e-12))
         at = float(times[k]) if k < len(times) else t
@@ -561,7 +556,7 @@ def _route(
     n1 = scenario.n1
     x1 = np.linspace(0.0, 1.0, n1 + 1)
     first = int(np.searchsorted(x1, anchor.r + 0.25 / n1 - 1e-12))
-    ride = lead(plan.smoothing)  # the smoothed hand must ride with the part that long at tf
+    ride = plan.motion.lead  # the smoothed hand must ride with the part that long at tf
     rides = int(np.ceil(ride * scenario.part_speed * n1 - 1e-9)) if ride > 0 else 0
     last = n1 - max(rides, 1)  # the tails met start before the ride
     length = scenario.line.length
@@ -886,6 +881,7 @@ def _spliced(plan: Plan, anchor: _Anchor, x1, rd, times) -> Motion:
         np.concatenate([old.rd[:k], rd]),
         np.concatenate([old.times[:k], times]),
         old.width,
+        old.second,
     )
 
 
