@@ -12,15 +12,15 @@ A segment obeys the constraints of its start node at (u, x_k) and of its end nod
 (Pham and Pham, IEEE T-RO 2018), here with a catch as its target:
 
 - The set of x from which a node can still reach a target set of the next node is an
-  interval, found from the next one in O(m) per node for m constraints (:func:`_backward`);
+  interval, found from the next one in O(m) per node for m constraints (:func:`_search`);
   the controllable sets back from the catch state (s, x̃2²) follow node by node.
 - The greedy pass that takes the largest u keeping x in those sets is the time-optimal motion
-  to the catch state (:func:`_forward`); the smallest u gives the slowest.
+  to the catch state (:func:`_search` too); the smallest u gives the slowest.
 - A catch at s is possible when the hand, leaving no earlier than it may, arrives no later
   than the part: the fastest motion takes at most t̃(s) − t_leave. From a moving state the
   hand cannot wait, so the slowest motion must not arrive before the part either. Either
   way a catch at s can ride with the part to any later s', so the earliest s is found by
-  bisection, first over the nodes, then between two of them, to 1e-4 of a node spacing.
+  bisection, first over the nodes, then between two of them, to 2⁻¹⁰ of a node spacing.
 
 The limits are tightened locally where the smoothed motion passes them on the samples:
 :class:`Stages` takes a factor per node for each kind and joint.
@@ -28,6 +28,7 @@ The limits are tightened locally where the smoothed motion passes them on the sa
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,20 +39,24 @@ from dpct.model.path_dynamics import PathDynamics
 
 #: The kinds of limit held at the nodes; jerk and torque rate are the smoothing's.
 KINDS = ("torque", "velocity", "acceleration")
-#: Bisection steps of the catch position between two nodes (a node spacing / 2¹⁴).
-SUBSTEPS = 14
+#: Bisection steps of the catch position between two nodes (a node spacing / 2¹⁰).
+SUBSTEPS = 10
 #: Relative slack on the sets' bounds against round-off.
 SLACK = 1e-12
 
 
 @dataclass(frozen=True, eq=False)
 class Stages:
-    """The linear constraints A u + B x <= C of each node, and the velocity bound x <= x_v.
+    """The linear constraints A u + B x <= C of each node, and bounds on x and u alone.
+
+    A node's rows bind u of both segments it ends (at its own x), as its bounds on u do.
 
     Attributes:
         r: the nodes, increasing, shape (K,).
         A, B, C: the constraints of each node, shape (K, m); a row (0, 0, 1) is none.
         xv: the largest x = ṙ² the velocity limits allow at each node, shape (K,) [1/s²].
+        ulo, uhi: bounds on u = r̈ at each node, shape (K,) [1/s²]; ±inf (the default) for
+            none.
     """
 
     r: np.ndarray
@@ -59,46 +64,65 @@ class Stages:
     B: np.ndarray
     C: np.ndarray
     xv: np.ndarray
+    ulo: np.ndarray | None = None
+    uhi: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for name, fill in (("ulo", -np.inf), ("uhi", np.inf)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(len(self.r), fill))
+
+    @functools.cached_property
+    def segments(self) -> np.ndarray:
+        """The x at each segment's start from which it meets its own rows, (2, K − 1).
+
+        Rows low and high; high < low where there is none. The bounds on u and the target of
+        a search cut these further in O(m) per node (:func:`_search`); this part, O(m²), is
+        done once.
+        """
+        out = np.empty((2, max(len(self.r) - 1, 0)))
+        _intervals(self.A, self.B, self.C, self.xv, self.r, out)
+        return out
 
     def at(self, s: float) -> Stages:
-        """The constraints at one path position, linear between the nodes, as one node."""
+        """The constraints at one path position, linear between the nodes, as one node.
+
+        A bound infinite at either node is the tighter of the two there.
+        """
         k = int(np.clip(np.searchsorted(self.r, s) - 1, 0, len(self.r) - 2))
         w = (s - self.r[k]) / (self.r[k + 1] - self.r[k])
 
         def mix(v):
             return ((1.0 - w) * v[k] + w * v[k + 1])[None]
 
-        a, b = self.xv[k], self.xv[k + 1]
-        xv = (1.0 - w) * a + w * b if np.isfinite(a) and np.isfinite(b) else min(a, b)
-        return Stages(np.array([s]), mix(self.A), mix(self.B), mix(self.C), np.array([xv]))
+        def bound(v, tighter):
+            a, b = v[k], v[k + 1]
+            return np.array([(1.0 - w) * a + w * b if np.isfinite(a + b) else tighter(a, b)])
 
-    def joined(self, first: Stages | None, lo: int, hi: int, last: Stages | None) -> Stages:
-        """Nodes lo..hi-1 of these, after ``first`` and before ``last`` (one node each)."""
-        parts = [p for p in (first, self.part(lo, hi), last) if p is not None]
         return Stages(
-            *(
-                np.concatenate([getattr(p, name) for p in parts])
-                for name in ("r", "A", "B", "C", "xv")
-            )
-        )
+            np.array([s]), mix(self.A), mix(self.B), mix(self.C),
+            bound(self.xv, min), bound(self.ulo, max), bound(self.uhi, min),
+        )  # fmt: skip
 
     def part(self, lo: int, hi: int) -> Stages:
         """Nodes lo..hi-1."""
-        return Stages(self.r[lo:hi], self.A[lo:hi], self.B[lo:hi], self.C[lo:hi], self.xv[lo:hi])
+        return Stages(
+            *(getattr(self, name)[lo:hi] for name in ("r", "A", "B", "C", "xv", "ulo", "uhi"))
+        )
 
     def bounded(self, low: np.ndarray, high: np.ndarray) -> Stages:
-        """These constraints with low <= u <= high at each node, (K,) each (±inf: none)."""
-        low, high = np.asarray(low, float), np.asarray(high, float)
-        rows = [(np.isfinite(high), 1.0, high), (np.isfinite(low), -1.0, -low)]
-        A = np.hstack([self.A] + [np.where(on, sign, 0.0)[:, None] for on, sign, _ in rows])
-        B = np.hstack([self.B, np.zeros((len(self.r), 2))])
-        C = np.hstack([self.C] + [np.where(on, c, 1.0)[:, None] for on, _, c in rows])
-        return Stages(self.r, A, B, C, self.xv)
+        """These constraints with low <= u <= high at each node too, (K,) each."""
+        bounded = Stages(
+            self.r, self.A, self.B, self.C, self.xv,
+            np.maximum(self.ulo, low), np.minimum(self.uhi, high),
+        )  # fmt: skip
+        bounded.__dict__["segments"] = self.segments  # the rows' own: the same
+        return bounded
 
     def riding(self, x: float) -> np.ndarray:
         """Whether each node can ride at x = ṙ² with u = 0, shape (K,)."""
         ok = (self.B * x <= self.C + SLACK * np.abs(self.C)).all(axis=1)
-        return ok & (x <= self.xv * (1.0 + SLACK))
+        return ok & (x <= self.xv * (1.0 + SLACK)) & (self.ulo <= 0.0) & (self.uhi >= 0.0)
 
 
 def stages(dynamics: PathDynamics, limits: Limits, factors: dict | None = None) -> Stages:
@@ -167,15 +191,24 @@ def reach(stages: Stages, x0: float, target: tuple[float, float], fastest: bool 
         A :class:`Reach`, or None when x0 cannot reach the target within the limits.
     """
     size = len(stages.r)
-    lo, hi = np.empty(size), np.empty(size)
-    ok = _backward(stages.A, stages.B, stages.C, stages.xv, stages.r, target[0], target[1], lo, hi)
-    if not ok or not (lo[0] - SLACK * (1.0 + lo[0]) <= x0 <= hi[0] + SLACK * (1.0 + hi[0])):
-        return None
-    x = np.empty(size)
-    duration = _forward(stages.A, stages.B, stages.C, stages.xv, stages.r, x0, lo, hi, fastest, x)
+    ends = (_node(stages, 0), _node(stages, size - 1))
+    lo, hi, fast, slow = (np.empty(size) for _ in range(4))
+    durations = _search(
+        stages.A, stages.B, stages.C, stages.xv, stages.r, stages.ulo, stages.uhi,
+        stages.segments, *ends, 1, size, x0, *target, not fastest, lo, hi, fast, slow,
+    )  # fmt: skip
+    duration = durations[0] if fastest else durations[1]
     if duration < 0.0:
         return None
-    return Reach(stages, lo, hi, x, duration)
+    return Reach(stages, lo, hi, fast if fastest else slow, duration)
+
+
+def _node(stages: Stages, k: int):
+    """Node k's (A, B, C, x_v, r, lowest u, highest u), as the kernels take one node."""
+    return (
+        stages.A[k], stages.B[k], stages.C[k], float(stages.xv[k]), float(stages.r[k]),
+        float(stages.ulo[k]), float(stages.uhi[k]),
+    )  # fmt: skip
 
 
 def durations(r: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -255,7 +288,7 @@ def earliest(base: Stages, offset: float, speed: float, start: Start, latest: fl
     first = int(np.searchsorted(base.r, start.r + 0.25 * (base.r[1] - base.r[0]), side="left"))
     head = base.at(start.r)
     if start.x > head.xv[0]:  # a moving state a little over the bound between two nodes
-        head = Stages(head.r, head.A, head.B, head.C, np.array([start.x]))
+        head = Stages(head.r, head.A, head.B, head.C, np.array([start.x]), head.ulo, head.uhi)
     rides = base.riding(target)
     # the earliest node from which the hand can ride with the part to the end of the line
     tail = len(rides) - int(np.argmin(rides[::-1])) if not rides.all() else 0
@@ -264,44 +297,57 @@ def earliest(base: Stages, offset: float, speed: float, start: Start, latest: fl
     def part_time(s: float) -> float:
         return (s - offset) / speed
 
+    segments = base.segments
+    first_node = _node(head, 0)
+
     def attempt(s: float):
-        """(fits, reach, slow) for a catch at s: fits is None when s is out of reach."""
+        """(fits, motion) for a catch at s; fits is None when s is out of reach.
+
+        The motion is (the nodes' r, the fastest x, the slowest x or None).
+        """
         k = int(np.searchsorted(base.r, s - 1e-12, side="left"))  # base.r[k] >= s
         on_node = k < len(base.r) and abs(base.r[k] - s) <= 1e-12
         end = base.part(k, k + 1) if on_node else base.at(s)
         if not end.riding(target)[0]:
-            return None, None, None
-        nodes = base.joined(head, first, k, end)
-        fast = reach(nodes, start.x, (target, target), True)
-        if fast is None:
-            return None, None, None
+            return None, None
+        count = max(k - first, 0) + 2
+        lo, hi, fast, slow = (np.empty(count) for _ in range(4))
+        quick, slowest = _search(
+            base.A, base.B, base.C, base.xv, base.r, base.ulo, base.uhi, segments,
+            first_node, _node(end, 0), first, count, start.x, target, target, start.moving,
+            lo, hi, fast, slow,
+        )  # fmt: skip
+        if quick < 0.0:
+            return None, None
         arrive = part_time(s) - start.time
+        nodes = np.concatenate([[start.r], base.r[first : first + count - 2], [s]])
+        motion = (nodes, fast, slow if start.moving else None)
         if not start.moving:
-            return fast.duration <= arrive, fast, None
-        if fast.duration > arrive:
-            return False, fast, None
-        slow = reach(nodes, start.x, (target, target), False)
-        return (slow is not None and arrive <= slow.duration * (1.0 + 1e-9)), fast, slow
+            return quick <= arrive, motion
+        if quick > arrive:
+            return False, motion
+        return (slowest >= 0.0 and arrive <= slowest * (1.0 + 1e-9)), motion
 
     top = min(latest, 1.0)
-    fits, fast, slow = attempt(top)
+    fits, motion = attempt(top)
     if fits is None:
         raise NoCatch("speed")
     if not fits:
         late = part_time(top) - start.time
-        if fast.duration > late:
-            raise NoCatch("window", fast.duration - late)
+        quick = float(np.sum(durations(motion[0], motion[1])))
+        if quick > late:
+            raise NoCatch("window", quick - late)
         raise NoCatch("ahead")
     # bisection over the nodes, then between two of them
     low_k = int(np.searchsorted(base.r, lowest, side="right"))
     high_k = int(np.searchsorted(base.r, top - 1e-12, side="left"))  # base.r[high_k] >= top
-    found = (top, fast, slow)
+    found = (top, motion)
     lo, hi = low_k - 1, min(high_k, len(base.r) - 1)
     while hi - lo > 1:
         middle = (lo + hi) // 2
-        result = attempt(float(base.r[middle]))
-        if result[0]:
-            hi, found = middle, (float(base.r[middle]), result[1], result[2])
+        fits, motion = attempt(float(base.r[middle]))
+        if fits:
+            hi, found = middle, (float(base.r[middle]), motion)
         else:
             lo = middle
     a = max(float(base.r[lo]), lowest) if lo >= 0 else lowest
@@ -310,48 +356,41 @@ def earliest(base: Stages, offset: float, speed: float, start: Start, latest: fl
         middle = 0.5 * (a + b)
         if middle <= start.r:
             break
-        result = attempt(middle)
-        if result[0]:
-            b, found = middle, (middle, result[1], result[2])
+        fits, motion = attempt(middle)
+        if fits:
+            b, found = middle, (middle, motion)
         else:
             a = middle
-    return _motion(base, found, part_time(found[0]), start, speed, target)
+    return _motion(base, *found, part_time(found[0]), start, speed)
 
 
-def _motion(base: Stages, found, catch_time: float, start: Start, speed: float, target: float):
+def _motion(base: Stages, s: float, motion, catch_time: float, start: Start, speed: float):
     """The nodes of the catch found: the motion to it, then riding with the part to r = 1."""
-    s, fast, slow = found
-    nodes = fast.stages
-    x = fast.x
-    if start.moving and slow is not None:
-        x = _capped(nodes.r, fast.x, slow.x, catch_time - start.time)
-    dt = durations(nodes.r, x)
+    r, x, slow = motion
+    if slow is not None:
+        x = _blended(r, x, slow, catch_time - start.time)
+    dt = durations(r, x)
     # from rest the hand waits to arrive with the part; from a moving state it cannot
     leave = start.time if start.moving else catch_time - float(np.sum(dt))
     times = leave + np.concatenate([[0.0], np.cumsum(dt)])
     after = base.r[base.r > s + 1e-12]
-    r = np.concatenate([nodes.r, after])
+    nodes = np.concatenate([r, after])
     rd = np.concatenate([np.sqrt(np.maximum(x, 0.0)), np.full(len(after), speed)])
     times = np.concatenate([times, times[-1] + (after - s) / speed])
-    return Catch(r, rd, times, s, float(times[len(nodes.r) - 1]))
+    return Catch(nodes, rd, times, s, float(times[len(r) - 1]))
 
 
-def _capped(r: np.ndarray, fast: np.ndarray, slow: np.ndarray, duration: float) -> np.ndarray:
-    """The motion between the slowest and the fastest, under a speed cap, that lasts ``duration``.
+def _blended(r: np.ndarray, fast: np.ndarray, slow: np.ndarray, duration: float) -> np.ndarray:
+    """The blend of the slowest and the fastest motion that lasts ``duration``.
 
-    max(slow, min(fast, c)) lasts longer as the cap c falls; c is bisected.
+    Every limit is linear in the nodes' x (u is their difference), so the motions that
+    meet them form a convex set: (1 − λ) slow + λ fast meets them for any λ in [0, 1],
+    and lasts longer as λ falls; λ is bisected.
     """
     if float(np.sum(durations(r, fast))) >= duration:
         return fast
-    low, high = 0.0, float(fast.max())
-    for _ in range(60):
-        cap = 0.5 * (low + high)
-        x = np.maximum(slow, np.minimum(fast, cap))
-        if float(np.sum(durations(r, x))) > duration:
-            low = cap
-        else:
-            high = cap
-    return np.maximum(slow, np.minimum(fast, high))
+    share = _share(r, fast, slow, duration)
+    return (1.0 - share) * slow + share * fast
 
 
 def tightened(factors: dict, base: Stages, motion, checked, limits: Limits, excess: dict) -> dict:
@@ -398,48 +437,72 @@ def window(found: Catch, dynamics: PathDynamics, limits: Limits, width: float) -
     limit): a fixed point, reached from ``width`` up in a few steps. The dense check that
     follows has the last word.
     """
+    steps = _steps(found.r, found.rd, found.times, dynamics, limits, rest=True)
+    if steps is None:
+        return width
+    w = width
+    for _ in range(20):
+        need = float(_spread(*steps, w, -np.inf).max())
+        if need <= w * (1.0 + 1e-6):
+            break
+        w = need
+    return w
+
+
+def rate_ratio(motion, dynamics: PathDynamics, limits: Limits, since: float) -> float:
+    """The largest jerk or torque rate over its limit that a motion's new nodes ask, averaged.
+
+    :func:`window`'s reckoning over the motion's own window, on the spans that end at or
+    after ``since`` [s] (where the new nodes begin; the spans before are the old motion's).
+    """
+    keep = motion.times >= since - motion.width
+    first = max(int(np.argmax(keep)) - 1, 0)
+    steps = _steps(
+        motion.x1[first:], motion.rd[first:], motion.times[first:], dynamics, limits, rest=False
+    )
+    if steps is None or motion.width <= 0.0:
+        return 0.0
+    return float(_spread(*steps, motion.width, since).max()) / motion.width
+
+
+def _steps(r, rd, times, dynamics: PathDynamics, limits: Limits, rest: bool):
+    """q̈ (and τ) at each segment's start and end over their limits, with their times.
+
+    Returns:
+        ``(t (P,), values (P, columns))``, or None without jerk and torque rate limits.
+        ``rest``: the motion leaves rest at its first node (a 0 comes before).
+    """
     kinds = [k for k in ("jerk", "torque_rate") if limits.has(k)]
     if not kinds:
-        return width
-    r, rd, times = found.r, found.rd, found.times
+        return None
     x = rd * rd
     u = np.diff(x) / (2.0 * np.diff(r))
-    path = dynamics.path
-    _, f1, f2 = path.at(r)
+    _, f1, f2 = dynamics.path.at(r)
     columns = []
     for kind in kinds:
         lo, hi = limits.bounds(kind)
         bound = np.minimum(-lo, hi)
         if kind == "jerk":
-            start, end = (
-                f1[:-1] * u[:, None] + f2[:-1] * x[:-1, None],
-                f1[1:] * u[:, None] + f2[1:] * x[1:, None],
-            )
+            slope, curve = f1, f2
         else:
-            a, b = (
+            slope, curve = (
                 np.stack([np.interp(r, dynamics.r, c) for c in v.T], axis=1)
                 for v in (dynamics.a, dynamics.b)
             )
-            start, end = (
-                a[:-1] * u[:, None] + b[:-1] * x[:-1, None],
-                a[1:] * u[:, None] + b[1:] * x[1:, None],
-            )
+        start = slope[:-1] * u[:, None] + curve[:-1] * x[:-1, None]
+        end = slope[1:] * u[:, None] + curve[1:] * x[1:, None]
         columns.append((start / bound, end / bound))
-    # each segment's values at its start and end, after rest (0) and before the ride
-    t = np.concatenate([[times[0]], np.repeat(times, 2)[1:-1], [times[-1]]])
+    # each segment's values at its start and end, then the ride after the last node
+    t = np.concatenate([np.repeat(times, 2)[1:-1], [times[-1]]])
     values = []
     for start, end in columns:
         inner = np.stack([start, end], axis=1).reshape(-1, start.shape[1])
-        values.append(np.vstack([np.zeros((1, start.shape[1])), inner, end[-1:]]))
+        values.append(np.vstack([inner, end[-1:]]))
+    if rest:
+        t = np.concatenate([[times[0]], t])
+        values = [np.vstack([np.zeros((1, v.shape[1])), v]) for v in values]
     v = np.ascontiguousarray(np.hstack(values))
-    v = np.where(np.isfinite(v), v, 0.0)
-    w = width
-    for _ in range(20):
-        need = float(_spread(t, v, w).max())
-        if need <= w * (1.0 + 1e-6):
-            break
-        w = need
-    return w
+    return np.ascontiguousarray(t), np.where(np.isfinite(v), v, 0.0)
 
 
 # -------------------------------------------------------------------- kernels
@@ -458,35 +521,31 @@ def _bounds_of(alpha, beta, low, high):  # pragma: no cover
 
 
 @kernel
-def _segment(A, B, C, xv, r, k, lt, ht):  # pragma: no cover
-    """The x at node k from which one segment reaches [lt, ht] at node k + 1: (low, high).
+def _pair(Ak, Bk, Ck, xk, rk, An, Bn, Cn, xn, rn, ua, ub, uc):  # pragma: no cover
+    """The interval of x at node k from which the segment to node n meets its own rows.
 
-    The segment's constraints on (u, x): node k's rows at (u, x), node k + 1's at
-    (u, x + 2 h u), x <= x_v at both nodes, x + 2 h u >= 0, and the target. u is eliminated
-    pairwise (Fourier–Motzkin): every lower bound on u must lie below every upper bound.
+    The segment's constraints on (u, x): node k's rows at (u, x), node n's at
+    (u, x + 2 h u), x <= x_v at both nodes and x + 2 h u >= 0. u is eliminated pairwise
+    (Fourier–Motzkin): every lower bound on u must lie below every upper bound. ``ua``,
+    ``ub``, ``uc``: room for 2 m + 2 rows.
     """
-    m = A.shape[1]
-    h2 = 2.0 * (r[k + 1] - r[k])
-    total = 2 * m + 4
-    ua = np.empty(total)
-    ub = np.empty(total)
-    uc = np.empty(total)
+    m = len(Ak)
+    h2 = 2.0 * (rn - rk)
     count = 0
-    low, high = 0.0, xv[k]
+    low, high = 0.0, xk
     for side in range(2):
         for i in range(m):
             if side == 0:
-                a, b, c = A[k, i], B[k, i], C[k, i]
+                a, b, c = Ak[i], Bk[i], Ck[i]
             else:
-                a, b, c = A[k + 1, i] + h2 * B[k + 1, i], B[k + 1, i], C[k + 1, i]
+                a, b, c = An[i] + h2 * Bn[i], Bn[i], Cn[i]
             if a == 0.0:
                 low, high = _bounds_of(b, c, low, high)
             else:
                 ua[count], ub[count], uc[count] = a, b, c
                 count += 1
-    # x + 2hu <= min(xv[k + 1], ht), x + 2hu >= max(0, lt)
-    ua[count], ub[count], uc[count] = h2, 1.0, min(xv[k + 1], ht)
-    ua[count + 1], ub[count + 1], uc[count + 1] = -h2, -1.0, -max(0.0, lt)
+    ua[count], ub[count], uc[count] = h2, 1.0, xn  # x + 2hu <= x_v at node n
+    ua[count + 1], ub[count + 1], uc[count + 1] = -h2, -1.0, 0.0  # x + 2hu >= 0
     count += 2
     for i in range(count):
         if ua[i] <= 0.0:
@@ -502,73 +561,159 @@ def _segment(A, B, C, xv, r, k, lt, ht):  # pragma: no cover
 
 
 @kernel
-def _backward(A, B, C, xv, r, lt, ht, lo, hi) -> bool:  # pragma: no cover
-    """The controllable intervals [lo, hi] of every node toward [lt, ht] at the last one.
-
-    Returns:
-        False where some node has none.
-    """
-    size = len(r)
-    lo[size - 1] = max(lt, 0.0)
-    hi[size - 1] = min(ht, xv[size - 1])
-    # the last node's own rows hold at u = 0 for the ride; its own x must satisfy B x <= C
-    # only through the segment before it, so nothing more here
-    if hi[size - 1] < lo[size - 1] - SLACK * (1.0 + lo[size - 1]):
-        return False
-    for k in range(size - 2, -1, -1):
-        low, high = _segment(A, B, C, xv, r, k, lo[k + 1], hi[k + 1])
-        if high < low - SLACK * (1.0 + abs(low)):
-            return False
-        lo[k], hi[k] = low, max(high, low)
-    return True
+def _intervals(A, B, C, xv, r, out) -> None:  # pragma: no cover
+    """:func:`_pair` of every segment of the stages into out (2, K − 1)."""
+    m = A.shape[1]
+    ua, ub, uc = np.empty(2 * m + 2), np.empty(2 * m + 2), np.empty(2 * m + 2)
+    for k in range(len(r) - 1):
+        out[0, k], out[1, k] = _pair(
+            A[k], B[k], C[k], xv[k], r[k], A[k + 1], B[k + 1], C[k + 1], xv[k + 1], r[k + 1],
+            ua, ub, uc,
+        )  # fmt: skip
 
 
 @kernel
-def _forward(A, B, C, xv, r, x0, lo, hi, fastest, x) -> float:  # pragma: no cover
-    """The greedy motion from x0 within the sets: the largest (or smallest) u at each node.
+def _pick(A, B, C, xv, r, ulo, uhi, head, tail, first, count, i):  # pragma: no cover
+    """Node i of a search's nodes: ``head``, base nodes ``first`` on, then ``tail``.
+
+    ``head`` and ``tail`` are (A, B, C, x_v, r, lowest u, highest u) of one node each.
+    """
+    if i == 0:
+        return head
+    if i == count - 1:
+        return tail
+    j = first + i - 1
+    return A[j], B[j], C[j], xv[j], r[j], ulo[j], uhi[j]
+
+
+@kernel
+def _search(
+    A, B, C, xv, r, ulo, uhi, seg, head, tail, first, count, x0, lt, ht, both, lo, hi, fast, slow
+):  # pragma: no cover
+    """Controllable intervals toward [lt, ht] at the last node, and the motions within them.
+
+    Over a search's nodes (:func:`_pick`). A node's interval is its segment's own (``seg``
+    for the base's, :func:`_pair` for the first and the last), cut by the bounds on u and
+    by the next node's interval: some u within the rows and the bounds must bring
+    x + 2 h u into [lo, hi] there, each condition linear in x. Then the greedy pass from
+    x0 takes the largest u that keeps x in the intervals (and, with ``both``, a second
+    pass the smallest).
 
     Returns:
-        Its duration [s], inf when it stops on the way (x then goes on from 0), -1 where the
-        sets do not hold.
+        The two motions' durations [s]: −1 where there is none (or it was not asked), inf
+        for a motion that stops on the way (x then goes on from 0).
     """
-    size, m = A.shape
-    x[0] = min(max(x0, lo[0]), hi[0])
-    duration = 0.0
-    for k in range(size - 1):
-        h2 = 2.0 * (r[k + 1] - r[k])
-        xk = x[k]
-        umin = (max(lo[k + 1], 0.0) - xk) / h2
-        umax = (min(hi[k + 1], xv[k + 1]) - xk) / h2
+    m = A.shape[1]
+    ua, ub, uc = np.empty(2 * m + 2), np.empty(2 * m + 2), np.empty(2 * m + 2)
+    last = _pick(A, B, C, xv, r, ulo, uhi, head, tail, first, count, count - 1)
+    lo[count - 1] = max(lt, 0.0)
+    hi[count - 1] = min(ht, last[3])
+    if hi[count - 1] < lo[count - 1] - SLACK * (1.0 + lo[count - 1]):
+        return -1.0, -1.0
+    for k in range(count - 2, -1, -1):
+        Ak, Bk, Ck, xk, rk, lk, hk = _pick(A, B, C, xv, r, ulo, uhi, head, tail, first, count, k)
+        An, Bn, Cn, xn, rn, ln, hn = _pick(
+            A, B, C, xv, r, ulo, uhi, head, tail, first, count, k + 1
+        )
+        if k == 0 or k == count - 2:
+            low, high = _pair(Ak, Bk, Ck, xk, rk, An, Bn, Cn, xn, rn, ua, ub, uc)
+        else:
+            low, high = seg[0, first + k - 1], seg[1, first + k - 1]
+        h2 = 2.0 * (rn - rk)
+        top, bottom = hi[k + 1], lo[k + 1]
+        under, over = max(lk, ln), min(hk, hn)  # the bounds on this segment's u
+        if top < 0.0 or bottom > xn or under > over:
+            return -1.0, -1.0
+        low, high = _bounds_of(-1.0, h2 * over - bottom, low, high)  # x + 2 h over >= bottom
+        low, high = _bounds_of(1.0, top - h2 * under, low, high)  # x + 2 h under <= top
         for side in range(2):
             for i in range(m):
                 if side == 0:
-                    a, b, c = A[k, i], B[k, i], C[k, i]
-                else:  # node k + 1's row at (u, x_k + 2 h u)
-                    a, b, c = A[k + 1, i] + h2 * B[k + 1, i], B[k + 1, i], C[k + 1, i]
-                if a > 0.0:
-                    umax = min(umax, (c - b * xk) / a)
-                elif a < 0.0:
-                    umin = max(umin, (c - b * xk) / a)
-        if umax < umin - SLACK * (1.0 + abs(umin)):
-            return -1.0
-        u = umax if fastest else min(umin, umax)
-        x[k + 1] = min(max(xk + h2 * u, lo[k + 1]), hi[k + 1])
-        speed = np.sqrt(max(xk, 0.0)) + np.sqrt(max(x[k + 1], 0.0))
-        duration += h2 / speed if speed > 0.0 else np.inf  # stopped: it may wait there
-    return duration
+                    a, b, c = Ak[i], Bk[i], Ck[i]
+                else:
+                    a, b, c = An[i] + h2 * Bn[i], Bn[i], Cn[i]
+                if a < 0.0:  # u >= (c - b x) / a must allow x + 2hu <= top, and u <= over
+                    low, high = _bounds_of(1.0 - h2 * b / a, top - h2 * c / a, low, high)
+                    low, high = _bounds_of(b, c - a * over, low, high)
+                elif a > 0.0:  # u <= (c - b x) / a must allow x + 2hu >= bottom, u >= under
+                    low, high = _bounds_of(h2 * b / a - 1.0, h2 * c / a - bottom, low, high)
+                    low, high = _bounds_of(b, c - a * under, low, high)
+        if high < low - SLACK * (1.0 + abs(low)):
+            return -1.0, -1.0
+        lo[k], hi[k] = low, max(high, low)
+    if not (lo[0] - SLACK * (1.0 + lo[0]) <= x0 <= hi[0] + SLACK * (1.0 + hi[0])):
+        return -1.0, -1.0
+    durations = np.full(2, -1.0)
+    for pass_ in range(2 if both else 1):
+        x = fast if pass_ == 0 else slow
+        x[0] = min(max(x0, lo[0]), hi[0])
+        duration = 0.0
+        for k in range(count - 1):
+            Ak, Bk, Ck, xk, rk, lk, hk = _pick(
+                A, B, C, xv, r, ulo, uhi, head, tail, first, count, k
+            )
+            An, Bn, Cn, xn, rn, ln, hn = _pick(
+                A, B, C, xv, r, ulo, uhi, head, tail, first, count, k + 1
+            )
+            h2 = 2.0 * (rn - rk)
+            now = x[k]
+            umin = max((max(lo[k + 1], 0.0) - now) / h2, lk, ln)
+            umax = min((min(hi[k + 1], xn) - now) / h2, hk, hn)
+            for side in range(2):
+                for i in range(m):
+                    if side == 0:
+                        a, b, c = Ak[i], Bk[i], Ck[i]
+                    else:  # node n's row at (u, x_k + 2 h u)
+                        a, b, c = An[i] + h2 * Bn[i], Bn[i], Cn[i]
+                    if a > 0.0:
+                        umax = min(umax, (c - b * now) / a)
+                    elif a < 0.0:
+                        umin = max(umin, (c - b * now) / a)
+            if umax < umin - SLACK * (1.0 + abs(umin)):
+                duration = -1.0
+                break
+            u = umax if pass_ == 0 else min(umin, umax)
+            x[k + 1] = min(max(now + h2 * u, lo[k + 1]), hi[k + 1])
+            speed = np.sqrt(max(now, 0.0)) + np.sqrt(max(x[k + 1], 0.0))
+            duration += h2 / speed if speed > 0.0 else np.inf  # stopped: it may wait there
+        durations[pass_] = duration
+    return durations[0], durations[1]
 
 
 @kernel
-def _spread(t, v, w):  # pragma: no cover
-    """The largest change of each column of v (P, n) over any span of w of the times t (P,)."""
+def _spread(t, v, w, after):  # pragma: no cover
+    """The largest change of each column of v (P, n) over any span of w of the times t (P,).
+
+    Only the spans that end at or after ``after`` count.
+    """
     size, n = v.shape
     out = np.zeros(n)
     for i in range(size):
         for k in range(i + 1, size):
             if t[k] - t[i] > w:
                 break
+            if t[k] < after:
+                continue
             for j in range(n):
                 change = abs(v[k, j] - v[i, j])
                 if change > out[j]:
                     out[j] = change
     return out
+
+
+@kernel
+def _share(r, fast, slow, duration):  # pragma: no cover
+    """The λ for which (1 − λ) slow + λ fast lasts ``duration``."""
+    low, high = 0.0, 1.0
+    for _ in range(50):
+        share = 0.5 * (low + high)
+        total = 0.0
+        for k in range(len(r) - 1):
+            a = np.sqrt(max((1.0 - share) * slow[k] + share * fast[k], 0.0))
+            b = np.sqrt(max((1.0 - share) * slow[k + 1] + share * fast[k + 1], 0.0))
+            total += 2.0 * (r[k + 1] - r[k]) / (a + b) if a + b > 0.0 else np.inf
+        if total > duration:
+            low = share
+        else:
+            high = share
+    return high

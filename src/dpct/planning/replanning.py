@@ -104,7 +104,9 @@ def replan(
             Defaults to the plan's.
         tries: how many weights λ of the ladder to try: the predecessor's, then
             ``tries - 1`` others; None for the whole ladder (0, ±10⁻³ ... ±1). A loop that
-            must re-plan within one encoder period passes a few, and ``retry``.
+            must re-plan within one encoder period passes a few, and ``retry``. A catch
+            (which needs no ladder) given ``tries`` does not fall back on the DP's route
+            when its own search finds no catch that holds on the samples: it fails at once.
         retry: how many re-plans in a row have failed before this one: the others are
             taken from the ladder's ``retry * (tries - 1)``-th on, so that successive retries
             go through all of it.
@@ -202,6 +204,14 @@ def replan(
         caught = _caught(moved, plan, anchor, t, started)
         if caught is not None:
             return caught
+        if tries is not None:  # a loop's share: no time for the DP's route, try again next
+            raise Infeasible(
+                f"the earliest catch from the splice still passed a limit on the samples "
+                f"after {MAX_ROUNDS} rounds",
+                f"replan at t = {t:.6g} s",
+                "re-plan at the next update, or call replan without tries for the DP's route",
+                ["jerk"],
+            )
     # jerk and torque rate held by the smoothing on the samples, by (25) on the nodes
     limits = robot.limits.without("jerk") if smooth else robot.limits
     notes = []
@@ -273,6 +283,9 @@ def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> 
     begin = catch.Start(anchor.r, anchor.rd**2, anchor.time, moving=True)
     stages = catch.stages(dynamics, limits)
     pace, factors = _Pace(plan, anchor, limits), {}
+    # the nodes' reckoning of the jerk errs high: the old motion's own, which the samples
+    # passed, is the mark
+    passed = max(catch.rate_ratio(plan.motion, dynamics, limits, t), 1.0)
     for attempt in range(MAX_ROUNDS):
         try:
             found = catch.earliest(
@@ -287,6 +300,10 @@ def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> 
                 return None
             raise _no_catch(scenario, anchor, e) from None
         motion = _spliced(plan, anchor, found.r, found.rd, found.times)
+        nodes = catch.rate_ratio(motion, dynamics, limits, anchor.time) / passed
+        if nodes > 1.0 and attempt < MAX_ROUNDS - 1:  # the jerk shows on the nodes already
+            pace.calm(nodes)
+            continue
         times = sample_times(scenario.window, scenario.check_rate, t)
         checked = sample_path(scenario, plan.path, times, *motion.state(times))
         excess = dense.excess(checked, limits, True)
@@ -359,8 +376,12 @@ class _Pace:
 
     Averaged over w, r̈ changing by Δ within w becomes a jerk of up to |f'_j| Δ / w on each
     joint. So a node τ after the anchor (on the old motion's clock) keeps r̈ within
-    J_r max(w, τ) of the old r̈, J_r = min_j J_j / |f'_j| at the node, up to τ = 4 w. A
-    re-plan whose samples still pass the jerk narrows that band by the ratio.
+    J_r max(w, τ) of every r̈ of the old segments in the window before the anchor,
+    J_r = min_j J_j / |f'_j| at the node, up to τ = 4 w. That band still lets r̈ change by
+    up to twice J_r w within one window (a step late in it, then the band's own slope), and
+    a new course may reverse r̈ beyond it, so a re-plan whose nodes or samples pass the
+    jerk narrows the band by the ratio. The old motion's own r̈ at each node, whose samples
+    passed, stays allowed.
     """
 
     def __init__(self, plan: Plan, anchor: _Anchor, limits: Limits):
@@ -368,22 +389,35 @@ class _Pace:
         bound = np.minimum(-lo, hi)
         f1 = np.abs(plan.path.dq)
         with np.errstate(divide="ignore", invalid="ignore"):
-            self.rate = np.min(np.where(f1 > 0.0, bound / f1, np.inf), axis=1)  # J_r (K,)
+            rate = np.min(np.where(f1 > 0.0, bound / f1, np.inf), axis=1)  # J_r (K,)
         width, old = plan.smoothing, plan.motion
         after = np.interp(plan.path.r, old.x1, old.times) - anchor.time
-        self.band = np.where(after <= 4.0 * width, self.rate * np.maximum(width, after), np.inf)
-        self.rdd, self.scale = anchor.rdd, 1.0
+        self.band = np.where(after <= 4.0 * width, rate * np.maximum(width, after), np.inf)
+        # the old segments within one window before the anchor share a window with the new
+        times, k = old.times, anchor.kept
+        recent = times[:k] >= anchor.time - width
+        first = max(int(np.argmax(recent)) - 1, 0) if recent.any() else k - 1
+        kept = np.diff(old.rd[first:k] ** 2) / (2.0 * np.diff(old.x1[first:k]))
+        steps = np.concatenate([kept, [anchor.rdd]])
+        self.high_old, self.low_old = float(steps.max()), float(steps.min())
+        # the old motion's own r̈ at each node, which its samples passed: always allowed
+        segment = np.clip(np.searchsorted(old.x1, plan.path.r, side="right") - 1, 0, None)
+        u = np.append(np.diff(old.rd**2) / (2.0 * np.diff(old.x1)), 0.0)  # 0: the ride
+        self.old = np.where(plan.path.r >= anchor.r, u[np.minimum(segment, len(u) - 1)], np.nan)
 
     def bound(self, stages: catch.Stages) -> catch.Stages:
         """The stages (at the path's samples) with these bounds on r̈."""
         if not np.isfinite(self.band).any():
             return stages
-        band = self.scale * self.band
-        return stages.bounded(self.rdd - band, self.rdd + band)
+        low, high = self.high_old - self.band, self.low_old + self.band
+        known = np.isfinite(self.old)
+        low = np.where(known, np.fmin(low, self.old), low)
+        high = np.where(known, np.fmax(high, self.old), high)
+        return stages.bounded(low, high)
 
     def calm(self, ratio: float) -> None:
-        """Narrow the band after the samples passed the jerk limit by ``ratio``."""
-        self.scale /= 1.01 * ratio
+        """Narrow the band after the new nodes passed the jerk limit by ``ratio``."""
+        self.band = self.band / (1.01 * ratio)
 
 
 def _continued(plan: Plan, t: float, started: float) -> Plan:
