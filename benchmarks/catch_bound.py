@@ -11,8 +11,9 @@ tolerance-settled one (within 1 mm and 1 mm/s of the part from then on), which i
 The cases: the UR10 and UR5 examples, paper case 1, paper case 2 on the samples, and both
 paper cases on a 0.7 m line (``hand.end`` at x = -0.1 m, the part starting at x = -0.9 m:
 a 4 s window). With ``--replan``, also re-catches on the UR10 example and paper case 1:
-``dpct.replan`` at half the catch time with the belt 2 % and 5 % faster, against the tool's
-bound from the catch plan's state then (``--start-state T,R,RD,RDD``, ``--belt-scale F``).
+``dpct.replan`` half and three quarters of the way from the motion's start to the catch, with
+the belt 2 % and 5 % faster, against the tool's bound from the catch plan's state then
+(``--start-state T,R,RD,RDD``, ``--belt-scale F``).
 
 A bound takes 0.5-3 minutes on 2 cores, so each is cached in
 ``benchmarks/results/ocp_bound/<case>.json`` (the tool's own JSON, its command line, the date
@@ -74,14 +75,16 @@ CASES = {
 FIELDS = {"hand.end": "hand_end", "conveyor.part_start": "part_start"}
 REPLAN_CASES = ("ur10_tool_down", "paper_case1")
 BELT_SCALES = (1.02, 1.05)
+#: Where the re-plans start: this share of the way from the motion's start to the catch.
+FRACTIONS = (0.5, 0.75)
 #: A cached re-catch bound is reused while dpct's start state is within this of its own.
 STATE_TOLERANCE = 1e-6
 #: At most this long for one bound [s].
 TOOL_TIMEOUT = 3600
 
 
-def replan_name(name: str, scale: float) -> str:
-    return f"{name}_replan_belt_x{scale:g}"
+def replan_name(name: str, fraction: float, scale: float) -> str:
+    return f"{name}_replan_{fraction:g}_belt_x{scale:g}"
 
 
 def scenario(path: str, changes: dict) -> dpct.Scenario:
@@ -232,9 +235,10 @@ def compare(row: dict) -> dict:
     return row
 
 
-def start_state(plan: dpct.Plan) -> list[float]:
-    """T, r, ṙ, r̈ of the catch plan at half its catch time, for the tool's --start-state."""
-    t = 0.5 * plan.settling_time
+def start_state(plan: dpct.Plan, fraction: float) -> list[float]:
+    """T, r, ṙ, r̈ of the catch plan ``fraction`` of the way from its start to its catch
+    (as ``catch_replan.py`` takes it), for the tool's --start-state."""
+    t = plan.dwell + fraction * (plan.settling_time - plan.dwell)
     r, rd, rdd, _ = plan.motion.state(t)
     return [t, float(r), float(rd), float(rdd)]
 
@@ -260,25 +264,27 @@ def run(args) -> dict:
             {"scenario": path, "set": changes, "bound": figures(records[name]), "dpct": row}
         )
     if args.replan:
-        for name in (n for n in REPLAN_CASES if n in names):
+        for name, fraction, scale in (
+            (n, f, s) for n in REPLAN_CASES if n in names for f in FRACTIONS for s in BELT_SCALES
+        ):
             plan = plans[name]
-            for scale in BELT_SCALES:
-                label = replan_name(name, scale)
-                row = {"scenario": CASES[name][0], "set": CASES[name][1], "belt_scale": scale}
-                if plan is None or not plan.settling_time:
-                    cases[label] = row | {"error": "no catch plan from rest to re-plan from"}
-                    continue
-                state = start_state(plan)
-                wanted = request(*CASES[name], state=state, scale=scale)
-                record = bound(label, wanted, python, args.recompute)
-                velocity = scale * plan.scenario.belt_velocity
-                _, replanned = dpct_row(
-                    lambda p=plan, t=state[0], v=velocity: dpct.replan(p, t, belt_velocity=v),
-                    args.repeats,
-                )
-                cases[label] = compare(
-                    row | {"start_state": state, "bound": figures(record), "dpct": replanned}
-                )
+            label = replan_name(name, fraction, scale)
+            row = {"scenario": CASES[name][0], "set": CASES[name][1], "belt_scale": scale}
+            row["fraction"] = fraction
+            if plan is None or not plan.settling_time:
+                cases[label] = row | {"error": "no catch plan from rest to re-plan from"}
+                continue
+            state = start_state(plan, fraction)
+            wanted = request(*CASES[name], state=state, scale=scale)
+            record = bound(label, wanted, python, args.recompute)
+            velocity = scale * plan.scenario.belt_velocity
+            _, replanned = dpct_row(
+                lambda p=plan, t=state[0], v=velocity: dpct.replan(p, t, belt_velocity=v),
+                args.repeats,
+            )
+            cases[label] = compare(
+                row | {"start_state": state, "bound": figures(record), "dpct": replanned}
+            )
     return {
         "machine": {
             "cpu": platform.processor() or platform.machine(),

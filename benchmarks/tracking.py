@@ -37,12 +37,13 @@ def examples(quick: bool) -> list[tuple[str, dpct.Scenario, dict]]:
     )
     if quick:
         return [("paper case 1, catch, constant belt", catch, {})]
-    step, stop, ur5, sine = (
+    step, stop, ur5, ur10, sine = (
         dpct.Scenario.from_toml(EXAMPLES / name)
         for name in (
             "paper_case1_belt_step.toml",
             "paper_case1_belt_stop.toml",
             "ur5_belt_sine.toml",
+            "ur10_belt_sine.toml",
             "paper_case2_belt_sine.toml",
         )
     )
@@ -51,8 +52,9 @@ def examples(quick: bool) -> list[tuple[str, dpct.Scenario, dict]]:
         ("paper case 1, catch, ±10 % sinusoid", catch, {"profile": sine.belt_profile}),
         ("paper_case1_belt_step.toml", step, {}),
         ("paper_case1_belt_stop.toml", stop, {}),
+        ("ur5_belt_sine.toml", ur5, {}),
         ("ur5_belt_sine.toml, 20 Hz", ur5, {"encoder_rate": 20.0}),
-        ("ur5_belt_sine.toml, 50 Hz", ur5, {"encoder_rate": 50.0}),
+        ("ur10_belt_sine.toml", ur10, {}),
         ("paper_case2_belt_sine.toml", sine, {}),
     ]
 
