@@ -609,6 +609,11 @@ def _earliest_catch(
         fastest = table.solve(None, 0.0, method, ride=columns)
         return columns if fastest is not None and fastest.times[-1] <= tracking.window else None
 
+    if hint is None:  # the tracking path's ride: most often the catch's, or next to it
+        path = table.solve(tracking, 0.0, method)
+        if path is not None:
+            off = np.flatnonzero(path.rows != table.grid.final_row)
+            hint = int(len(path.rows) - 1 - off[-1]) if len(off) else None
     found = longest_fit(fits, table.ride, table.grid.n1 - 1, hint=hint)  # column 0 leaves rest
     return table if found is None else table.riding(found[0])
 
@@ -791,8 +796,8 @@ def _solve(
             else Grid.traverse(grid.n1, rows - 1, x2_max, "square")
         )
         fine_table = _table(dynamics, fine, limits, known, scenario.check, ride)
-        if catch:
-            fine_table = _earliest_catch(fine_table, tracking, "pointer", hint=table.ride)
+        if catch:  # the coarser grid had no path, so no ride to start from
+            fine_table = _earliest_catch(fine_table, tracking, "pointer")
         solution, duration = _fit_window(fine_table, tracking, "pointer", scenario.timing)
         tried.append(f"{fine.n1} x {fine.n2} under x2_max = {fine.x2_max:.4g}/s")
         if solution is not None:
