@@ -465,6 +465,27 @@ def rate_ratio(motion, dynamics: PathDynamics, limits: Limits, since: float) -> 
     return float(_spread(*steps, motion.width, since).max()) / motion.width
 
 
+def over_rate(motion, dynamics: PathDynamics, limits: Limits, since: float, mark: float):
+    """Which of a motion's segments are in a span w that asks too much jerk or torque rate.
+
+    Too much is more than ``mark`` times the limits, by :func:`rate_ratio`'s reckoning; only
+    the spans that end at or after ``since`` [s] count. Returns a mask over the segments.
+    """
+    keep = motion.times >= since - motion.width
+    first = max(int(np.argmax(keep)) - 1, 0)
+    mask = np.zeros(len(motion.times) - 1, bool)
+    steps = _steps(
+        motion.x1[first:], motion.rd[first:], motion.times[first:], dynamics, limits, rest=False
+    )
+    if steps is None or motion.width <= 0.0:
+        return mask
+    points = _over(*steps, motion.width, since, mark * motion.width)
+    # point 2 k is segment k's start, 2 k + 1 its end (the last, the ride after it)
+    segments = np.flatnonzero(points) // 2
+    mask[first + np.minimum(segments, len(mask) - 1 - first)] = True
+    return mask
+
+
 def _steps(r, rd, times, dynamics: PathDynamics, limits: Limits, rest: bool):
     """q̈ (and τ) at each segment's start and end over their limits, with their times.
 
@@ -698,6 +719,28 @@ def _spread(t, v, w, after):  # pragma: no cover
                 change = abs(v[k, j] - v[i, j])
                 if change > out[j]:
                     out[j] = change
+    return out
+
+
+@kernel
+def _over(t, v, w, after, limit):  # pragma: no cover
+    """The points of the spans of w whose change of some column of v passes ``limit``.
+
+    Only the spans ending at or after ``after`` count. Returns a mask (P,).
+    """
+    size, n = v.shape
+    out = np.zeros(size, np.bool_)
+    for i in range(size):
+        for k in range(i + 1, size):
+            if t[k] - t[i] > w:
+                break
+            if t[k] < after:
+                continue
+            for j in range(n):
+                if abs(v[k, j] - v[i, j]) > limit:
+                    for p in range(i, k + 1):
+                        out[p] = True
+                    break
     return out
 
 

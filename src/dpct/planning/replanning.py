@@ -201,7 +201,9 @@ def replan(
     robot = moved.robot
     smooth = plan.smoothing > 0.0
     if moved.objective == "catch" and smooth:
-        caught = _caught(moved, plan, anchor, t, started)
+        caught = _caught(moved, plan, anchor, t, started, MAX_ROUNDS)
+        if caught is None and tries is None:  # the band did not do: hold r̈ where it must
+            caught = _caught(moved, plan, anchor, t, started, 0)
         if caught is not None:
             return caught
         if tries is not None:  # a loop's share: no time for the DP's route, try again next
@@ -264,12 +266,16 @@ def replan(
     )
 
 
-def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> Plan | None:
+def _caught(
+    scenario, plan: Plan, anchor: _Anchor, t: float, started: float, calm: int
+) -> Plan | None:
     """The earliest catch from the anchor state by reachable sets (:mod:`dpct.planning.catch`).
 
-    The window is the old plan's, so the jerk is held by a band on r̈ about the old r̈ near
-    the anchor (:class:`_Pace`), narrowed while the samples pass the jerk limit. A torque,
-    velocity or acceleration sample over its limit narrows that limit where it passed it.
+    The window is the old plan's, so the jerk is held by bounds on r̈ (:class:`_Pace`): a
+    band about the old r̈ near the anchor, narrowed while the nodes or the samples pass the
+    jerk limit, for ``calm`` rounds; after those, r̈ is held about its middle over each run
+    of nodes that passes it. A torque, velocity or acceleration sample over its limit
+    narrows that limit where it passed it.
 
     Returns:
         The re-plan, or None when no catch held within the rounds (the DP route then plans,
@@ -302,7 +308,10 @@ def _caught(scenario, plan: Plan, anchor: _Anchor, t: float, started: float) -> 
         motion = _spliced(plan, anchor, found.r, found.rd, found.times)
         nodes = catch.rate_ratio(motion, dynamics, limits, anchor.time) / passed
         if nodes > 1.0 and attempt < MAX_ROUNDS - 1:  # the jerk shows on the nodes already
-            pace.calm(nodes)
+            if attempt < calm:
+                pace.calm(nodes)
+            else:  # the band did not do: hold r̈ where the nodes pass the jerk
+                pace.clamp(motion, catch.over_rate(motion, dynamics, limits, anchor.time, passed))
             continue
         times = sample_times(scenario.window, scenario.check_rate, t)
         checked = sample_path(scenario, plan.path, times, *motion.state(times))
@@ -391,6 +400,8 @@ class _Pace:
         with np.errstate(divide="ignore", invalid="ignore"):
             rate = np.min(np.where(f1 > 0.0, bound / f1, np.inf), axis=1)  # J_r (K,)
         width, old = plan.smoothing, plan.motion
+        self.rate, self.width, self.r = rate, width, plan.path.r
+        self.low, self.high = np.full(len(self.r), -np.inf), np.full(len(self.r), np.inf)
         after = np.interp(plan.path.r, old.x1, old.times) - anchor.time
         self.band = np.where(after <= 4.0 * width, rate * np.maximum(width, after), np.inf)
         # the old segments within one window before the anchor share a window with the new
@@ -407,17 +418,34 @@ class _Pace:
 
     def bound(self, stages: catch.Stages) -> catch.Stages:
         """The stages (at the path's samples) with these bounds on r̈."""
-        if not np.isfinite(self.band).any():
+        if not (np.isfinite(self.band).any() or np.isfinite(self.low).any()):
             return stages
         low, high = self.high_old - self.band, self.low_old + self.band
         known = np.isfinite(self.old)
         low = np.where(known, np.fmin(low, self.old), low)
         high = np.where(known, np.fmax(high, self.old), high)
-        return stages.bounded(low, high)
+        low, high = np.maximum(low, self.low), np.minimum(high, self.high)
+        return stages.bounded(low, np.maximum(low, high))
 
     def calm(self, ratio: float) -> None:
         """Narrow the band after the new nodes passed the jerk limit by ``ratio``."""
         self.band = self.band / (1.01 * ratio)
+
+    def clamp(self, motion: Motion, over: np.ndarray) -> None:
+        """Hold r̈ within 0.45 J_r w of its middle over each run of segments in ``over``.
+
+        Within such a run r̈ then changes by at most 0.9 J_r w: no span of w in it passes
+        the jerk limit. The bounds add up over the rounds.
+        """
+        u = np.diff(motion.rd**2) / (2.0 * np.diff(motion.x1))
+        runs = np.flatnonzero(np.diff(np.concatenate([[0], over.astype(int), [0]])))
+        spacing = float(np.max(np.diff(self.r)))
+        for a, b in zip(runs[::2], runs[1::2], strict=True):
+            middle = 0.5 * (u[a:b].max() + u[a:b].min())
+            nodes = (self.r >= motion.x1[a] - spacing) & (self.r <= motion.x1[b] + spacing)
+            room = 0.45 * self.width * self.rate[nodes]
+            self.low[nodes] = np.maximum(self.low[nodes], middle - room)
+            self.high[nodes] = np.minimum(self.high[nodes], middle + room)
 
 
 def _continued(plan: Plan, t: float, started: float) -> Plan:
