@@ -1,5 +1,9 @@
 """``plan(scenario)``: IK, path dynamics, the DPCT recursion and the checks around it.
 
+The earliest catch on the samples (``kind = "catch"``, ``check = "samples"``) is not the
+DP's: :func:`_catch` finds it by reachable sets (:mod:`dpct.planning.catch`, docs/design.md
+§11.3) and holds it on the samples; the DP plans it where that finds none.
+
 What the planner adds to the paper's recursion (docs/design.md §2):
 
 - Time consistency (§2.5). Nodes are timed backward from tf. A path that would have to start
@@ -98,9 +102,9 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -
             the IK again: re-planning when only the part, the belt, the limits or the rows
             change (e.g. at each conveyor encoder update). Its final edge table is reused
             too wherever the grid and the static limits are the same (e.g. a part seen
-            later on a belt of the same speed). A catch re-plan stays on the earlier plan's
-            columns (twice n1 where those caught earlier) and does not try other columns,
-            so it may catch later than a fresh plan would.
+            later on a belt of the same speed). A DP catch re-plan (``check = "nodes"``)
+            stays on the earlier plan's columns (twice n1 where those caught earlier) and
+            does not try other columns, so it may catch later than a fresh plan would.
         start: the earliest time the hand may leave rest, from t0 [s]: the plan's
             ``start_time``, where its trajectory begins (a re-plan of an arm still at rest,
             :func:`dpct.replan`). 0 by default.
