@@ -22,8 +22,11 @@ A segment obeys the constraints of its start node at (u, x_k) and of its end nod
   way a catch at s can ride with the part to any later s', so the earliest s is found by
   bisection, first over the nodes, then between two of them, to 2⁻¹⁰ of a node spacing.
 
-The limits are tightened locally where the smoothed motion passes them on the samples:
-:class:`Stages` takes a factor per node for each kind and joint.
+The torque, velocity and acceleration limits are held at the nodes; the jerk and torque
+rate are the smoothing's (:func:`window`). Where the smoothed motion passes a limit on the
+samples, it is narrowed locally: :func:`stages` takes a factor per node for each kind and
+joint (:func:`tightened`). Bounds on u alone (a re-plan's, near its splice) are the stages'
+own (:meth:`Stages.bounded`).
 """
 
 from __future__ import annotations
@@ -37,8 +40,6 @@ from dpct.kernel_cache import kernel
 from dpct.limits import Limits
 from dpct.model.path_dynamics import PathDynamics
 
-#: The kinds of limit held at the nodes; jerk and torque rate are the smoothing's.
-KINDS = ("torque", "velocity", "acceleration")
 #: Bisection steps of the catch position between two nodes (a node spacing / 2¹⁰).
 SUBSTEPS = 10
 #: Relative slack on the sets' bounds against round-off.
