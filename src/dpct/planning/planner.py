@@ -604,9 +604,9 @@ def _earliest_catch(
     tf − m Δx1 / x̃2: the catch. Riding more columns only removes paths, so the largest m
     whose fastest path still starts at or after t0 is found by bisection (:func:`longest_fit`,
     from ``hint``: an earlier plan's ride). ``table`` already rides as long as the smoothing
-    needs; with no path even so, it is returned as it is. The tries ride in the recursion,
-    without a copy of the masks (the exact jerk recursion makes one per try, not kept); only
-    the table returned keeps its own.
+    needs; with no path even so (the tracking path's search, without a hint, says so), it is
+    returned as it is. The tries ride in the recursion, without a copy of the masks (the
+    exact jerk recursion makes one per try, not kept); only the table returned keeps its own.
     """
 
     def fits(columns: int) -> int | None:
@@ -615,9 +615,10 @@ def _earliest_catch(
 
     if hint is None:  # the tracking path's ride: most often the catch's, or next to it
         path = table.solve(tracking, 0.0, method)
-        if path is not None:
-            off = np.flatnonzero(path.rows != table.grid.final_row)
-            hint = int(len(path.rows) - 1 - off[-1]) if len(off) else None
+        if path is None:  # no path rides even the least: none rides longer
+            return table
+        off = np.flatnonzero(path.rows != table.grid.final_row)
+        hint = int(len(path.rows) - 1 - off[-1]) if len(off) else None
     found = longest_fit(fits, table.ride, table.grid.n1 - 1, hint=hint)  # column 0 leaves rest
     return table if found is None else table.riding(found[0])
 
