@@ -20,7 +20,7 @@ A segment obeys the constraints of its start node at (u, x_k) and of its end nod
   than the part: the fastest motion takes at most t̃(s) − t_leave. From a moving state the
   hand cannot wait, so the slowest motion must not arrive before the part either. Either
   way a catch at s can ride with the part to any later s', so the earliest s is found by
-  bisection, first over the nodes, then between two of them, to 2⁻¹⁰ of a node spacing.
+  bisection, first over the nodes, then between two of them, to 2⁻⁷ of a node spacing.
 
 The torque, velocity and acceleration limits are held at the nodes; the jerk and torque
 rate are the smoothing's (:func:`window`). Where the smoothed motion passes a limit on the
@@ -32,6 +32,7 @@ own (:meth:`Stages.bounded`).
 from __future__ import annotations
 
 import functools
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,8 +41,9 @@ from dpct.kernel_cache import kernel
 from dpct.limits import Limits
 from dpct.model.path_dynamics import PathDynamics
 
-#: Bisection steps of the catch position between two nodes (a node spacing / 2¹⁰).
-SUBSTEPS = 10
+#: Bisection steps of the catch position between two nodes: to a node spacing / 2⁷, some
+#: 0.05 ms of the part's travel on the examples.
+SUBSTEPS = 7
 #: Relative slack on the sets' bounds against round-off.
 SLACK = 1e-12
 
@@ -126,6 +128,11 @@ class Stages:
         return ok & (x <= self.xv * (1.0 + SLACK)) & (self.ulo <= 0.0) & (self.uhi >= 0.0)
 
 
+#: The stages of each path dynamics and limits without factors, kept while the dynamics live:
+#: every re-plan of a plan asks for the same ones, and their segments (:attr:`Stages.segments`).
+_PLAIN: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def stages(dynamics: PathDynamics, limits: Limits, factors: dict | None = None) -> Stages:
     """The constraints at the joint path's samples.
 
@@ -135,10 +142,22 @@ def stages(dynamics: PathDynamics, limits: Limits, factors: dict | None = None) 
         factors: ``{kind: (K, n) array}`` scaling that kind's bounds at each node (the local
             tightening of the dense check); 1 where absent.
     """
+    if factors:
+        return _stages(dynamics, limits, factors)
+    known = _PLAIN.setdefault(dynamics, {})  # both are compared by identity
+    if limits not in known:
+        built = _stages(dynamics, limits, {})
+        for value in (built.A, built.B, built.C, built.xv):
+            value.setflags(write=False)  # shared by every caller: fresh arrays, kept unchanged
+        known[limits] = built
+    return known[limits]
+
+
+def _stages(dynamics: PathDynamics, limits: Limits, factors: dict) -> Stages:
+    """:func:`stages`, built."""
     path = dynamics.path
     f1, f2 = path.dq, path.ddq
     size, n = f1.shape
-    factors = factors or {}
     rows = []
     for kind, slope, curve, offset in (
         ("torque", dynamics.a, dynamics.b, dynamics.c),
