@@ -62,7 +62,7 @@ def test_check_cli(tmp_path, capsys):
     assert main(["check", str(EXAMPLES / "paper_case2.toml"), "--plots", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
     assert "too fast: joint2 velocity limit 0.21 rad/s allows at most 0.15" in printed
-    assert "shortest catch" in printed
+    assert "shortest window" in printed
     assert (tmp_path / "analysis.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -77,7 +77,7 @@ def test_check_reports_then_fails_on_an_infeasible_scenario(tmp_path, capsys):
     (tmp_path / "fast.toml").write_text(text)
     assert main(["check", str(tmp_path / "fast.toml"), "--plots", str(tmp_path)]) == 3
     out, err = capsys.readouterr()
-    assert "shortest catch" in out and "too fast: joint1 velocity" in out
+    assert "shortest window" in out and "too fast: joint1 velocity" in out
     assert err.startswith("dpct: error: joint1 velocity limit 0.2 rad/s allows at most")
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "analysis.png").exists()  # a failed run writes nothing

@@ -235,7 +235,8 @@ def test_the_torque_table_aligns_long_joint_names(tmp_path):
 
 
 def test_a_missing_mesh_warns_once_before_planning_and_the_replay_falls_back(tmp_path, capsys):
-    """A visual mesh that cannot be found: one warning line, first; every output written."""
+    """A visual mesh that cannot be found: one warning line, first, naming it and the key;
+    every output written."""
     import re
 
     text = PLANAR2.read_text()
@@ -254,8 +255,9 @@ def test_a_missing_mesh_warns_once_before_planning_and_the_replay_falls_back(tmp
                  str(out_html)]) == 0  # fmt: skip
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if line.startswith("dpct: warning:")]
-    assert len(lines) == 1 and "as spheres at its joints and tip" in lines[0]
-    assert "package://missing/part.stl" in lines[0]
+    # the visual whose mesh is missing is left out, the other five are drawn
+    assert len(lines) == 1 and "leaves out 1 of 6 visuals" in lines[0]
+    assert "package://missing/part.stl" in lines[0] and "[robot] package_dirs" in lines[0]
     assert out_json.is_file() and out_html.stat().st_size > 100_000
 
 

@@ -401,7 +401,12 @@ class _Tracer:
         """
         r, residual, correction = float(failure[0]), failure[1], failure[2]
         point = self.line.point(r)
-        if status == kinematics.NOT_CONVERGED:
+        # A step that keeps failing where the Jacobian is ill-conditioned is the edge of
+        # the workspace or a singularity, not a jump to another branch; Newton stalling
+        # there is that too, not a point out of reach (as dpct plan says of the same line).
+        condition = float(np.linalg.cond(jacobian))
+        singular = condition > min(self.max_condition, _FAILING_STEP_CONDITION)
+        if status == kinematics.NOT_CONVERGED and not singular:
             raise Unreachable(
                 r,
                 point,
@@ -409,12 +414,7 @@ class _Tracer:
                 "out of the arm's reach",
                 "move or shorten the line so that the arm can reach all of it",
             )
-        # A step that keeps failing where the Jacobian is ill-conditioned is the edge of
-        # the workspace or a singularity, not a jump to another branch.
-        condition = float(np.linalg.cond(jacobian))
-        if status == kinematics.SINGULAR_START or condition > min(
-            self.max_condition, _FAILING_STEP_CONDITION
-        ):
+        if status in (kinematics.SINGULAR_START, kinematics.NOT_CONVERGED) or singular:
             raise SingularLine(r, point, condition, _SINGULAR_FIX)
         raise BranchJump(
             r,

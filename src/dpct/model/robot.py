@@ -226,6 +226,11 @@ def frame_id(model: pin.Model, name: str) -> int:
 _GRIPPER_WORDS = ("finger", "gripper", "jaw", "claw", "hand")
 
 
+def is_gripper_joint(name: str) -> bool:
+    """Whether a joint's name says it is a gripper's: finger, gripper, jaw, claw or hand."""
+    return any(word in name.lower() for word in _GRIPPER_WORDS)
+
+
 def _locked(model: pin.Model, lock, source: str) -> tuple[pin.Model, tuple[tuple[str, float], ...]]:
     """The model with joints locked at values [rad or m] by Pinocchio's reduced model.
 
@@ -335,7 +340,7 @@ def _with_tcp(model: pin.Model, tip: str, tcp, source: str):
 
 def lock_candidates(names, count: int) -> list[str]:
     """``count`` joints to propose locking: a gripper's joints first, then the last ones."""
-    gripper = [n for n in names if any(word in n.lower() for word in _GRIPPER_WORDS)]
+    gripper = [n for n in names if is_gripper_joint(n)]
     rest = [n for n in reversed(names) if n not in gripper]
     return (gripper + rest)[:count]
 
@@ -411,6 +416,49 @@ def _check_mimics(root: ET.Element, model: pin.Model, source: str) -> None:
                 source,
                 "lock both ([robot] lock), or remove the <mimic>",
             )
+
+
+def is_xacro(path: Path, text: str | None = None) -> bool:
+    """Whether a robot file is xacro: named ``*.xacro``, or declaring the xacro namespace."""
+    return path.suffix == ".xacro" or (text is not None and "xmlns:xacro" in text[:4096])
+
+
+def urdf_text(path: Path) -> str:
+    """The URDF XML of a robot file: its text, or for a xacro file, xacro's expansion.
+
+    xacro (``pip install "dpct[xacro]"``) expands the file as ``xacro FILE`` would, its
+    ``$(arg ...)`` at their defaults; ``$(find <package>)`` needs ROS and fails without it.
+
+    Raises:
+        RobotLoadError: the file cannot be read, or it is xacro and xacro is not installed
+            or cannot expand it.
+    """
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as e:
+        raise RobotLoadError(
+            str(path), f"cannot read the URDF file: {e.strerror or e}", "check the path"
+        ) from e
+    if not is_xacro(path, text):
+        return text
+    try:
+        import xacro
+    except ImportError:
+        raise RobotLoadError(
+            str(path),
+            "the file is xacro, not URDF, and the xacro package is not installed",
+            'pip install "dpct[xacro]", or convert it first: xacro FILE -o FILE.urdf',
+        ) from None
+    try:
+        with _captured_stderr():
+            return xacro.process_file(str(path)).toprettyxml(indent="  ")
+    except Exception as e:  # xacro raises its own XacroException, and more
+        reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise RobotLoadError(
+            str(path),
+            f"xacro cannot expand the file: {reason}",
+            "fix the file, or convert it where its packages are (xacro FILE -o FILE.urdf)",
+        ) from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -518,8 +566,9 @@ class Robot:
                 str(path), f"cannot read the URDF file: {e.strerror or e}", "check the path"
             ) from e
         path = path.resolve()
+        text = urdf_text(path)
         try:
-            root = ET.parse(path).getroot()
+            root = ET.fromstring(text)
         except ET.ParseError as e:
             raise RobotLoadError(
                 str(path), f"the URDF is not valid XML: {e}", "fix the file"
@@ -537,7 +586,7 @@ class Robot:
                 )
         with _captured_stderr() as stderr:
             try:
-                model = pin.buildModelFromUrdf(str(path))
+                model = pin.buildModelFromXML(text)
             except (ValueError, RuntimeError) as e:
                 reason = _last_line(stderr()) or str(e)
                 raise RobotLoadError(
@@ -599,6 +648,14 @@ class Robot:
         )
         _check_mimics(ET.parse(urdf).getroot(), robot.model, source)
         return robot
+
+    @property
+    def arm_locks(self) -> tuple[tuple[str, float], ...]:
+        """The locked joints of the arm itself, with their values [rad or m].
+
+        ``locks`` but a gripper's (:func:`is_gripper_joint`), which its own controller drives.
+        """
+        return tuple((name, value) for name, value in self.locks if not is_gripper_joint(name))
 
     def describe(self) -> str:
         """One line naming the model: where it came from, its file and its joints."""

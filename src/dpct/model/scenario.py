@@ -771,7 +771,8 @@ def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
             reader.fail(
                 "robot.package_dirs",
                 "must be a list of directory paths",
-                'e.g. package_dirs = ["meshes"]',
+                'e.g. package_dirs = ["../ros_ws/src"], the folders that contain the '
+                "package folders",
             )
         load = partial(
             Robot.from_urdf, base / urdf, tip, task, [str(base / d) for d in dirs], lock, tcp

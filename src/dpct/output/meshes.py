@@ -11,13 +11,18 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
+import tempfile
 import warnings
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
+
+from dpct.errors import DpctError
 
 if TYPE_CHECKING:
     pass
@@ -41,35 +46,132 @@ class Visual:
     corners: np.ndarray
 
 
+#: How many folders above the URDF's own are searched for meshes: enough for a ROS
+#: package's ``<package>/urdf/<robot>/<file>.urdf``.
+PARENTS = 3
+
+
+def mesh_dirs(robot) -> list[Path]:
+    """The folders a mesh path of the robot's URDF is looked up in, first match first.
+
+    ``[robot] package_dirs`` (``Robot.package_dirs``), then the URDF's own folder and the
+    :data:`PARENTS` above it, then ``ROS_PACKAGE_PATH``'s entries: so a relative path, and
+    a ``package://<package>/...`` one where the URDF lies in or beside its package, are
+    found as RViz finds them.
+    """
+    dirs = [Path(d) for d in robot.package_dirs]
+    if robot.urdf is not None:
+        folder = Path(robot.urdf).parent
+        dirs += [folder, *list(folder.parents)[:PARENTS]]
+    dirs += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    unique: list[Path] = []
+    for d in dirs:
+        if d not in unique:
+            unique.append(d)
+    return unique
+
+
+def resolve_mesh(filename: str, urdf: Path, dirs: list[Path]) -> Path | None:
+    """The file a URDF's ``<mesh filename>`` names, or None where none is found.
+
+    ``package://<package>/<path>``: ``<dir>/<package>/<path>`` in the first of ``dirs``
+    that has it. ``file://<path>`` and absolute paths: themselves. A relative path: beside
+    the URDF first, then in each of ``dirs``.
+    """
+    if filename.startswith("package://"):
+        rest = filename[len("package://") :]
+        candidates = [d / rest for d in dirs]
+    elif filename.startswith("file://"):
+        candidates = [Path(filename[len("file://") :])]
+    elif Path(filename).is_absolute():
+        candidates = [Path(filename)]
+    else:
+        candidates = [urdf.parent / filename, *(d / filename for d in dirs)]
+    return next((c.resolve() for c in candidates if c.is_file()), None)
+
+
+def _resolved_urdf(robot, folder: Path) -> tuple[Path, list[str]]:
+    """The robot's URDF with every mesh path made absolute, written into ``folder``.
+
+    A visual or collision element whose mesh is not found is left out of the copy, so that
+    the rest of the robot still loads. Returns the copy and the meshes left out, as
+    ``link: filename``.
+    """
+    from dpct.model.robot import urdf_text
+
+    urdf = Path(robot.urdf)
+    tree = ET.ElementTree(ET.fromstring(urdf_text(urdf)))
+    dirs = mesh_dirs(robot)
+    missing = []
+    for link in tree.getroot().iter("link"):
+        for tag in ("visual", "collision"):
+            for element in list(link.findall(tag)):
+                mesh = element.find("geometry/mesh")
+                if mesh is None or mesh.get("filename") is None:
+                    continue
+                found = resolve_mesh(mesh.get("filename"), urdf, dirs)
+                if found is None:
+                    link.remove(element)
+                    if tag == "visual":
+                        missing.append(f"{link.get('name')}: {mesh.get('filename')}")
+                else:
+                    mesh.set("filename", str(found))
+    copy = folder / f"{urdf.name.removesuffix('.xacro').removesuffix('.urdf')}.urdf"
+    tree.write(copy)
+    return copy, missing
+
+
 def robot_geometry(robot) -> tuple[pin.GeometryModel, str | None]:
     """The geometry the replay draws the robot with, and a warning when it is not its visuals.
 
-    The URDF's visual geometry; where Pinocchio cannot read it (e.g. a mesh that cannot be
-    found), its collision geometry; where that fails too, or without a URDF, a sphere at
-    each joint and at the tip. :func:`replay` warns with the text returned; ``dpct plan``
-    and ``dpct simulate`` call this before planning, so the warning comes first.
+    The URDF's visual geometry, each mesh looked up by :func:`resolve_mesh` in
+    :func:`mesh_dirs`; a visual whose mesh is not found is left out, with a warning that
+    names it, and the others are drawn. Where no visual can be drawn, its collision
+    geometry; where that fails too, or without a URDF, a sphere at each joint and at the
+    tip. :func:`replay` warns with the text returned; ``dpct plan`` and ``dpct simulate``
+    call this before planning, so the warning comes first.
     """
     reasons = []
     if robot.urdf is not None:
-        for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
+        with tempfile.TemporaryDirectory(prefix="dpct-urdf-") as folder:
             try:
-                model = pin.buildGeomFromUrdf(
-                    robot.model, str(robot.urdf), kind, None, list(robot.package_dirs)
-                )
-            except (ValueError, RuntimeError) as e:
-                reasons.append(
-                    f"Pinocchio cannot read its {str(kind).rsplit('.', 1)[-1].lower()} "
-                    f"geometry ({e})"
-                )
-                continue
-            if model.ngeoms == 0:
-                reasons.append(f"its URDF has no {str(kind).rsplit('.', 1)[-1].lower()} geometry")
-                continue
-            if not reasons:
-                return model, None
-            return model, (
-                f"the replay draws {robot.source} with its collision geometry: {reasons[0]}"
+                urdf, missing = _resolved_urdf(robot, Path(folder))
+            except (ET.ParseError, DpctError) as e:
+                urdf, missing = Path(robot.urdf), []
+                reasons.append(f"its URDF cannot be read for its meshes ({e})")
+            fix = (
+                "; dpct looks for meshes in [robot] package_dirs, beside the URDF and in "
+                f"the {PARENTS} folders above it, and in ROS_PACKAGE_PATH: for "
+                "package://<package>/..., give the folder that contains <package>"
             )
+            for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
+                label = str(kind).rsplit(".", 1)[-1].lower()
+                try:
+                    model = pin.buildGeomFromUrdf(robot.model, str(urdf), kind, None, [])
+                except (ValueError, RuntimeError) as e:
+                    reasons.append(f"Pinocchio cannot read its {label} geometry ({e})")
+                    continue
+                if model.ngeoms == 0:
+                    reasons.append(
+                        f"its URDF has no {label} geometry"
+                        + (
+                            f" left: no mesh is found ({', '.join(missing)}){fix}"
+                            if (missing and kind == pin.GeometryType.VISUAL)
+                            else ""
+                        )
+                    )
+                    continue
+                if reasons:
+                    return model, (
+                        f"the replay draws {robot.source} with its collision geometry: {reasons[0]}"
+                    )
+                if missing:
+                    return model, (
+                        f"the replay leaves out {len(missing)} of "
+                        f"{model.ngeoms + len(missing)} visuals of {robot.source}, whose "
+                        f"meshes are not found ({', '.join(missing)}){fix}"
+                    )
+                return model, None
     else:
         reasons.append("it has no URDF")
     import coal

@@ -203,7 +203,10 @@ class Analysis:
                 else "no motion reaches the part's speed at the end"
             )
             jerk = " (without the jerk limit)" if robot.limits.has("jerk") else ""
-            lines.append(f"shortest catch  {window}{jerk}; the window is {sc.window:.3f} s")
+            lines.append(
+                f"shortest window {window}{jerk}: the fastest traverse of the whole line that "
+                f"ends at the part's speed, not a catch; the window is {sc.window:.3f} s"
+            )
         return "\n".join(lines)
 
 

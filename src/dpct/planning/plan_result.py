@@ -295,14 +295,24 @@ class Plan:
 
         See :mod:`dpct.planning.ros`.
 
-        Times are from the plan's start; write the text to ``path`` when given.
+        Times are from the plan's start; write the text to ``path`` when given. The arm's
+        locked joints (``[robot] lock``) follow the planned ones, held at their values with
+        no velocity or acceleration, so that an arm controller gets every joint it drives;
+        a gripper's (:meth:`Robot.arm_locks`) are left to the gripper's controller.
         """
         from dpct.planning.ros import joint_trajectory_yaml
 
         traj = self.trajectory
-        text = joint_trajectory_yaml(
-            self.scenario.robot.joint_names, traj.t - self.start_time, traj.q, traj.qd, traj.qdd
-        )
+        robot = self.scenario.robot
+        held = robot.arm_locks
+        q, qd, qdd = traj.q, traj.qd, traj.qdd
+        if held:
+            values = np.array([value for _, value in held], dtype=float)
+            zeros = np.zeros((len(traj.t), len(held)))
+            q = np.hstack([q, np.broadcast_to(values, zeros.shape)])
+            qd, qdd = np.hstack([qd, zeros]), np.hstack([qdd, zeros])
+        names = (*robot.joint_names, *(name for name, _ in held))
+        text = joint_trajectory_yaml(names, traj.t - self.start_time, q, qd, qdd)
         if path is not None:
             write_text(path, text)
         return text
