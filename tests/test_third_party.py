@@ -106,9 +106,7 @@ def page_objects(html: str) -> list[dict]:
     blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', html)
     commands = [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
     return [
-        c
-        for c in commands
-        if c["type"] == "set_object" and c["path"].startswith("/meshcat/robot/")
+        c for c in commands if c["type"] == "set_object" and c["path"].startswith("/meshcat/robot/")
     ]
 
 
