@@ -100,24 +100,25 @@ def _resolved_urdf(robot, folder: Path) -> tuple[Path, list[str]]:
     from dpct.model.robot import urdf_text
 
     urdf = Path(robot.urdf)
-    tree = ET.ElementTree(ET.fromstring(urdf_text(urdf)))
+    root = ET.fromstring(urdf_text(urdf))
     dirs = mesh_dirs(robot)
     missing = []
-    for link in tree.getroot().iter("link"):
+    for link in root.iter("link"):
         for tag in ("visual", "collision"):
             for element in list(link.findall(tag)):
                 mesh = element.find("geometry/mesh")
-                if mesh is None or mesh.get("filename") is None:
+                filename = mesh.get("filename") if mesh is not None else None
+                if mesh is None or filename is None:
                     continue
-                found = resolve_mesh(mesh.get("filename"), urdf, dirs)
+                found = resolve_mesh(filename, urdf, dirs)
                 if found is None:
                     link.remove(element)
                     if tag == "visual":
-                        missing.append(f"{link.get('name')}: {mesh.get('filename')}")
+                        missing.append(f"{link.get('name')}: {filename}")
                 else:
                     mesh.set("filename", str(found))
     copy = folder / f"{urdf.name.removesuffix('.xacro').removesuffix('.urdf')}.urdf"
-    tree.write(copy)
+    ET.ElementTree(root).write(copy)
     return copy, missing
 
 

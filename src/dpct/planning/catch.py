@@ -67,8 +67,8 @@ class Stages:
     B: np.ndarray
     C: np.ndarray
     xv: np.ndarray
-    ulo: np.ndarray | None = None
-    uhi: np.ndarray | None = None
+    ulo: np.ndarray = None  # type: ignore[assignment]  # None: filled in __post_init__
+    uhi: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         for name, fill in (("ulo", -np.inf), ("uhi", np.inf)):
@@ -373,14 +373,14 @@ def earliest(base: Stages, offset: float, speed: float, start: Start, latest: fl
     a = max(float(base.r[lo]), lowest) if lo >= 0 else lowest
     b = found[0]
     for _ in range(SUBSTEPS):
-        middle = 0.5 * (a + b)
-        if middle <= start.r:
+        between = 0.5 * (a + b)
+        if between <= start.r:
             break
-        fits, motion = attempt(middle)
+        fits, motion = attempt(between)
         if fits:
-            b, found = middle, (middle, motion)
+            b, found = between, (between, motion)
         else:
-            a = middle
+            a = between
     return _motion(base, *found, part_time(found[0]), start, speed)
 
 

@@ -243,7 +243,8 @@ def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan |
     path, dynamics, notes = _path(scenario, reuse)
     limits = scenario.robot.limits
     base = catch.stages(dynamics, limits)
-    width, factors, widened, tightened = CATCH_SMOOTHING, {}, 0, 0
+    factors: dict[str, np.ndarray] = {}
+    width, widened, tightened = CATCH_SMOOTHING, 0, 0
     # the window estimated from the nodes (catch.window) is trusted until the samples have
     # had their say; a window the samples find too wide is narrowed once by their ratio
     best, estimated = None, True

@@ -288,7 +288,8 @@ def _caught(
     dynamics = plan.dynamics
     begin = catch.Start(anchor.r, anchor.rd**2, anchor.time, moving=True)
     stages = catch.stages(dynamics, limits)
-    pace, factors = _Pace(plan, anchor, limits), {}
+    pace = _Pace(plan, anchor, limits)
+    factors: dict[str, np.ndarray] = {}
     # the nodes' reckoning of the jerk errs high: the old motion's own, which the samples
     # passed, is the mark
     passed = max(catch.rate_ratio(plan.motion, dynamics, limits, t), 1.0)
