@@ -188,3 +188,58 @@ def test_a_xacro_without_the_xacro_package_names_the_conversion(files, monkeypat
     with pytest.raises(dpct.RobotLoadError) as caught:
         dpct.Robot.from_urdf(files["xarm6_xacro"], "link6", "pose")
     assert "xacro" in caught.value.fix and "dpct[xacro]" in caught.value.fix
+
+
+LOCK_TOML = """
+[robot]
+urdf = "{urdf}"
+tip = "{tip}"
+task = "pose"
+q0 = "auto"
+{lock}
+
+[conveyor]
+velocity = [0.0, 0.1, 0.0]
+part_start = {part}
+
+[hand]
+start = {start}
+end = {end}
+orientation = {orientation}
+
+[objective]
+kind = "catch"
+"""
+
+
+@pytest.mark.parametrize("name", ["kuka_iiwa", "franka_panda"])
+def test_the_proposed_lock_is_measured_along_the_line_and_plans(name, tmp_path):
+    """Given no lock for its seventh joint, the error proposes the joint whose locking lets
+    IK follow the line best (the fingers first on the Panda); with that lock the file plans
+    and verifies. On both lines it is joint 3, the upper-arm roll, not the wrist's joint 7
+    that the names alone would suggest."""
+    sc = scenario(name, DATA / ARMS[name][0])  # the line, and the tip's orientation at q0
+    start, end = sc.hand_start, sc.hand_end
+    data = sc.robot.model.createData()
+    pin.framesForwardKinematics(sc.robot.model, data, np.asarray(sc.q0, float))
+    orientation = pin.Quaternion(data.oMf[sc.robot.tip_id].rotation).coeffs().tolist()
+    fields = {
+        "urdf": DATA / ARMS[name][0],
+        "tip": ARMS[name][1],
+        "part": [float(x) for x in start - [0.0, 0.1, 0.0]],
+        "start": [float(x) for x in start],
+        "end": [float(x) for x in end],
+        "orientation": [float(x) for x in orientation],
+    }
+    path = tmp_path / "s.toml"
+    path.write_text(LOCK_TOML.format(lock="", **fields))
+    with pytest.raises(dpct.TaskMismatch) as caught:
+        dpct.Scenario.from_toml(path)
+    proposed = caught.value.candidates
+    assert proposed[-1] == ("lbr_iiwa_joint_3" if name == "kuka_iiwa" else "panda_joint3")
+    assert "measured along" in caught.value.fix
+    lock = "lock = { " + ", ".join(f"{joint} = 0.0" for joint in proposed) + " }"
+    path.write_text(LOCK_TOML.format(lock=lock, **fields))
+    plan = dpct.plan(dpct.Scenario.from_toml(path))
+    assert plan.settling_time is not None
+    assert dpct.verify(plan).ok

@@ -107,11 +107,11 @@ class TaskMismatch(InvalidInput):
         task_size: the number of controlled coordinates.
         n_joints: the number of joints.
         candidates: joints to propose locking when the arm has more joints than the task,
-            a gripper's first.
+            a gripper's first; measured along the scenario's line where it is known.
     """
 
     def __init__(
-        self, task: str, task_size: int, n_joints: int, source: str, candidates=()
+        self, task: str, task_size: int, n_joints: int, source: str, candidates=(), measured=""
     ) -> None:
         self.task = task
         self.task_size = task_size
@@ -124,6 +124,7 @@ class TaskMismatch(InvalidInput):
                 f"dpct plans for nonredundant arms: lock {extra} joint"
                 f"{'s' if extra > 1 else ''} with [robot] lock = {{ {example} }} "
                 "(values in rad or m)"
+                + (f" ({measured})" if measured else "")
                 + (f", or choose a task with {n_joints} coordinates" if n_joints <= 6 else "")
             )
         else:

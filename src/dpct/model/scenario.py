@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from dpct.errors import InvalidInput, InvalidScenario
+from dpct.errors import DpctError, InvalidInput, InvalidScenario, TaskMismatch
 from dpct.limits import CHECK_RATE, KINDS
 from dpct.model.belt import BeltProfile
 from dpct.model.line import Line
@@ -557,7 +557,12 @@ class Scenario:
             if name != "limits":
                 reader.keys(name, tables[name], keys)
         robot_table, conveyor, hand = tables["robot"], tables["conveyor"], tables["hand"]
-        robot = _load_robot(reader, robot_table, Path(base), source)
+        try:
+            robot = _load_robot(reader, robot_table, Path(base), source)
+        except TaskMismatch as e:
+            if e.n_joints <= e.task_size:
+                raise
+            raise _measured_locks(e, reader, robot_table, hand, Path(base), source) from None
         robot = robot.with_limits(**_limits(reader, robot.n))
         defaults = {f.name: f.default for f in dataclasses.fields(cls)}
         sim_defaults = dataclasses.asdict(SimulationSettings())
@@ -738,6 +743,89 @@ class _Reader:
         if value is None:
             self.fail(key, "missing", f"give {key}")
         return value
+
+
+def _measured_locks(e, reader: _Reader, table: dict, hand: dict, base: Path, source: str):
+    """The arm's TaskMismatch, with the joint to lock measured along the file's line.
+
+    Each candidate is locked in turn and the ``q0 = "auto"`` branch search follows the line
+    (:func:`dpct.model.seeds.rank_locks`); the best is proposed, with the figures. Without a
+    line and an orientation to hold (``hand.orientation``, or the tip's at a ``q0`` of
+    every joint), the error is the unmeasured one.
+    """
+    from dpct.model.seeds import rank_locks
+
+    start, end = hand.get("start"), hand.get("end")
+    orientation = hand.get("orientation")
+    lock = table.get("lock", {})
+    if orientation is None and _task_size(table) > 3:
+        orientation = _orientation_at(table, base, e.n_joints)
+    if start is None or end is None or (orientation is None and _task_size(table) > 3):
+        return e
+    names = _joint_names(table, base, lock)
+    if names is None:
+        return e
+
+    def load(extra: dict) -> Robot:
+        return _load_robot(reader, {**table, "lock": {**lock, **extra}}, base, source)
+
+    def line(robot: Robot) -> Scenario:
+        return Scenario(robot, start, end, q0="auto", orientation=orientation, objective="time")
+
+    choices = rank_locks(load, names, e.n_joints - e.task_size, line)
+    if not choices or choices[0].max_condition is None:
+        return e
+    best = choices[0]
+    others = "; ".join(
+        f"{c.joint}: "
+        + (f"condition {c.max_condition:.3g}" if c.max_condition is not None else "no branch")
+        for c in choices[1:4]
+    )
+    measured = (
+        f"measured along hand.start-hand.end, each joint locked at 0: with {best.joint} "
+        f"locked an IK branch follows the line at condition <= {best.max_condition:.3g}"
+        + (f"; {others}" if others else "")
+    )
+    return TaskMismatch(e.task, e.task_size, e.n_joints, e.where, list(best.lock), measured)
+
+
+def _task_size(table: dict) -> int:
+    """The controlled coordinates of the file's task, 0 where it is not a valid one."""
+    try:
+        return len(parse_task(str(table.get("task", ""))))
+    except ValueError:
+        return 0
+
+
+def _full_model(table: dict, base: Path):
+    """The Pinocchio model of the file's URDF, every joint free; None for an example."""
+    if "urdf" not in table:
+        return None
+    from dpct.model.robot import urdf_text
+
+    try:
+        return pin.buildModelFromXML(urdf_text(base / Path(str(table["urdf"])).expanduser()))
+    except (DpctError, ValueError, RuntimeError):
+        return None
+
+
+def _joint_names(table: dict, base: Path, lock: dict) -> list[str] | None:
+    """The URDF's joints, the file's locks left out; None for an example robot."""
+    model = _full_model(table, base)
+    return None if model is None else [n for n in model.names[1:] if n not in lock]
+
+
+def _orientation_at(table: dict, base: Path, n: int):
+    """The tip's orientation [x, y, z, w] at the file's q0 when it gives every joint."""
+    q0, model = table.get("q0"), _full_model(table, base)
+    if model is None or not isinstance(q0, list) or len(q0) != model.nq or model.nq != n:
+        return None
+    tip = str(table.get("tip", ""))
+    if not model.existFrame(tip):
+        return None
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(q0, dtype=float))
+    return pin.Quaternion(data.oMf[model.getFrameId(tip)].rotation).coeffs().tolist()
 
 
 def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:

@@ -106,3 +106,53 @@ def resolve_seed(scenario: Scenario, branches=None) -> tuple[Scenario, str | Non
         f"at most {best.max_condition:.3g}); q0 = [{posture}] pins it"
     )
     return scenario.replace(q0=best.q0), note
+
+
+@dataclass(frozen=True)
+class LockChoice:
+    """A joint to lock, measured along the line: whether IK follows it, and how well.
+
+    Attributes:
+        lock: the joints locked, by name, at their values [rad or m]: a gripper's, and one
+            joint of the arm.
+        joint: that arm joint.
+        max_condition: the best branch's largest task-Jacobian condition number along the
+            line; None where no IK branch follows the whole line.
+    """
+
+    lock: dict
+    joint: str
+    max_condition: float | None
+
+
+def rank_locks(load, names, extra: int, line_scenario) -> tuple[LockChoice, ...]:
+    """Which joint a redundant arm should lock for this line, best first.
+
+    Each candidate is locked at 0 (with a gripper's joints, first) and measured by the
+    ``q0 = "auto"`` branch search: the candidates whose IK follows the whole line come
+    first, best conditioned first. Only one arm joint too many is ranked (the common
+    7-joint arm with a 6-coordinate task); otherwise, nothing.
+
+    Args:
+        load: builds the robot with a lock ``{name: value}`` (the user's own locks added).
+        names: the arm's joints, the user's locks left out.
+        extra: how many joints too many the task leaves.
+        line_scenario: builds the scenario's line for a robot (``q0 = "auto"``).
+    """
+    from dpct.model.robot import is_gripper_joint
+
+    gripper = [name for name in names if is_gripper_joint(name)][:extra]
+    if extra - len(gripper) != 1:
+        return ()
+    held = dict.fromkeys(gripper, 0.0)
+    choices = []
+    for joint in (name for name in names if name not in gripper):
+        lock = {**held, joint: 0.0}
+        try:
+            scenario = line_scenario(load(lock))
+            branches = find_branches(scenario)
+        except DpctError:
+            continue
+        condition = branches[0].max_condition if branches else None
+        choices.append(LockChoice(lock, joint, condition))
+    return tuple(sorted(choices, key=lambda c: (c.max_condition is None, c.max_condition or 0.0)))
