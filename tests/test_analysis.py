@@ -122,3 +122,36 @@ def test_gravity_beyond_a_torque_limit_at_the_end_of_the_line_is_named():
     assert "cannot hold the arm against gravity" in message and "0 m/s" not in message
     problem = analyze(scenario).problem()
     assert "gravity alone needs 1.02" in str(problem)
+
+
+def _two_link_ik(x: float, y: float) -> np.ndarray:
+    """Closed-form IK of planar2 (links 1.0 m and 1.0 m), elbow q2 > 0 (the examples')."""
+    c2 = (x * x + y * y - 2.0) / 2.0
+    q2 = np.arccos(c2)
+    q1 = np.arctan2(y, x) - np.arctan2(np.sin(q2), 1.0 + np.cos(q2))
+    return np.array([q1, q2])
+
+
+def test_riding_at_constant_speed_accelerates_the_joints_and_its_limit_is_named():
+    """Riding the straight line at constant speed v still accelerates the joints: q̈ = f''ṙ²,
+    here from planar2's closed-form IK, differenced in time. Acceleration limits below that
+    cap the steady speed, check counts them, and the plan's error names them, not "the
+    limits together"."""
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    start, end = scenario.hand_start, scenario.hand_end
+    v, h = 0.2, 1e-4  # the belt [m/s]; a time step [s]
+    direction = (end - start) / np.linalg.norm(end - start)
+    # at the line's end, riding at v: central differences of the closed-form IK
+    q = [_two_link_ik(*(end[:2] + direction[:2] * v * k * h)) for k in (-1, 0, 1)]
+    qdd = (q[0] - 2.0 * q[1] + q[2]) / h**2
+    assert np.max(np.abs(qdd)) > 0.05  # the joints accelerate though the hand does not
+    cap = 0.5 * np.abs(qdd)  # half of what riding needs there: v / sqrt(2) at most
+    slow = scenario.replace(robot=scenario.robot.with_limits(acceleration=list(cap)))
+    analysis = analyze(slow)
+    j = int(np.argmax(np.abs(qdd)))
+    name = slow.robot.joint_names[j]
+    steady = analysis.steady[("acceleration", j)]
+    assert steady[-1] == pytest.approx(v / np.sqrt(2.0), rel=2e-3)
+    with pytest.raises(dpct.Infeasible) as info:
+        dpct.plan(slow)
+    assert f"{name} acceleration limit" in str(info.value)

@@ -27,9 +27,9 @@ class SpeedLimit:
     """Where one joint's limit keeps the hand below the belt speed in steady state.
 
     Attributes:
-        kind: ``"velocity"`` or ``"torque"``.
+        kind: ``"velocity"``, ``"torque"`` or ``"acceleration"``.
         joint: the joint's name.
-        limit: the joint's limit [rad/s] or [N m].
+        limit: the joint's limit [rad/s], [N m] or [rad/s²].
         speeds: ``(lowest, highest)`` hand speed it allows on the interval [m/s].
         end_speed: the hand speed it allows at the interval's end [m/s].
         interval: ``(r_start, r_end)`` where the belt is faster than it allows.
@@ -180,7 +180,7 @@ class Analysis:
         k = int(np.argmin(steady))
         lines.append(
             f"steady speed    at most {steady[k]:.3g} m/s (r = {self.r[k]:.2f}) by the "
-            "velocity and torque limits"
+            "velocity, torque and acceleration limits"
         )
         if self.belt_speed is not None:
             lines.append(f"belt speed      {self.belt_speed:.3g} m/s")

@@ -128,20 +128,24 @@ def steady_speeds(dynamics: PathDynamics, limits: Limits) -> dict[tuple[str, int
     """Highest constant path speed each limit allows at each sample (r̈ = 0).
 
     This is the speed at which the hand can ride with the belt: the velocity limit allows
-    |f'_i| ṙ <= V_i, and the torque limit lo <= b_i ṙ² + c_i <= hi.
+    |f'_i| ṙ <= V_i, the torque limit lo <= b_i ṙ² + c_i <= hi, and the acceleration limit
+    lo <= f''_i ṙ² <= hi (riding at a constant ṙ still accelerates a joint where the line
+    curves in joint space).
 
     Args:
         dynamics: the path dynamics.
         limits: the limits.
 
     Returns:
-        ``{(kind, joint): speed (N,) [1/s]}`` for the finite torque and velocity limits; 0
+        ``{(kind, joint): speed (N,) [1/s]}`` for the finite torque, velocity and
+        acceleration limits; 0
         where even rest breaks the torque limit, ``inf`` where the limit never binds.
     """
     speeds = {}
     lo_v, hi_v = limits.bounds("velocity")
     lo_u, hi_u = limits.bounds("torque")
-    f1, b, c = dynamics.path.dq, dynamics.b, dynamics.c
+    lo_a, hi_a = limits.bounds("acceleration")
+    f1, f2, b, c = dynamics.path.dq, dynamics.path.ddq, dynamics.b, dynamics.c
     with np.errstate(divide="ignore", invalid="ignore"):
         for i in range(limits.n):
             if np.isfinite(lo_v[i]) or np.isfinite(hi_v[i]):
@@ -158,4 +162,12 @@ def steady_speeds(dynamics: PathDynamics, limits: Limits) -> dict[tuple[str, int
                 holds = (c[:, i] >= lo_u[i]) & (c[:, i] <= hi_u[i])
                 speed = np.where(holds, np.sqrt(np.clip(square, 0.0, None)), 0.0)
                 speeds[("torque", i)] = np.nan_to_num(speed, nan=np.inf)
+            if np.isfinite(lo_a[i]) or np.isfinite(hi_a[i]):
+                square = np.where(
+                    f2[:, i] > 0,
+                    hi_a[i] / f2[:, i],
+                    np.where(f2[:, i] < 0, lo_a[i] / f2[:, i], np.inf),
+                )
+                speed = np.sqrt(np.clip(np.nan_to_num(square, nan=np.inf), 0.0, None))
+                speeds[("acceleration", i)] = speed
     return speeds

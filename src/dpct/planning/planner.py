@@ -977,22 +977,36 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
         joints = [j for j in range(limits.n) if reachable(limits.without(kind, j))]
         blocking += [f"{names[j]} {kind}" for j in joints] or [f"{kind} (several joints)"]
     final = "the part's speed" if tracking else "rest"
+    fix = "relax the named limits, slow the belt, or lengthen the line"
     if blocking:
         what = f"no motion along the line reaches {final} at the end within " + " and ".join(
             _describe(b, limits, names) for b in blocking
         )
-    else:
-        what = (
-            f"no motion along the line reaches {final} at the end: the limits together "
-            "cut every path"
-        )
-        blocking = [k for k in ("torque", "velocity", "acceleration", "jerk") if limits.has(k)]
-    return Infeasible(
-        what,
-        f"{scenario.source}, grid {grid.n1} x {grid.n2}",
-        "relax the named limits, slow the belt, or lengthen the line",
-        blocking,
-    )
+    else:  # no one kind blocks alone: which two do together?
+        kinds = [k for k in ("torque", "velocity", "acceleration", "jerk") if limits.has(k)]
+        pairs = [
+            (a, b)
+            for i, a in enumerate(kinds)
+            for b in kinds[i + 1 :]
+            if reachable(limits.without(a).without(b))
+        ]
+        if pairs:
+            together = "; ".join(f"the {a} and {b} limits" for a, b in pairs)
+            what = (
+                f"no motion along the line reaches {final} at the end: no one kind of limit "
+                f"blocks alone, but without {together} together a path exists"
+            )
+            a, b = pairs[0]
+            fix = f"relax the {a} and {b} limits together, slow the belt, or lengthen the line"
+            blocking = sorted({k for pair in pairs for k in pair}, key=kinds.index)
+        else:
+            what = (
+                f"no motion along the line reaches {final} at the end: the limits together "
+                "cut every path, and no two kinds of them alone"
+            )
+            fix = "relax the limits, slow the belt, or lengthen the line"
+            blocking = kinds
+    return Infeasible(what, f"{scenario.source}, grid {grid.n1} x {grid.n2}", fix, blocking)
 
 
 def _describe(blocking: str, limits: Limits, names) -> str:
