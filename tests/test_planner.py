@@ -443,3 +443,18 @@ def test_an_orientation_the_task_does_not_hold_is_noted(paper_plans):
     assert any("hand.orientation is not held" in note for note in turned.notes)
     assert not any("hand.orientation" in note for note in plan.notes)
     np.testing.assert_array_equal(turned.trajectory.q, plan.trajectory.q)
+
+
+def test_a_seed_that_ik_leaves_for_another_posture_gets_a_note():
+    """A seed 1.2 rad off case 1's elbow-down posture (q1 + q2, −q2, the mirror of the
+    example's elbow-up one for equal links): IK lands on the elbow-down branch, 1.2 rad from
+    the seed, and the plan says where it started; the example's own seed, a few thousandths
+    off, gets no note."""
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    assert not any("seed q0" in n for n in dpct.plan(scenario).notes)
+    q1, q2 = scenario.q0
+    flipped = dpct.plan(scenario.replace(q0=[q1 + q2 + 1.2, -q2]))
+    assert flipped.path.q[0][1] < 0.0  # the other branch: elbow down
+    assert flipped.path.q[0][0] == pytest.approx(q1 + q2, abs=2e-3)
+    (note,) = [n for n in flipped.notes if "seed q0" in n]
+    assert "the plan follows that posture's branch" in note

@@ -120,10 +120,11 @@ class TaskMismatch(InvalidInput):
         extra = n_joints - task_size
         if extra > 0:
             example = ", ".join(f"{name} = 0.0" for name in self.candidates)
+            python = ", ".join(f"{name!r}: 0.0" for name in self.candidates)
             fix = (
                 f"dpct plans for nonredundant arms: lock {extra} joint"
-                f"{'s' if extra > 1 else ''} with [robot] lock = {{ {example} }} "
-                "(values in rad or m)"
+                f"{'s' if extra > 1 else ''} with [robot] lock = {{ {example} }} in a "
+                f"scenario file, or lock={{{python}}} in Python (values in rad or m)"
                 + (f" ({measured})" if measured else "")
                 + (f", or choose a task with {n_joints} coordinates" if n_joints <= 6 else "")
             )

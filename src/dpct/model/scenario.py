@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from dpct.errors import DpctError, InvalidInput, InvalidScenario, TaskMismatch
+from dpct.errors import DpctError, InvalidInput, InvalidScenario, RobotLoadError, TaskMismatch
 from dpct.limits import CHECK_RATE, KINDS
 from dpct.model.belt import BeltProfile
 from dpct.model.line import Line
@@ -854,6 +854,16 @@ def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
         load = partial(Robot.from_example, name, tip, task, lock, tcp)
     else:
         urdf = Path(reader.value("robot.urdf", table["urdf"], str)).expanduser()
+        try:
+            missing = not (base / urdf).exists()
+        except OSError:  # a name too long: Robot.from_urdf says so
+            missing = False
+        if missing:
+            raise RobotLoadError(
+                str(base / urdf),
+                f"the URDF file does not exist (robot.urdf in {source})",
+                f"paths in a scenario file are relative to its own folder, {base}: fix robot.urdf",
+            )
         dirs = table.get("package_dirs", [])
         if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
             reader.fail(

@@ -84,6 +84,10 @@ CATCH_SMOOTHING = 0.02
 CATCH_SECOND = 0.1
 #: Rounds of smoothing and tightening before the planner gives up.
 MAX_ROUNDS = 10
+#: How far IK's start posture may lie from the seed q0 without a note [rad or m]: a rough
+#: seed lands within a few tenths (the examples' within 0.67 rad); one on another branch
+#: often moves a joint by more.
+SEED_MOVED = 1.0
 #: How much wider than the jerk or torque rate ratio asks a catch's window grows: the jerk
 #: of the smoothed motion falls about like 1 / w, and each 1 % of w costs the catch 0.75 %.
 WIDEN = 1.01
@@ -219,6 +223,15 @@ def _path(scenario: Scenario, reuse: Plan | None) -> tuple[JointPath, PathDynami
         r = np.linspace(0.0, 1.0, 2 * scenario.n1 + 1)
         path = build_joint_path(robot, scenario.line, r, scenario.seed)
         dynamics = build_path_dynamics(path)
+        seed = scenario.seed
+        if seed is not None and np.max(np.abs(path.q[0] - seed)) > SEED_MOVED:
+            start = ", ".join(f"{v:.3f}" for v in path.q[0])
+            notes.append(
+                f"IK from the seed q0 settled {np.max(np.abs(path.q[0] - seed)):.3g} rad from "
+                f"it at the line's start, at [{start}]: the plan follows that posture's "
+                "branch; if it is not the one wanted, give q0 closer to it, or "
+                'q0 = "auto" for the best conditioned branch'
+            )
     else:
         _check_reuse(scenario, reuse)
         path, dynamics = reuse.path, reuse.dynamics
