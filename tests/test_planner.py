@@ -458,3 +458,20 @@ def test_a_seed_that_ik_leaves_for_another_posture_gets_a_note():
     assert flipped.path.q[0][0] == pytest.approx(q1 + q2, abs=2e-3)
     (note,) = [n for n in flipped.notes if "seed q0" in n]
     assert "the plan follows that posture's branch" in note
+
+
+def test_a_prismatic_joint_s_limits_are_in_newtons_and_metres(tmp_path):
+    """The slider's joint is prismatic: its force limit shows in N, its speed in m/s."""
+    scenario = slider_scenario(tmp_path, speed=0.5, check="nodes")
+    assert scenario.robot.prismatic == (True,)
+    plan = dpct.plan(scenario)
+    (row,) = [line for line in plan.summary().splitlines() if line.startswith("slide ")]
+    assert row.endswith(" N")  # a force, not a torque
+    from dpct.limits import unit
+
+    assert (unit("torque", True), unit("velocity", True), unit("position", True)) == (
+        "N",
+        "m/s",
+        "m",
+    )
+    assert (unit("torque"), unit("velocity")) == ("N m", "rad/s")

@@ -437,3 +437,19 @@ def test_a_rank_error_at_the_default_seed_says_that_q0_was_not_given():
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml").replace(q0=None)
     with pytest.raises(InvalidInput, match=re.escape("the default seed (robot.q0 not given")):
         dpct.plan(scenario)
+
+
+def test_an_effort_of_0_is_read_as_no_torque_limit_and_says_so(tmp_path):
+    """A URDF <limit effort="0"> means "not given": no torque limit, and a note names it."""
+    text = PLANAR2.read_text()
+    first = text.index("<limit", text.index('name="joint2"'))
+    end = text.index("/>", first)
+    urdf = tmp_path / "free.urdf"
+    urdf.write_text(
+        text[:first] + '<limit effort="0" velocity="0.2" lower="-3" upper="3"' + text[end:]
+    )
+    robot = Robot.from_urdf(urdf, "hand", "xy")
+    assert robot.limits.bounds("torque")[1][1] == np.inf
+    assert np.isfinite(robot.limits.bounds("torque")[1][0])
+    (note,) = robot.notes
+    assert "'joint2' has effort 0" in note and "[limits] torque" in note

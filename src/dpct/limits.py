@@ -25,6 +25,22 @@ UNITS = {
 }
 
 
+#: Units of each kind on a prismatic joint, for messages.
+PRISMATIC_UNITS = {
+    "torque": "N",
+    "velocity": "m/s",
+    "acceleration": "m/s^2",
+    "jerk": "m/s^3",
+    "torque_rate": "N/s",
+    "position": "m",
+}
+
+
+def unit(kind: str, prismatic: bool = False) -> str:
+    """The unit of a kind of limit on a revolute (rad, N m) or a prismatic (m, N) joint."""
+    return (PRISMATIC_UNITS if prismatic else UNITS)[kind]
+
+
 def _pair(value, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Turn a symmetric bound (scalar or (n,)) or a (lo, hi) pair into two (n,) arrays."""
     if isinstance(value, tuple) and len(value) == 2:

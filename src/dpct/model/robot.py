@@ -355,6 +355,12 @@ def _urdf_limits(model: pin.Model, source: str) -> tuple[Limits, tuple[str, ...]
     n = model.nv
     effort = np.array(model.effortLimit, float)
     velocity = np.array(model.velocityLimit, float)
+    unset = [
+        f"joint {model.names[1 + int(j)]!r} has {name} 0 in {source}'s <limit>, read as not "
+        f"given: no {kind} limit unless [limits] {kind} sets one"
+        for values, name, kind in ((effort, "effort", "torque"), (velocity, "velocity", "velocity"))
+        for j in np.flatnonzero(values == 0)
+    ]
     effort[effort <= 0] = np.inf
     velocity[velocity <= 0] = np.inf
     lo = np.array(model.lowerPositionLimit, float)
@@ -378,7 +384,7 @@ def _urdf_limits(model: pin.Model, source: str) -> tuple[Limits, tuple[str, ...]
             "swap them in the URDF's <limit>",
         )
     limits = Limits.unlimited(n).replace(torque=effort, velocity=velocity, position=(lo, hi))
-    return limits, notes
+    return limits, (*unset, *notes)
 
 
 def _check_inertias(model: pin.Model, source: str) -> None:
@@ -648,6 +654,11 @@ class Robot:
         )
         _check_mimics(ET.parse(urdf).getroot(), robot.model, source)
         return robot
+
+    @property
+    def prismatic(self) -> tuple[bool, ...]:
+        """Whether each joint is prismatic (its values in m and N), not revolute."""
+        return tuple(j.shortname().startswith("JointModelP") for j in list(self.model.joints)[1:])
 
     @property
     def arm_locks(self) -> tuple[tuple[str, float], ...]:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct.errors import Infeasible, WindowTooShort
-from dpct.limits import UNITS
+from dpct.limits import unit
 from dpct.model.joint_path import JointPath, build_joint_path
 from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.model.scenario import Scenario
@@ -33,6 +33,7 @@ class SpeedLimit:
         speeds: ``(lowest, highest)`` hand speed it allows on the interval [m/s].
         end_speed: the hand speed it allows at the interval's end [m/s].
         interval: ``(r_start, r_end)`` where the belt is faster than it allows.
+        prismatic: whether the joint is prismatic (its limit in N, m/s or m/s²).
     """
 
     kind: str
@@ -41,19 +42,25 @@ class SpeedLimit:
     speeds: tuple[float, float]
     end_speed: float
     interval: tuple[float, float]
+    prismatic: bool = False
+
+    @property
+    def unit(self) -> str:
+        """The limit's unit on this joint."""
+        return unit(self.kind, self.prismatic)
 
     def describe(self, belt_speed: float) -> str:
         """A sentence such as "joint2 velocity limit 0.21 rad/s allows at most ..."."""
         low, high = self.speeds
         if self.kind == "torque" and high <= 0.0:  # not even at rest: gravity
             return (
-                f"{self.joint} torque limit {self.limit:.4g} {UNITS[self.kind]} cannot hold the "
+                f"{self.joint} torque limit {self.limit:.4g} {self.unit} cannot hold the "
                 f"arm against gravity for r in [{self.interval[0]:.2f}, {self.interval[1]:.2f}], "
                 f"so the hand cannot ride with the part there"
             )
         allowed = f"{low:.3g} m/s" if high - low < 5e-3 * high else f"{low:.3g}–{high:.3g} m/s"
         return (
-            f"{self.joint} {self.kind} limit {self.limit:.4g} {UNITS[self.kind]} allows at most "
+            f"{self.joint} {self.kind} limit {self.limit:.4g} {self.unit} allows at most "
             f"{allowed} for r in [{self.interval[0]:.2f}, {self.interval[1]:.2f}]"
             f"; the belt runs at {belt_speed:.3g} m/s"
         )
@@ -244,6 +251,7 @@ def speed_limits(
                     (float(span.min()), float(span.max())),
                     float(hand[b]),
                     (float(dynamics.r[a]), float(dynamics.r[b])),
+                    robot.prismatic[i],
                 )
             )
     return tuple(found)

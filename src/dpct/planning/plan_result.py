@@ -354,8 +354,10 @@ class Plan:
         ratios = peak_ratios(self.checked.tau, lo, hi)
         for i, name in enumerate(robot.joint_names):
             limit = f"{hi[i]:.4g}" if lo[i] == -hi[i] else f"{lo[i]:.3g}/{hi[i]:.3g}"
+            force = " N" if robot.prismatic[i] else ""  # a prismatic joint's is a force
             lines.append(
                 f"{name:<{width}}{self.max_abs_torque[i]:>18.4f}{limit:>10}{ratios[i]:>8.3f}"
+                + force
             )
         lines += [f"note: {note}" for note in (*robot.notes, *self.notes)]
         return "\n".join(lines)

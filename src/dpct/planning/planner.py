@@ -42,7 +42,7 @@ import time
 import numpy as np
 
 from dpct.errors import DpctError, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
-from dpct.limits import UNITS, Limits
+from dpct.limits import Limits, unit
 from dpct.model.joint_path import JointPath, build_joint_path
 from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.model.scenario import MAX_EDGES, MAX_SAMPLES, Scenario
@@ -993,7 +993,7 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
     fix = "relax the named limits, slow the belt, or lengthen the line"
     if blocking:
         what = f"no motion along the line reaches {final} at the end within " + " and ".join(
-            _describe(b, limits, names) for b in blocking
+            _describe(b, limits, scenario.robot) for b in blocking
         )
     else:  # no one kind blocks alone: which two do together?
         kinds = [k for k in ("torque", "velocity", "acceleration", "jerk") if limits.has(k)]
@@ -1022,11 +1022,12 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
     return Infeasible(what, f"{scenario.source}, grid {grid.n1} x {grid.n2}", fix, blocking)
 
 
-def _describe(blocking: str, limits: Limits, names) -> str:
+def _describe(blocking: str, limits: Limits, robot) -> str:
     parts = blocking.split()
+    names = robot.joint_names
     if parts[0] in names:
         j = names.index(parts[0])
         kind = parts[1]
         hi = limits.bounds(kind)[1][j]
-        return f"the {parts[0]} {kind} limit {hi:.4g} {UNITS[kind]}"
+        return f"the {parts[0]} {kind} limit {hi:.4g} {unit(kind, robot.prismatic[j])}"
     return f"the {parts[0]} limits"

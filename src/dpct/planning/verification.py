@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from dpct.limits import UNITS
+from dpct.limits import unit
 
 if TYPE_CHECKING:
     from dpct.planning.plan_result import Plan
@@ -112,7 +112,7 @@ def verify(plan: Plan) -> VerificationReport:
     line = scenario.line
     rows = list(robot.task_rows)
     rotation_axes = [i - 3 for i in rows if i >= 3]
-    names = robot.joint_names
+    joints = tuple(zip(robot.joint_names, robot.prismatic, strict=True))
     size = len(traj.t)
 
     hand = np.empty((size, 3))
@@ -177,9 +177,9 @@ def verify(plan: Plan) -> VerificationReport:
         checks.append(
             _check("starts at the splice time", abs(traj.t[0] - plan.start_time), 1e-12, "s", at)
         )
-        for name, value, unit in (("q", q, "rad"), ("qd", qd, "rad/s"), ("qdd", qdd, "rad/s^2")):
+        for name, value, units in (("q", q, "rad"), ("qd", qd, "rad/s"), ("qdd", qdd, "rad/s^2")):
             error = np.abs(getattr(traj, name)[0] - value).max()
-            checks.append(_check(f"starts from the splice state ({name})", error, 1e-9, unit, at))
+            checks.append(_check(f"starts from the splice state ({name})", error, 1e-9, units, at))
 
     # Dynamics: τ = RNEA(q, q̇, q̈), and q̇ = dq/dt.
     scale = np.maximum(np.abs(tau).max(axis=0), 1e-12)
@@ -201,7 +201,7 @@ def verify(plan: Plan) -> VerificationReport:
 
     # Limits on every dense sample.
     for kind, values in (("torque", traj.tau), ("velocity", traj.qd), ("position", traj.q)):
-        checks.append(_limit_check(kind, values, limits.bounds(kind), names, traj.t, "dense"))
+        checks.append(_limit_check(kind, values, limits.bounds(kind), joints, traj.t, "dense"))
 
     if samples:
         dt = np.diff(traj.t)[:, None]
@@ -211,7 +211,7 @@ def verify(plan: Plan) -> VerificationReport:
             ("jerk", np.diff(traj.qdd, axis=0) / dt, traj.t[:-1], "dense, d(qdd)/dt"),
             ("torque_rate", np.diff(tau, axis=0) / dt, traj.t[:-1], "dense, d(tau)/dt"),
         ):
-            checks.append(_limit_check(kind, values, limits.bounds(kind), names, times, form))
+            checks.append(_limit_check(kind, values, limits.bounds(kind), joints, times, form))
         return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
 
     # Acceleration and jerk in the discrete forms (24)-(25) on the nodes.
@@ -219,16 +219,21 @@ def verify(plan: Plan) -> VerificationReport:
     acceleration, jerk = node_forms(plan.node_r, plan.node_rd, times, plan.path)
     checks.append(
         _limit_check(
-            "acceleration", acceleration, limits.bounds("acceleration"), names, times[:-1], "(24)"
+            "acceleration", acceleration, limits.bounds("acceleration"), joints, times[:-1], "(24)"
         )
     )
-    checks.append(_limit_check("jerk", jerk, limits.bounds("jerk"), names, times[:-1], "(25)"))
+    checks.append(_limit_check("jerk", jerk, limits.bounds("jerk"), joints, times[:-1], "(25)"))
     # The torque rate in its discrete form on the nodes (the planner refuses a torque rate
     # limit with check = "nodes", so only a plan built around it can fail here).
     rate = node_torque_rate(model, data, plan.node_r, plan.node_rd, times, plan.path)
     checks.append(
         _limit_check(
-            "torque_rate", rate, limits.bounds("torque_rate"), names, times[:-1], "nodes, d(tau)/dt"
+            "torque_rate",
+            rate,
+            limits.bounds("torque_rate"),
+            joints,
+            times[:-1],
+            "nodes, d(tau)/dt",
         )
     )
 
@@ -326,8 +331,11 @@ def _tracking_checks(plan, traj, hand, hand_velocity) -> list[Check]:
     return checks
 
 
-def _limit_check(kind, values, bounds, names, times, form) -> Check:
-    """Worst fraction of a limit used, over samples and joints; 1 is the limit."""
+def _limit_check(kind, values, bounds, joints, times, form) -> Check:
+    """Worst fraction of a limit used, over samples and joints; 1 is the limit.
+
+    ``joints``: (name, prismatic) of each joint, for the message's unit.
+    """
     lo, hi = bounds
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.maximum(
@@ -338,7 +346,7 @@ def _limit_check(kind, values, bounds, names, times, form) -> Check:
         return Check(f"{kind} limits {form}", True, 0.0, 1.0, 1.0, "of limit", "no limit")
     k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     detail = (
-        f"{names[j]} at t = {times[k]:.3f} s: {values[k, j]:.6g} {UNITS[kind]} "
+        f"{joints[j][0]} at t = {times[k]:.3f} s: {values[k, j]:.6g} {unit(kind, joints[j][1])} "
         f"against [{lo[j]:.6g}, {hi[j]:.6g}]"
     )
     return _check(
