@@ -167,17 +167,18 @@ class Analysis:
         k = int(np.argmax(self.condition))
         j = int(np.argmin(self.manipulability))
         worst = np.unravel_index(int(np.argmax(self.holding)), self.holding.shape)
+        units = "rad" if not any(robot.prismatic) else "rad, or m on a prismatic joint"
         lines = [
             robot.describe(),
             *(f"note: {note}" for note in robot.notes),
             *(
-                f"IK branch {k + 1}     q0 = {_angles(b.q0)} rad, condition at most "
+                f"IK branch {k + 1}     q0 = {_angles(b.q0)} {units}, condition at most "
                 f"{b.max_condition:.3g}" + (" (chosen)" if k == 0 else "")
                 for k, b in enumerate(self.branches)
             ),
             f"line            {sc.line.length:.3f} m, reachable on the IK branch of q0",
-            f"  q at r = 0    {_angles(q_start)} rad",
-            f"  q at r = 1    {_angles(q_end)} rad",
+            f"  q at r = 0    {_angles(q_start)} {units}",
+            f"  q at r = 1    {_angles(q_end)} {units}",
             f"condition       at most {self.condition[k]:.3g} (r = {self.r[k]:.2f})",
             f"manipulability  at least {self.manipulability[j]:.3g} (r = {self.r[j]:.2f})",
             f"holding torque  at most {self.holding[worst]:.3f} of the limit "
