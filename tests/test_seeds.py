@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -96,3 +98,22 @@ def test_no_branch_names_where_the_furthest_seed_stopped():
     with pytest.raises(Unreachable, match="the furthest stops here") as info:
         resolve_seed(long)
     assert edge - 0.1 <= info.value.r <= edge + 1e-4  # a failed step halved to its depth
+
+
+def test_a_line_no_branch_follows_names_the_branches_that_go_furthest():
+    """Case 1's line run out past the arm's 2 m reach: no branch follows it whole, and the
+    error lists the start postures of those that go furthest (both elbows here), each no
+    further than where the line leaves the reach, |p(r)| = 2 m in closed form."""
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    start = base.hand_start
+    end = start + np.array([2.0, 0.0, 0.0])  # from x = -0.8 to 1.2 at y = 1.732
+    scenario = base.replace(hand_end=end, q0="auto")
+    with pytest.raises(Unreachable) as caught:
+        resolve_seed(scenario)
+    what = caught.value.what
+    assert "the branches that go furthest: q0 = [" in what
+    # the hand at x = x0 + 2 r, y: out of reach, |p| > 2 m, from x = sqrt(4 - y²) on
+    y = start[1]
+    leaves = (np.sqrt(4.0 - y * y) - start[0]) / 2.0
+    reached = [float(r) for r in re.findall(r"follows it to r = ([0-9.]+)", what)]
+    assert reached and all(0.5 < r <= leaves + 1e-9 for r in reached)

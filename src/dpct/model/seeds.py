@@ -42,6 +42,13 @@ def find_branches(scenario: Scenario) -> tuple[Branch, ...]:
 
 def _search(scenario: Scenario) -> tuple[tuple[Branch, ...], IKFailed | None]:
     """:func:`find_branches`, and the failure of the seed that got furthest along the line."""
+    branches, failures = _attempts(scenario)
+    furthest = max(failures, key=lambda f: f[0].r)[0] if failures else None
+    return branches, furthest
+
+
+def _attempts(scenario: Scenario):
+    """:func:`find_branches`, and ``(failure, seed)`` of each seed that did not follow."""
     robot, line = scenario.robot, scenario.line
     lo, hi = robot.limits.bounds("position")
     lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
@@ -51,12 +58,12 @@ def _search(scenario: Scenario) -> tuple[tuple[Branch, ...], IKFailed | None]:
         seeds.insert(0, robot.posture)
     r = np.linspace(0.0, 1.0, SAMPLES)
     found: list[Branch] = []
-    furthest: IKFailed | None = None
+    failures: list[tuple[IKFailed, np.ndarray]] = []
     for seed in seeds:
         try:
             path = build_joint_path(robot, line, r, seed)
         except IKFailed as e:
-            furthest = e if furthest is None or e.r > furthest.r else furthest
+            failures.append((e, seed))
             continue
         except DpctError:
             continue
@@ -66,7 +73,34 @@ def _search(scenario: Scenario) -> tuple[tuple[Branch, ...], IKFailed | None]:
         if any(np.max(np.abs(q0 - b.q0)) < 1e-3 for b in found):
             continue
         found.append(Branch(q0, float(path.condition.max())))
-    return tuple(sorted(found, key=lambda b: b.max_condition)), furthest
+    return tuple(sorted(found, key=lambda b: b.max_condition)), failures
+
+
+def _partial(scenario: Scenario, failures, count: int = 3) -> str:
+    """The start postures of the seeds that got furthest along the line, and how far.
+
+    So that a user whose line no branch follows whole can seed q0 with one of them and
+    shorten or move the line to where it goes. "" where no seed's IK solves the start.
+    """
+    robot, line = scenario.robot, scenario.line
+    shown: list[tuple[np.ndarray, float]] = []
+    for failure, seed in sorted(failures, key=lambda f: -f[0].r):
+        if failure.r <= 0.0:
+            break
+        try:  # the start posture this seed's IK converged to
+            start = build_joint_path(robot, line, np.array([0.0, 0.5 / (SAMPLES - 1)]), seed)
+        except DpctError:
+            continue
+        q0 = start.q[0]
+        if any(np.max(np.abs(q0 - q)) < 1e-3 for q, _ in shown):
+            continue
+        shown.append((q0, failure.r))
+        if len(shown) == count:
+            break
+    return "; ".join(
+        f"q0 = [{', '.join(f'{v:.3f}' for v in q)}] follows it to r = {reached:.2f}"
+        for q, reached in shown
+    )
 
 
 def resolve_seed(scenario: Scenario, branches=None) -> tuple[Scenario, str | None]:
@@ -83,7 +117,8 @@ def resolve_seed(scenario: Scenario, branches=None) -> tuple[Scenario, str | Non
         return scenario, None
     branches = find_branches(scenario) if branches is None else branches
     if not branches:
-        _, furthest = _search(scenario)
+        _, failures = _attempts(scenario)
+        furthest = max(failures, key=lambda f: f[0].r)[0] if failures else None
         if furthest is None:
             raise Unreachable(
                 0.0,
@@ -92,11 +127,13 @@ def resolve_seed(scenario: Scenario, branches=None) -> tuple[Scenario, str | Non
                 "one IK branch",
                 "move the line, or give a seed q0",
             )
+        partial = _partial(scenario, failures)
         raise Unreachable(
             furthest.r,
             furthest.point,
             f'q0 = "auto": none of {RESTARTS + 1} seed postures follows the whole line on '
-            f"one IK branch; the furthest stops here: {furthest.what}",
+            f"one IK branch; the furthest stops here: {furthest.what}"
+            + (f" (the branches that go furthest: {partial})" if partial else ""),
             furthest.fix,
         )
     best = branches[0]
