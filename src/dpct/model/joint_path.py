@@ -42,6 +42,8 @@ from dpct.model.robot import Robot
 
 #: Condition number above which a continuation step that cannot be made is a singularity.
 _FAILING_STEP_CONDITION = 100.0
+#: An IK residual below which Newton that did not converge stalled at the point [m, rad].
+_STALLED_RESIDUAL = 1e-6
 _SINGULAR_FIX = "move the line away from the singular configuration (e.g. a stretched arm)"
 _CENTRAL = (-2, -1, 1, 2)
 _FORWARD = (1, 2, 3, 4)
@@ -403,10 +405,12 @@ class _Tracer:
         point = self.line.point(r)
         # A step that keeps failing where the Jacobian is ill-conditioned is the edge of
         # the workspace or a singularity, not a jump to another branch; Newton stalling
-        # there is that too, not a point out of reach (as dpct plan says of the same line).
+        # there within a hair of the point (a residual of 1e-8, not centimetres) is that
+        # too, not a point out of reach (as dpct plan says of the same line).
         condition = float(np.linalg.cond(jacobian))
         singular = condition > min(self.max_condition, _FAILING_STEP_CONDITION)
-        if status == kinematics.NOT_CONVERGED and not singular:
+        stalled = singular and residual < _STALLED_RESIDUAL
+        if status == kinematics.NOT_CONVERGED and not stalled:
             raise Unreachable(
                 r,
                 point,
