@@ -425,8 +425,14 @@ def _check_mimics(root: ET.Element, model: pin.Model, source: str) -> None:
 
 
 def is_xacro(path: Path, text: str | None = None) -> bool:
-    """Whether a robot file is xacro: named ``*.xacro``, or declaring the xacro namespace."""
-    return path.suffix == ".xacro" or (text is not None and "xmlns:xacro" in text[:4096])
+    """Whether a robot file is xacro: named ``*.xacro``, or using xacro's elements.
+
+    A URDF that xacro wrote often keeps the namespace declaration, with no element of it
+    left: that is plain URDF.
+    """
+    if path.suffix == ".xacro":
+        return True
+    return text is not None and "xmlns:xacro" in text and "<xacro:" in text
 
 
 def urdf_text(path: Path) -> str:

@@ -820,6 +820,8 @@ def _orientation_at(table: dict, base: Path, n: int):
     q0, model = table.get("q0"), _full_model(table, base)
     if model is None or not isinstance(q0, list) or len(q0) != model.nq or model.nq != n:
         return None
+    if not all(is_number(v) for v in q0):
+        return None
     tip = str(table.get("tip", ""))
     if not model.existFrame(tip):
         return None

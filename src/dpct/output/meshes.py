@@ -137,9 +137,8 @@ def robot_geometry(robot) -> tuple[pin.GeometryModel, str | None]:
         with tempfile.TemporaryDirectory(prefix="dpct-urdf-") as folder:
             try:
                 urdf, missing = _resolved_urdf(robot, Path(folder))
-            except (ET.ParseError, DpctError) as e:
+            except (ET.ParseError, DpctError):  # changed since it loaded: Pinocchio says why
                 urdf, missing = Path(robot.urdf), []
-                reasons.append(f"its URDF cannot be read for its meshes ({e})")
             fix = (
                 "; dpct looks for meshes in [robot] package_dirs, beside the URDF and in "
                 f"the {PARENTS} folders above it, and in ROS_PACKAGE_PATH: for "
