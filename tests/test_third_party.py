@@ -243,3 +243,25 @@ def test_the_proposed_lock_is_measured_along_the_line_and_plans(name, tmp_path):
     plan = dpct.plan(dpct.Scenario.from_toml(path))
     assert plan.settling_time is not None
     assert dpct.verify(plan).ok
+
+
+def test_a_urdf_that_only_declares_the_xacro_namespace_needs_no_xacro(tmp_path, monkeypatch):
+    """URDFs that xacro wrote often keep its namespace on <robot>: they are plain URDF."""
+    import builtins
+
+    from conftest import PLANAR2
+
+    text = PLANAR2.read_text()
+    start = text.index("<robot") + len("<robot")
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(text[:start] + ' xmlns:xacro="http://www.ros.org/wiki/xacro"' + text[start:])
+    real = builtins.__import__
+
+    def no_xacro(name, *args, **kwargs):
+        if name == "xacro":
+            raise ImportError("no xacro")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_xacro)
+    robot = dpct.Robot.from_urdf(urdf, "hand", "xy")
+    assert robot.n == 2
