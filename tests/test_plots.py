@@ -170,3 +170,13 @@ def test_tracking_figure_has_units_legends_and_the_replans():
     assert bottom.get_xlabel() == "t [s]" and top.get_legend() and bottom.get_legend()
     marked = [line for line in bottom.get_lines() if line.get_xdata()[0] == line.get_xdata()[-1]]
     assert len(marked) >= len(run.replans)
+
+
+def test_a_prismatic_joint_is_plotted_in_newtons_and_metres(tmp_path):
+    """The slider's only joint is prismatic: its force in N, its speed in m/s."""
+    import dpct
+    from test_planner import slider_scenario
+
+    plan = dpct.plan(slider_scenario(tmp_path, speed=0.5, check="nodes"))
+    assert plots.torques(plan).axes[0].get_ylabel().endswith("[N]")
+    assert plots.joint_velocities(plan).axes[0].get_ylabel().endswith("[m/s]")

@@ -135,6 +135,7 @@ def _per_joint(obj, values_of, kind: str, label: str, unit: str, what: str):
         n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True, layout="constrained", squeeze=False
     )
     limits = plan.scenario.robot.limits.bounds(kind) if plan is not None and kind else None
+    prismatic = plan.scenario.robot.prismatic if plan is not None else (False,) * n
     for i, ax in enumerate(axes[:, 0]):
         ax.plot(traj.t, values[:, i], linewidth=1.6, label=traj.joint_names[i])
         if limits is not None:
@@ -146,7 +147,9 @@ def _per_joint(obj, values_of, kind: str, label: str, unit: str, what: str):
         _mark_settling(ax, plan) if i == 0 else None
         if plan is not None and plan.settling_time is not None and i > 0:
             ax.axvline(plan.settling_time, color="0.3", linestyle=":", linewidth=1.2)
-        ax.set_ylabel(f"{label} {traj.joint_names[i]} [{unit}]")
+        # a prismatic joint's values are in m and its torque is a force, in N
+        shown = unit.replace("N m", "N").replace("rad", "m") if prismatic[i] else unit
+        ax.set_ylabel(f"{label} {traj.joint_names[i]} [{shown}]")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("time from t0 [s]")
