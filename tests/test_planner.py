@@ -475,3 +475,31 @@ def test_a_prismatic_joint_s_limits_are_in_newtons_and_metres(tmp_path):
         "m",
     )
     assert (unit("torque"), unit("velocity")) == ("N m", "rad/s")
+
+
+def test_limits_that_block_only_together_are_named_together():
+    """Case 1 on a 5 cm line with an acceleration limit of 0.2 rad/s² too: the hand cannot
+    reach the part's speed by the end with the torque limits, nor with the acceleration
+    limits, whichever of the two is relaxed tenfold; the error names the pair, and relaxing
+    both plans (the user's SCARA in issue 31, at 10× acceleration and jerk)."""
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    short = base.replace(
+        hand_end=base.hand_start + np.array([0.05, 0.0, 0.0]),
+        part_start=base.part_start - np.array([2.0, 0.0, 0.0]),
+    )
+    torque = np.array([0.5, 0.2])
+
+    def with_limits(torque_scale, acceleration_scale):
+        robot = short.robot.with_limits(
+            torque=list(torque_scale * torque), acceleration=[0.2 * acceleration_scale] * 2
+        )
+        return short.replace(robot=robot)
+
+    with pytest.raises(Infeasible) as caught:
+        dpct.plan(with_limits(1.0, 1.0))
+    assert "without the torque and acceleration limits together" in str(caught.value)
+    assert "relax the torque and acceleration limits together" in caught.value.fix
+    for alone in ((10.0, 1.0), (1.0, 10.0)):  # either relaxed alone still blocks
+        with pytest.raises(Infeasible):
+            dpct.plan(with_limits(*alone))
+    assert dpct.plan(with_limits(10.0, 10.0)).settling_time is not None

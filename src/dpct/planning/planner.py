@@ -851,7 +851,8 @@ def _solve(
     if durations:
         sizes = f"{grid.n1} x {grid.n2}" + (f" to {fine.n1} x {fine.n2}" if len(tried) > 1 else "")
         raise WindowTooShort(tracking.window, min(durations), scenario.source, grids=sizes)
-    raise _infeasible(scenario, dynamics, grid, limits, tracking)
+    # the finest grid tried: a limit that blocks the default grid's rows alone may not
+    raise _infeasible(scenario, dynamics, fine if len(tried) > 1 else grid, limits, tracking)
 
 
 def _jerk_rows(
