@@ -481,7 +481,7 @@ def test_limits_that_block_only_together_are_named_together():
     """Case 1 on a 5 cm line with an acceleration limit of 0.2 rad/s² too: the hand cannot
     reach the part's speed by the end with the torque limits, nor with the acceleration
     limits, whichever of the two is relaxed tenfold; the error names the pair, and relaxing
-    both plans (the user's SCARA in issue 31, at 10× acceleration and jerk)."""
+    both plans."""
     base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
     short = base.replace(
         hand_end=base.hand_start + np.array([0.05, 0.0, 0.0]),
