@@ -220,3 +220,51 @@ def test_the_fastest_motion_beats_every_motion_on_a_grid_of_speeds():
     assert np.isfinite(coarse) and found is not None
     assert found.duration <= brute * (1 + 1e-9) and brute <= coarse
     assert found.duration >= brute / 1.03
+
+
+def test_a_jerk_limited_re_catch_is_the_profile_averaged_and_on_the_part():
+    """The UR10 re-caught three quarters of the way for a belt 2 % faster, by the averaged
+    hand's jerk-limited motion: the nodes' first average, B_a r in closed form from the
+    nodes, follows the jerk profile integrated from its start state, and after the profile
+    ends the smoothed hand rides on the part to within round-off."""
+    from dpct.planning import jerk_catch
+
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "ur10_tool_down.toml").replace(objective="catch")
+    plan = dpct.plan(scenario)
+    t = plan.dwell + 0.75 * (plan.settling_time - plan.dwell)
+    seen = {}
+    original = jerk_catch.nodes
+
+    def spy(motion, kept, anchor, phases, until):
+        seen.update(anchor=anchor, phases=phases)
+        return original(motion, kept, anchor, phases, until)
+
+    jerk_catch.nodes = spy
+    try:
+        replanned = dpct.replan(plan, t, belt_velocity=1.02 * scenario.belt_velocity)
+    finally:
+        jerk_catch.nodes = original
+    assert "jerk-limited motion of the averaged hand" in replanned.notes[0]
+    motion, old = replanned.motion, plan.motion
+    start = seen["anchor"].time - 0.5 * old.width
+    position, speed, accel = jerk_catch.averaged_state(old, start)
+    tau = start
+    for duration, jerk in seen["phases"]:  # the profile, integrated phase by phase
+        for s in np.linspace(0.0, duration, 4)[1:]:
+            expected = (
+                position + speed * s + accel * s * s / 2 + jerk * s**3 / 6,
+                speed + accel * s + jerk * s * s / 2,
+                accel + jerk * s,
+            )
+            got = jerk_catch.averaged_state(motion, tau + s)
+            assert np.allclose(got, expected, atol=1e-9, rtol=1e-7)
+        position, speed, accel = (
+            position + speed * duration + accel * duration**2 / 2 + jerk * duration**3 / 6,
+            speed + accel * duration + jerk * duration**2 / 2,
+            accel + jerk * duration,
+        )
+        tau += duration
+    moved = replanned.scenario
+    later = tau + np.linspace(0.02, 0.3, 8)
+    r = motion.state(later)[0]
+    assert np.allclose(r, moved.part_offset + moved.part_speed * later, atol=1e-9)

@@ -51,7 +51,7 @@ from numpy.typing import ArrayLike
 from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.limits import Limits
 from dpct.numbers import figures, is_count, is_number, real_array
-from dpct.planning import catch, dense, planner
+from dpct.planning import catch, dense, jerk_catch, planner
 from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.planning.grid import Grid
 from dpct.planning.max_velocity import max_velocity_curve
@@ -77,6 +77,10 @@ STOPPED_SPEED = 1e-4
 HORIZON = 10.0
 #: Rounds of tightening before a re-plan gives up.
 MAX_ROUNDS = 8
+#: Rounds of the averaged hand's re-catch, each with the bounds the samples narrowed.
+AVERAGED_ROUNDS = 4
+#: Passes that narrow its bounds to the stretch of line and the speeds its motion takes.
+BOUND_PASSES = 4
 
 
 def replan(
@@ -201,9 +205,19 @@ def replan(
     robot = moved.robot
     smooth = plan.smoothing > 0.0
     if moved.objective == "catch" and smooth:
-        caught = _caught(moved, plan, anchor, t, started, MAX_ROUNDS)
-        if caught is None and tries is None:  # the band did not do: hold r̈ where it must
+        # the averaged hand's jerk-limited catch, and the reachable sets' where they may
+        # catch earlier: their first search, before any jerk round, says whether they can
+        averaged = _averaged_catch(moved, plan, anchor, t, started)
+        bar = averaged.settling_time if averaged is not None else None
+        caught = _caught(moved, plan, anchor, t, started, MAX_ROUNDS, bar)
+        if caught is None and tries is None and bar is None:  # hold r̈ where it must
             caught = _caught(moved, plan, anchor, t, started, 0)
+        if averaged is not None and (
+            caught is None
+            or caught.settling_time is None
+            or (averaged.settling_time <= caught.settling_time)
+        ):
+            caught = averaged
         if caught is not None:
             return caught
         if tries is not None:  # a loop's share: no time for the DP's route, try again next
@@ -267,7 +281,7 @@ def replan(
 
 
 def _caught(
-    scenario, plan: Plan, anchor: _Anchor, t: float, started: float, calm: int
+    scenario, plan: Plan, anchor: _Anchor, t: float, started: float, calm: int, bar=None
 ) -> Plan | None:
     """The earliest catch from the anchor state by reachable sets (:mod:`dpct.planning.catch`).
 
@@ -277,9 +291,13 @@ def _caught(
     of nodes that passes it. A torque, velocity or acceleration sample over its limit
     narrows that limit where it passed it.
 
+    ``bar`` [s]: a settling time already in hand (:func:`_averaged_catch`'s); where the
+    first search's nodes would not settle before it (their smoothed hand settles some half
+    a lead after them at the least, on the examples), the rounds are not run.
+
     Returns:
         The re-plan, or None when no catch held within the rounds (the DP route then plans,
-        and diagnoses).
+        and diagnoses) or none would beat ``bar``.
 
     Raises:
         WindowTooShort, Infeasible: no catch from the anchor state on the full limits.
@@ -306,6 +324,8 @@ def _caught(
             if attempt:  # the narrowed limits may be to blame: the DP route tries
                 return None
             raise _no_catch(scenario, anchor, e) from None
+        if attempt == 0 and bar is not None and found.time + 0.5 * plan.motion.lead >= bar:
+            return None  # its nodes, smoothed, would catch no earlier: the rounds only go later
         motion = _spliced(plan, anchor, found.r, found.rd, found.times)
         nodes = catch.rate_ratio(motion, dynamics, limits, anchor.time) / passed
         if nodes > 1.0 and attempt < MAX_ROUNDS - 1:  # the jerk shows on the nodes already
@@ -327,12 +347,18 @@ def _caught(
             pace.calm(ratio)
     else:
         return None
+    how = f"the earliest catch by reachable sets, at r = {found.position:.5f}"
+    return _catch_plan(scenario, plan, anchor, t, started, motion, checked, found.time, how)
+
+
+def _catch_plan(scenario, plan: Plan, anchor: _Anchor, t, started, motion, checked, caught, how):
+    """The re-planned catch as a Plan: its motion checked on the samples, and how found."""
     grid = plan.grid
     speeds = np.interp(grid.x1[grid.x1 >= anchor.r], motion.x1, motion.rd)
     return Plan(
         scenario=scenario,
         path=plan.path,
-        dynamics=dynamics,
+        dynamics=plan.dynamics,
         grid=grid,
         rows=np.abs(grid.x2[None, :] - speeds[:, None]).argmin(axis=1),
         motion=motion,
@@ -340,18 +366,89 @@ def _caught(
         trajectory=output_trajectory(scenario, plan.path, motion, checked),
         settling_time=settling_time(scenario, checked),
         cost=tracking_cost(scenario, checked),
-        dp_cost=found.time,
+        dp_cost=float(caught),
         weight=0.0,
         jerk_method="none",
         notes=(
             f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
-            f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s): the earliest catch by reachable "
-            f"sets, at r = {found.position:.5f}",
+            f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s): {how}",
         ),
         solve_time=time.perf_counter() - started,
         start_time=t,
         origin=plan.at_time(t),
     )
+
+
+def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: float):
+    """The re-catch as a jerk-limited motion of the averaged hand (:mod:`jerk_catch`).
+
+    Only where a jerk limit binds the smoothing (and no torque rate limit, which the
+    profile's bounds do not hold). The bounds are scaled down by the samples' ratio over a
+    limit, for :data:`AVERAGED_ROUNDS` rounds.
+
+    Returns:
+        The re-plan, or None where Ruckig finds no motion, the catch comes too late on the
+        line or cannot ride from there, or no round holds on the samples.
+    """
+    limits = scenario.robot.limits
+    motion = plan.motion
+    if not limits.has("jerk") or limits.has("torque_rate") or motion.width <= 0.0:
+        return None
+    start = anchor.time - 0.5 * motion.width
+    level, speed_now, accel = jerk_catch.averaged_state(motion, start)
+    speed, offset = scenario.part_speed, scenario.part_offset
+    state = (level - (offset + speed * start), speed_now - speed, accel)
+    stages = catch.stages(plan.dynamics, limits)
+    spacing = float(stages.r[1] - stages.r[0])
+    # bounds over the whole rest of the line first, then over what the motion covers
+    end, fastest, hardest = 1.0, jerk_catch.SPEED_ROOM * max(speed_now, speed), abs(accel)
+    phases, held = None, None
+    for _ in range(BOUND_PASSES):
+        found = jerk_catch.bounds(stages, plan.path, limits, level, end, fastest, hardest)
+        if found is None:
+            break
+        trial = jerk_catch.profile(state, speed, found)
+        if trial is None:
+            break
+        reached = offset + speed * (start + sum(d for d, _ in trial))
+        top, far = jerk_catch.reach(state, speed, trial)
+        if held is not None and (reached > end + spacing or top > fastest or far > hardest):
+            break  # it left what its bounds hold on: keep the last that did not
+        phases, held = trial, found
+        end, fastest, hardest = reached, 1.02 * top, 1.02 * far
+    if held is None:
+        return None
+    top, low, high, jerk = held
+    for _ in range(AVERAGED_ROUNDS):
+        phases = jerk_catch.profile(state, speed, (top, low, high, jerk))
+        if phases is None:
+            return None
+        caught = start + sum(d for d, _ in phases)
+        position = offset + speed * caught
+        if position > 1.0 - speed * motion.lead:
+            return None
+        if not stages.riding(speed * speed)[stages.r >= position - spacing].all():
+            return None
+        new = jerk_catch.nodes(motion, anchor.kept, anchor, phases, scenario.window + motion.width)
+        if new is None:
+            return None
+        spliced = _spliced(plan, anchor, *new)
+        times = sample_times(scenario.window, scenario.check_rate, t)
+        checked = sample_path(scenario, plan.path, times, *spliced.state(times))
+        excess = dense.excess(checked, limits, True)
+        ratio = dense.rate_ratio(checked, limits)
+        if not excess and ratio <= 1.0 + dense.TOLERANCE:
+            how = (
+                f"a jerk-limited motion of the averaged hand onto the part, caught at r = "
+                f"{position:.5f}"
+            )
+            return _catch_plan(scenario, plan, anchor, t, started, spliced, checked, caught, how)
+        if excess:
+            over = 1.0 + max(excess.values())
+            low, high = low / (1.01 * over), high / (1.01 * over)
+        if ratio > 1.0 + dense.TOLERANCE:
+            jerk /= 1.01 * ratio
+    return None
 
 
 def _no_catch(scenario, anchor: _Anchor, e: catch.NoCatch) -> Infeasible | WindowTooShort:
