@@ -206,8 +206,12 @@ def replan(
     smooth = plan.smoothing > 0.0
     if moved.objective == "catch" and smooth:
         # the averaged hand's jerk-limited catch, and the reachable sets' where they may
-        # catch earlier: their first search, before any jerk round, says whether they can
-        averaged = _averaged_catch(moved, plan, anchor, t, started)
+        # catch earlier: their first search, before any jerk round, says whether they can.
+        # Not in a loop's share: re-plans that follow it from its weaving nodes fail more
+        # near the end of the line (ur10_belt_sine: 4.8 mm, against 2.2 mm without it)
+        averaged = _averaged_catch(moved, plan, anchor, t, started) if tries is None else None
+        if averaged is not None and averaged.settling_time is None:
+            averaged = None  # it reaches the part but does not stay on it: not a catch
         bar = averaged.settling_time if averaged is not None else None
         caught = _caught(moved, plan, anchor, t, started, MAX_ROUNDS, bar)
         if caught is None and tries is None and bar is None:  # hold r̈ where it must
@@ -321,7 +325,7 @@ def _caught(
                 1.0 - scenario.part_speed * plan.motion.lead,
             )
         except catch.NoCatch as e:
-            if attempt:  # the narrowed limits may be to blame: the DP route tries
+            if attempt or bar is not None:  # narrowed limits to blame, or a catch in hand
                 return None
             raise _no_catch(scenario, anchor, e) from None
         if attempt == 0 and bar is not None and found.time + 0.5 * plan.motion.lead >= bar:
