@@ -11,10 +11,29 @@ from __future__ import annotations
 import numpy as np
 
 from dpct.limits import Limits
-from dpct.planning.plan_result import peak_ratios
+from dpct.planning.plan_result import peak_ratios, sample_path, sample_times
 
 #: Relative excess over a limit that the dense check tolerates (round-off).
 TOLERANCE = 1e-9
+
+
+def sample_check(scenario, path, motion, start: float, smooth: bool = True):
+    """A motion's dense samples from ``start`` to the window's end [s], and their check.
+
+    Returns:
+        ``(checked, excess, ratio)``: the samples, :func:`excess` of the scenario's limits
+        (the acceleration with ``smooth``), and :func:`rate_ratio` with ``smooth`` (else 0).
+    """
+    times = sample_times(float(scenario.window), scenario.check_rate, start)
+    checked = sample_path(scenario, path, times, *motion.state(times))
+    limits = scenario.robot.limits
+    ratio = rate_ratio(checked, limits) if smooth else 0.0
+    return checked, excess(checked, limits, smooth), ratio
+
+
+def holds(over: dict, ratio: float) -> bool:
+    """Whether a :func:`sample_check` found no excess and no jerk or torque rate over."""
+    return not over and ratio <= 1.0 + TOLERANCE
 
 
 def excess(trajectory, limits: Limits, acceleration: bool = False) -> dict:

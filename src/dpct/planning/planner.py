@@ -282,11 +282,8 @@ def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan |
                 widened += 1
                 continue
         motion = Motion(found.r, found.rd, found.times, width, CATCH_SECOND)
-        t = sample_times(float(scenario.window), scenario.check_rate, start)
-        checked = sample_path(scenario, path, t, *motion.state(t))
-        excess = dense.excess(checked, limits, True)
-        ratio = dense.rate_ratio(checked, limits)
-        if not excess and ratio <= 1.0 + dense.TOLERANCE:
+        checked, excess, ratio = dense.sample_check(scenario, path, motion, start)
+        if dense.holds(excess, ratio):
             best = (found, motion, checked)
             if not (estimated and width > CATCH_SMOOTHING and ratio < NARROW):
                 break

@@ -238,11 +238,8 @@ def replan(
     for _ in range(MAX_ROUNDS):
         route = _route(moved, plan, limits, anchor, share)
         motion = _joined_motion(plan, anchor, route)
-        times = sample_times(moved.window, moved.check_rate, t)
-        checked = sample_path(moved, plan.path, times, *motion.state(times))
-        excess = dense.excess(checked, robot.limits, smooth)
-        ratio = dense.rate_ratio(checked, robot.limits) if smooth else 0.0
-        if not excess and ratio <= 1.0 + dense.TOLERANCE:
+        checked, excess, ratio = dense.sample_check(moved, plan.path, motion, t, smooth)
+        if dense.holds(excess, ratio):
             break
         limits = dense.tighten(limits, excess) if excess else limits
         if ratio > 1.0 + dense.TOLERANCE:  # the window is the old plan's: calm the DP instead
@@ -338,11 +335,8 @@ def _caught(
             else:  # the band did not do: hold r̈ where the nodes pass the jerk
                 pace.clamp(motion, catch.over_rate(motion, dynamics, limits, anchor.time, passed))
             continue
-        times = sample_times(scenario.window, scenario.check_rate, t)
-        checked = sample_path(scenario, plan.path, times, *motion.state(times))
-        excess = dense.excess(checked, limits, True)
-        ratio = dense.rate_ratio(checked, limits)
-        if not excess and ratio <= 1.0 + dense.TOLERANCE:
+        checked, excess, ratio = dense.sample_check(scenario, plan.path, motion, t)
+        if dense.holds(excess, ratio):
             break
         if excess:
             factors = catch.tightened(factors, stages, motion, checked, limits, excess)
@@ -399,7 +393,7 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
     if not limits.has("jerk") or limits.has("torque_rate") or motion.width <= 0.0:
         return None
     start = anchor.time - 0.5 * motion.width
-    level, speed_now, accel = jerk_catch.averaged_state(motion, start)
+    level, speed_now, accel = motion.first_average(start)
     speed, offset = scenario.part_speed, scenario.part_offset
     state = (level - (offset + speed * start), speed_now - speed, accel)
     stages = catch.stages(plan.dynamics, limits)
@@ -423,8 +417,9 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
     if held is None:
         return None
     top, low, high, jerk = held
-    for _ in range(AVERAGED_ROUNDS):
-        phases = jerk_catch.profile(state, speed, (top, low, high, jerk))
+    for round_ in range(AVERAGED_ROUNDS):
+        if round_:  # the bounds the samples narrowed; the first round's is the passes' own
+            phases = jerk_catch.profile(state, speed, (top, low, high, jerk))
         if phases is None:
             return None
         caught = start + sum(d for d, _ in phases)
@@ -433,15 +428,12 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
             return None
         if not stages.riding(speed * speed)[stages.r >= position - spacing].all():
             return None
-        new = jerk_catch.nodes(motion, anchor.kept, anchor, phases, scenario.window + motion.width)
+        new = jerk_catch.nodes(motion, anchor, phases, scenario.window + motion.width)
         if new is None:
             return None
         spliced = _spliced(plan, anchor, *new)
-        times = sample_times(scenario.window, scenario.check_rate, t)
-        checked = sample_path(scenario, plan.path, times, *spliced.state(times))
-        excess = dense.excess(checked, limits, True)
-        ratio = dense.rate_ratio(checked, limits)
-        if not excess and ratio <= 1.0 + dense.TOLERANCE:
+        checked, excess, ratio = dense.sample_check(scenario, plan.path, spliced, t)
+        if dense.holds(excess, ratio):
             how = (
                 f"a jerk-limited motion of the averaged hand onto the part, caught at r = "
                 f"{position:.5f}"
