@@ -235,9 +235,9 @@ def test_a_jerk_limited_re_catch_is_the_profile_averaged_and_on_the_part():
     seen = {}
     original = jerk_catch.nodes
 
-    def spy(motion, kept, anchor, phases, until):
+    def spy(motion, anchor, phases, until):
         seen.update(anchor=anchor, phases=phases)
-        return original(motion, kept, anchor, phases, until)
+        return original(motion, anchor, phases, until)
 
     jerk_catch.nodes = spy
     try:
@@ -247,7 +247,7 @@ def test_a_jerk_limited_re_catch_is_the_profile_averaged_and_on_the_part():
     assert "jerk-limited motion of the averaged hand" in replanned.notes[0]
     motion, old = replanned.motion, plan.motion
     start = seen["anchor"].time - 0.5 * old.width
-    position, speed, accel = jerk_catch.averaged_state(old, start)
+    position, speed, accel = old.first_average(start)
     tau = start
     for duration, jerk in seen["phases"]:  # the profile, integrated phase by phase
         for s in np.linspace(0.0, duration, 4)[1:]:
@@ -256,7 +256,7 @@ def test_a_jerk_limited_re_catch_is_the_profile_averaged_and_on_the_part():
                 speed + accel * s + jerk * s * s / 2,
                 accel + jerk * s,
             )
-            got = jerk_catch.averaged_state(motion, tau + s)
+            got = motion.first_average(tau + s)
             assert np.allclose(got, expected, atol=1e-9, rtol=1e-7)
         position, speed, accel = (
             position + speed * duration + accel * duration**2 / 2 + jerk * duration**3 / 6,

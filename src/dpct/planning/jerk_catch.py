@@ -28,7 +28,7 @@ import numpy as np
 
 from dpct.limits import Limits
 from dpct.planning.catch import Stages
-from dpct.planning.motion import Motion, _levels
+from dpct.planning.motion import Motion
 
 #: How much faster than the faster of the hand and the part the motion may go, for the
 #: bounds on r̈ and r⃛ that depend on the speed.
@@ -80,18 +80,6 @@ def bounds(
     return top, low, high, j
 
 
-def averaged_state(motion: Motion, tau: float) -> tuple[float, float, float]:
-    """F, Ḟ and F̈ of the nodes averaged over the first window alone, at τ [s]."""
-    a = 0.5 * motion.width
-    levels = _levels(motion.x1, motion.rd, motion.times, np.array([tau - a, tau + a]))
-    first, r, rd = levels[1], levels[2], levels[3]
-    return (
-        float(first[1] - first[0]) / (2 * a),
-        float(r[1] - r[0]) / (2 * a),
-        float(rd[1] - rd[0]) / (2 * a),
-    )
-
-
 def reach(state, part_speed: float, phases) -> tuple[float, float]:
     """The highest speed [1/s] and |r̈| [1/s²] of the averaged hand along ``phases``."""
     v, acc = state[1] + part_speed, state[2]
@@ -139,13 +127,12 @@ def profile(state, part_speed: float, limits4) -> list[tuple[float, float]] | No
     return phases
 
 
-def nodes(motion: Motion, kept: int, anchor, phases, until: float):
+def nodes(motion: Motion, anchor, phases, until: float):
     """The nodes from the anchor on whose first average follows the jerk ``phases``.
 
     Args:
         motion: the old motion (its nodes before the anchor give u there).
-        kept: how many old nodes come before the anchor.
-        anchor: the anchor (time, r and ṙ of the old nodes there).
+        anchor: the anchor: the old nodes kept before it, and their time, r and ṙ there.
         phases: (duration, r⃛) of the averaged motion from τ0 = anchor − a on.
         until: the last time the nodes must reach [s].
 
@@ -157,8 +144,8 @@ def nodes(motion: Motion, kept: int, anchor, phases, until: float):
     start = anchor.time - a
     edges = start + np.concatenate([[0.0], np.cumsum([d for d, _ in phases])])
     jerks = np.array([j for _, j in phases])
-    old_times = motion.times[: kept + 1]
-    old_u = np.diff(motion.rd[: kept + 1]) / np.maximum(np.diff(old_times), 1e-300)
+    old_times = motion.times[: anchor.kept + 1]
+    old_u = np.diff(motion.rd[: anchor.kept + 1]) / np.maximum(np.diff(old_times), 1e-300)
 
     def jerk_at(tau: np.ndarray) -> np.ndarray:
         k = np.searchsorted(edges, tau, side="right") - 1

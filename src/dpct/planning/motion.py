@@ -100,6 +100,21 @@ class Motion:
         state = (np.clip(state[0], 0.0, 1.0), *state[1:])
         return tuple(value.reshape(t.shape) for value in state)
 
+    def first_average(self, t: float) -> tuple[float, float, float]:
+        """F, Ḟ [1/s] and F̈ [1/s²] of the nodes averaged over the first window w alone, at t.
+
+        F = B_w r is what the second window then averages; a re-plan that plans F itself
+        (:mod:`dpct.planning.jerk_catch`) starts from it. Needs ``width`` > 0.
+        """
+        a = 0.5 * self.width
+        levels = _levels(self.x1, self.rd, self.times, np.array([t - a, t + a]))
+        first, r, rd = levels[1], levels[2], levels[3]
+        return (
+            float(first[1] - first[0]) / (2 * a),
+            float(r[1] - r[0]) / (2 * a),
+            float(rd[1] - rd[0]) / (2 * a),
+        )
+
 
 def lead(width: float, second: float = SECOND_WINDOW) -> float:
     """How long a motion averaged over ``width`` [s], then ``second`` of it, leads its nodes.
