@@ -475,11 +475,7 @@ def rate_ratio(motion, dynamics: PathDynamics, limits: Limits, since: float) -> 
     :func:`window`'s reckoning over the motion's own window, on the spans that end at or
     after ``since`` [s] (where the new nodes begin; the spans before are the old motion's).
     """
-    keep = motion.times >= since - motion.width
-    first = max(int(np.argmax(keep)) - 1, 0)
-    steps = _steps(
-        motion.x1[first:], motion.rd[first:], motion.times[first:], dynamics, limits, rest=False
-    )
+    _, steps = _recent_steps(motion, dynamics, limits, since)
     if steps is None or motion.width <= 0.0:
         return 0.0
     return float(_spread(*steps, motion.width, since).max()) / motion.width
@@ -491,12 +487,8 @@ def over_rate(motion, dynamics: PathDynamics, limits: Limits, since: float, mark
     Too much is more than ``mark`` times the limits, by :func:`rate_ratio`'s reckoning; only
     the spans that end at or after ``since`` [s] count. Returns a mask over the segments.
     """
-    keep = motion.times >= since - motion.width
-    first = max(int(np.argmax(keep)) - 1, 0)
+    first, steps = _recent_steps(motion, dynamics, limits, since)
     mask = np.zeros(len(motion.times) - 1, bool)
-    steps = _steps(
-        motion.x1[first:], motion.rd[first:], motion.times[first:], dynamics, limits, rest=False
-    )
     if steps is None or motion.width <= 0.0:
         return mask
     points = _over(*steps, motion.width, since, mark * motion.width)
@@ -504,6 +496,19 @@ def over_rate(motion, dynamics: PathDynamics, limits: Limits, since: float, mark
     segments = np.flatnonzero(points) // 2
     mask[first + np.minimum(segments, len(mask) - 1 - first)] = True
     return mask
+
+
+def _recent_steps(motion, dynamics: PathDynamics, limits: Limits, since: float):
+    """The segments from one window before ``since`` [s] on: the first's index, their steps.
+
+    :func:`_steps` of them; None without jerk and torque rate limits.
+    """
+    keep = motion.times >= since - motion.width
+    first = max(int(np.argmax(keep)) - 1, 0)
+    steps = _steps(
+        motion.x1[first:], motion.rd[first:], motion.times[first:], dynamics, limits, rest=False
+    )
+    return first, steps
 
 
 def _steps(r, rd, times, dynamics: PathDynamics, limits: Limits, rest: bool):
