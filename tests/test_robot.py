@@ -214,15 +214,19 @@ def test_batched_dynamics_are_per_thread_and_survive_pickling(planar2):
     np.testing.assert_allclose(tau[0], pin.rnea(planar2.model, data, q[0], 2 * q[0], 3 * q[0]))
 
 
+def _with_limit(urdf, joint: str, attributes: str):
+    """planar2 written to ``urdf`` with ``joint``'s <limit> given these attributes."""
+    text = PLANAR2.read_text()
+    first = text.index("<limit", text.index(f'name="{joint}"'))
+    end = text.index("/>", first)
+    urdf.write_text(text[:first] + f"<limit {attributes}" + text[end:])
+    return urdf
+
+
 def test_pinned_position_limits_are_read_as_not_given(tmp_path):
     """lower = upper in a URDF would pin the joint: dpct reads it as no limit, and says so."""
-    text = PLANAR2.read_text()
-    first = text.index("<limit", text.index('name="joint1"'))
-    end = text.index("/>", first)
-    urdf = tmp_path / "pinned.urdf"
-    urdf.write_text(
-        text[:first] + '<limit effort="0.5" velocity="0.2" lower="0" upper="0"' + text[end:]
-    )
+    pinned = 'effort="0.5" velocity="0.2" lower="0" upper="0"'
+    urdf = _with_limit(tmp_path / "pinned.urdf", "joint1", pinned)
     robot = Robot.from_urdf(urdf, "hand", "xy")
     lo, hi = robot.limits.bounds("position")
     assert (lo[0], hi[0]) == (-np.inf, np.inf) and np.isfinite(hi[1])
@@ -441,13 +445,8 @@ def test_a_rank_error_at_the_default_seed_says_that_q0_was_not_given():
 
 def test_an_effort_of_0_is_read_as_no_torque_limit_and_says_so(tmp_path):
     """A URDF <limit effort="0"> means "not given": no torque limit, and a note names it."""
-    text = PLANAR2.read_text()
-    first = text.index("<limit", text.index('name="joint2"'))
-    end = text.index("/>", first)
-    urdf = tmp_path / "free.urdf"
-    urdf.write_text(
-        text[:first] + '<limit effort="0" velocity="0.2" lower="-3" upper="3"' + text[end:]
-    )
+    free = 'effort="0" velocity="0.2" lower="-3" upper="3"'
+    urdf = _with_limit(tmp_path / "free.urdf", "joint2", free)
     robot = Robot.from_urdf(urdf, "hand", "xy")
     assert robot.limits.bounds("torque")[1][1] == np.inf
     assert np.isfinite(robot.limits.bounds("torque")[1][0])

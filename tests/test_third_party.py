@@ -174,17 +174,22 @@ def test_the_ros_trajectory_holds_the_arm_s_locked_joints_not_the_gripper_s(plan
         assert values[-1] == ARMS[name][2][locked]
 
 
-def test_a_xacro_without_the_xacro_package_names_the_conversion(files, monkeypatch):
+@pytest.fixture
+def no_xacro(monkeypatch):
+    """``import xacro`` fails, as where the xacro extra is not installed."""
     import builtins
 
     real = builtins.__import__
 
-    def no_xacro(name, *args, **kwargs):
+    def refuse(name, *args, **kwargs):
         if name == "xacro":
             raise ImportError("no xacro")
         return real(name, *args, **kwargs)
 
-    monkeypatch.setattr(builtins, "__import__", no_xacro)
+    monkeypatch.setattr(builtins, "__import__", refuse)
+
+
+def test_a_xacro_without_the_xacro_package_names_the_conversion(files, no_xacro):
     with pytest.raises(dpct.RobotLoadError) as caught:
         dpct.Robot.from_urdf(files["xarm6_xacro"], "link6", "pose")
     assert "xacro" in caught.value.fix and "dpct[xacro]" in caught.value.fix
@@ -245,23 +250,13 @@ def test_the_proposed_lock_is_measured_along_the_line_and_plans(name, tmp_path):
     assert dpct.verify(plan).ok
 
 
-def test_a_urdf_that_only_declares_the_xacro_namespace_needs_no_xacro(tmp_path, monkeypatch):
+def test_a_urdf_that_only_declares_the_xacro_namespace_needs_no_xacro(tmp_path, no_xacro):
     """URDFs that xacro wrote often keep its namespace on <robot>: they are plain URDF."""
-    import builtins
-
     from conftest import PLANAR2
 
     text = PLANAR2.read_text()
     start = text.index("<robot") + len("<robot")
     urdf = tmp_path / "arm.urdf"
     urdf.write_text(text[:start] + ' xmlns:xacro="http://www.ros.org/wiki/xacro"' + text[start:])
-    real = builtins.__import__
-
-    def no_xacro(name, *args, **kwargs):
-        if name == "xacro":
-            raise ImportError("no xacro")
-        return real(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_xacro)
     robot = dpct.Robot.from_urdf(urdf, "hand", "xy")
     assert robot.n == 2
