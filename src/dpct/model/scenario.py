@@ -758,13 +758,14 @@ def _measured_locks(e, reader: _Reader, table: dict, hand: dict, base: Path, sou
     start, end = hand.get("start"), hand.get("end")
     orientation = hand.get("orientation")
     lock = table.get("lock", {})
+    model = _full_model(table, base)
+    if model is None:
+        return e
     if orientation is None and _task_size(table) > 3:
-        orientation = _orientation_at(table, base, e.n_joints)
+        orientation = _orientation_at(table, model, e.n_joints)
     if start is None or end is None or (orientation is None and _task_size(table) > 3):
         return e
-    names = _joint_names(table, base, lock)
-    if names is None:
-        return e
+    names = [n for n in model.names[1:] if n not in lock]
 
     def load(extra: dict) -> Robot:
         return _load_robot(reader, {**table, "lock": {**lock, **extra}}, base, source)
@@ -809,16 +810,10 @@ def _full_model(table: dict, base: Path):
         return None
 
 
-def _joint_names(table: dict, base: Path, lock: dict) -> list[str] | None:
-    """The URDF's joints, the file's locks left out; None for an example robot."""
-    model = _full_model(table, base)
-    return None if model is None else [n for n in model.names[1:] if n not in lock]
-
-
-def _orientation_at(table: dict, base: Path, n: int):
+def _orientation_at(table: dict, model, n: int):
     """The tip's orientation [x, y, z, w] at the file's q0 when it gives every joint."""
-    q0, model = table.get("q0"), _full_model(table, base)
-    if model is None or not isinstance(q0, list) or len(q0) != model.nq or model.nq != n:
+    q0 = table.get("q0")
+    if not isinstance(q0, list) or len(q0) != model.nq or model.nq != n:
         return None
     if not all(is_number(v) for v in q0):
         return None
