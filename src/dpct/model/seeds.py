@@ -37,14 +37,7 @@ class Branch:
 
 def find_branches(scenario: Scenario) -> tuple[Branch, ...]:
     """The distinct IK branches that follow the scenario's line, best conditioned first."""
-    return _search(scenario)[0]
-
-
-def _search(scenario: Scenario) -> tuple[tuple[Branch, ...], IKFailed | None]:
-    """:func:`find_branches`, and the failure of the seed that got furthest along the line."""
-    branches, failures = _attempts(scenario)
-    furthest = max(failures, key=lambda f: f[0].r)[0] if failures else None
-    return branches, furthest
+    return _attempts(scenario)[0]
 
 
 def _attempts(scenario: Scenario):

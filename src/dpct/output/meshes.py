@@ -64,11 +64,7 @@ def mesh_dirs(robot) -> list[Path]:
         folder = Path(robot.urdf).parent
         dirs += [folder, *list(folder.parents)[:PARENTS]]
     dirs += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
-    unique: list[Path] = []
-    for d in dirs:
-        if d not in unique:
-            unique.append(d)
-    return unique
+    return list(dict.fromkeys(dirs))  # each once, in order
 
 
 def resolve_mesh(filename: str, urdf: Path, dirs: list[Path]) -> Path | None:
