@@ -264,7 +264,7 @@ def test_a_lost_scheduler_is_reported_and_a_rerun_resumes(slow, tmp_path, cluste
         code, err, _ = finish(process)
     finally:
         left = gone(process.pid)
-    assert code == 4
+    assert code == 4, "\n".join(err)
     assert err == [
         f"dpct: error: lost the Dask scheduler in the middle of the sweep ({first.address}); "
         "start the cluster again (or use another) and rerun the same command: the points "
@@ -278,6 +278,52 @@ def test_a_lost_scheduler_is_reported_and_a_rerun_resumes(slow, tmp_path, cluste
     resumed = sweep(path, out, scheduler=second.address, progress=False)
     assert len(resumed.computed) == len(clean) - len(done)
     assert deterministic(resumed.rows) == clean
+
+
+class _LostOnFetch:
+    """A finished future whose result is lost with the scheduler while it is fetched."""
+
+    status = "finished"
+
+    def __init__(self, client):
+        self.client = client
+
+    def result(self):
+        from concurrent.futures import CancelledError
+
+        self.client.status = "connecting"  # what distributed's client does when it loses it
+        raise CancelledError("scheduler-connection-lost")
+
+
+class _LosingClient:
+    """Just enough of a ``distributed.Client`` for :func:`run_dask`'s bookkeeping."""
+
+    status = "running"
+    scheduler = type("Scheduler", (), {"address": "tcp://127.0.0.1:1"})()
+
+    def submit(self, *args, **kwargs):
+        return _LostOnFetch(self)
+
+    def as_current(self):
+        return contextlib.nullcontext()
+
+    def cancel(self, futures):
+        pass
+
+
+def test_a_result_lost_with_the_scheduler_is_a_lost_cluster(slow, monkeypatch):
+    """The race CI met: a task done just as the scheduler died, whose row cannot be fetched."""
+    import distributed
+
+    from dpct.errors import ClusterLost
+    from dpct.sweeps.engines import run_dask
+    from dpct.sweeps.spec import SweepSpec
+
+    monkeypatch.setattr(distributed, "wait", lambda futures, *a, **k: (set(futures), set()))
+    rows = []
+    with pytest.raises(ClusterLost, match="lost the Dask scheduler in the middle of the sweep"):
+        run_dask(SweepSpec.from_toml(slow[0]), False, [0, 1], _LosingClient(), rows.append)
+    assert rows == []
 
 
 def test_points_of_workers_that_die_run_on_the_others_and_on_new_ones(slow, tmp_path, cluster):

@@ -14,10 +14,7 @@ from functools import partial
 from typing import TypeVar
 
 from dpct import interrupts
-from dpct.errors import (
-    ClusterLost,
-    InvalidInput,
-)
+from dpct.errors import ClusterLost, DpctError, InvalidInput
 from dpct.sweeps.point import Payload, error_row, load_payload, one_line, run_point
 from dpct.sweeps.spec import SweepSpec
 
@@ -291,40 +288,51 @@ def run_dask(
     point only when it has killed three workers (``KilledWorker``, an ``error`` row). If the
     scheduler is lost, or no worker is left for ``_NO_WORKER_TIMEOUT`` seconds, the sweep
     raises :class:`ClusterLost`; the points not done have no row, so a rerun plans them.
+    That includes any error of the client once it has lost its scheduler (a result being
+    fetched, say), and its log meanwhile is hidden.
     """
+    address = str(client.scheduler.address)
+    futures: dict = {}
+    try:
+        with quiet_dask():  # a lost scheduler is ClusterLost: the client's log adds only noise
+            _wait_dask(spec, simulate, pending, client, record, address, futures)
+    except BaseException as e:
+        with contextlib.suppress(Exception):
+            client.cancel(list(futures))
+        lost = client.status != "running"  # a result lost on its way, say, with the scheduler
+        if lost and isinstance(e, Exception) and not isinstance(e, DpctError):
+            raise ClusterLost(address, _LOST) from e
+        raise
+    return f"the Dask cluster at {address}"
+
+
+def _wait_dask(spec, simulate, pending, client, record, address: str, futures: dict) -> None:
+    """:func:`run_dask`'s tasks, submitted into ``futures`` and their rows recorded."""
     from concurrent.futures import CancelledError
 
     from distributed import wait as wait_for
 
-    address = str(client.scheduler.address)
-    futures: dict = {}
-    try:
-        data = client.submit(_the_sweep, Payload.of(spec, simulate), pure=False)
-        for index in pending:
-            futures[client.submit(run_point, data, index, pure=False)] = index
-        remaining, idle = set(futures), list[float]()
-        while remaining:
-            try:
-                with client.as_current():
-                    done, remaining = wait_for(remaining, _POLL, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                done = set()
-            except CancelledError as cancelled:  # all of them, when the scheduler is lost
-                raise ClusterLost(address, _LOST) from cancelled
-            for future in done:
-                if future.status == "finished":
-                    row = future.result()
-                elif future.status == "error":  # KilledWorker, or a worker's RuntimeError
-                    e = future.exception()
-                    message = f"internal error: the Dask task failed: {type(e).__name__}: {e}"
-                    row = error_row(spec, simulate, futures[future], message)
-                else:  # cancelled: the client lost its scheduler
-                    raise ClusterLost(address, _LOST)
-                record(row)
-                future.release()
-            _check_cluster(client, address, idle)
-    except BaseException:
-        with contextlib.suppress(Exception):
-            client.cancel(list(futures))
-        raise
-    return f"the Dask cluster at {address}"
+    data = client.submit(_the_sweep, Payload.of(spec, simulate), pure=False)
+    for index in pending:
+        futures[client.submit(run_point, data, index, pure=False)] = index
+    remaining, idle = set(futures), list[float]()
+    while remaining:
+        try:
+            with client.as_current():
+                done, remaining = wait_for(remaining, _POLL, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        except CancelledError as cancelled:  # all of them, when the scheduler is lost
+            raise ClusterLost(address, _LOST) from cancelled
+        for future in done:
+            if future.status == "finished":
+                row = future.result()
+            elif future.status == "error":  # KilledWorker, or a worker's RuntimeError
+                e = future.exception()
+                message = f"internal error: the Dask task failed: {type(e).__name__}: {e}"
+                row = error_row(spec, simulate, futures[future], message)
+            else:  # cancelled: the client lost its scheduler
+                raise ClusterLost(address, _LOST)
+            record(row)
+            future.release()
+        _check_cluster(client, address, idle)
