@@ -268,3 +268,62 @@ def test_a_jerk_limited_re_catch_is_the_profile_averaged_and_on_the_part():
     later = tau + np.linspace(0.02, 0.3, 8)
     r = motion.state(later)[0]
     assert np.allclose(r, moved.part_offset + moved.part_speed * later, atol=1e-9)
+
+
+def test_the_averaged_hands_samples_are_ruckigs_trajectory():
+    """jerk_catch.trace integrates the profile's phases as Ruckig's own trajectory does."""
+    from ruckig import InputParameter, Ruckig, Trajectory
+
+    from dpct.planning import jerk_catch
+
+    state, part_speed, bounds = (0.02, -0.4, 3.5), 0.75, (1.0, -3.3, 3.0, 28.0)
+    phases = jerk_catch.profile(state, part_speed, bounds)
+    start = (0.5, 0.1)  # τ0 [s], the part's r at τ = 0
+    r, rd, rdd, rddd = jerk_catch.trace(state, part_speed, start, phases)
+    given = InputParameter(1)
+    given.current_position, given.current_velocity = [state[0]], [state[1]]
+    given.current_acceleration = [state[2]]
+    given.target_position, given.target_velocity, given.target_acceleration = [0.0], [0.0], [0.0]
+    given.max_velocity, given.min_velocity = [bounds[0] - part_speed], [-part_speed]
+    given.min_acceleration, given.max_acceleration = [bounds[1]], [bounds[2]]
+    given.max_jerk = [bounds[3]]
+    trajectory = Trajectory(1)
+    Ruckig(1).calculate(given, trajectory)
+    edges = np.concatenate([[0.0], np.cumsum([d for d, _ in phases])])
+    tau = np.concatenate(
+        [a + np.linspace(0.0, b - a, jerk_catch.PHASE_SAMPLES) for a, b in itertools.pairwise(edges)]
+    )
+    assert trajectory.duration == pytest.approx(edges[-1], abs=1e-12)
+    for k, at in enumerate(tau):
+        e, v, a = (x[0] for x in trajectory.at_time(at)[:3])
+        assert r[k] == pytest.approx(start[1] + part_speed * (start[0] + at) + e, abs=1e-9)
+        assert rd[k] == pytest.approx(part_speed + v, abs=1e-9)
+        assert rdd[k] == pytest.approx(a, abs=1e-9)
+    assert set(rddd) <= {j for _, j in phases}
+
+
+@pytest.mark.parametrize(("fraction", "scale"), [(0.5, 1.02), (0.5, 1.05), (0.75, 1.02)])
+def test_a_re_catch_is_within_20_ms_of_the_continuous_time_bound(fraction, scale):
+    """The UR10 re-caught for a faster belt settles within 20 ms of the earliest exact catch
+    from the same state, and not before the earliest tolerance-settled one: the
+    continuous-time optima of ../shared/tools/ocp_bound (CasADi and IPOPT, every limit in
+    continuous time, validated at 1 kHz), cached by benchmarks/catch_bound.py for this very
+    start state."""
+    import json
+
+    from conftest import ROOT
+
+    name = f"ur10_tool_down_replan_{fraction:g}_belt_x{scale:g}"
+    cached = json.loads((ROOT / "benchmarks/results/ocp_bound" / f"{name}.json").read_text())
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "ur10_tool_down.toml").replace(objective="catch")
+    plan = dpct.plan(scenario)
+    t = plan.dwell + fraction * (plan.settling_time - plan.dwell)
+    state = [t, *(float(x) for x in plan.motion.state(t)[:3])]
+    assert np.allclose(state, cached["request"]["start_state"], atol=1e-6), (
+        "the plan from rest changed: recompute the bound with "
+        "python benchmarks/catch_bound.py --replan --recompute"
+    )
+    replanned = dpct.replan(plan, t, belt_velocity=scale * scenario.belt_velocity)
+    assert dpct.verify(replanned).ok
+    bound = cached["bound"]  # no motion settles before its tolerance-settled optimum
+    assert bound["tol_time"] - 1e-3 <= replanned.settling_time <= bound["catch_time"] + 0.02

@@ -100,6 +100,16 @@ def test_a_belt_step_is_caught_again_within_the_limits():
     assert error[run.t >= run.t[-1] - 0.2].max() <= 2e-3  # on the part again, within 2 mm
 
 
+def test_the_ur10_stays_within_2_mm_of_a_part_on_a_sinusoidal_belt():
+    """Issue 30's target: after the first catch, the hand stays within 2 mm of the part on a
+    ±10 % sinusoidal belt (100 Hz encoder, 0.1 mm noise, 5 ms latency), within the limits."""
+    run = track(dpct.Scenario.from_toml(EXAMPLES / "ur10_belt_sine.toml"))
+    assert run.first_catch is not None and run.stopped is None
+    assert run.errors["reference"][0] <= 2e-3 and run.errors["simulation"][0] <= 2e-3
+    for where, peaks in run.peaks.items():
+        assert max(peaks.values()) <= 1.0 + 1e-6, (where, peaks)
+
+
 def test_a_belt_the_arm_cannot_follow_ends_with_a_stop_within_the_limits():
     """A belt stepping to 2.5 times its speed: every re-plan fails, and the loop stops the
     arm on the line, at rest, once the part has left it."""

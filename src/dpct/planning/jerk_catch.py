@@ -33,6 +33,12 @@ from dpct.planning.motion import Motion
 #: How much faster than the faster of the hand and the part the motion may go, for the
 #: bounds on r̈ and r⃛ that depend on the speed.
 SPEED_ROOM = 1.3
+#: Each bound of the profile is loosened up to this factor over the stretch's constant one,
+#: in this many bisection steps, against the limits along the profile itself (:func:`loosened`).
+LOOSEN = 1.5
+LOOSEN_STEPS = 4
+#: Samples of each phase of the profile, its ends included, for :func:`holds`.
+PHASE_SAMPLES = 12
 
 
 def bounds(
@@ -95,13 +101,16 @@ def reach(state, part_speed: float, phases) -> tuple[float, float]:
     return fastest, hardest
 
 
-def profile(state, part_speed: float, limits4) -> list[tuple[float, float]] | None:
+def profile(
+    state, part_speed: float, limits4, speed_only: bool = False
+) -> list[tuple[float, float]] | None:
     """The time-optimal jerk profile onto the part: (duration [s], r⃛ [1/s³]) phases.
 
-    ``state`` is (e, ė, ë), the averaged hand less the part, in path units. None where
-    Ruckig finds none.
+    ``state`` is (e, ė, ë), the averaged hand less the part, in path units. With
+    ``speed_only``, onto the part's speed only (ė = ë = 0), its offset e left as it comes.
+    None where Ruckig finds none.
     """
-    from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
+    from ruckig import ControlInterface, InputParameter, Result, Ruckig, RuckigError, Trajectory
 
     top, low, high, jerk = limits4
     given = InputParameter(1)
@@ -111,6 +120,8 @@ def profile(state, part_speed: float, limits4) -> list[tuple[float, float]] | No
     given.max_velocity, given.min_velocity = [top - part_speed], [-part_speed]
     given.max_acceleration, given.min_acceleration = [high], [low]
     given.max_jerk = [jerk]
+    if speed_only:
+        given.control_interface = ControlInterface.Velocity
     trajectory = Trajectory(1)
     try:  # Ruckig refuses a state it cannot bring within the bounds, among others
         result = Ruckig(1).calculate(given, trajectory)
@@ -125,6 +136,105 @@ def profile(state, part_speed: float, limits4) -> list[tuple[float, float]] | No
         phases += [(float(t), float(j)) for t, j in zip(brake.t, brake.j, strict=True) if t > 0]
     phases += [(float(t), float(j)) for t, j in zip(found.t, found.j, strict=True) if t > 0]
     return phases
+
+
+def trace(state, part_speed: float, start: tuple[float, float], phases) -> tuple[np.ndarray, ...]:
+    """Samples (r, ṙ, r̈, r⃛) of the averaged hand along ``phases``, each phase's ends included.
+
+    Args:
+        state: (e, ė, ë) at τ0, the averaged hand less the part [-, 1/s, 1/s²].
+        part_speed: the part's speed [1/s].
+        start: (τ0 [s], the part's r at τ = 0 [-]).
+        phases: (duration [s], r⃛ [1/s³]) from τ0 on.
+    """
+    durations = np.array([d for d, _ in phases])
+    jerks = np.array([j for _, j in phases])
+    begins = np.empty((len(phases), 4))  # e, ė, ë, τ at each phase's start
+    e, v, a, tau = *state, start[0]
+    for k, (duration, jerk) in enumerate(phases):
+        begins[k] = e, v, a, tau
+        e += duration * (v + duration * (0.5 * a + duration * jerk / 6.0))
+        v += duration * (a + 0.5 * jerk * duration)
+        a += jerk * duration
+        tau += duration
+    s = durations[:, None] * np.linspace(0.0, 1.0, PHASE_SAMPLES)[None, :]
+    e, v, a, tau = (begins[:, i, None] for i in range(4))
+    j = jerks[:, None]
+    r = start[1] + part_speed * (tau + s) + e + s * (v + s * (0.5 * a + s * j / 6.0))
+    rd = part_speed + v + s * (a + 0.5 * j * s)
+    return r.ravel(), rd.ravel(), (a + j * s).ravel(), np.broadcast_to(j, s.shape).ravel()
+
+
+def holds(stages: Stages, jerk_rows, samples) -> bool:
+    """Whether the limits hold at each of the averaged hand's ``samples`` (:func:`trace`).
+
+    At both nodes about each sample (so on their linear blend between them too): the
+    torque, velocity and acceleration rows at its r̈ and ṙ, and the joint jerk
+    f′ r⃛ + 3 f″ ṙ r̈ + f‴ ṙ³.
+
+    Args:
+        stages: the node constraints (torque, acceleration, velocity).
+        jerk_rows: (f′, f″, f‴ at the nodes, each (K, n) [rad], the jerk's (min, max) [rad/s³]).
+        samples: (r, ṙ, r̈, r⃛), each (S,).
+    """
+    r, rd, rdd, rddd = samples
+    k = np.clip(np.searchsorted(stages.r, r) - 1, 0, len(stages.r) - 2)
+    node = np.concatenate([k, k + 1])
+    rd, rdd, rddd = np.tile(rd, 2), np.tile(rdd, 2), np.tile(rddd, 2)
+    x = rd * rd
+    C = stages.C[node]
+    over = stages.A[node] * rdd[:, None] + stages.B[node] * x[:, None] - C
+    if np.any(over > 1e-9 * np.abs(C)) or np.any(x > stages.xv[node]):
+        return False
+    if np.any(rdd < stages.ulo[node]) or np.any(rdd > stages.uhi[node]):
+        return False
+    f1, f2, f3, (lo, hi) = jerk_rows
+    jerk = (
+        f1[node] * rddd[:, None]
+        + 3.0 * f2[node] * (rd * rdd)[:, None]
+        + f3[node] * (x * rd)[:, None]
+    )
+    return bool(np.all(jerk >= lo) and np.all(jerk <= hi))
+
+
+def loosened(stages: Stages, path, limits: Limits, state, part_speed: float, start, held):
+    """The bounds ``held`` loosened as far as the profile they give still holds the limits.
+
+    The constant bounds hold on the whole stretch at its worst speed, far tighter than the
+    limits where the profile actually is: a hand accelerating at 3.5/s² where the stretch's
+    end allows 3.0/s² would first brake to 3.0. Here r̈_max, r̈_min and r⃛_max in turn are
+    bisected up to :data:`LOOSEN` times their value, for the loosest whose profile
+    :func:`holds` at every sample.
+
+    Args:
+        stages: the node constraints (torque, acceleration, velocity).
+        path: the joint path (f′, f″, f‴).
+        limits: the limits, for the jerk.
+        state: (e, ė, ë) at τ0, the averaged hand less the part [-, 1/s, 1/s²].
+        part_speed: the part's speed [1/s].
+        start: (τ0 [s], the part's r at τ = 0 [-]).
+        held: (ṙ_max, r̈_min, r̈_max, r⃛_max) from :func:`bounds`.
+
+    Returns:
+        The bounds, and their profile (None where Ruckig finds none).
+    """
+    _, f1, f2 = path.at(stages.r)
+    jerk_rows = (f1, f2, path.third(stages.r), limits.bounds("jerk"))
+    best = list(held)
+    for index in (2, 1, 3):  # r̈_max, r̈_min, r⃛_max
+        low, high = 1.0, LOOSEN
+        for step in range(LOOSEN_STEPS + 1):  # the loosest first: it often holds
+            factor = high if step == 0 else 0.5 * (low + high)
+            trial = (*best[:index], held[index] * factor, *best[index + 1 :])
+            phases = profile(state, part_speed, trial)
+            fits = phases is not None and holds(
+                stages, jerk_rows, trace(state, part_speed, start, phases)
+            )
+            low, high = (factor, high) if fits else (low, factor)
+            if fits and step == 0:
+                break
+        best[index] = held[index] * low
+    return tuple(best), profile(state, part_speed, tuple(best))
 
 
 def nodes(motion: Motion, anchor, phases, until: float):
@@ -161,6 +271,7 @@ def nodes(motion: Motion, anchor, phases, until: float):
     seeds = np.concatenate([old_times[old_times >= anchor.time - w] + w, edges + a])
     points = np.concatenate([seeds + k * w for k in range(periods)] + [[anchor.time]])
     points = np.unique(points[(points >= anchor.time) & (points <= until)])
+    points = points[np.concatenate([[True], np.diff(points) > 1e-9])]  # no zero-length segments
     points = np.append(points, until) if points[-1] < until else points
     middles = 0.5 * (points[:-1] + points[1:])
     u = np.zeros_like(middles)

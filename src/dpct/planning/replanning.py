@@ -207,11 +207,13 @@ def replan(
     if moved.objective == "catch" and smooth:
         # the averaged hand's jerk-limited catch, and the reachable sets' where they may
         # catch earlier: their first search, before any jerk round, says whether they can.
-        # Not in a loop's share: re-plans that follow it from its weaving nodes fail more
-        # near the end of the line (ur10_belt_sine: 4.8 mm, against 2.2 mm without it)
-        averaged = _averaged_catch(moved, plan, anchor, t, started) if tries is None else None
+        # A loop's share takes the averaged one where it holds: in the loop the reachable
+        # sets' are seldom earlier (ur10_belt_sine: never), and cost as much again
+        averaged = _averaged_catch(moved, plan, anchor, t, started)
         if averaged is not None and averaged.settling_time is None:
             averaged = None  # it reaches the part but does not stay on it: not a catch
+        if averaged is not None and tries is not None:
+            return averaged
         bar = averaged.settling_time if averaged is not None else None
         caught = _caught(moved, plan, anchor, t, started, MAX_ROUNDS, bar)
         if caught is None and tries is None and bar is None:  # hold r̈ where it must
@@ -222,8 +224,8 @@ def replan(
             or (averaged.settling_time <= caught.settling_time)
         ):
             caught = averaged
-        if caught is not None:
-            return caught
+        if caught is not None:  # its solve time the whole re-plan's, both searches in it
+            return dataclasses.replace(caught, solve_time=time.perf_counter() - started)
         if tries is not None:  # a loop's share: no time for the DP's route, try again next
             raise Infeasible(
                 f"the earliest catch from the splice still passed a limit on the samples "
@@ -292,9 +294,9 @@ def _caught(
     of nodes that passes it. A torque, velocity or acceleration sample over its limit
     narrows that limit where it passed it.
 
-    ``bar`` [s]: a settling time already in hand (:func:`_averaged_catch`'s); where the
-    first search's nodes would not settle before it (their smoothed hand settles some half
-    a lead after them at the least, on the examples), the rounds are not run.
+    ``bar`` [s]: a settling time already in hand (:func:`_averaged_catch`'s); where a
+    search's nodes would not settle before it (their smoothed hand settles some half a lead
+    after them at the least, on the examples), the rounds stop: they only go later.
 
     Returns:
         The re-plan, or None when no catch held within the rounds (the DP route then plans,
@@ -325,8 +327,8 @@ def _caught(
             if attempt or bar is not None:  # narrowed limits to blame, or a catch in hand
                 return None
             raise _no_catch(scenario, anchor, e) from None
-        if attempt == 0 and bar is not None and found.time + 0.5 * plan.motion.lead >= bar:
-            return None  # its nodes, smoothed, would catch no earlier: the rounds only go later
+        if bar is not None and found.time + 0.5 * plan.motion.lead >= bar:
+            return None  # its nodes, smoothed, would catch no earlier
         motion = _spliced(plan, anchor, found.r, found.rd, found.times)
         nodes = catch.rate_ratio(motion, dynamics, limits, anchor.time) / passed
         if nodes > 1.0 and attempt < MAX_ROUNDS - 1:  # the jerk shows on the nodes already
@@ -416,15 +418,30 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
         end, fastest, hardest = reached, 1.02 * top, 1.02 * far
     if held is None:
         return None
+    held, phases = jerk_catch.loosened(
+        stages, plan.path, limits, state, speed, (start, offset), held
+    )
     top, low, high, jerk = held
+    # F's catch leaves s w / 2 of line for the hand, F averaged over s w, to reach the part
+    last = 1.0 - speed * 0.5 * motion.second * motion.width
+    speed_only = False  # onto the part's speed only, where the line ends before a catch
     for round_ in range(AVERAGED_ROUNDS):
         if round_:  # the bounds the samples narrowed; the first round's is the passes' own
-            phases = jerk_catch.profile(state, speed, (top, low, high, jerk))
+            phases = jerk_catch.profile(state, speed, (top, low, high, jerk), speed_only)
         if phases is None:
             return None
         caught = start + sum(d for d, _ in phases)
         position = offset + speed * caught
-        if position > 1.0 - speed * motion.lead:
+        if position > last and not speed_only:
+            # the line ends first: match the part's speed at once, its offset kept (a catch
+            # where that is within the settling tolerance, as the samples then tell)
+            speed_only = True
+            phases = jerk_catch.profile(state, speed, (top, low, high, jerk), speed_only)
+            if phases is None:
+                return None
+            caught = start + sum(d for d, _ in phases)
+            position = offset + speed * caught
+        if position > last:
             return None
         if not stages.riding(speed * speed)[stages.r >= position - spacing].all():
             return None
@@ -434,8 +451,9 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
         spliced = _spliced(plan, anchor, *new)
         checked, excess, ratio = dense.sample_check(scenario, plan.path, spliced, t)
         if dense.holds(excess, ratio):
+            onto = "the part's speed before the line ends" if speed_only else "the part"
             how = (
-                f"a jerk-limited motion of the averaged hand onto the part, caught at r = "
+                f"a jerk-limited motion of the averaged hand onto {onto}, caught at r = "
                 f"{position:.5f}"
             )
             return _catch_plan(scenario, plan, anchor, t, started, spliced, checked, caught, how)
