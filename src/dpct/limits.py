@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dpct.arrays import frozen
+
 #: The kinds of limit, in the order they are reported.
 KINDS = ("torque", "velocity", "acceleration", "jerk", "torque_rate", "position")
 #: The kinds that a symmetric bound |value| <= limit can give (all but the positions).
@@ -85,10 +87,9 @@ class Limits:
     def __post_init__(self) -> None:
         n = self.n
         for field in dataclasses.fields(self):
-            value = np.asarray(getattr(self, field.name), dtype=float)
+            value = frozen(getattr(self, field.name))
             if value.shape != (n,):
                 raise ValueError(f"Limits.{field.name} has shape {value.shape}, expected ({n},)")
-            value.setflags(write=False)
             object.__setattr__(self, field.name, value)
         for kind in KINDS:
             lo, hi = self.bounds(kind)

@@ -32,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from dpct.arrays import frozen
 from dpct.errors import BranchJump, InvalidInput, JointLimitCrossed, SingularLine, Unreachable
 from dpct.kernel_cache import kernel
 from dpct.model import kinematics
@@ -164,10 +165,9 @@ class JointPath:
             ("ddq", (size, n)),
             ("condition", (size,)),
         ):
-            value = np.asarray(getattr(self, name), dtype=float)
+            value = frozen(getattr(self, name))
             if value.shape != shape:
                 raise ValueError(f"JointPath.{name} has shape {value.shape}, expected {shape}")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
 
     def _interval(self, r: np.ndarray) -> np.ndarray:

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from dpct.arrays import frozen
+
 
 @dataclass(frozen=True, eq=False)
 class Line:
@@ -26,10 +28,9 @@ class Line:
 
     def __post_init__(self) -> None:
         for name, shape in (("start", (3,)), ("end", (3,)), ("rotation", (3, 3))):
-            value = np.array(getattr(self, name), dtype=float)
+            value = frozen(getattr(self, name))
             if value.shape != shape:
                 raise ValueError(f"Line.{name} has shape {value.shape}, expected {shape}")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
         if self.length <= 0.0:
             raise ValueError("Line: start and end coincide")

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from dpct.arrays import frozen
 from dpct.model.joint_path import JointPath
 
 
@@ -44,10 +45,9 @@ class PathDynamics:
     def __post_init__(self) -> None:
         size, n = self.path.q.shape
         for name, shape in (("a", (size, n)), ("b", (size, n)), ("c", (size, n))):
-            value = np.asarray(getattr(self, name), dtype=float)
+            value = frozen(getattr(self, name))
             if value.shape != shape:
                 raise ValueError(f"PathDynamics.{name} has shape {value.shape}, expected {shape}")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
 
     @functools.cached_property

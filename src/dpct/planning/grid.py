@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dpct.arrays import frozen
+
 
 @dataclass(frozen=True, eq=False)
 class Grid:
@@ -24,10 +26,9 @@ class Grid:
 
     def __post_init__(self) -> None:
         for name in ("x1", "x2"):
-            value = np.asarray(getattr(self, name), dtype=float)
+            value = frozen(getattr(self, name))
             if value.ndim != 1 or len(value) < 2 or np.any(np.diff(value) <= 0):
                 raise ValueError(f"Grid.{name} must be increasing with at least 2 points")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
         if not 0 <= self.final_row < len(self.x2):
             raise ValueError("Grid.final_row is outside the grid")

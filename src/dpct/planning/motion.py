@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dpct.arrays import frozen
 from dpct.kernel_cache import kernel
 
 #: The second average's window, as a fraction of the first's.
@@ -58,10 +59,9 @@ class Motion:
     def __post_init__(self) -> None:
         size = len(self.x1)
         for name in ("x1", "rd", "times"):
-            value = np.ascontiguousarray(getattr(self, name), dtype=float)
+            value = frozen(getattr(self, name), contiguous=True)
             if value.shape != (size,):
                 raise ValueError(f"Motion.{name} has shape {value.shape}, expected ({size},)")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
         if not (np.isfinite(self.width) and self.width >= 0.0):
             raise ValueError(f"Motion.width must be finite and >= 0, got {self.width}")

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dpct._version import __version__
+from dpct.arrays import frozen
 from dpct.atomic import write_text
 from dpct.errors import InvalidInput
 from dpct.model.joint_path import JointPath

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dpct.arrays import frozen
+
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
@@ -54,10 +56,9 @@ class Trajectory:
             value = getattr(self, name)
             if value is None and name == "part":
                 continue
-            value = np.asarray(value, dtype=float)
+            value = frozen(value)
             if value.shape != shape:
                 raise ValueError(f"Trajectory.{name} has shape {value.shape}, expected {shape}")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
 
     @property

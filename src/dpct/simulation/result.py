@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dpct.arrays import frozen
 from dpct.model.scenario import SimulationSettings
 from dpct.planning.plan_result import Plan
 
@@ -80,10 +81,9 @@ class Simulation:
         shapes |= {k: (size, 3) for k in ("hand", "hand_velocity", "target")}
         shapes["max_abs_torque"] = (n,)
         for name, shape in shapes.items():
-            value = np.asarray(getattr(self, name), dtype=bool if name == "saturated" else float)
+            value = frozen(getattr(self, name), bool if name == "saturated" else float)
             if value.shape != shape:
                 raise ValueError(f"Simulation.{name} has shape {value.shape}, expected {shape}")
-            value.setflags(write=False)
             object.__setattr__(self, name, value)
 
     @property
