@@ -3,6 +3,7 @@ import pytest
 
 import dpct
 from dpct.cli import main
+from dpct.errors import Blocking
 from dpct.planning.analysis import analyze
 
 from conftest import EXAMPLES, two_link_jacobian
@@ -51,7 +52,7 @@ def test_a_belt_the_arm_cannot_ride_with_names_the_joint():
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case2.toml")
     with pytest.raises(dpct.Infeasible) as info:
         dpct.plan(scenario.replace(belt_velocity=np.array([0.25, 0.0, 0.0])))
-    assert info.value.blocking == ["joint1 velocity"]
+    assert info.value.blocking == (Blocking("velocity", "joint1"),)
     assert "joint1 velocity limit 0.2 rad/s allows at most" in str(info.value)
     assert "slow the belt below 0.234 m/s" in str(info.value)
     # The remedy works: just below it the arm can ride with the belt at the end of the line.

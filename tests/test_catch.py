@@ -290,8 +290,9 @@ def test_the_averaged_hands_samples_are_ruckigs_trajectory():
     trajectory = Trajectory(1)
     Ruckig(1).calculate(given, trajectory)
     edges = np.concatenate([[0.0], np.cumsum([d for d, _ in phases])])
+    samples = jerk_catch.PHASE_SAMPLES
     tau = np.concatenate(
-        [a + np.linspace(0.0, b - a, jerk_catch.PHASE_SAMPLES) for a, b in itertools.pairwise(edges)]
+        [a + np.linspace(0.0, b - a, samples) for a, b in itertools.pairwise(edges)]
     )
     assert trajectory.duration == pytest.approx(edges[-1], abs=1e-12)
     for k, at in enumerate(tau):

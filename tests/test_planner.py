@@ -3,7 +3,7 @@ import pinocchio as pin
 import pytest
 
 import dpct
-from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
+from dpct.errors import Blocking, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 
 from conftest import EXAMPLES, slider_urdf
 
@@ -157,7 +157,7 @@ def test_tiny_torque_limits_are_infeasible_and_named():
     robot = scenario.robot.with_limits(torque=[0.5, 0.004])
     with pytest.raises(Infeasible) as info:
         dpct.plan(scenario.replace(robot=robot, n2=40))
-    assert "joint2 torque" in info.value.blocking
+    assert Blocking("torque", "joint2") in info.value.blocking
 
 
 def test_a_torque_rate_limit_binds_on_the_samples_and_a_tiny_one_is_named(paper_plans):
@@ -181,7 +181,7 @@ def test_a_torque_rate_limit_binds_on_the_samples_and_a_tiny_one_is_named(paper_
     tiny = scenario.replace(robot=scenario.robot.with_limits(torque_rate=1e-9))
     with pytest.raises(Infeasible, match=r"^the torque rate limits widen the smoothing") as info:
         dpct.plan(tiny)
-    assert set(info.value.blocking) == {"joint1 torque_rate", "joint2 torque_rate"}
+    assert set(info.value.blocking) == {Blocking("torque_rate", j) for j in ("joint1", "joint2")}
 
 
 def test_short_window_says_how_long_it_must_be():
@@ -199,7 +199,7 @@ def test_belt_too_fast_to_match_is_infeasible():
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
     with pytest.raises(Infeasible) as info:
         dpct.plan(scenario.replace(belt_velocity=np.array([1.5, 0.0, 0.0])))
-    assert any("torque" in name for name in info.value.blocking)
+    assert any(b.kind == "torque" for b in info.value.blocking)
 
 
 def test_x2_max_must_exceed_the_part_speed():
@@ -368,7 +368,7 @@ def test_too_many_columns_for_the_jerk_limit_name_it():
     scenario = dpct.Scenario.from_toml(EXAMPLES / "paper_case2.toml").replace(n1=200)
     with pytest.raises(Infeasible) as info:
         dpct.plan(scenario)
-    assert info.value.blocking == ["jerk"] and "grow like n1 squared" in str(info.value)
+    assert info.value.blocking == (Blocking("jerk"),) and "grow like n1 squared" in str(info.value)
     free = scenario.replace(robot=scenario.robot.with_limits(jerk=[float("inf")] * 2))
     assert dpct.verify(dpct.plan(free)).ok
 

@@ -85,7 +85,7 @@ def _fake_sweep():
     outcomes = [
         ("ok", "", 0.83), ("ok", "", None),
         ("infeasible", "joint1 torque; joint2 acceleration", None),
-        ("infeasible", "joint2 velocity; jerk", None), ("infeasible", "window", None),
+        ("infeasible", "joint2 velocity; jerk; torque_rate", None), ("infeasible", "window", None),
         ("infeasible", "joint1 position", None), ("infeasible", "reach", None),
         ("infeasible", "singular", None), ("infeasible", "ik", None),
         ("infeasible", "", None), ("invalid", "", None), ("error", "", None),
@@ -103,7 +103,7 @@ def _fake_sweep():
 #: The letters of the fake sweep's map at torque_scale = 1, by (belt speed, part offset)
 #: index: point 2 i is (i // 3, i % 3), the first axis varies slowest.
 LETTERS = {
-    (0, 0): "0.83", (0, 1): "–", (0, 2): "TA", (1, 0): "VJ", (1, 1): "W", (1, 2): "P",
+    (0, 0): "0.83", (0, 1): "–", (0, 2): "TA", (1, 0): "VJQ", (1, 1): "W", (1, 2): "P",
     (2, 0): "R", (2, 1): "S", (2, 2): "K", (3, 0): "?", (3, 1): "I", (3, 2): "E",
 }  # fmt: skip
 

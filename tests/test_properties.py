@@ -47,6 +47,7 @@ from scipy.spatial.transform import Rotation
 
 import dpct
 from dpct.errors import (
+    Blocking,
     DpctError,
     FrameNotFound,
     IKFailed,
@@ -164,7 +165,7 @@ def check_error(error: DpctError) -> None:
     echoed = isinstance(error, InvalidScenario) and "must be finite" in error.what  # the input
     assert echoed or not re.search(r"\bnan\b", str(error), re.IGNORECASE), f"NaN in: {error}"
     if isinstance(error, Infeasible):
-        assert all(isinstance(b, str) and b for b in error.blocking), error.blocking
+        assert all(isinstance(b, Blocking) and b.kind for b in error.blocking), error.blocking
     if isinstance(error, WindowTooShort):
         assert math.isfinite(error.window) and math.isfinite(error.needed), error
         assert error.needed > error.window, error

@@ -588,3 +588,20 @@ def test_an_empty_table_is_read_as_no_rows(tmp_path):
     (out / "results.csv").write_text("")  # and before it wrote its record
     third = sweep(path, out, workers=1, progress=False)
     assert third.computed == (0, 1) and deterministic(third.rows) == deterministic(full.rows)
+
+
+def test_a_blocking_entry_is_typed_and_its_table_text_reads_back():
+    """Each entry is a kind and a joint; the table's text gives them back, so that the map
+    marks "jerk or torque rate" with both letters (it read the last word, "rate", once)."""
+    from dpct.errors import Blocking
+    from dpct.output.plots import _sweep_letters
+    from dpct.sweeps.run import blocking_kinds
+
+    entries = (Blocking("velocity", "joint2"), Blocking("jerk"), Blocking("torque_rate"))
+    text = "; ".join(map(str, entries))
+    assert text == "joint2 velocity; jerk; torque_rate"
+    assert tuple(Blocking.parse(part) for part in text.split("; ")) == entries
+    assert blocking_kinds(text) == ["velocity", "jerk", "torque_rate"]
+    assert _sweep_letters({"status": "infeasible", "blocking": "jerk; torque_rate"}) == "JQ"
+    with pytest.raises(TypeError, match="Blocking entries"):
+        dpct.Infeasible("what", "where", "fix", ["joint1 velocity"])

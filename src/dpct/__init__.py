@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from dpct._version import __version__
 from dpct.errors import (
+    Blocking,
     BranchJump,
     ClusterLost,
     DpctError,
@@ -33,6 +34,7 @@ from dpct.errors import (
 )
 
 __all__ = [
+    "Blocking",
     "BranchJump",
     "Check",
     "ClusterLost",

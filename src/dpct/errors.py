@@ -9,6 +9,36 @@ command line returns (docs/design.md §6): 2 for invalid input, 3 for an infeasi
 
 from __future__ import annotations
 
+import dataclasses
+
+
+@dataclasses.dataclass(frozen=True)
+class Blocking:
+    """What blocks a plan: a kind of limit, and the joint where one was found.
+
+    Its text, ``"joint2 velocity"`` or ``"jerk"``, is what the messages and a sweep's table
+    show (entries joined by ``"; "``); :meth:`parse` reads it back.
+
+    Attributes:
+        kind: a limit kind (``"torque"``, ``"velocity"``, ``"acceleration"``, ``"jerk"``,
+            ``"torque_rate"``, ``"position"``), or what else ends the plan: ``"window"``
+            (the part's time on the line), ``"reach"``, ``"singular"`` or ``"ik"``.
+        joint: the joint's name; None for the kind on several joints, or on none in
+            particular.
+    """
+
+    kind: str
+    joint: str | None = None
+
+    def __str__(self) -> str:
+        return self.kind if self.joint is None else f"{self.joint} {self.kind}"
+
+    @classmethod
+    def parse(cls, text: str) -> Blocking:
+        """The entry of its text: the kind is the last word, the joint the words before."""
+        *joint, kind = text.split()
+        return cls(kind, " ".join(joint) or None)
+
 
 class DpctError(Exception):
     """Base of every dpct error.
@@ -144,16 +174,18 @@ class Infeasible(DpctError):
     """No plan can meet the problem's limits (exit code 3).
 
     Attributes:
-        blocking: names of the limits found to block the plan, e.g. ``["joint2 velocity"]``.
+        blocking: the limits found to block the plan, e.g. ``(Blocking("velocity",
+            "joint2"),)``; several kinds where the check could not tell which of them (a
+            sample over a "jerk or torque rate" limit lists both).
         details: objects that describe them, e.g. :class:`dpct.planning.analysis.SpeedLimit`.
     """
 
     exit_code = 3
 
-    def __init__(
-        self, what: str, where: str, fix: str, blocking: list[str] | None = None, details=()
-    ) -> None:
-        self.blocking = list(blocking or [])
+    def __init__(self, what: str, where: str, fix: str, blocking=(), details=()) -> None:
+        self.blocking: tuple[Blocking, ...] = tuple(blocking)
+        if not all(isinstance(b, Blocking) for b in self.blocking):
+            raise TypeError(f"Infeasible.blocking takes Blocking entries, got {blocking!r}")
         self.details = tuple(details)
         super().__init__(what, where, fix)
 
@@ -223,7 +255,7 @@ class WindowTooShort(Infeasible):
     """
 
     def __init__(
-        self, window: float, needed: float, where: str, blocking=None, grids: str | None = None
+        self, window: float, needed: float, where: str, blocking=(), grids: str | None = None
     ) -> None:
         self.window = float(window)
         self.needed = float(needed)

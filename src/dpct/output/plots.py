@@ -523,6 +523,7 @@ _SWEEP_MARKS = {
     "V": ("velocity", "velocity limit", "#6baed6"),
     "A": ("acceleration", "acceleration limit", "#f2d35c"),
     "J": ("jerk", "jerk limit", "#e7a1cf"),
+    "Q": ("torque_rate", "torque rate limit", "#c994c7"),
     "W": ("window", "window too short", "#fd9f4d"),
     "P": ("position", "position limit on the line", "#b08d57"),
     "R": ("reach", "line out of reach", "#737373"),

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dpct.errors import Infeasible, WindowTooShort
+from dpct.errors import Blocking, Infeasible, WindowTooShort
 from dpct.limits import unit
 from dpct.model.joint_path import JointPath, build_joint_path
 from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
@@ -137,7 +137,7 @@ class Analysis:
                 f"to hold the arm at rest at r = {self.r[k]:.2f}",
                 sc.source,
                 "raise that torque limit or move the line where gravity loads the arm less",
-                [f"{names[j]} torque"],
+                [Blocking("torque", names[j])],
             )
         if self.belt_speed is None:
             return None
@@ -147,7 +147,7 @@ class Analysis:
                 "; ".join(s.describe(self.belt_speed) for s in at_end),
                 f"{sc.source}, the end of the line",
                 f"slow the belt below {min(s.end_speed for s in at_end):.3g} m/s",
-                [f"{s.joint} {s.kind}" for s in at_end],
+                [Blocking(s.kind, s.joint) for s in at_end],
                 at_end,
             )
         if self.shortest_window is None:

@@ -85,12 +85,11 @@ class Plan:
     origin: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __post_init__(self) -> None:
-        rows = np.asarray(self.rows)
+        rows = frozen(self.rows, None)
         if rows.ndim != 1 or not 1 <= len(rows) <= self.grid.n1 + 1:
             raise ValueError(
                 f"Plan.rows has shape {rows.shape}, expected at most ({self.grid.n1 + 1},)"
             )
-        rows.setflags(write=False)
         object.__setattr__(self, "rows", rows)
 
     # ---------------------------------------------------------------- nodes and segments

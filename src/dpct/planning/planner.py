@@ -41,7 +41,14 @@ import time
 
 import numpy as np
 
-from dpct.errors import DpctError, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
+from dpct.errors import (
+    Blocking,
+    DpctError,
+    Infeasible,
+    InvalidInput,
+    InvalidScenario,
+    WindowTooShort,
+)
 from dpct.limits import Limits, unit
 from dpct.model.joint_path import JointPath, build_joint_path
 from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
@@ -472,13 +479,14 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0)
                 f"for the jerk and torque rate limits ({ratio:.3g} times them at {width:.3g} s)"
             )
             width *= ratio * 1.05
-    over = "jerk or torque rate" if ratio > 1.0 + dense.TOLERANCE else "torque or velocity"
+    kinds = ("jerk", "torque_rate") if ratio > 1.0 + dense.TOLERANCE else ("torque", "velocity")
+    over = " or ".join(kind.replace("_", " ") for kind in kinds)
     raise Infeasible(
         f"the dense trajectory still exceeds a {over} limit after {MAX_ROUNDS} rounds of "
         "smoothing and tightening",
         scenario.source,
         'relax the jerk and torque rate limits, slow the belt, or use check = "nodes"',
-        [over],
+        [Blocking(kind) for kind in kinds],
     )
 
 
@@ -502,7 +510,7 @@ def _too_smooth(scenario: Scenario, widened: dict, width: float) -> Infeasible:
         f"{widened[order[0]]:.3g} times its limit)",
         scenario.source,
         f"relax the {kinds} limits, slow the belt, or start the part further upstream",
-        [f"{names[j]} {kind}" for kind, j in order],
+        [Blocking(kind, names[j]) for kind, j in order],
     )
 
 
@@ -553,7 +561,7 @@ def _check_holding_torque(scenario: Scenario, dynamics: PathDynamics) -> None:
             f"{name}, beyond its torque limit {limit:.4g} N m",
             f"r = 0, hand at {tuple(round(float(v), 4) for v in scenario.hand_start)} m",
             "raise the torque limit or move the line where gravity loads the arm less",
-            [f"{name} torque"],
+            [Blocking("torque", name)],
         )
 
 
@@ -843,7 +851,7 @@ def _solve(
             "relax the jerk limit, lengthen the line, or use fewer columns (grid.n1): the rows "
             "a jerk limit needs grow like n1 squared"
             + ("; jerk_method = 'auto' would refine the rows" if method == "exact" else ""),
-            ["jerk"],
+            [Blocking("jerk")],
         )
     if durations:
         sizes = f"{grid.n1} x {grid.n2}" + (f" to {fine.n1} x {fine.n2}" if len(tried) > 1 else "")
@@ -973,7 +981,7 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
                 "; ".join(s.describe(belt) for s in at_end),
                 f"{scenario.source}, the end of the line",
                 fix + " (dpct check shows where)",
-                [f"{s.joint} {s.kind}" for s in at_end],
+                [Blocking(s.kind, s.joint) for s in at_end],
                 at_end,
             )
 
@@ -986,7 +994,7 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
         if not limits.has(kind) or not reachable(limits.without(kind)):
             continue
         joints = [j for j in range(limits.n) if reachable(limits.without(kind, j))]
-        blocking += [f"{names[j]} {kind}" for j in joints] or [f"{kind} (several joints)"]
+        blocking += [Blocking(kind, names[j]) for j in joints] or [Blocking(kind)]
     final = "the part's speed" if tracking else "rest"
     fix = "relax the named limits, slow the belt, or lengthen the line"
     if blocking:
@@ -1009,23 +1017,23 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
             )
             a, b = pairs[0]
             fix = f"relax the {a} and {b} limits together, slow the belt, or lengthen the line"
-            blocking = sorted({k for pair in pairs for k in pair}, key=kinds.index)
+            blocking = [
+                Blocking(k) for k in sorted({k for pair in pairs for k in pair}, key=kinds.index)
+            ]
         else:
             what = (
                 f"no motion along the line reaches {final} at the end: the limits together "
                 "cut every path, and no two kinds of them alone"
             )
             fix = "relax the limits, slow the belt, or lengthen the line"
-            blocking = kinds
+            blocking = [Blocking(k) for k in kinds]
     return Infeasible(what, f"{scenario.source}, grid {grid.n1} x {grid.n2}", fix, blocking)
 
 
-def _describe(blocking: str, limits: Limits, robot) -> str:
-    parts = blocking.split()
-    names = robot.joint_names
-    if parts[0] in names:
-        j = names.index(parts[0])
-        kind = parts[1]
+def _describe(blocking: Blocking, limits: Limits, robot) -> str:
+    kind = blocking.kind
+    if blocking.joint is not None:
+        j = robot.joint_names.index(blocking.joint)
         hi = limits.bounds(kind)[1][j]
-        return f"the {parts[0]} {kind} limit {hi:.4g} {unit(kind, robot.prismatic[j])}"
-    return f"the {parts[0]} limits"
+        return f"the {blocking.joint} {kind} limit {hi:.4g} {unit(kind, robot.prismatic[j])}"
+    return f"the {kind} limits"

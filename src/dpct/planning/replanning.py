@@ -48,7 +48,7 @@ import time
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dpct.errors import Infeasible, InvalidInput, InvalidScenario, WindowTooShort
+from dpct.errors import Blocking, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.limits import Limits
 from dpct.numbers import figures, is_count, is_number, real_array
 from dpct.planning import catch, dense, jerk_catch, planner
@@ -182,14 +182,14 @@ def replan(
             f"the part cannot be caught any more: {e.what}",
             f"replan at t = {t:.6g} s",
             "stop the arm (dpct.stop)",
-            ["window"],
+            [Blocking("window")],
         ) from None
     if moved.window <= t:
         raise Infeasible(
             "the part cannot be caught any more: it has left the line",
             f"replan at t = {t:.6g} s",
             "stop the arm (dpct.stop)",
-            ["window"],
+            [Blocking("window")],
         )
     anchor = _anchor(plan, t)
     if anchor.kept == 0:  # the arm has not left rest: a plan from rest, not before t
@@ -232,7 +232,7 @@ def replan(
                 f"after {MAX_ROUNDS} rounds",
                 f"replan at t = {t:.6g} s",
                 "re-plan at the next update, or call replan without tries for the DP's route",
-                ["jerk"],
+                [Blocking("jerk")],
             )
     # jerk and torque rate held by the smoothing on the samples, by (25) on the nodes
     limits = robot.limits.without("jerk") if smooth else robot.limits
@@ -255,7 +255,7 @@ def replan(
             f"the re-planned motion still exceeds a limit after {MAX_ROUNDS} rounds of tightening",
             f"replan at t = {t:.6g} s",
             "re-plan a little later, or relax the limits",
-            ["jerk" if ratio > 1.0 else "torque"],
+            [Blocking("jerk" if ratio > 1.0 else "torque")],
         )
     return Plan(
         scenario=moved,
@@ -481,14 +481,14 @@ def _no_catch(scenario, anchor: _Anchor, e: catch.NoCatch) -> Infeasible | Windo
             "reach it before the end of the line",
             where,
             "re-plan at the next update, or stop the arm (dpct.stop)",
-            ["acceleration", "torque"],
+            [Blocking("acceleration"), Blocking("torque")],
         )
     return Infeasible(
         "from its state at the splice the hand cannot reach the part's speed and ride with it "
         "to the end of the line within the limits",
         where,
         "slow the belt, or stop the arm (dpct.stop)",
-        ["torque", "velocity"],
+        [Blocking("torque"), Blocking("velocity")],
     )
 
 
@@ -741,7 +741,7 @@ def _route(
             f"the last {(n1 - last) / n1 * length * 1e3:.1f} mm)",
             f"replan at r = {anchor.r:.4f}",
             "re-plan earlier",
-            ["window"],
+            [Blocking("window")],
         )
     known = plan.edge_table
     tracking = Tracking(
@@ -771,7 +771,7 @@ def _route(
             "from its state at the splice the hand cannot reach the next column within the limits",
             f"replan at r = {anchor.r:.4f}",
             "relax the limits, or stop the arm",
-            ["torque", "acceleration"],
+            [Blocking("torque"), Blocking("acceleration")],
         )
     weights = _weights(plan, scenario, *share)
     route, latest = _search(grid, table, rides, start, tracking, first, last, weights)
@@ -804,7 +804,7 @@ def _route(
                 "cannot catch up",
                 where,
                 "slow the belt, or stop the arm (dpct.stop)",
-                ["torque", "velocity"],
+                [Blocking("torque"), Blocking("velocity")],
             )
         chase = gap / (fastest - scenario.part_speed)
         if chase > window:
@@ -815,7 +815,7 @@ def _route(
             f"the limits{allowed}",
             where,
             "slow the belt, or stop the arm (dpct.stop)",
-            ["torque", "velocity"],
+            [Blocking("torque"), Blocking("velocity")],
         )
     if latest < anchor.time:  # every tail has left before the hand gets there
         raise WindowTooShort(window, scenario.window - latest, where)
@@ -1228,7 +1228,7 @@ def _braking(plan: Plan, anchor: _Anchor, scale: float, pace: float = 1.0):
         f"the {(1.0 - anchor.r) * length * 1e3:.1f} mm left within the limits",
         f"stop at r = {anchor.r:.4f}",
         "stop earlier, or relax the torque and acceleration limits",
-        ["torque", "acceleration"],
+        [Blocking("torque"), Blocking("acceleration")],
     )
 
 

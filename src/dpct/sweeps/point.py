@@ -12,6 +12,7 @@ import numpy as np
 
 from dpct._version import __version__
 from dpct.errors import (
+    Blocking,
     DpctError,
     IKFailed,
     JointLimitCrossed,
@@ -154,20 +155,24 @@ def _status(error: DpctError) -> str:
 
 def _blocking(error: DpctError) -> str:
     """What blocks a failed point: the error's limits, or the kind of IK failure."""
-    blocking = getattr(error, "blocking", None)
+    return "; ".join(str(entry) for entry in _blocks(error))
+
+
+def _blocks(error: DpctError) -> tuple[Blocking, ...]:
+    blocking = getattr(error, "blocking", ())
     if blocking:
-        return "; ".join(blocking)
+        return blocking
     if isinstance(error, WindowTooShort):
-        return "window"
+        return (Blocking("window"),)
     if isinstance(error, JointLimitCrossed):
-        return f"{error.joint} position"
+        return (Blocking("position", error.joint),)
     if isinstance(error, SingularLine):
-        return "singular"
+        return (Blocking("singular"),)
     if isinstance(error, Unreachable):
-        return "reach"
+        return (Blocking("reach"),)
     if isinstance(error, IKFailed):
-        return "ik"
-    return ""
+        return (Blocking("ik"),)
+    return ()
 
 
 def _ratios(values: np.ndarray, limits: tuple[np.ndarray, np.ndarray]) -> list[float]:

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from dpct.errors import (
+    Blocking,
     ClusterLost,
     InvalidInput,
 )
@@ -112,14 +113,13 @@ class SweepResult:
 
 
 def blocking_kinds(blocking: str) -> list[str]:
-    """The kinds of limit in a ``blocking`` entry (the maps mark each with a letter).
+    """The kinds of limit in a table's ``blocking`` entry (the maps mark each with a letter).
 
     For example ``"joint1 velocity; jerk"`` gives ``["velocity", "jerk"]``.
     """
     kinds = []
     for item in filter(None, (part.strip() for part in blocking.split(";"))):
-        words = item.split(" (")[0].split()
-        kind = words[-1] if words else item
+        kind = Blocking.parse(item).kind
         if kind not in kinds:
             kinds.append(kind)
     return kinds
