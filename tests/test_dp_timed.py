@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import time
 
 import numpy as np
 import pytest
@@ -203,19 +202,9 @@ def test_jerk_is_a_heuristic_when_labels_of_equal_duration_merge(case1):
 def test_paper_case1(case1):
     table = make_table(case1, 50, 100)
     tracking = tracking_of(case1)
-    started = time.perf_counter()
     heuristic = table.solve(tracking)
-    heuristic_time = time.perf_counter() - started
-    solve_timed(table, tracking)  # compile
-    started = time.perf_counter()
-    timed = solve_timed(table, tracking)
-    timed_time = time.perf_counter() - started
-    print(
-        f"case 1, 50 x 100: timed J = {timed.cost:.6f} in {timed_time:.3f} s, "
-        f"one-label J = {heuristic.cost:.6f} in {heuristic_time:.3f} s"
-    )
+    timed = solve_timed(table, tracking)  # its time is benchmarks/planning.py's
     assert timed.cost <= heuristic.cost
-    assert timed_time < 1.0
     check_times(table, tracking, timed)
     true = path_costs(table, tracking, timed.rows[None])[0]
     assert true == pytest.approx(timed.cost, rel=1e-12)

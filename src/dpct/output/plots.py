@@ -790,17 +790,3 @@ def render_sweep(
         fig.savefig(path, dpi=120, format="png")
     finally:
         plt.close(fig)
-
-
-def save_sweep_maps(
-    result: SweepResult,
-    directory: str | os.PathLike,
-    x: str | None = None,
-    y: str | None = None,
-    at: Mapping | None = None,
-) -> list[Path]:
-    """Write every sweep map as ``map_<name>.png`` into a directory; return the files."""
-    paths = [Path(directory) / f"map_{name}.png" for name in SWEEP_MAPS]
-    for name, path in zip(SWEEP_MAPS, paths, strict=True):
-        render_sweep(name, result, path, x, y, at)
-    return paths
