@@ -138,7 +138,9 @@ def profile(
     return phases
 
 
-def trace(state, part_speed: float, start: tuple[float, float], phases) -> tuple[np.ndarray, ...]:
+def trace(
+    state: tuple[float, float, float], part_speed: float, start: tuple[float, float], phases
+) -> tuple[np.ndarray, ...]:
     """Samples (r, ṙ, r̈, r⃛) of the averaged hand along ``phases``, each phase's ends included.
 
     Args:
@@ -150,7 +152,7 @@ def trace(state, part_speed: float, start: tuple[float, float], phases) -> tuple
     durations = np.array([d for d, _ in phases])
     jerks = np.array([j for _, j in phases])
     begins = np.empty((len(phases), 4))  # e, ė, ë, τ at each phase's start
-    e, v, a, tau = *state, start[0]
+    (e, v, a), tau = state, start[0]
     for k, (duration, jerk) in enumerate(phases):
         begins[k] = e, v, a, tau
         e += duration * (v + duration * (0.5 * a + duration * jerk / 6.0))
@@ -158,11 +160,11 @@ def trace(state, part_speed: float, start: tuple[float, float], phases) -> tuple
         a += jerk * duration
         tau += duration
     s = durations[:, None] * np.linspace(0.0, 1.0, PHASE_SAMPLES)[None, :]
-    e, v, a, tau = (begins[:, i, None] for i in range(4))
+    e0, v0, a0, tau0 = (begins[:, i, None] for i in range(4))
     j = jerks[:, None]
-    r = start[1] + part_speed * (tau + s) + e + s * (v + s * (0.5 * a + s * j / 6.0))
-    rd = part_speed + v + s * (a + 0.5 * j * s)
-    return r.ravel(), rd.ravel(), (a + j * s).ravel(), np.broadcast_to(j, s.shape).ravel()
+    r = start[1] + part_speed * (tau0 + s) + e0 + s * (v0 + s * (0.5 * a0 + s * j / 6.0))
+    rd = part_speed + v0 + s * (a0 + 0.5 * j * s)
+    return r.ravel(), rd.ravel(), (a0 + j * s).ravel(), np.broadcast_to(j, s.shape).ravel()
 
 
 def holds(stages: Stages, jerk_rows, samples) -> bool:

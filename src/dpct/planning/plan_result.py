@@ -85,7 +85,7 @@ class Plan:
     origin: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __post_init__(self) -> None:
-        rows = frozen(self.rows, None)
+        rows = frozen(self.rows, np.asarray(self.rows).dtype)
         if rows.ndim != 1 or not 1 <= len(rows) <= self.grid.n1 + 1:
             raise ValueError(
                 f"Plan.rows has shape {rows.shape}, expected at most ({self.grid.n1 + 1},)"

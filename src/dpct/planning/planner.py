@@ -423,7 +423,8 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0)
     Returns:
         ``(grid, edge table, solution, motion, checked samples, notes)``.
     """
-    robot, smooth, notes = scenario.robot, width > 0.0, []
+    robot, smooth = scenario.robot, width > 0.0
+    notes: list[str] = []
     check_rate = scenario.check_rate
     table = known  # each round reuses the last one's table where its grid and limits fit
     widened: dict = {}  # the (kind, joint) rate limits that widened the window, by ratio

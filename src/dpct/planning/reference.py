@@ -176,7 +176,8 @@ class ReferenceTable(EdgeTable):
         n1, size = self.grid.n1, len(self.grid.x2)
         cost, times = self._final(tracking)
         pointers = np.zeros((n1, size), dtype=np.int64)
-        next_acc = next_dt = None
+        next_acc: np.ndarray | None = None
+        next_dt = np.full(size, np.inf)
         for alpha in range(n1 - 1, -1, -1):
             rows = np.arange(size) if alpha > 0 else np.array([0])
             edge_cost, start = self._edge_cost(alpha, rows, times[None, :], tracking, weight)

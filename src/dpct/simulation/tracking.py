@@ -541,7 +541,7 @@ def _report(scenario, belt, settings, last, events, measured_t, measured_s, stop
     relative = np.linalg.norm(np.gradient(error, t, axis=0), axis=1)
     on &= relative <= CATCH_SPEED * scenario.settle_velocity_tol
     first = float(t[np.argmax(on)]) if on.any() else None
-    errors = {"reference": None, "simulation": None}
+    errors: dict[str, tuple[float, float] | None] = {"reference": None, "simulation": None}
     if first is not None and last.scenario.tracks_part:
         after = t >= first
         e = np.linalg.norm(reference.hand - part, axis=1)[after]
