@@ -172,7 +172,7 @@ def replan(
         and np.array_equal(velocity, scenario.belt_velocity)
     ):
         return _continued(plan, t, started)
-    columns = (len(plan.dynamics.r) - 1) // 2  # the plan's own (a catch may have doubled them)
+    columns = plan.grid.n1  # the plan's own (a catch may have doubled the scenario's)
     try:
         moved = scenario.replace(
             part_start=position - t * velocity, belt_velocity=velocity, n1=columns
@@ -1184,7 +1184,7 @@ def _braking(plan: Plan, anchor: _Anchor, scale: float, pace: float = 1.0):
     """
     scenario = plan.scenario
     limits = scenario.robot.limits
-    step = 0.25 * 2.0 / (len(plan.dynamics.r) - 1)  # a quarter of the plan's columns
+    step = 0.25 / plan.grid.n1  # a quarter of the plan's columns
     r, v, now = anchor.r, anchor.rd, anchor.time
     x1, rd, times = [r], [v], [now]
     if v <= 0.0:
