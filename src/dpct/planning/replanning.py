@@ -42,6 +42,7 @@ a new plan from the rest state, and :func:`dpct.track` ends its run at the stop.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import time
 
@@ -50,6 +51,7 @@ from numpy.typing import ArrayLike
 
 from dpct.errors import Blocking, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.limits import Limits
+from dpct.model.scenario import Scenario
 from dpct.numbers import figures, is_count, is_number, real_array
 from dpct.planning import catch, dense, jerk_catch, planner
 from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
@@ -129,12 +131,70 @@ def replan(
             part has already left the line.
     """
     started = time.perf_counter()
+    seen = _observe(plan, t, part_position, belt_velocity, tries, retry)
+    decision, moved, anchor = _decide(plan, seen)
+    t = seen.t
+    if decision is Decision.STOP:
+        halted = stop(plan, t)
+        return dataclasses.replace(halted, notes=(*halted.notes, _stop_note(plan, seen, halted)))
+    if decision is Decision.CONTINUE:
+        return _continued(plan, t, started)
+    assert moved is not None and anchor is not None  # what _decide gives the other two
+    if decision is Decision.FROM_REST:
+        fresh = planner.plan(moved, reuse=plan, start=t)
+        return dataclasses.replace(
+            fresh,
+            notes=(
+                f"re-planned at t = {t:.6g} s, before the arm left rest: a plan from rest that "
+                "starts no earlier",
+                *fresh.notes,
+            ),
+        )
+    return _splice(plan, seen, moved, anchor, started)
+
+
+class Decision(enum.Enum):
+    """What a re-plan does with an observation (:func:`_decide`)."""
+
+    #: The belt (nearly) stopped, or runs below the settling velocity tolerance: stop.
+    STOP = "stop"
+    #: The part is where the plan predicted: the plan itself goes on.
+    CONTINUE = "continue"
+    #: The arm has not left rest: a plan from rest that starts no earlier.
+    FROM_REST = "from rest"
+    #: From the moving state: the new motion is spliced onto the old one.
+    SPLICE = "splice"
+
+
+@dataclasses.dataclass(frozen=True)
+class Observation:
+    """A re-plan's input, checked: when, where the part is, how fast the belt runs.
+
+    Attributes:
+        t: the splice time on the plan's clock [s].
+        position: the part at ``t``, projected onto the line, (3,) [m].
+        velocity: the belt's velocity, along the line, (3,) [m/s].
+        share: ``(tries, retry)`` of :func:`replan`; tries None for the whole ladder.
+    """
+
+    t: float
+    position: np.ndarray
+    velocity: np.ndarray
+    share: tuple[int | None, int]
+
+    @property
+    def speed(self) -> float:
+        """The belt's speed [m/s]."""
+        return float(np.linalg.norm(self.velocity))
+
+
+def _observe(plan: Plan, t, part_position, belt_velocity, tries, retry) -> Observation:
+    """:func:`replan`'s arguments checked and projected; a plan without a part refused."""
     t = _splice_time(plan, t, "replan")
     if not (tries is None or (is_count(tries) and tries >= 1)):
         raise InvalidInput(f"tries is {tries!r}", "replan(tries=...)", "give a count >= 1, or None")
     if not (is_count(retry) and retry >= 0):
         raise InvalidInput(f"retry is {retry!r}", "replan(retry=...)", "give a count >= 0")
-    share = (None if tries is None else int(tries), int(retry))
     scenario = plan.scenario
     if not scenario.tracks_part:
         if plan.origin is not None:  # only dpct.stop makes a plan without a part from a state
@@ -150,32 +210,34 @@ def replan(
             "use dpct.stop, or plan a tracking scenario",
         )
     position, velocity = _observation(plan, t, part_position, belt_velocity)
-    speed = float(np.linalg.norm(velocity))
-    remaining = float((scenario.hand_end - position) @ scenario.line.direction)
-    tolerance = scenario.settle_velocity_tol
-    if speed < STOPPED_SPEED or remaining > HORIZON * speed or speed < tolerance:
-        halted = stop(plan, t)
-        why = (
-            f"below the settling velocity tolerance {tolerance:.3g} m/s, so a hand at rest "
-            "counts as moving with the part"
-            if speed >= STOPPED_SPEED and remaining <= HORIZON * speed
-            else f"too slow to bring the part to hand.end within {HORIZON:g} s"
-        )
-        note = (
-            f"the belt runs at {speed:.3g} m/s, {why}: the hand stops at "
-            f"r = {halted.trajectory.r[-1]:.4f}; no re-plan resumes from there"
-        )
-        return dataclasses.replace(halted, notes=(*halted.notes, note))
+    share = (None if tries is None else int(tries), int(retry))
+    return Observation(t, position, velocity, share)
+
+
+def _decide(plan: Plan, seen: Observation) -> tuple[Decision, Scenario | None, _Anchor | None]:
+    """What to do; the scenario of the part as observed, and the anchor, where it plans.
+
+    Raises:
+        Infeasible: the part cannot be caught any more (it has left, or is past hand.end).
+    """
+    scenario, t = plan.scenario, seen.t
+    remaining = float((scenario.hand_end - seen.position) @ scenario.line.direction)
     if (
-        np.array_equal(position, scenario.part_position(t))
-        and scenario.belt_velocity is not None
-        and np.array_equal(velocity, scenario.belt_velocity)
+        seen.speed < STOPPED_SPEED
+        or remaining > HORIZON * seen.speed
+        or seen.speed < scenario.settle_velocity_tol
     ):
-        return _continued(plan, t, started)
+        return Decision.STOP, None, None
+    if (
+        np.array_equal(seen.position, scenario.part_position(t))
+        and scenario.belt_velocity is not None
+        and np.array_equal(seen.velocity, scenario.belt_velocity)
+    ):
+        return Decision.CONTINUE, None, None
     columns = plan.grid.n1  # the plan's own (a catch may have doubled the scenario's)
     try:
         moved = scenario.replace(
-            part_start=position - t * velocity, belt_velocity=velocity, n1=columns
+            part_start=seen.position - t * seen.velocity, belt_velocity=seen.velocity, n1=columns
         )
     except InvalidScenario as e:  # e.g. the part already past hand.end
         raise Infeasible(
@@ -193,15 +255,32 @@ def replan(
         )
     anchor = _anchor(plan, t)
     if anchor.kept == 0:  # the arm has not left rest: a plan from rest, not before t
-        fresh = planner.plan(moved, reuse=plan, start=t)
-        return dataclasses.replace(
-            fresh,
-            notes=(
-                f"re-planned at t = {t:.6g} s, before the arm left rest: a plan from rest that "
-                "starts no earlier",
-                *fresh.notes,
-            ),
-        )
+        return Decision.FROM_REST, moved, anchor
+    return Decision.SPLICE, moved, anchor
+
+
+def _stop_note(plan: Plan, seen: Observation, halted: Plan) -> str:
+    """Why a re-plan stopped the hand for the belt, and where."""
+    scenario, speed = plan.scenario, seen.speed
+    remaining = float((scenario.hand_end - seen.position) @ scenario.line.direction)
+    tolerance = scenario.settle_velocity_tol
+    why = (
+        f"below the settling velocity tolerance {tolerance:.3g} m/s, so a hand at rest "
+        "counts as moving with the part"
+        if speed >= STOPPED_SPEED and remaining <= HORIZON * speed
+        else f"too slow to bring the part to hand.end within {HORIZON:g} s"
+    )
+    return (
+        f"the belt runs at {speed:.3g} m/s, {why}: the hand stops at "
+        f"r = {halted.trajectory.r[-1]:.4f}; no re-plan resumes from there"
+    )
+
+
+def _splice(
+    plan: Plan, seen: Observation, moved: Scenario, anchor: _Anchor, started: float
+) -> Plan:
+    """The re-plan from the moving state: the catch's searches, or the DP's route."""
+    t, tries, share = seen.t, seen.share[0], seen.share
     robot = moved.robot
     smooth = plan.smoothing > 0.0
     if moved.objective == "catch" and smooth:
