@@ -13,7 +13,9 @@ paper cases on a 0.7 m line (``hand.end`` at x = -0.1 m, the part starting at x 
 a 4 s window). With ``--replan``, also re-catches on the UR10 example and paper case 1:
 ``dpct.replan`` half and three quarters of the way from the motion's start to the catch, with
 the belt 2 % and 5 % faster, against the tool's bound from the catch plan's state then
-(``--start-state T,R,RD,RDD``, ``--belt-scale F``).
+(``--start-state T,R,RD,RDD``, ``--belt-scale F``); and on the UR10, halfway, the part seen
+5 mm ahead of and behind its prediction (the tool's ``--set conveyor.part_start=...``, the
+part's start moved by as much).
 
 A bound takes 0.5-3 minutes on 2 cores, so each is cached in
 ``benchmarks/results/ocp_bound/<case>.json`` (the tool's own JSON, its command line, the date
@@ -77,13 +79,17 @@ REPLAN_CASES = ("ur10_tool_down", "paper_case1")
 BELT_SCALES = (1.02, 1.05)
 #: Where the re-plans start: this share of the way from the motion's start to the catch.
 FRACTIONS = (0.5, 0.75)
+#: Re-catches of a part seen off its prediction: (case, fraction, this far ahead [m]).
+SEEN_OFF = (("ur10_tool_down", 0.5, 0.005), ("ur10_tool_down", 0.5, -0.005))
 #: A cached re-catch bound is reused while dpct's start state is within this of its own.
 STATE_TOLERANCE = 1e-6
 #: At most this long for one bound [s].
 TOOL_TIMEOUT = 3600
 
 
-def replan_name(name: str, fraction: float, scale: float) -> str:
+def replan_name(name: str, fraction: float, scale: float, ahead: float = 0.0) -> str:
+    if ahead:
+        return f"{name}_replan_{fraction:g}_part_{1e3 * ahead:+g}mm"
     return f"{name}_replan_{fraction:g}_belt_x{scale:g}"
 
 
@@ -264,23 +270,31 @@ def run(args) -> dict:
             {"scenario": path, "set": changes, "bound": figures(records[name]), "dpct": row}
         )
     if args.replan:
-        for name, fraction, scale in (
-            (n, f, s) for n in REPLAN_CASES if n in names for f in FRACTIONS for s in BELT_SCALES
-        ):
+        belts = [(n, f, s, 0.0) for n in REPLAN_CASES for f in FRACTIONS for s in BELT_SCALES]
+        for name, fraction, scale, ahead in belts + [(n, f, 1.0, a) for n, f, a in SEEN_OFF]:
+            if name not in names:
+                continue
             plan = plans[name]
-            label = replan_name(name, fraction, scale)
-            row = {"scenario": CASES[name][0], "set": CASES[name][1], "belt_scale": scale}
-            row["fraction"] = fraction
+            label = replan_name(name, fraction, scale, ahead)
+            path, changes = CASES[name]
+            row = {"scenario": path, "set": changes, "belt_scale": scale, "fraction": fraction}
             if plan is None or not plan.settling_time:
                 cases[label] = row | {"error": "no catch plan from rest to re-plan from"}
                 continue
             state = start_state(plan, fraction)
-            wanted = request(*CASES[name], state=state, scale=scale)
+            base = plan.scenario
+            seen = base.part_position(state[0]) + ahead * base.line.direction  # at t
+            if ahead:  # the part as seen, from t0 on the same belt: the tool's --set
+                start = base.part_start + ahead * base.line.direction
+                changes = changes | {"conveyor.part_start": [float(x) for x in start]}
+                row |= {"set": changes, "part_ahead": ahead}
+            wanted = request(path, changes, state=state, scale=scale if not ahead else None)
             record = bound(label, wanted, python, args.recompute)
-            velocity = scale * plan.scenario.belt_velocity
+            seen_as = {"belt_velocity": scale * base.belt_velocity}
+            if ahead:
+                seen_as["part_position"] = seen
             _, replanned = dpct_row(
-                lambda p=plan, t=state[0], v=velocity: dpct.replan(p, t, belt_velocity=v),
-                args.repeats,
+                lambda p=plan, t=state[0], kw=seen_as: dpct.replan(p, t, **kw), args.repeats
             )
             cases[label] = compare(
                 row | {"start_state": state, "bound": figures(record), "dpct": replanned}
