@@ -503,3 +503,22 @@ def test_limits_that_block_only_together_are_named_together():
         with pytest.raises(Infeasible):
             dpct.plan(with_limits(*alone))
     assert dpct.plan(with_limits(10.0, 10.0)).settling_time is not None
+
+
+def test_an_ik_failure_under_the_catch_objective_surfaces_at_once(monkeypatch):
+    """A line the arm cannot reach fails the same for every objective: the catch does not
+    fall back on the tracking plan, which would solve the same IK again."""
+    from dpct.errors import IKFailed
+    from dpct.planning import planner
+
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    far = base.hand_start + 8.0 * (base.hand_end - base.hand_start)  # past the arm's reach
+    scenario = base.replace(objective="catch", check="nodes", hand_end=far)
+    calls = []
+    original = planner.build_joint_path
+    monkeypatch.setattr(
+        planner, "build_joint_path", lambda *a, **k: calls.append(1) or original(*a, **k)
+    )
+    with pytest.raises(IKFailed):  # the line ends where the arm is stretched straight
+        dpct.plan(scenario)
+    assert len(calls) == 1

@@ -44,6 +44,7 @@ import numpy as np
 from dpct.errors import (
     Blocking,
     DpctError,
+    IKFailed,
     Infeasible,
     InvalidInput,
     InvalidScenario,
@@ -153,9 +154,9 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -
                 result = _earlier_catch(planned, result, reuse, start)
             if why is not None:
                 result = dataclasses.replace(result, notes=(*result.notes, why))
-    except DpctError:
-        if scenario.objective != "catch":
-            raise
+    except Infeasible as e:
+        if scenario.objective != "catch" or isinstance(e, IKFailed):
+            raise  # the line the IK cannot follow is the tracking plan's too
         # Riding with the part longer can leave the smoothing's jerk rounds no path where
         # the tracking plan's own catch still fits: plan that, and say so.
         result = _plan(planned.replace(objective="tracking"), reuse, start)
