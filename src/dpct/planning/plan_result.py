@@ -6,6 +6,7 @@ import functools
 import json
 import math
 import os
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -518,3 +519,58 @@ def tracking_cost(scenario: Scenario, trajectory: Trajectory) -> float:
     part = scenario.part_offset + scenario.part_speed * t
     error = (r - part) ** 2 + (rd - scenario.part_speed) ** 2
     return float(np.sum(error[:-1] * np.diff(t)))
+
+
+def assemble(
+    scenario: Scenario,
+    path: JointPath,
+    dynamics: PathDynamics,
+    grid: Grid,
+    rows,
+    motion: Motion,
+    checked: Trajectory,
+    *,
+    tf: float,
+    dp_cost: float,
+    started: float,
+    start_time: float = 0.0,
+    weight: float = 0.0,
+    jerk_method: str = "none",
+    notes=(),
+    edge_table: EdgeTable | None = None,
+    origin: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> Plan:
+    """The one place a Plan is made of a motion checked on its samples.
+
+    Its trajectory, settling time and cost come from the samples: the tracking cost where
+    the scenario tracks a part, the duration from ``start_time`` where it does not (a
+    traverse, or a stop); its solve time runs from ``started`` (``time.perf_counter()``).
+    """
+    tracks = scenario.tracks_part
+    trajectory = output_trajectory(scenario, path, motion, checked)
+    return Plan(
+        scenario=scenario,
+        path=path,
+        dynamics=dynamics,
+        grid=grid,
+        rows=rows,
+        motion=motion,
+        tf=float(tf),
+        trajectory=trajectory,
+        settling_time=settling_time(scenario, checked) if tracks else None,
+        cost=tracking_cost(scenario, checked) if tracks else float(tf - start_time),
+        dp_cost=float(dp_cost),
+        weight=weight,
+        jerk_method=jerk_method,
+        notes=tuple(notes),
+        solve_time=time.perf_counter() - started,
+        edge_table=edge_table,
+        start_time=start_time,
+        origin=origin,
+    )
+
+
+def nearest_rows(grid: Grid, motion: Motion, x1: np.ndarray) -> np.ndarray:
+    """The grid's row nearest the motion's speed at each column ``x1`` (a plan's rows)."""
+    speeds = np.interp(x1, motion.x1, motion.rd)
+    return np.abs(grid.x2[None, :] - speeds[:, None]).argmin(axis=1)

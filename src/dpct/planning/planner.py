@@ -63,11 +63,10 @@ from dpct.planning.max_velocity import reachable_speed
 from dpct.planning.motion import Motion, lead
 from dpct.planning.plan_result import (
     Plan,
-    output_trajectory,
+    assemble,
+    nearest_rows,
     sample_path,
     sample_times,
-    settling_time,
-    tracking_cost,
 )
 
 #: Largest number of x2 rows for the O(N1 N2³) exact jerk recursion in ``"auto"`` mode.
@@ -319,28 +318,11 @@ def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan |
         + (f", the smoothing window widened {widened} times to {width:.3g} s" if widened else "")
     )
     grid = _default_grid(scenario, dynamics, limits)
-    tf = float(scenario.window)
-    speeds = np.interp(grid.x1, motion.x1, motion.rd)
-    rows = np.abs(grid.x2[None, :] - speeds[:, None]).argmin(axis=1)
-    settle = settling_time(scenario, checked)
-    return Plan(
-        scenario=scenario,
-        path=path,
-        dynamics=dynamics,
-        grid=grid,
-        rows=rows,
-        motion=motion,
-        tf=tf,
-        trajectory=output_trajectory(scenario, path, motion, checked),
-        settling_time=settle,
-        cost=tracking_cost(scenario, checked),
-        dp_cost=found.time,
-        weight=0.0,
-        jerk_method="none",
-        notes=tuple(notes),
-        solve_time=time.perf_counter() - started,
-        start_time=start,
-    ), None
+    rows = nearest_rows(grid, motion, grid.x1)
+    return assemble(
+        scenario, path, dynamics, grid, rows, motion, checked,
+        tf=scenario.window, dp_cost=found.time, started=started, start_time=start, notes=notes,
+    ), None  # fmt: skip
 
 
 def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
@@ -386,28 +368,12 @@ def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
     tf = float(checked.t[-1])
     if known is not None and table.base.masks is known.base.masks:
         notes.append("reused the earlier plan's edge table (same grid and static limits)")
-    settle = settling_time(scenario, checked) if tracking else None
-    cost = tracking_cost(scenario, checked) if tracking else tf - start
-    trajectory = output_trajectory(scenario, path, motion, checked)
-    return Plan(
-        scenario=scenario,
-        path=path,
-        dynamics=dynamics,
-        grid=grid,
-        rows=solution.rows,
-        motion=motion,
-        tf=tf,
-        trajectory=trajectory,
-        settling_time=settle,
-        cost=cost,
-        dp_cost=solution.cost,
-        weight=solution.weight,
-        jerk_method=solution.jerk_method,
-        notes=tuple(notes + solve_notes),
-        solve_time=time.perf_counter() - started,
+    return assemble(
+        scenario, path, dynamics, grid, solution.rows, motion, checked,
+        tf=tf, dp_cost=solution.cost, started=started, start_time=start,
+        weight=solution.weight, jerk_method=solution.jerk_method, notes=notes + solve_notes,
         edge_table=table,
-        start_time=start,
-    )
+    )  # fmt: skip
 
 
 def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0):

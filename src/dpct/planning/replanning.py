@@ -60,6 +60,8 @@ from dpct.planning.max_velocity import max_velocity_curve
 from dpct.planning.motion import Motion
 from dpct.planning.plan_result import (
     Plan,
+    assemble,
+    nearest_rows,
     output_trajectory,
     peak_ratios,
     sample_path,
@@ -336,30 +338,16 @@ def _splice(
             "re-plan a little later, or relax the limits",
             [Blocking("jerk" if ratio > 1.0 else "torque")],
         )
-    return Plan(
-        scenario=moved,
-        path=plan.path,
-        dynamics=plan.dynamics,
-        grid=route.grid,
-        rows=route.rows,
-        motion=motion,
-        tf=float(moved.window),
-        trajectory=output_trajectory(moved, plan.path, motion, checked),
-        settling_time=settling_time(moved, checked),
-        cost=tracking_cost(moved, checked),
-        dp_cost=route.cost,
-        weight=route.weight,
-        jerk_method=plan.jerk_method,
-        notes=(
-            f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
-            f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s)",
-            *notes,
-        ),
-        solve_time=time.perf_counter() - started,
-        edge_table=route.table,
-        start_time=t,
-        origin=plan.at_time(t),
+    joined = (
+        f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
+        f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s)"
     )
+    return assemble(
+        moved, plan.path, plan.dynamics, route.grid, route.rows, motion, checked,
+        tf=moved.window, dp_cost=route.cost, started=started, start_time=t,
+        weight=route.weight, jerk_method=plan.jerk_method, notes=(joined, *notes),
+        edge_table=route.table, origin=plan.at_time(t),
+    )  # fmt: skip
 
 
 def _caught(
@@ -433,29 +421,16 @@ def _caught(
 def _catch_plan(scenario, plan: Plan, anchor: _Anchor, t, started, motion, checked, caught, how):
     """The re-planned catch as a Plan: its motion checked on the samples, and how found."""
     grid = plan.grid
-    speeds = np.interp(grid.x1[grid.x1 >= anchor.r], motion.x1, motion.rd)
-    return Plan(
-        scenario=scenario,
-        path=plan.path,
-        dynamics=plan.dynamics,
-        grid=grid,
-        rows=np.abs(grid.x2[None, :] - speeds[:, None]).argmin(axis=1),
-        motion=motion,
-        tf=float(scenario.window),
-        trajectory=output_trajectory(scenario, plan.path, motion, checked),
-        settling_time=settling_time(scenario, checked),
-        cost=tracking_cost(scenario, checked),
-        dp_cost=float(caught),
-        weight=0.0,
-        jerk_method="none",
-        notes=(
-            f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
-            f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s): {how}",
-        ),
-        solve_time=time.perf_counter() - started,
-        start_time=t,
-        origin=plan.at_time(t),
+    note = (
+        f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
+        f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s): {how}"
     )
+    return assemble(
+        scenario, plan.path, plan.dynamics, grid,
+        nearest_rows(grid, motion, grid.x1[grid.x1 >= anchor.r]), motion, checked,
+        tf=scenario.window, dp_cost=caught, started=started, start_time=t, notes=(note,),
+        origin=plan.at_time(t),
+    )  # fmt: skip
 
 
 def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: float):
@@ -1224,7 +1199,6 @@ def stop(plan: Plan, t: float) -> Plan:
             f"stop at t = {t:.6g} s",
             "relax the limits",
         )
-    trajectory = output_trajectory(scenario, plan.path, motion, checked)
     length = scenario.line.length
     travel = (x1[-1] - anchor.r) * length * 1e3
     notes.insert(
@@ -1232,25 +1206,11 @@ def stop(plan: Plan, t: float) -> Plan:
         f"stopping from t = {t:.6g} s: at rest at r = {x1[-1]:.4f} "
         f"({travel:.1f} mm on) at t = {times[-1]:.6g} s",
     )
-    return Plan(
-        scenario=scenario,
-        path=plan.path,
-        dynamics=plan.dynamics,
-        grid=plan.grid,
-        rows=np.zeros(1, dtype=np.int64),
-        motion=motion,
-        tf=float(tf),
-        trajectory=trajectory,
-        settling_time=None,
-        cost=float(tf - t),
-        dp_cost=float(tf - t),
-        weight=0.0,
-        jerk_method="none",
-        notes=tuple(notes),
-        solve_time=time.perf_counter() - started,
-        start_time=t,
+    return assemble(
+        scenario, plan.path, plan.dynamics, plan.grid, np.zeros(1, dtype=np.int64), motion,
+        checked, tf=tf, dp_cost=tf - t, started=started, start_time=t, notes=notes,
         origin=plan.at_time(t),
-    )
+    )  # fmt: skip
 
 
 def _braking(plan: Plan, anchor: _Anchor, scale: float, pace: float = 1.0):
