@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import json
 import math
 import os
@@ -580,12 +581,19 @@ def run() -> None:
     process ends at once with 130 or 143: CPython itself would end it by SIGINT instead, when
     the KeyboardInterrupt passed through a native call on its way to :func:`main`'s handler
     (a PyRun_* call in an extension), however cleanly it was handled.
+
+    Otherwise the process ends as usual, with the objects still alive frozen first (see
+    :func:`gc.freeze`): nearly all of them are numba's typing and lowering tables, some 10^5
+    objects that the interpreter's shutdown would scan for cycles several times over, 0.13 s
+    of a warm 1 s ``dpct plan`` (``benchmarks/first_run.py``). Frozen, they are freed as
+    before, less the cycles among them, which the process's end takes back.
     """
     code = main()
     if interrupts.received() is not None:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
+    gc.freeze()
     sys.exit(code)
 
 
