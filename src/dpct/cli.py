@@ -525,6 +525,11 @@ def _announce_compiles() -> None:
     event.register("numba:compile", Notice())
 
 
+#: Allocations of container objects between two collections of the young generation in the
+#: command's process (Python's default: 700, 2000 from 3.13); see :func:`run`.
+YOUNG_COLLECTION = 50_000
+
+
 def _interrupted(error: KeyboardInterrupt) -> int:
     what, code = interrupts.describe(error)
     print(f"dpct: error: {what} (no output written); rerun the command", file=sys.stderr)
@@ -582,12 +587,16 @@ def run() -> None:
     the KeyboardInterrupt passed through a native call on its way to :func:`main`'s handler
     (a PyRun_* call in an extension), however cleanly it was handled.
 
-    Otherwise the process ends as usual, with the objects still alive frozen first (see
-    :func:`gc.freeze`): nearly all of them are numba's typing and lowering tables, some 10^5
-    objects that the interpreter's shutdown would scan for cycles several times over, 0.13 s
-    of a warm 1 s ``dpct plan`` (``benchmarks/first_run.py``). Frozen, they are freed as
-    before, less the cycles among them, which the process's end takes back.
+    The command's process makes some 10^5 objects as it starts, the modules and numba's typing
+    and lowering tables, nearly all of them kept to its end, and little garbage; Python's
+    collector would scan them over and over. So the young generation is collected every
+    :data:`YOUNG_COLLECTION` allocations rather than every 700, and the objects still alive
+    at the end are frozen (:func:`gc.freeze`) before the interpreter's shutdown, which would
+    scan them for cycles several times over; they are freed as before, less the cycles among
+    them, which the process's end takes back. Together that is 0.2 s of a warm 1.1 s
+    ``dpct plan`` (``benchmarks/first_run.py``).
     """
+    gc.set_threshold(YOUNG_COLLECTION)  # the older generations keep their thresholds
     code = main()
     if interrupts.received() is not None:
         sys.stdout.flush()
