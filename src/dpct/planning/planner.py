@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from functools import partial
 
 import numpy as np
 
@@ -654,51 +655,58 @@ def longest_fit(fits, low: int, high: int, value=None, hint: int | None = None):
     return low, value
 
 
-def _refine_catch(scenario, dynamics, limits, grid, table, solution, tracking, known, ride):
-    """Double the rows while the earliest catch comes 0.5 % earlier or more.
+def _refine_rows(grid: Grid, table, solution, measure, finer, max_edges: float, keep_ties: bool):
+    """Double the grid's rows while its motion's time comes 0.5 % earlier or more.
 
-    Rounding the speed down to a row at every column delays the catch: the fastest path
-    from rest reaches the part's speed a column or more later than the physical bound.
+    Rounding the speed down to a row at every column makes the grid's motion slower than
+    the true optimum, by an amount that scales with N1 / N2: a traverse takes longer, and
+    the fastest path from rest reaches the part's speed a column or more later than the
+    physical bound. More rows shrink it.
+
+    Args:
+        grid: the grid to start from.
+        table: its edge table.
+        solution: its solution.
+        measure: ``(table, solution) -> time`` [s]: a traverse's duration, a catch's instant.
+        finer: ``(rows, table) -> (grid, table, solution)`` on that many rows, given the
+            current table, or None where no path fits.
+        max_edges: the most edges N1 R² a refined grid may have.
+        keep_ties: take a finer grid that is no faster (a traverse does; a catch keeps the
+            coarser one).
     """
-
-    def catch_time(table: EdgeTable) -> float:
-        return tracking.window - table.ride * table.grid.dx1 / tracking.speed
-
-    rows, best = len(grid.x2), catch_time(table)
-    while grid.n1 * (2 * (rows - 1) + 1) ** 2 <= CATCH_MAX_EDGES:
+    rows, best = len(grid.x2), measure(table, solution)
+    while grid.n1 * (2 * (rows - 1) + 1) ** 2 <= max_edges:
         rows = 2 * (rows - 1) + 1
-        fine = Grid.tracking(grid.n1, rows - 1, grid.x2_max, tracking.speed)
-        fine_table = _table(dynamics, fine, limits, known, scenario.check, ride)
-        fine_table = _earliest_catch(fine_table, tracking, "pointer", hint=table.ride)
-        finer, _ = _fit_window(fine_table, tracking, "pointer", scenario.timing)
-        if finer is None or catch_time(fine_table) >= best:
+        found = finer(rows, table)
+        if found is None:
             break
-        gain, best = best - catch_time(fine_table), catch_time(fine_table)
-        grid, table, solution = fine, fine_table, finer
+        time_ = measure(found[1], found[2])
+        if time_ >= best and not keep_ties:
+            break
+        gain, best = best - time_, time_
+        grid, table, solution = found
         if gain <= TIME_TOLERANCE * best:
             break
     return grid, table, solution
 
 
-def _refine_traverse(dynamics, limits, grid, table, solution, method, known):
-    """Double the rows of a time-optimal traverse until its duration changes by < 0.5 %.
+def _finer_traverse(dynamics, limits, known, method: str, rows: int, table: EdgeTable):
+    """:func:`_refine_rows`'s step for a traverse: the fastest path on ``rows`` rows."""
+    grid = table.grid
+    fine = Grid.traverse(grid.n1, rows - 1, grid.x2_max)
+    fine_table = _table(dynamics, fine, limits, known, table.check)
+    found = fine_table.solve(None, 0.0, method)
+    return None if found is None else (fine, fine_table, found)
 
-    Rounding the speed down to a row at every column makes the grid's traverse slower than
-    the true optimum by an amount that scales with N1 / N2; more rows shrink it.
-    """
-    rows, duration = len(grid.x2), float(solution.times[-1])
-    while grid.n1 * (2 * (rows - 1) + 1) ** 2 <= REFINE_MAX_EDGES:
-        rows = 2 * (rows - 1) + 1
-        fine = Grid.traverse(grid.n1, rows - 1, grid.x2_max)
-        fine_table = _table(dynamics, fine, limits, known, table.check)
-        finer = fine_table.solve(None, 0.0, method)
-        if finer is None:
-            break
-        change = duration - float(finer.times[-1])
-        grid, table, solution, duration = fine, fine_table, finer, float(finer.times[-1])
-        if change <= TIME_TOLERANCE * duration:
-            break
-    return grid, table, solution
+
+def _finer_catch(scenario, dynamics, limits, known, tracking, ride, rows: int, table: EdgeTable):
+    """:func:`_refine_rows`'s step for a catch: the earliest catch on ``rows`` rows."""
+    grid = table.grid
+    fine = Grid.tracking(grid.n1, rows - 1, grid.x2_max, tracking.speed)
+    fine_table = _table(dynamics, fine, limits, known, scenario.check, ride)
+    fine_table = _earliest_catch(fine_table, tracking, "pointer", hint=table.ride)
+    found, _ = _fit_window(fine_table, tracking, "pointer", scenario.timing)
+    return None if found is None else (fine, fine_table, found)
 
 
 def _solve(
@@ -748,9 +756,11 @@ def _solve(
                 ]
             )
             if tracking is None and name != "exact":  # the exact recursion costs N1 R³
-                fine, table, solution = _refine_traverse(
-                    dynamics, limits, grid, table, solution, name, known
-                )
+                fine, table, solution = _refine_rows(
+                    grid, table, solution, lambda _, found: float(found.times[-1]),
+                    partial(_finer_traverse, dynamics, limits, known, name),
+                    REFINE_MAX_EDGES, keep_ties=True,
+                )  # fmt: skip
                 if fine is not grid:
                     notes.append(
                         f"refined the x2 rows from {grid.n2} to {fine.n2} until the traverse "
@@ -758,9 +768,12 @@ def _solve(
                     )
                 grid = fine
             if catch and name != "exact":
-                fine, table, solution = _refine_catch(
-                    scenario, dynamics, limits, grid, table, solution, tracking, known, ride
-                )
+                fine, table, solution = _refine_rows(
+                    grid, table, solution,
+                    lambda at, _: tracking.window - at.ride * at.grid.dx1 / tracking.speed,
+                    partial(_finer_catch, scenario, dynamics, limits, known, tracking, ride),
+                    CATCH_MAX_EDGES, keep_ties=False,
+                )  # fmt: skip
                 if fine is not grid:
                     notes.append(
                         f"refined the x2 rows from {grid.n2} to {fine.n2} until the catch came "
