@@ -134,15 +134,20 @@ def replan(
     """
     started = time.perf_counter()
     seen = _observe(plan, t, part_position, belt_velocity, tries, retry)
-    decision, moved, anchor = _decide(plan, seen)
+    step = _decide(plan, seen)
     t = seen.t
-    if decision is Decision.STOP:
+    if step.decision is Decision.STOP:
         halted = stop(plan, t)
-        return dataclasses.replace(halted, notes=(*halted.notes, _stop_note(plan, seen, halted)))
-    if decision is Decision.CONTINUE:
+        note = (
+            f"the belt runs at {seen.speed:.3g} m/s, {step.why}: the hand stops at "
+            f"r = {halted.trajectory.r[-1]:.4f}; no re-plan resumes from there"
+        )
+        return dataclasses.replace(halted, notes=(*halted.notes, note))
+    if step.decision is Decision.CONTINUE:
         return _continued(plan, t, started)
+    moved, anchor = step.moved, step.anchor
     assert moved is not None and anchor is not None  # what _decide gives the other two
-    if decision is Decision.FROM_REST:
+    if step.decision is Decision.FROM_REST:
         fresh = planner.plan(moved, reuse=plan, start=t)
         return dataclasses.replace(
             fresh,
@@ -190,6 +195,23 @@ class Observation:
         return float(np.linalg.norm(self.velocity))
 
 
+@dataclasses.dataclass(frozen=True)
+class _Step:
+    """:func:`_decide`'s answer: the decision, and what acting on it needs.
+
+    Attributes:
+        decision: what the re-plan does.
+        moved: the scenario of the part as observed (to plan from rest, or to splice).
+        anchor: where the new motion leaves the old one (likewise).
+        why: why the belt stops the hand (to stop).
+    """
+
+    decision: Decision
+    moved: Scenario | None = None
+    anchor: _Anchor | None = None
+    why: str = ""
+
+
 def _observe(plan: Plan, t, part_position, belt_velocity, tries, retry) -> Observation:
     """:func:`replan`'s arguments checked and projected; a plan without a part refused."""
     t = _splice_time(plan, t, "replan")
@@ -216,26 +238,22 @@ def _observe(plan: Plan, t, part_position, belt_velocity, tries, retry) -> Obser
     return Observation(t, position, velocity, share)
 
 
-def _decide(plan: Plan, seen: Observation) -> tuple[Decision, Scenario | None, _Anchor | None]:
-    """What to do; the scenario of the part as observed, and the anchor, where it plans.
+def _decide(plan: Plan, seen: Observation) -> _Step:
+    """What to do with the observation, and what doing it needs.
 
     Raises:
         Infeasible: the part cannot be caught any more (it has left, or is past hand.end).
     """
     scenario, t = plan.scenario, seen.t
-    remaining = float((scenario.hand_end - seen.position) @ scenario.line.direction)
-    if (
-        seen.speed < STOPPED_SPEED
-        or remaining > HORIZON * seen.speed
-        or seen.speed < scenario.settle_velocity_tol
-    ):
-        return Decision.STOP, None, None
+    why = _halting(scenario, seen)
+    if why is not None:
+        return _Step(Decision.STOP, why=why)
     if (
         np.array_equal(seen.position, scenario.part_position(t))
         and scenario.belt_velocity is not None
         and np.array_equal(seen.velocity, scenario.belt_velocity)
     ):
-        return Decision.CONTINUE, None, None
+        return _Step(Decision.CONTINUE)
     columns = plan.grid.n1  # the plan's own (a catch may have doubled the scenario's)
     try:
         moved = scenario.replace(
@@ -257,25 +275,22 @@ def _decide(plan: Plan, seen: Observation) -> tuple[Decision, Scenario | None, _
         )
     anchor = _anchor(plan, t)
     if anchor.kept == 0:  # the arm has not left rest: a plan from rest, not before t
-        return Decision.FROM_REST, moved, anchor
-    return Decision.SPLICE, moved, anchor
+        return _Step(Decision.FROM_REST, moved, anchor)
+    return _Step(Decision.SPLICE, moved, anchor)
 
 
-def _stop_note(plan: Plan, seen: Observation, halted: Plan) -> str:
-    """Why a re-plan stopped the hand for the belt, and where."""
-    scenario, speed = plan.scenario, seen.speed
+def _halting(scenario: Scenario, seen: Observation) -> str | None:
+    """Why the belt as observed stops the hand, or None where it does not."""
+    speed = seen.speed
     remaining = float((scenario.hand_end - seen.position) @ scenario.line.direction)
-    tolerance = scenario.settle_velocity_tol
-    why = (
-        f"below the settling velocity tolerance {tolerance:.3g} m/s, so a hand at rest "
-        "counts as moving with the part"
-        if speed >= STOPPED_SPEED and remaining <= HORIZON * speed
-        else f"too slow to bring the part to hand.end within {HORIZON:g} s"
-    )
-    return (
-        f"the belt runs at {speed:.3g} m/s, {why}: the hand stops at "
-        f"r = {halted.trajectory.r[-1]:.4f}; no re-plan resumes from there"
-    )
+    if speed < STOPPED_SPEED or remaining > HORIZON * speed:
+        return f"too slow to bring the part to hand.end within {HORIZON:g} s"
+    if speed < scenario.settle_velocity_tol:
+        return (
+            f"below the settling velocity tolerance {scenario.settle_velocity_tol:.3g} m/s, "
+            "so a hand at rest counts as moving with the part"
+        )
+    return None
 
 
 def _splice(
