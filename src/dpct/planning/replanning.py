@@ -469,6 +469,12 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
     state = (level - (offset + speed * start), speed_now - speed, accel)
     stages = catch.stages(plan.dynamics, limits)
     spacing = float(stages.r[1] - stages.r[0])
+
+    def arrival(phases) -> tuple[float, float]:
+        """When the averaged hand reaches the part's state [s], and where the part is then."""
+        caught = start + sum(d for d, _ in phases)
+        return caught, offset + speed * caught
+
     # bounds over the whole rest of the line first, then over what the motion covers
     end, fastest, hardest = 1.0, jerk_catch.SPEED_ROOM * max(speed_now, speed), abs(accel)
     phases, held = None, None
@@ -479,7 +485,7 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
         trial = jerk_catch.profile(state, speed, found)
         if trial is None:
             break
-        reached = offset + speed * (start + sum(d for d, _ in trial))
+        _, reached = arrival(trial)
         top, far = jerk_catch.reach(state, speed, trial)
         if held is not None and (reached > end + spacing or top > fastest or far > hardest):
             break  # it left what its bounds hold on: keep the last that did not
@@ -499,8 +505,7 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
             phases = jerk_catch.profile(state, speed, (top, low, high, jerk), speed_only)
         if phases is None:
             return None
-        caught = start + sum(d for d, _ in phases)
-        position = offset + speed * caught
+        caught, position = arrival(phases)
         if position > last and not speed_only:
             # the line ends first: match the part's speed at once, its offset kept (a catch
             # where that is within the settling tolerance, as the samples then tell)
@@ -508,8 +513,7 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
             phases = jerk_catch.profile(state, speed, (top, low, high, jerk), speed_only)
             if phases is None:
                 return None
-            caught = start + sum(d for d, _ in phases)
-            position = offset + speed * caught
+            caught, position = arrival(phases)
         if position > last:
             return None
         if not stages.riding(speed * speed)[stages.r >= position - spacing].all():
