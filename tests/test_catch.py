@@ -19,6 +19,7 @@ import pytest
 import dpct
 from dpct.errors import InvalidScenario, WindowTooShort
 from dpct.planning import catch
+from dpct.planning.attempts import Outcome, Stage
 from test_joint_path import closed_form_derivatives
 
 from conftest import EXAMPLES, PAPER_END, PAPER_START, PLANAR2, two_link_ik
@@ -244,7 +245,8 @@ def test_a_jerk_limited_re_catch_is_the_profile_averaged_and_on_the_part():
         replanned = dpct.replan(plan, t, belt_velocity=1.02 * scenario.belt_velocity)
     finally:
         jerk_catch.nodes = original
-    assert "jerk-limited motion of the averaged hand" in replanned.notes[0]
+    (kept,) = [a for a in replanned.attempts[0].steps if a.outcome is Outcome.KEPT]
+    assert kept.stage is Stage.CANDIDATE and kept.method == "averaged hand"
     motion, old = replanned.motion, plan.motion
     start = seen["anchor"].time - 0.5 * old.width
     position, speed, accel = old.first_average(start)

@@ -4,6 +4,7 @@ import pytest
 
 import dpct
 from dpct.errors import Blocking, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
+from dpct.planning.attempts import Outcome, Stage, find
 
 from conftest import EXAMPLES, slider_urdf
 
@@ -248,8 +249,7 @@ def test_replanning_with_a_reused_path_equals_planning_afresh(paper_plans):
     np.testing.assert_array_equal(reused.node_times, fresh.node_times)
     assert reused.cost == fresh.cost and reused.settling_time == fresh.settling_time
     np.testing.assert_array_equal(reused.trajectory.tau, fresh.trajectory.tau)
-    assert "reused the joint path" in " ".join(reused.notes)
-    assert "edge table" not in " ".join(reused.notes)  # a faster belt: another grid
+    assert not find(reused.attempts, Stage.REUSE)  # a faster belt: another grid
 
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
@@ -264,7 +264,7 @@ def test_replanning_at_the_same_belt_speed_reuses_the_edge_table(paper_plans, ca
     fresh, reused = dpct.plan(later), dpct.plan(later, reuse=earlier)
     # the static table is reused (the restriction to ride with the part is a copy of it)
     assert reused.edge_table.base.masks is earlier.edge_table.base.masks
-    assert "reused the earlier plan's edge table" in " ".join(reused.notes)
+    assert find(reused.attempts, Stage.REUSE) and not find(fresh.attempts, Stage.REUSE)
     assert fresh.edge_table.base.masks is not earlier.edge_table.base.masks
     np.testing.assert_array_equal(fresh.edge_table.masks, earlier.edge_table.masks)
     np.testing.assert_array_equal(reused.rows, fresh.rows)
@@ -336,13 +336,17 @@ def test_case2_refines_to_rows_uniform_in_x2_squared(paper_plans):
 
     result = paper_plans["case2"]
     grid, scenario = result.grid, result.scenario
-    assert grid.spacing == "square" and "uniform in x2²" in " ".join(result.notes)
-    assert dpct.verify(result).ok
+    assert grid.spacing == "square" and dpct.verify(result).ok
+    # the default grid had a path too slow for the window; the finer rows' found the plan's
+    default = [a for a in find(result.attempts, Stage.GRID) if a.grid == (scenario.n1, scenario.n2)]
+    assert default[-1].outcome is Outcome.TOO_SLOW and default[-1].needed > scenario.window
+    finer = [a for a in find(result.attempts, Stage.ROWS) if a.outcome is Outcome.FOUND]
+    assert finer[-1].grid == (grid.n1, grid.n2)
     tracking = Tracking(scenario.part_offset, scenario.part_speed, scenario.window)
     uniform = Grid.tracking(grid.n1, grid.n2, grid.x2_max, scenario.part_speed)
     table = EdgeTable(result.dynamics, uniform, scenario.robot.limits)
-    solution, duration = _fit_window(table, tracking, "pointer")
-    assert solution is None and duration > scenario.window
+    fit = _fit_window(table, tracking, "pointer")
+    assert fit.solution is None and fit.needed > scenario.window
 
 
 def test_time_weight_is_the_smallest_that_fits_the_window(paper_plans):

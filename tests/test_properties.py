@@ -58,6 +58,7 @@ from dpct.errors import (
     UnsupportedRobot,
     WindowTooShort,
 )
+from dpct.planning.attempts import Outcome
 
 from conftest import EXAMPLES, PAPER_END, PAPER_Q0, PAPER_START, PLANAR2, two_link_ik
 
@@ -416,7 +417,7 @@ def catch_examples(planar2, spec):
     assert catch.settling_time <= tracking.settling_time + 1.0 / spec["rate"]
     won = (
         "the tracking plan's catch"
-        if any("the tracking plan" in note for note in catch.notes)
+        if any(a.method == "tracking plan" and a.outcome is Outcome.KEPT for a in catch.attempts)
         else "the longest ride"
     )
     record("catch vs tracking", f"both planned, {won}")

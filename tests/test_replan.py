@@ -15,6 +15,7 @@ import pytest
 
 import dpct
 from dpct.errors import Infeasible, InvalidInput, WindowTooShort
+from dpct.planning.replanning import Decision
 
 from conftest import EXAMPLES
 
@@ -66,7 +67,7 @@ def test_a_re_plan_with_nothing_changed_settles_as_planned(plans, name, t):
     assert replanned.settling_time == pytest.approx(expected, rel=0.02)
     same = dpct.replan(plan, t)
     assert same.settling_time == pytest.approx(expected, abs=1e-3)
-    assert "goes on unchanged" in same.notes[0]
+    assert same.attempts[0].method == Decision.CONTINUE.value
 
 
 CATCHES = [("paper_case1", 0.25), ("paper_case1", 0.5), ("ur10_tool_down", 0.5),
@@ -168,7 +169,7 @@ def test_a_re_plan_before_the_arm_moves_is_a_plan_from_rest(plans):
     replanned = dpct.replan(plan, 0.05, belt_velocity=1.05 * scenario.belt_velocity)
     assert dpct.verify(replanned).ok and replanned.origin is None
     assert replanned.start_time == 0.05 and replanned.dwell >= 0.0
-    assert "before the arm left rest" in replanned.notes[0]
+    assert replanned.attempts[0].method == Decision.FROM_REST.value
 
 
 def test_the_step_and_the_infeasible_speed_up_end_clearly(plans):
@@ -196,7 +197,7 @@ def test_a_part_already_past_the_line_is_named(plans):
 def test_a_stopped_belt_stops_the_hand(plans):
     plan = plans["paper_case1"]
     halted = dpct.replan(plan, 1.0, belt_velocity=np.zeros(3))
-    assert "no re-plan resumes from there" in halted.notes[-1]
+    assert halted.attempts[0].method == Decision.STOP.value
     assert halted.scenario.objective == "time"
     np.testing.assert_allclose(halted.trajectory.qd[-1], 0.0, atol=1e-9)
     with pytest.raises(InvalidInput, match="a stop plan has no part to re-plan for"):
@@ -212,9 +213,14 @@ def test_a_belt_below_the_velocity_tolerance_stops_the_hand(plans):
     s = plan.scenario
     seen, slow = s.hand_end - 0.005 * s.line.direction, 0.9e-3 * s.line.direction
     halted = dpct.replan(plan, 1.5, part_position=seen, belt_velocity=slow)
-    assert halted.notes[-1].startswith(
-        "the belt runs at 0.0009 m/s, below the settling velocity tolerance 0.001 m/s, so a "
-        "hand at rest counts as moving with the part: the hand stops at r = "
+    assert halted.attempts[0].method == Decision.STOP.value
+    assert (
+        halted.attempts[0]
+        .notes[0]
+        .startswith(
+            "the belt runs at 0.0009 m/s, below the settling velocity tolerance 0.001 m/s, so a "
+            "hand at rest counts as moving with the part: the hand stops at r = "
+        )
     )
     assert halted.scenario.objective == "time"
     _check(plan, 1.5, halted)

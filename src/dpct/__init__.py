@@ -25,6 +25,7 @@ from dpct.errors import (
     InvalidInput,
     InvalidScenario,
     JointLimitCrossed,
+    OutOfBudget,
     RobotLoadError,
     SingularLine,
     TaskMismatch,
@@ -34,8 +35,10 @@ from dpct.errors import (
 )
 
 __all__ = [
+    "Attempt",
     "Blocking",
     "BranchJump",
+    "Budget",
     "Check",
     "ClusterLost",
     "DpctError",
@@ -50,6 +53,8 @@ __all__ = [
     "JointPath",
     "Limits",
     "Line",
+    "OutOfBudget",
+    "Outcome",
     "PathDynamics",
     "Plan",
     "ReplayInfo",
@@ -59,6 +64,7 @@ __all__ = [
     "Simulation",
     "SimulationSettings",
     "SingularLine",
+    "Stage",
     "SweepResult",
     "SweepSpec",
     "TaskMismatch",
@@ -86,6 +92,10 @@ __all__ = [
 #: ``import dpct`` does not load numba, Pinocchio and the compiled kernels until a name
 #: needs them.
 _LAZY = {
+    "Attempt": "dpct.planning.attempts",
+    "Budget": "dpct.planning.attempts",
+    "Outcome": "dpct.planning.attempts",
+    "Stage": "dpct.planning.attempts",
     "Grid": "dpct.planning.grid",
     "JointPath": "dpct.model.joint_path",
     "build_joint_path": "dpct.model.joint_path",
@@ -124,6 +134,7 @@ if TYPE_CHECKING:
     from dpct.model.robot import Robot
     from dpct.model.scenario import Scenario, SimulationSettings
     from dpct.output.replay import ReplayInfo, replay
+    from dpct.planning.attempts import Attempt, Budget, Outcome, Stage
     from dpct.planning.grid import Grid
     from dpct.planning.max_velocity import max_velocity_curve
     from dpct.planning.plan_result import Plan

@@ -178,11 +178,14 @@ class Infeasible(DpctError):
             "joint2"),)``; several kinds where the check could not tell which of them (a
             sample over a "jerk or torque rate" limit lists both).
         details: objects that describe them, e.g. :class:`dpct.planning.analysis.SpeedLimit`.
+        attempts: what :func:`dpct.plan` or :func:`dpct.replan` tried before it gave up
+            (:class:`dpct.Attempt`); empty where raised elsewhere.
     """
 
     exit_code = 3
 
     def __init__(self, what: str, where: str, fix: str, blocking=(), details=()) -> None:
+        self.attempts: tuple = ()
         self.blocking: tuple[Blocking, ...] = tuple(blocking)
         if not all(isinstance(b, Blocking) for b in self.blocking):
             raise TypeError(f"Infeasible.blocking takes Blocking entries, got {blocking!r}")
@@ -270,6 +273,24 @@ class WindowTooShort(Infeasible):
                 "the grid (grid.n1, grid.n2)"
             )
         super().__init__(f"the window is {window:.3f} s; {what}", where, fix, blocking)
+
+
+class OutOfBudget(DpctError):
+    """A plan's :class:`dpct.Budget` ran out before it found a plan (exit code 3).
+
+    Attributes:
+        attempts: what was tried within it (:class:`dpct.Attempt`).
+    """
+
+    exit_code = 3
+
+    def __init__(self, budget: str, searches: int, attempts: tuple, where: str) -> None:
+        self.attempts = attempts
+        super().__init__(
+            f"the budget of {budget} ran out after {searches} searches, before a plan was found",
+            where,
+            "give a larger budget, or none",
+        )
 
 
 class ClusterLost(DpctError):

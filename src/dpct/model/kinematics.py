@@ -197,7 +197,7 @@ class Chain(NamedTuple):
 
 
 @kernel
-def _solve(matrix, rhs, out, work) -> bool:
+def _solve(matrix, rhs, out, work) -> bool:  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     """Solve matrix @ out = rhs by Gaussian elimination with partial pivoting (n <= 6).
 
     ``work`` is an (n, n + 1) scratch array. False, with ``out`` undefined, for an exactly
@@ -349,7 +349,7 @@ def _work(n: int) -> _Work:
 
 
 @kernel(inline="always")
-def _forward(chain, q, work) -> None:
+def _forward(chain, q, work) -> None:  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     """Joint and tip placements in the world at q, into ``work``'s world and tip arrays."""
     parents, rotations, translations = chain.parents, chain.rotations, chain.translations
     axes, prismatic = chain.axes, chain.prismatic
@@ -551,7 +551,7 @@ def _ik_work(n: int) -> _IKWork:
 
 
 @kernel
-def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik):
+def _solve_ik(chain, position, rotation, seed, tol, max_iterations, q, error, jac, work, ik):  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     """:func:`dpct.model.ik.solve_ik` into q, error, jac; returns ``(converged, iterations)``.
 
     Each iteration evaluates one trial point, the Newton or damped step or, once converged,
@@ -914,7 +914,7 @@ def stencil(chain, task, r, q, jac, h, weights, ddq_guess, estimate):
 
 
 @kernel
-def _stencil(
+def _stencil(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     chain,
     task,
     r,

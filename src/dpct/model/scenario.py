@@ -173,7 +173,7 @@ class Scenario:
     belt_profile: BeltProfile | None = None
     source: str = "<python>"
 
-    def __post_init__(self) -> None:
+    def __post_init__(self) -> None:  # noqa: C901 - to split (issue 32): one long validation or loop
         n = self.robot.n
         vectors = {
             "hand_start": ("hand.start", 3),

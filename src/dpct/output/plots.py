@@ -616,7 +616,7 @@ def _sweep_at(spec, x: str, y: str | None, at) -> dict:
     return fixed
 
 
-def sweep_map(
+def sweep_map(  # noqa: C901 - to split (issue 32): one long validation or loop
     result: SweepResult,
     quantity: str = "settling_time",
     x: str | None = None,

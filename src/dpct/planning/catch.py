@@ -358,30 +358,47 @@ def earliest(base: Stages, offset: float, speed: float, start: Start, latest: fl
         if quick > late:
             raise NoCatch("window", quick - late)
         raise NoCatch("ahead")
-    # bisection over the nodes, then between two of them
-    low_k = int(np.searchsorted(base.r, lowest, side="right"))
-    high_k = int(np.searchsorted(base.r, top - 1e-12, side="left"))  # base.r[high_k] >= top
-    found = (top, motion)
-    lo, hi = low_k - 1, min(high_k, len(base.r) - 1)
+    found = _bisected(base.r, attempt, lowest, (top, motion), start.r)
+    return _motion(base, *found, part_time(found[0]), start, speed)
+
+
+def _bisected(r: np.ndarray, attempt, lowest: float, found, after: float):
+    """The earliest catch position that ``attempt`` fits, bisected.
+
+    Over the nodes ``r`` first, then :data:`SUBSTEPS` times between two of them.
+
+    Args:
+        r: the nodes' path positions.
+        attempt: ``s -> (fits, motion)``, monotone in s (all past a fit fit too).
+        lowest: the earliest position a catch may be at.
+        found: ``(s, motion)`` of a catch known to fit (the latest there may be).
+        after: the start's path position; no catch at or before it.
+
+    Returns:
+        ``(s, motion)`` of the earliest fit found.
+    """
+    low_k = int(np.searchsorted(r, lowest, side="right"))
+    high_k = int(np.searchsorted(r, found[0] - 1e-12, side="left"))  # r[high_k] >= the fit
+    lo, hi = low_k - 1, min(high_k, len(r) - 1)
     while hi - lo > 1:
         middle = (lo + hi) // 2
-        fits, motion = attempt(float(base.r[middle]))
+        fits, motion = attempt(float(r[middle]))
         if fits:
-            hi, found = middle, (float(base.r[middle]), motion)
+            hi, found = middle, (float(r[middle]), motion)
         else:
             lo = middle
-    a = max(float(base.r[lo]), lowest) if lo >= 0 else lowest
+    a = max(float(r[lo]), lowest) if lo >= 0 else lowest
     b = found[0]
     for _ in range(SUBSTEPS):
         between = 0.5 * (a + b)
-        if between <= start.r:
+        if between <= after:
             break
         fits, motion = attempt(between)
         if fits:
             b, found = between, (between, motion)
         else:
             a = between
-    return _motion(base, *found, part_time(found[0]), start, speed)
+    return found
 
 
 def _motion(base: Stages, s: float, motion, catch_time: float, start: Start, speed: float):
@@ -633,7 +650,7 @@ def _pick(A, B, C, xv, r, ulo, uhi, head, tail, first, count, i):  # pragma: no 
 
 
 @kernel
-def _search(
+def _search(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     A, B, C, xv, r, ulo, uhi, seg, head, tail, first, count, x0, lt, ht, both, lo, hi, fast, slow
 ):  # pragma: no cover
     """Controllable intervals toward [lt, ht] at the last node, and the motions within them.

@@ -311,7 +311,7 @@ def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, limited, start, start_rows):
 
 
 @kernel(error_model="numpy")
-def _static_masks_into(
+def _static_masks_into(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     x2,
     dt,
     rdd,
@@ -567,7 +567,7 @@ def _pointer_recursion(
 
 
 @kernel(error_model="numpy")
-def _pointer_into(
+def _pointer_into(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     masks,
     spans,
     dt,
@@ -682,7 +682,7 @@ def _pointer_into(
 
 
 @kernel(error_model="numpy")
-def _exact_recursion(
+def _exact_recursion(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, tracking, part, weight
 ):  # pragma: no cover - compiled
     """Backward recursion on states (α, β_prev, β): every pair of segments meets the jerk limit.
@@ -866,7 +866,7 @@ def _segments_ok(alpha, v0, v1, a, b, c, f1, bounds, limited, ok):  # pragma: no
 
 
 @kernel(error_model="numpy")
-def _move_row(
+def _move_row(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     masks, spans, x2, row, a, b, c, f1, bounds, start, limited, speed, ok
 ):  # pragma: no cover - compiled
     """Re-check every edge into and out of ``row`` after its speed moved to ``x2[row]``.
@@ -910,7 +910,7 @@ def _move_row(
 
 
 @kernel(error_model="numpy")
-def _forward_recursion(
+def _forward_recursion(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     masks,
     spans,
     dt,
@@ -1013,7 +1013,7 @@ def _run_ok(alpha, columns, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - 
 
 
 @kernel(error_model="numpy")
-def _meet(
+def _meet(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     forward_cost,
     forward_time,
     forward_acc,

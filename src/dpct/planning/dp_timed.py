@@ -92,7 +92,7 @@ def _head_times(dt, masks):  # pragma: no cover - compiled
 
 
 @kernel
-def _timed_kernel(
+def _timed_kernel(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
     x1,
     x2,
     dt,

@@ -20,6 +20,7 @@ from dpct.model.joint_path import JointPath
 from dpct.model.path_dynamics import PathDynamics
 from dpct.model.scenario import Scenario
 from dpct.numbers import figures, real_array
+from dpct.planning.attempts import Attempt, render
 from dpct.planning.dp import EdgeTable
 from dpct.planning.grid import Grid
 from dpct.planning.motion import Motion
@@ -56,7 +57,8 @@ class Plan:
             sets (:mod:`dpct.planning.catch`), when its nodes reach the part [s].
         weight: the Lagrange weight λ on time that made the plan fit the window [1/s].
         jerk_method: the jerk recursion that ran: ``"pointer"``, ``"exact"`` or ``"none"``.
-        notes: what the planner did beyond the plain recursion, e.g. grid refinement.
+        attempts: what the planner tried, step by step (:class:`dpct.Attempt`); the
+            plan's :attr:`notes` are rendered from them.
         solve_time: wall time of IK, path dynamics and DP [s].
         edge_table: the final grid's edge table (its masks take N1 R² bytes), kept so that
             ``plan(..., reuse=this)`` can skip it; None for a plan built by hand.
@@ -79,7 +81,7 @@ class Plan:
     dp_cost: float
     weight: float
     jerk_method: str
-    notes: tuple[str, ...]
+    attempts: tuple[Attempt, ...]
     solve_time: float
     edge_table: EdgeTable | None = None
     start_time: float = 0.0
@@ -92,6 +94,15 @@ class Plan:
                 f"Plan.rows has shape {rows.shape}, expected at most ({self.grid.n1 + 1},)"
             )
         object.__setattr__(self, "rows", rows)
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """What the planner did beyond the plain recursion (e.g. grid refinement), in words.
+
+        Rendered from :attr:`attempts`: each step's notes, and its own steps' where it found
+        what the plan is made of.
+        """
+        return render(self.attempts)
 
     # ---------------------------------------------------------------- nodes and segments
 
@@ -281,6 +292,7 @@ class Plan:
                 "time_weight": self.weight,
                 "dp_cost": self.dp_cost,
                 "notes": list(self.notes),
+                "attempts": [attempt.to_dict() for attempt in self.attempts],
             },
         }
 
@@ -536,7 +548,7 @@ def assemble(
     start_time: float = 0.0,
     weight: float = 0.0,
     jerk_method: str = "none",
-    notes=(),
+    attempts: tuple[Attempt, ...] = (),
     edge_table: EdgeTable | None = None,
     origin: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> Plan:
@@ -562,7 +574,7 @@ def assemble(
         dp_cost=float(dp_cost),
         weight=weight,
         jerk_method=jerk_method,
-        notes=tuple(notes),
+        attempts=attempts,
         solve_time=time.perf_counter() - started,
         edge_table=edge_table,
         start_time=start_time,

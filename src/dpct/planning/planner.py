@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from functools import partial
 
 import numpy as np
@@ -45,10 +46,10 @@ import numpy as np
 from dpct.errors import (
     Blocking,
     DpctError,
-    IKFailed,
     Infeasible,
     InvalidInput,
     InvalidScenario,
+    OutOfBudget,
     WindowTooShort,
 )
 from dpct.limits import Limits, unit
@@ -56,7 +57,8 @@ from dpct.model.joint_path import JointPath, build_joint_path
 from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.model.scenario import MAX_EDGES, MAX_SAMPLES, Scenario
 from dpct.model.seeds import resolve_seed
-from dpct.planning import catch, dense
+from dpct.planning import catch, dense, rounds
+from dpct.planning.attempts import Attempt, Budget, Log, Outcome, Stage, Step
 from dpct.planning.dp import DPSolution, EdgeTable, Tracking
 from dpct.planning.dp_timed import solve_timed
 from dpct.planning.grid import Grid
@@ -104,7 +106,13 @@ WIDEN = 1.01
 NARROW = 0.97
 
 
-def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -> Plan:
+def plan(
+    scenario: Scenario,
+    *,
+    reuse: Plan | None = None,
+    start: float = 0.0,
+    budget: Budget | None = None,
+) -> Plan:
     """Plan the catch-and-track motion (or the time-optimal traverse) of a scenario.
 
     Args:
@@ -120,18 +128,37 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -
         start: the earliest time the hand may leave rest, from t0 [s]: the plan's
             ``start_time``, where its trajectory begins (a re-plan of an arm still at rest,
             :func:`dpct.replan`). 0 by default.
+        budget: a bound on the searches or the wall time (:class:`dpct.Budget`), or None.
 
     Returns:
-        The plan, with its dense trajectory at ``scenario.rate``.
+        The plan, with its dense trajectory at ``scenario.rate``, and its ``attempts``.
 
     Raises:
         IKFailed: the line is unreachable, singular or crosses a position limit.
         WindowTooShort: the part leaves the line before the hand can catch it.
         Infeasible: no motion meets the limits; ``blocking`` names the limits that cut the grid.
         InvalidInput: ``reuse`` is a plan of another arm, line, seed or n1.
+        OutOfBudget: the budget ran out first.
+    """
+    log = Log(budget, scenario.source)
+    try:
+        return planned(scenario, reuse, start, log)
+    except Infeasible as e:
+        e.attempts = log.attempts
+        raise
+
+
+def planned(scenario: Scenario, reuse: Plan | None, start: float, log: Log) -> Plan:
+    """:func:`plan`, its steps recorded in ``log`` (a re-plan's, when it plans from rest).
+
+    A catch runs its candidates in order (:func:`_best_catch`); the plan's attempts are
+    the log's when it returns.
     """
     started = time.perf_counter()
     scenario, seed_note = resolve_seed(scenario)
+    if seed_note:
+        seconds = time.perf_counter() - started
+        log.add(Attempt(Stage.SEED, Outcome.DONE, seconds, notes=(seed_note,)))
     start = float(start)
     if not (
         np.isfinite(start) and 0.0 <= start < (scenario.window if scenario.tracks_part else np.inf)
@@ -141,31 +168,18 @@ def plan(scenario: Scenario, *, reuse: Plan | None = None, start: float = 0.0) -
             "plan start",
             "give a start time from t0 within the window",
         )
-    planned = _on_reused_columns(scenario, reuse)
-    result, why = (
-        _catch(scenario, reuse, start)
-        if scenario.objective == "catch" and scenario.check == "samples"
-        else (None, None)
+    columns = _on_reused_columns(scenario, reuse)
+    path, dynamics = _path(columns, reuse, log)
+    if scenario.objective == "catch":
+        result = _best_catch(scenario, columns, path, dynamics, reuse, start, log)
+    else:
+        result = _plan(columns, path, dynamics, reuse, start, log)
+    return dataclasses.replace(
+        result,
+        scenario=scenario,
+        attempts=log.attempts,
+        solve_time=time.perf_counter() - started,
     )
-    try:
-        if result is None:
-            result = _plan(planned, reuse, start)
-            if scenario.objective == "catch":
-                result = _earlier_catch(planned, result, reuse, start)
-            if why is not None:
-                result = dataclasses.replace(result, notes=(*result.notes, why))
-    except Infeasible as e:
-        if scenario.objective != "catch" or isinstance(e, IKFailed):
-            raise  # the line the IK cannot follow is the tracking plan's too
-        # Riding with the part longer can leave the smoothing's jerk rounds no path where
-        # the tracking plan's own catch still fits: plan that, and say so.
-        result = _plan(planned.replace(objective="tracking"), reuse, start)
-        note = "the catch search found no plan; this is the tracking plan's catch"
-        result = dataclasses.replace(result, notes=(*result.notes, note))
-    result = dataclasses.replace(result, scenario=scenario)
-    if seed_note:
-        result = dataclasses.replace(result, notes=(seed_note, *result.notes))
-    return dataclasses.replace(result, solve_time=time.perf_counter() - started)
 
 
 def _on_reused_columns(scenario: Scenario, reuse: Plan | None) -> Scenario:
@@ -184,7 +198,67 @@ def _on_reused_columns(scenario: Scenario, reuse: Plan | None) -> Scenario:
     return scenario
 
 
-def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None, start: float) -> Plan:
+def _best_catch(
+    scenario: Scenario,
+    columns: Scenario,
+    path: JointPath,
+    dynamics: PathDynamics,
+    reuse: Plan | None,
+    start: float,
+    log: Log,
+) -> Plan:
+    """The earliest catch of its candidates, each a step of the log, run in this order.
+
+    1. On the samples, the reachable sets' (:func:`_catch`): where it holds, it is the plan.
+    2. The DP's, on ``columns`` (the scenario's, or a reused plan's).
+    3. Where that found a plan, the earlier of it and :func:`_earlier_catch`'s candidates.
+    4. Where it found none, the tracking plan: its catch, the ride its window allows.
+
+    An IK or input error ends the search at once, as does a spent budget.
+    """
+    if scenario.check == "samples":
+        found = _catch(scenario, path, dynamics, start, log)
+        if found is not None:
+            return found
+    with log.step(Stage.CANDIDATE, grid=(columns.n1, columns.n2), method="dp") as main:
+        result = _candidate(main, lambda: _plan(columns, path, dynamics, reuse, start, log))
+    if result is not None:
+        return _earlier_catch(columns, path, dynamics, result, main, reuse, start, log)
+    # Riding with the part longer can leave the smoothing's jerk rounds no path where
+    # the tracking plan's own catch still fits: plan that, and say so.
+    with log.step(Stage.FALLBACK, method="tracking plan") as step:
+        result = _plan(columns.replace(objective="tracking"), path, dynamics, reuse, start, log)
+        note = "the catch search found no plan; this is the tracking plan's catch"
+        step.end(Outcome.KEPT, notes=(note,))
+    return result
+
+
+def _candidate(step: Step, run: Callable[[], Plan], drops: type[DpctError] = Infeasible):
+    """``run()``, a candidate's plan, its step ended KEPT; or None, DROPPED, on a ``drops``.
+
+    Any other error, and a spent budget, ends the search.
+    """
+    try:
+        result = run()
+    except OutOfBudget:
+        raise
+    except drops as e:
+        step.end(Outcome.DROPPED, detail=str(e))
+        return None
+    step.end(Outcome.KEPT)
+    return result
+
+
+def _earlier_catch(
+    scenario: Scenario,
+    path: JointPath,
+    dynamics: PathDynamics,
+    result: Plan,
+    kept: Step,
+    reuse: Plan | None,
+    start: float,
+    log: Log,
+) -> Plan:
     """The earliest of the catch plan and two other candidates, each planned in full.
 
     - Twice the columns: the catch lands on a column, so it may come up to half a column
@@ -192,76 +266,101 @@ def _earlier_catch(scenario: Scenario, result: Plan, reuse: Plan | None, start: 
     - On the samples, the scenario's tracking plan: the longest ride changes speed hardest,
       so the jerk limit may widen its smoothing window more than the gentler tracking
       path's, and the window's ramps can give back more than the longer ride gained.
+
+    A candidate that comes earlier is KEPT, and the one it beat (``kept`` first) DROPPED.
+    ``path`` and ``dynamics`` are the scenario's, which the tracking plan shares.
     """
-    candidates: list[tuple[Scenario, Plan | None, str]] = []
+    candidates: list[tuple[Scenario, Plan | None, str, str]] = []
     grid_jerk = scenario.check == "nodes" and scenario.robot.limits.has("jerk")
     finer = scenario.replace(n1=2 * scenario.n1)
     if reuse is None and not grid_jerk and finer.n1 * (finer.n2 + 1) ** 2 <= MAX_EDGES:
         note = f"planned the catch on {finer.n1} columns too, where it came earlier"
-        candidates.append((finer, None, note))  # solver.grid says what it ran on
+        candidates.append((finer, None, "dp", note))  # its plan's grid says what it ran on
     if scenario.check == "samples" and result.smoothing > SMOOTHING:
         note = (
             f"the tracking plan, smoothed over {{w:.3g}} s rather than {result.smoothing:.3g} s, "
             "caught earlier than the longest ride"
         )
-        candidates.append((scenario.replace(objective="tracking"), reuse, note))
-    for candidate, earlier, note in candidates:
-        try:
-            other = _plan(candidate, earlier, start)
-        except DpctError:
-            continue
-        if other.settling_time is not None and (
-            result.settling_time is None or other.settling_time < result.settling_time
-        ):
-            note = note.format(w=other.smoothing)
-            result = dataclasses.replace(other, scenario=scenario, notes=(*other.notes, note))
+        candidates.append((scenario.replace(objective="tracking"), reuse, "tracking plan", note))
+    for candidate, earlier, method, note in candidates:
+        with log.step(Stage.CANDIDATE, grid=(candidate.n1, candidate.n2), method=method) as step:
+            run = partial(_plan_on, candidate, path, dynamics, earlier, start, log)
+            other = _candidate(step, run, DpctError)
+            if other is None:
+                continue
+            if other.settling_time is not None and (
+                result.settling_time is None or other.settling_time < result.settling_time
+            ):
+                step.end(Outcome.KEPT, notes=(note.format(w=other.smoothing),))
+                kept.end(Outcome.DROPPED, detail=f"settles at {result.settling_time} s, later")
+                result, kept = dataclasses.replace(other, scenario=scenario), step
+            else:
+                step.end(Outcome.DROPPED, detail=f"settles at {other.settling_time} s, no earlier")
     return result
 
 
-def _path(scenario: Scenario, reuse: Plan | None) -> tuple[JointPath, PathDynamics, list[str]]:
-    """The joint path and path dynamics (an earlier plan's where reused), and notes on them."""
+def _plan_on(
+    scenario: Scenario,
+    path: JointPath,
+    dynamics: PathDynamics,
+    reuse: Plan | None,
+    start: float,
+    log: Log,
+) -> Plan:
+    """:func:`_plan`, on the joint path given where it has the scenario's columns."""
+    if len(path.r) != 2 * scenario.n1 + 1:
+        path, dynamics = _path(scenario, reuse, log)
+    return _plan(scenario, path, dynamics, reuse, start, log)
+
+
+def _path(scenario: Scenario, reuse: Plan | None, log: Log) -> tuple[JointPath, PathDynamics]:
+    """The joint path and path dynamics (an earlier plan's where reused): the PATH step."""
     robot = scenario.robot
-    notes = []
-    if scenario.orientation is not None and robot.task_rows[-1] < 3:
-        notes.append(
-            f"hand.orientation is not held: task {robot.task!r} controls no rotation, so the "
-            "hand turns as the arm's posture makes it"
-        )
-    if reuse is None:
-        r = np.linspace(0.0, 1.0, 2 * scenario.n1 + 1)
-        path = build_joint_path(robot, scenario.line, r, scenario.seed)
-        dynamics = build_path_dynamics(path)
-        seed = scenario.seed
-        if seed is not None and np.max(np.abs(path.q[0] - seed)) > SEED_MOVED:
-            start = ", ".join(f"{v:.3f}" for v in path.q[0])
+    with log.step(Stage.PATH) as step:
+        notes = []
+        if scenario.orientation is not None and robot.task_rows[-1] < 3:
             notes.append(
-                f"IK from the seed q0 settled {np.max(np.abs(path.q[0] - seed)):.3g} rad from "
-                f"it at the line's start, at [{start}]: the plan follows that posture's "
-                "branch; if it is not the one wanted, give q0 closer to it, or "
-                'q0 = "auto" for the best conditioned branch'
+                f"hand.orientation is not held: task {robot.task!r} controls no rotation, so "
+                "the hand turns as the arm's posture makes it"
             )
-    else:
-        _check_reuse(scenario, reuse)
-        path, dynamics = reuse.path, reuse.dynamics
-        notes.append("reused the joint path and path dynamics of an earlier plan")
-    _check_holding_torque(scenario, dynamics)
-    return path, dynamics, notes
+        if reuse is None:
+            r = np.linspace(0.0, 1.0, 2 * scenario.n1 + 1)
+            path = build_joint_path(robot, scenario.line, r, scenario.seed)
+            dynamics = build_path_dynamics(path)
+            seed = scenario.seed
+            if seed is not None and np.max(np.abs(path.q[0] - seed)) > SEED_MOVED:
+                start = ", ".join(f"{v:.3f}" for v in path.q[0])
+                notes.append(
+                    f"IK from the seed q0 settled {np.max(np.abs(path.q[0] - seed)):.3g} rad "
+                    f"from it at the line's start, at [{start}]: the plan follows that "
+                    "posture's branch; if it is not the one wanted, give q0 closer to it, or "
+                    'q0 = "auto" for the best conditioned branch'
+                )
+        else:
+            _check_reuse(scenario, reuse)
+            path, dynamics = reuse.path, reuse.dynamics
+            notes.append("reused the joint path and path dynamics of an earlier plan")
+        _check_holding_torque(scenario, dynamics)
+        step.end(Outcome.DONE, notes=tuple(notes))
+    return path, dynamics
 
 
-def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan | None, str | None]:
+def _catch(
+    scenario: Scenario, path: JointPath, dynamics: PathDynamics, start: float, log: Log
+) -> Plan | None:
     """The earliest catch by reachable sets (:mod:`dpct.planning.catch`), held on the samples.
 
-    Each round finds the earliest catch on the limits as tightened so far, smooths it over
-    the window w and checks it on the samples. A torque, velocity or acceleration sample
-    over its limit narrows that limit at the nodes the sample averages over, and only
-    there; a jerk or torque rate over its limit widens w by the ratio.
+    Each round (a REACHABLE_SETS step) finds the earliest catch on the limits as tightened
+    so far, smooths it over the window w and checks it on the samples. A torque, velocity
+    or acceleration sample over its limit narrows that limit at the nodes the sample
+    averages over, and only there; a jerk or torque rate over its limit widens w by the
+    ratio.
 
     Returns:
-        ``(plan, None)``, or ``(None, why)`` when no catch held within the rounds (the DP
-        then plans, and diagnoses).
+        The plan, or None when no catch held within the rounds (the DP then plans, and
+        diagnoses); the CANDIDATE step says which.
     """
     started = time.perf_counter()
-    path, dynamics, notes = _path(scenario, reuse)
     limits = scenario.robot.limits
     base = catch.stages(dynamics, limits)
     factors: dict[str, np.ndarray] = {}
@@ -269,68 +368,124 @@ def _catch(scenario: Scenario, reuse: Plan | None, start: float) -> tuple[Plan |
     # the window estimated from the nodes (catch.window) is trusted until the samples have
     # had their say; a window the samples find too wide is narrowed once by their ratio
     best, estimated = None, True
-    for _ in range(MAX_ROUNDS):
-        delay = lead(width, CATCH_SECOND)
-        try:
-            found = catch.earliest(
-                base,
-                scenario.part_offset,
-                scenario.part_speed,
-                catch.Start(time=start + delay),
-                1.0 - scenario.part_speed * delay,
+    with log.step(Stage.CANDIDATE, method="reachable sets") as candidate:
+        for _ in range(MAX_ROUNDS):
+            with log.step(Stage.REACHABLE_SETS) as step:
+                delay = lead(width, CATCH_SECOND)
+                try:
+                    found = catch.earliest(
+                        base,
+                        scenario.part_offset,
+                        scenario.part_speed,
+                        catch.Start(time=start + delay),
+                        1.0 - scenario.part_speed * delay,
+                    )
+                except catch.NoCatch as e:
+                    step.end(Outcome.NO_PATH, detail=e.reason)
+                    if best is not None:
+                        break
+                    why = f"the reachable-set catch found none ({e.reason}); the DP planned"
+                    candidate.end(Outcome.DROPPED, notes=(why,))
+                    return None
+                if estimated:
+                    need = catch.window(found, dynamics, limits, width)
+                    if need > width * (1.0 + 1e-6):  # too narrow for the jerk: widen first
+                        step.end(Outcome.OVER, detail=f"the jerk needs a {need:.3g} s window")
+                        width = need
+                        widened += 1
+                        continue
+                motion = Motion(found.r, found.rd, found.times, width, CATCH_SECOND)
+                checked, excess, ratio = dense.sample_check(scenario, path, motion, start)
+                if dense.holds(excess, ratio):
+                    step.end(Outcome.FOUND)
+                    best = (found, motion, checked)
+                    if not (estimated and width > CATCH_SMOOTHING and ratio < NARROW):
+                        break
+                    estimated, width = False, max(CATCH_SMOOTHING, width * ratio * WIDEN)
+                    continue
+                step.end(Outcome.OVER)
+                if best is not None:  # the narrower window did not hold: keep the wider one
+                    break
+                if excess:
+                    factors = catch.tightened(factors, base, motion, checked, limits, excess)
+                    base = catch.stages(dynamics, limits, factors)
+                    tightened += 1
+                if ratio > 1.0 + dense.TOLERANCE:
+                    width *= ratio * WIDEN
+                    widened += 1
+        if best is None:
+            why = (
+                f"the reachable-set catch still passed a limit on the samples after "
+                f"{MAX_ROUNDS} rounds; the DP planned"
             )
-        except catch.NoCatch as e:
-            if best is not None:
-                break
-            return None, f"the reachable-set catch found none ({e.reason}); the DP planned"
-        if estimated:
-            need = catch.window(found, dynamics, limits, width)
-            if need > width * (1.0 + 1e-6):  # too narrow for the jerk: widen before sampling
-                width = need
-                widened += 1
-                continue
-        motion = Motion(found.r, found.rd, found.times, width, CATCH_SECOND)
-        checked, excess, ratio = dense.sample_check(scenario, path, motion, start)
-        if dense.holds(excess, ratio):
-            best = (found, motion, checked)
-            if not (estimated and width > CATCH_SMOOTHING and ratio < NARROW):
-                break
-            estimated, width = False, max(CATCH_SMOOTHING, width * ratio * WIDEN)
-            continue
-        if best is not None:  # the narrower window did not hold: keep the wider one
-            break
-        if excess:
-            factors = catch.tightened(factors, base, motion, checked, limits, excess)
-            base = catch.stages(dynamics, limits, factors)
-            tightened += 1
-        if ratio > 1.0 + dense.TOLERANCE:
-            width *= ratio * WIDEN
-            widened += 1
-    if best is None:
-        return None, (
-            f"the reachable-set catch still passed a limit on the samples after {MAX_ROUNDS} "
-            "rounds; the DP planned"
+            candidate.end(Outcome.DROPPED, notes=(why,))
+            return None
+        found, motion, checked = best
+        width = motion.width
+        candidate.end(
+            Outcome.KEPT,
+            notes=(
+                f"the earliest catch by reachable sets, at r = {found.position:.5f}"
+                + (f", the limits narrowed locally {tightened} times" if tightened else "")
+                + (
+                    f", the smoothing window widened {widened} times to {width:.3g} s"
+                    if widened
+                    else ""
+                ),
+            ),
         )
-    found, motion, checked = best
-    width = motion.width
-    notes.append(
-        f"the earliest catch by reachable sets, at r = {found.position:.5f}"
-        + (f", the limits narrowed locally {tightened} times" if tightened else "")
-        + (f", the smoothing window widened {widened} times to {width:.3g} s" if widened else "")
-    )
     grid = _default_grid(scenario, dynamics, limits)
     rows = nearest_rows(grid, motion, grid.x1)
     return assemble(
         scenario, path, dynamics, grid, rows, motion, checked,
-        tf=scenario.window, dp_cost=found.time, started=started, start_time=start, notes=notes,
-    ), None  # fmt: skip
+        tf=scenario.window, dp_cost=found.time, started=started, start_time=start,
+    )  # fmt: skip
 
 
-def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
-    """:func:`plan` on the scenario's own grid."""
+@dataclasses.dataclass(frozen=True)
+class _Context:
+    """What a DP solve needs, carried through its steps instead of loose arguments.
+
+    Attributes:
+        scenario: the problem (its check, timing and jerk method).
+        path: the joint path.
+        dynamics: the path dynamics.
+        limits: the limits the DP plans under (the scenario's, tightened, or jerk-free).
+        tracking: the part on a clock from ``start`` (and delayed by the smoothing's lead
+            inside a round), or None for a traverse.
+        known: an edge table to reuse where its grid and limits fit (an earlier plan's, or
+            the last round's), or None.
+        ride: how long before tf the path must already ride with the part [s].
+        start: the earliest time the hand may leave rest, from t0 [s].
+        log: where the steps are recorded, under the budget.
+    """
+
+    scenario: Scenario
+    path: JointPath
+    dynamics: PathDynamics
+    limits: Limits
+    tracking: Tracking | None
+    known: EdgeTable | None
+    log: Log
+    ride: float = 0.0
+    start: float = 0.0
+
+    def replace(self, **changes) -> _Context:
+        """A copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+def _plan(
+    scenario: Scenario,
+    path: JointPath,
+    dynamics: PathDynamics,
+    reuse: Plan | None,
+    start: float,
+    log: Log,
+) -> Plan:
+    """The DP's plan on the scenario's own grid, from its joint path and path dynamics."""
     started = time.perf_counter()
-    robot = scenario.robot
-    path, dynamics, notes = _path(scenario, reuse)
+    limits = scenario.robot.limits
     known = reuse.edge_table if reuse is not None else None
     tracking = (
         Tracking(scenario.part_offset, scenario.part_speed, scenario.window, scenario.edge_cost)
@@ -339,124 +494,149 @@ def _plan(scenario: Scenario, reuse: Plan | None, start: float = 0.0) -> Plan:
     )
     if start and tracking is not None:  # plan on a clock from ``start``, then shift it back
         tracking = tracking.delayed(start)
+    context = _Context(scenario, path, dynamics, limits, tracking, known, log, start=start)
     if scenario.check == "nodes":
-        found = _rounds(scenario, path, dynamics, robot.limits, tracking, known, 0.0, start)
+        found = _rounds(context, 0.0)
     else:
-        try:  # the jerk and torque rate met by the smoothing window alone, not on the grid
-            found = _rounds(
-                scenario,
-                path,
-                dynamics,
-                robot.limits.without("jerk"),
-                tracking,
-                known,
-                SMOOTHING,
-                start,
-            )
-        except Infeasible as e:
-            if not robot.limits.has("jerk"):
-                raise
-            # A wide window costs 0.75 w at the start, which a tight window may not have:
-            # bound the jerk between the DP's segments too, then smooth over a short window.
-            found = _rounds(
-                scenario, path, dynamics, robot.limits, tracking, known, SMOOTHING, start
-            )
-            notes.append(
-                f"smoothing alone did not fit ({e.what}); the DP also bounded the jerk "
-                "between its segments (25)"
-            )
-    grid, table, solution, motion, checked, solve_notes = found
-    tf = float(checked.t[-1])
+        found = None
+        # the jerk and torque rate met by the smoothing window alone, not on the grid
+        with log.step(Stage.SMOOTHING) as step:
+            try:
+                found = _rounds(context.replace(limits=limits.without("jerk")), SMOOTHING)
+            except Infeasible as e:
+                if not limits.has("jerk"):
+                    raise
+                # A wide window costs 0.75 w at the start, which a tight window may not
+                # have: bound the jerk between the DP's segments too, then smooth over a
+                # short window.
+                note = (
+                    f"smoothing alone did not fit ({e.what}); the DP also bounded the jerk "
+                    "between its segments (25)"
+                )
+                step.end(Outcome.FAILED, detail=str(e), notes=(note,))
+            else:
+                step.end(Outcome.FOUND)
+        if found is None:
+            with log.step(Stage.SEGMENT_JERK) as step:
+                found = _rounds(context, SMOOTHING)
+                step.end(Outcome.FOUND)
+    grid, table, solution, motion, checked = found
     if known is not None and table.base.masks is known.base.masks:
-        notes.append("reused the earlier plan's edge table (same grid and static limits)")
+        note = "reused the earlier plan's edge table (same grid and static limits)"
+        log.add(Attempt(Stage.REUSE, Outcome.DONE, notes=(note,)))
     return assemble(
         scenario, path, dynamics, grid, solution.rows, motion, checked,
-        tf=tf, dp_cost=solution.cost, started=started, start_time=start,
-        weight=solution.weight, jerk_method=solution.jerk_method, notes=notes + solve_notes,
-        edge_table=table,
+        tf=float(checked.t[-1]), dp_cost=solution.cost, started=started, start_time=start,
+        weight=solution.weight, jerk_method=solution.jerk_method, edge_table=table,
     )  # fmt: skip
 
 
-def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0):
+def _rounds(context: _Context, width: float):
     """Solve, smooth over ``width`` and check on the samples until every limit holds.
 
-    ``tracking`` is on a clock from ``start`` [s] (the part delayed that long), the motion
-    and its samples on the t0 clock.
-
-    Each round that finds a torque, velocity or (smoothed) acceleration sample over its
-    limit tightens that limit in the DP by the excess; each that finds the jerk or torque
-    rate over its limit widens the window by the ratio. With ``width = 0`` (``check =
-    "nodes"``) the motion is not smoothed and only torque and velocity are checked so.
+    The rounds are :func:`rounds.held`'s, each a ROUND step, under :class:`_Smoothing`.
 
     Returns:
-        ``(grid, edge table, solution, motion, checked samples, notes)``.
+        ``(grid, edge table, solution, motion, checked samples)``.
     """
-    robot, smooth = scenario.robot, width > 0.0
-    notes: list[str] = []
-    check_rate = scenario.check_rate
-    table = known  # each round reuses the last one's table where its grid and limits fit
-    widened: dict = {}  # the (kind, joint) rate limits that widened the window, by ratio
-    for _ in range(MAX_ROUNDS):
-        delay = lead(width)  # the smoothed motion leaves rest that long before the DP's does
+    return rounds.held(context.log, Stage.ROUND, _Smoothing(context, width), MAX_ROUNDS).value[:5]
+
+
+class _Smoothing:
+    """The plan's rounds: the DP's solve, smoothed over the window w, on its samples.
+
+    ``context.tracking`` is on a clock from ``context.start`` [s] (the part delayed that
+    long), the motion and its samples on the t0 clock. A round that finds a torque,
+    velocity or (smoothed) acceleration sample over its limit tightens that limit in the
+    DP by the excess; one that finds the jerk or torque rate over its limit widens the
+    window by the ratio. With ``width = 0`` (``check = "nodes"``) the motion is not smoothed
+    and only torque and velocity are checked so. Each round reuses the last one's table
+    where its grid and limits fit.
+    """
+
+    def __init__(self, context: _Context, width: float) -> None:
+        self.context, self.width, self.smooth = context, width, width > 0.0
+        self.limits, self.table = context.limits, context.known
+        self.widened: dict = {}  # the (kind, joint) rate limits that widened w, by ratio
+
+    def propose(self) -> rounds.Proposal:
+        """The DP's motion under the limits so far, smoothed over w, and its samples."""
+        context, width = self.context, self.width
+        scenario, tracking, start = context.scenario, context.tracking, context.start
+        delay = lead(width)  # the smoothed motion leaves rest that long before the DP's
         late = tracking.delayed(delay) if tracking is not None else None
-        try:  # riding with the part for as long at the end, the smoothed hand is on it at tf
-            grid, table, solution, solve_notes = _solve(
-                scenario, dynamics, limits, late, table, delay
+        try:  # riding with the part as long at the end, the smoothed hand is on it at tf
+            grid, table, solution = _solve(
+                context.replace(limits=self.limits, tracking=late, known=self.table, ride=delay)
             )
         except WindowTooShort as e:
             raise WindowTooShort(
                 scenario.window, e.needed + delay, scenario.source, e.blocking, e.grids
             ) from None
         except Infeasible as e:
-            if not widened:
+            if not self.widened:
                 raise
-            raise _too_smooth(scenario, widened, width) from e
+            raise _too_smooth(scenario, self.widened, width) from e
+        self.table = table
         motion = Motion(grid.x1, grid.x2[solution.rows], solution.times + delay + start, width)
         tf = float(start + tracking.window if tracking else motion.end)
-        if (tf - start) * check_rate > MAX_SAMPLES:
+        if (tf - start) * scenario.check_rate > MAX_SAMPLES:
             raise InvalidScenario(
                 "output.rate",
-                f"the {tf - start:.4g} s plan at "
-                f"{check_rate:.4g} Hz "
-                f"makes more than {MAX_SAMPLES:.0e} dense samples",
+                f"the {tf - start:.4g} s plan at {scenario.check_rate:.4g} Hz makes more "
+                f"than {MAX_SAMPLES:.0e} dense samples",
                 "lower the rate",
                 scenario.source,
             )
-        t = sample_times(tf, check_rate, start)
-        checked = sample_path(scenario, path, t, *motion.state(t))
-        excess = dense.excess(checked, robot.limits, smooth)
-        ratios = dense.rate_ratios(checked, robot.limits) if smooth else {}
-        ratio = max(ratios.values(), default=0.0)
-        if not excess and ratio <= 1.0 + dense.TOLERANCE:
-            return grid, table, solution, motion, checked, notes + solve_notes
+        t = sample_times(tf, scenario.check_rate, start)
+        checked = sample_path(scenario, context.path, t, *motion.state(t))
+        limits = scenario.robot.limits
+        ratios = dense.rate_ratios(checked, limits) if self.smooth else {}
+        return rounds.Proposal(
+            (grid, table, solution, motion, checked, ratios),
+            dense.excess(checked, limits, self.smooth),
+            max(ratios.values(), default=0.0),
+            {"grid": (grid.n1, grid.n2), "weight": solution.weight},
+        )
+
+    def adjust(self, proposal: rounds.Proposal) -> tuple[str, ...]:
+        """Tighten the limits a sample passed, widen w for the jerk and torque rate."""
+        names = self.context.scenario.robot.joint_names
+        excess, ratio, ratios = proposal.excess, proposal.ratio, proposal.value[5]
+        notes = []
         for key, value in ratios.items():
             if value > 1.0 + dense.TOLERANCE:
-                widened[key] = max(widened.get(key, 0.0), value)
+                self.widened[key] = max(self.widened.get(key, 0.0), value)
         if excess:
-            limits = dense.tighten(limits, excess)
+            self.limits = dense.tighten(self.limits, excess)
             notes.append(
                 "tightened "
-                + ", ".join(
-                    f"{robot.joint_names[j]} {kind} by {e:.2e}" for (kind, j), e in excess.items()
-                )
+                + ", ".join(f"{names[j]} {kind} by {e:.2e}" for (kind, j), e in excess.items())
                 + " after a dense sample exceeded it"
-                + (" in the smoothed motion" if smooth else " between segment checks")
+                + (" in the smoothed motion" if self.smooth else " between segment checks")
             )
         if ratio > 1.0 + dense.TOLERANCE:
+            width = self.width
             notes.append(
-                f"widened the smoothing window from {width:.3g} s to {width * ratio * 1.05:.3g} s "
-                f"for the jerk and torque rate limits ({ratio:.3g} times them at {width:.3g} s)"
+                f"widened the smoothing window from {width:.3g} s to "
+                f"{width * ratio * 1.05:.3g} s for the jerk and torque rate limits "
+                f"({ratio:.3g} times them at {width:.3g} s)"
             )
-            width *= ratio * 1.05
-    kinds = ("jerk", "torque_rate") if ratio > 1.0 + dense.TOLERANCE else ("torque", "velocity")
-    over = " or ".join(kind.replace("_", " ") for kind in kinds)
-    raise Infeasible(
-        f"the dense trajectory still exceeds a {over} limit after {MAX_ROUNDS} rounds of "
-        "smoothing and tightening",
-        scenario.source,
-        'relax the jerk and torque rate limits, slow the belt, or use check = "nodes"',
-        [Blocking(kind) for kind in kinds],
-    )
+            self.width *= ratio * 1.05
+        return tuple(notes)
+
+    def exhausted(self, last: rounds.Proposal) -> Infeasible:
+        """The limits the last round still passed."""
+        rate = last.ratio > 1.0 + dense.TOLERANCE
+        kinds = ("jerk", "torque_rate") if rate else ("torque", "velocity")
+        over = " or ".join(kind.replace("_", " ") for kind in kinds)
+        return Infeasible(
+            f"the dense trajectory still exceeds a {over} limit after {MAX_ROUNDS} rounds of "
+            "smoothing and tightening",
+            self.context.scenario.source,
+            'relax the jerk and torque rate limits, slow the belt, or use check = "nodes"',
+            [Blocking(kind) for kind in kinds],
+        )
 
 
 def _too_smooth(scenario: Scenario, widened: dict, width: float) -> Infeasible:
@@ -565,16 +745,17 @@ def _default_grid(scenario: Scenario, dynamics: PathDynamics, limits: Limits) ->
     return Grid.traverse(scenario.n1, scenario.n2, x2_max)
 
 
-def _table(dynamics, grid: Grid, limits: Limits, known: EdgeTable | None, check, ride=0.0):
-    """The edge table of a grid: ``known`` (an earlier plan's) when it is this grid's.
+def _table(context: _Context, grid: Grid) -> EdgeTable:
+    """The edge table of a grid under the context's limits: its known one where it fits.
 
-    ``ride`` [s]: how long before tf a tracking path must already ride with the part.
+    It rides with the part for ``context.ride`` [s] before tf.
     """
-    columns = _ride_columns(grid, ride)
+    known, limits, check = context.known, context.limits, context.scenario.check
+    columns = _ride_columns(grid, context.ride)
     if known is not None and known.fits(grid, limits, check):
         table = known if known.limits is limits else known.with_limits(limits)
         return table.riding(columns)
-    return EdgeTable(dynamics, grid, limits, check).riding(columns)
+    return EdgeTable(context.dynamics, grid, limits, check).riding(columns)
 
 
 def _ride_columns(grid: Grid, ride: float) -> int:
@@ -669,7 +850,7 @@ def _refine_rows(grid: Grid, table, solution, measure, finer, max_edges: float, 
         solution: its solution.
         measure: ``(table, solution) -> time`` [s]: a traverse's duration, a catch's instant.
         finer: ``(rows, table) -> (grid, table, solution)`` on that many rows, given the
-            current table, or None where no path fits.
+            current table, or None where no path fits (a ROWS step each).
         max_edges: the most edges N1 R² a refined grid may have.
         keep_ties: take a finer grid that is no faster (a traverse does; a catch keeps the
             coarser one).
@@ -690,28 +871,30 @@ def _refine_rows(grid: Grid, table, solution, measure, finer, max_edges: float, 
     return grid, table, solution
 
 
-def _finer_traverse(dynamics, limits, known, method: str, rows: int, table: EdgeTable):
+def _finer_traverse(context: _Context, method: str, rows: int, table: EdgeTable):
     """:func:`_refine_rows`'s step for a traverse: the fastest path on ``rows`` rows."""
     grid = table.grid
     fine = Grid.traverse(grid.n1, rows - 1, grid.x2_max)
-    fine_table = _table(dynamics, fine, limits, known, table.check)
-    found = fine_table.solve(None, 0.0, method)
+    with context.log.step(Stage.ROWS, grid=(fine.n1, fine.n2), method=method) as step:
+        fine_table = _table(context, fine)
+        found = fine_table.solve(None, 0.0, method)
+        step.end(Outcome.NO_PATH if found is None else Outcome.FOUND)
     return None if found is None else (fine, fine_table, found)
 
 
-def _finer_catch(scenario, dynamics, limits, known, tracking, ride, rows: int, table: EdgeTable):
+def _finer_catch(context: _Context, rows: int, table: EdgeTable):
     """:func:`_refine_rows`'s step for a catch: the earliest catch on ``rows`` rows."""
-    grid = table.grid
+    grid, tracking = table.grid, context.tracking
+    assert tracking is not None  # a catch tracks its part
     fine = Grid.tracking(grid.n1, rows - 1, grid.x2_max, tracking.speed)
-    fine_table = _table(dynamics, fine, limits, known, scenario.check, ride)
-    fine_table = _earliest_catch(fine_table, tracking, "pointer", hint=table.ride)
-    found, _ = _fit_window(fine_table, tracking, "pointer", scenario.timing)
-    return None if found is None else (fine, fine_table, found)
+    with context.log.step(Stage.ROWS, grid=(fine.n1, fine.n2), method="pointer") as step:
+        fine_table = _earliest_catch(_table(context, fine), tracking, "pointer", hint=table.ride)
+        fit = _fit_window(fine_table, tracking, "pointer", context.scenario.timing)
+        step.end(fit.outcome, needed=fit.needed)
+    return None if fit.solution is None else (fine, fine_table, fit.solution)
 
 
-def _solve(
-    scenario, dynamics, limits, tracking, known=None, ride=0.0
-) -> tuple[Grid, EdgeTable, DPSolution, list[str]]:
+def _solve(context: _Context) -> tuple[Grid, EdgeTable, DPSolution]:
     """Solve on the default grid; when it has no plan, refine the x2 rows before giving up.
 
     A coarse grid can block a feasible problem (docs/design.md §2.1): near speed x2 a one-row change
@@ -722,112 +905,182 @@ def _solve(
     shows how fast the hand goes (and under a tighter x2_max), else twice the rows, and 1.5
     times more after each grid without a plan.
 
+    Each grid and method tried is a step (GRID, ROWS, JERK_FREE) of the round it runs in,
+    and where none plans, the diagnosis reads them.
+
     Returns:
-        ``(grid, edge table, solution, notes)`` of the plan found. ``known`` is an earlier
-        plan's final edge table, used for its grid instead of a new one. ``ride`` [s]: how
-        long before tf the path must already ride with the part.
+        ``(grid, edge table, solution)`` of the plan found.
     """
+    scenario, dynamics, limits, tracking, log = (
+        context.scenario, context.dynamics, context.limits, context.tracking, context.log
+    )  # fmt: skip
     grid = _default_grid(scenario, dynamics, limits)
-    table = _table(dynamics, grid, limits, known, scenario.check, ride)
+    table = _table(context, grid)
     jerk = limits.has("jerk")
     method = scenario.jerk_method if jerk else "pointer"
     catch = scenario.objective == "catch"
-    if catch:
-        hint = known.ride if known is not None and known.grid.n1 == grid.n1 else None
-        table = _earliest_catch(table, tracking, "pointer" if method == "auto" else method, hint)
     methods = (
         [method]
         if method != "auto"
         else ["pointer"] + (["exact"] if len(grid.x2) <= EXACT_MAX_ROWS else [])
     )
-    durations = []  # durations of the fastest paths that were too slow for the window
     for name in methods:
-        # after the pointer recursion has failed here, the exact one most likely fails too
-        solution, duration = _fit_window(
-            table, tracking, name, scenario.timing, fastest_first=name != methods[0]
-        )
-        if solution is not None:
-            notes = (
-                []
-                if name == methods[0]
-                else [
-                    f"the pointer-based jerk recursion found no path on the {grid.n1} x {grid.n2} "
-                    "grid; the exact one did"
-                ]
+        with log.step(Stage.GRID, grid=(grid.n1, grid.n2), method=name) as step:
+            if catch and name == methods[0]:
+                assert tracking is not None  # a catch tracks its part
+                known = context.known
+                hint = known.ride if known is not None and known.grid.n1 == grid.n1 else None
+                table = _earliest_catch(
+                    table, tracking, "pointer" if method == "auto" else method, hint
+                )
+            # after the pointer recursion has failed here, the exact one most likely fails too
+            fit = _fit_window(
+                table, tracking, name, scenario.timing, fastest_first=name != methods[0]
             )
-            if tracking is None and name != "exact":  # the exact recursion costs N1 R³
-                fine, table, solution = _refine_rows(
-                    grid, table, solution, lambda _, found: float(found.times[-1]),
-                    partial(_finer_traverse, dynamics, limits, known, name),
-                    REFINE_MAX_EDGES, keep_ties=True,
-                )  # fmt: skip
-                if fine is not grid:
-                    notes.append(
-                        f"refined the x2 rows from {grid.n2} to {fine.n2} until the traverse "
-                        f"time changed by less than {TIME_TOLERANCE:.1%}"
-                    )
-                grid = fine
-            if catch and name != "exact":
-                fine, table, solution = _refine_rows(
-                    grid, table, solution,
-                    lambda at, _: tracking.window - at.ride * at.grid.dx1 / tracking.speed,
-                    partial(_finer_catch, scenario, dynamics, limits, known, tracking, ride),
-                    CATCH_MAX_EDGES, keep_ties=False,
-                )  # fmt: skip
-                if fine is not grid:
-                    notes.append(
-                        f"refined the x2 rows from {grid.n2} to {fine.n2} until the catch came "
-                        f"less than {TIME_TOLERANCE:.1%} earlier"
-                    )
-                grid = fine
-            return grid, table, solution, notes
-        durations += [duration] if duration is not None else []
-    free = None
-    if jerk:  # how fast does a jerk-free plan go? It sets a tighter grid top.
-        free, _ = _fit_window(table.with_limits(limits.without("jerk")), tracking, "pointer")
+            step.end(fit.outcome, needed=fit.needed)
+            if fit.solution is None:
+                continue
+            grid, table, solution, notes = _refined(context, grid, table, fit.solution, name)
+            if name != methods[0]:
+                notes = (
+                    f"the pointer-based jerk recursion found no path on the {grid.n1} x "
+                    f"{grid.n2} grid; the exact one did",
+                    *notes,
+                )
+            step.end(Outcome.FOUND, weight=solution.weight, notes=notes)
+            return grid, table, solution
+    return _on_finer_rows(context, grid, table, method)
+
+
+def _refined(context: _Context, grid: Grid, table: EdgeTable, solution: DPSolution, name: str):
+    """A path found on the default grid, on finer rows where they make it faster.
+
+    A traverse refines while its time changes by 0.5 % or more, a catch while it comes
+    0.5 % earlier (not by the exact recursion, which costs N1 R³).
+
+    Returns:
+        ``(grid, table, solution, notes)``.
+    """
+    tracking, notes = context.tracking, []
+    if name == "exact":
+        return grid, table, solution, ()
+    if tracking is None:
+        fine, table, solution = _refine_rows(
+            grid, table, solution, lambda _, found: float(found.times[-1]),
+            partial(_finer_traverse, context, name), REFINE_MAX_EDGES, keep_ties=True,
+        )  # fmt: skip
+        if fine is not grid:
+            notes.append(
+                f"refined the x2 rows from {grid.n2} to {fine.n2} until the traverse "
+                f"time changed by less than {TIME_TOLERANCE:.1%}"
+            )
+        grid = fine
+    elif context.scenario.objective == "catch":
+        fine, table, solution = _refine_rows(
+            grid, table, solution,
+            lambda at, _: tracking.window - at.ride * at.grid.dx1 / tracking.speed,
+            partial(_finer_catch, context), CATCH_MAX_EDGES, keep_ties=False,
+        )  # fmt: skip
+        if fine is not grid:
+            notes.append(
+                f"refined the x2 rows from {grid.n2} to {fine.n2} until the catch came "
+                f"less than {TIME_TOLERANCE:.1%} earlier"
+            )
+        grid = fine
+    return grid, table, solution, tuple(notes)
+
+
+def _on_finer_rows(context: _Context, grid: Grid, table: EdgeTable, method: str):
+    """Finer rows, uniform in x2², after the default grid found no plan (ROWS steps).
+
+    As many rows as :func:`_jerk_rows` says the jerk limit needs where a jerk-free plan
+    shows how fast the hand goes (and under a tighter x2_max), else twice the rows, and
+    1.5 times more after each grid without a plan.
+
+    Returns:
+        ``(grid, edge table, solution)``.
+
+    Raises:
+        Infeasible, WindowTooShort: no grid had a plan (:func:`_diagnosis`).
+    """
+    scenario, dynamics, limits, tracking, log = (
+        context.scenario, context.dynamics, context.limits, context.tracking, context.log
+    )  # fmt: skip
+    jerk, catch = limits.has("jerk"), scenario.objective == "catch"
+    free = _jerk_free(context, table) if jerk else None  # it sets a tighter grid top
     speed = tracking.speed if tracking else 0.0
     x2_max = grid.x2_max if free is None else max(1.2 * speed, 1.1 * grid.x2[free.rows].max())
-    tried = [f"{grid.n1} x {grid.n2} ({', '.join(methods)})"]
     rows = 2 * grid.n2 + 1
-    if free is not None and jerk:
+    if free is not None:
         peak = max(speed, float(grid.x2[free.rows].max()))
         rows = max(rows, _jerk_rows(dynamics, limits, grid.dx1, peak, x2_max))
     # Finer rows, uniform in x2², run the pointer recursion: the exact one costs N1 R³. A
     # scenario that asks for the exact recursion gets it, on its own grid only.
+    fine = grid
     while method != "exact" and grid.n1 * rows**2 <= REFINE_MAX_EDGES:
         fine = (
             Grid.tracking(grid.n1, rows - 1, x2_max, speed, "square")
             if tracking
             else Grid.traverse(grid.n1, rows - 1, x2_max, "square")
         )
-        fine_table = _table(dynamics, fine, limits, known, scenario.check, ride)
-        if catch:  # the coarser grid had no path, so no ride to start from
-            fine_table = _earliest_catch(fine_table, tracking, "pointer")
-        solution, duration = _fit_window(fine_table, tracking, "pointer", scenario.timing)
-        tried.append(f"{fine.n1} x {fine.n2} under x2_max = {fine.x2_max:.4g}/s")
-        if solution is not None:
-            return (
-                fine,
-                fine_table,
-                solution,
-                [
+        under = f"under x2_max = {fine.x2_max:.4g}/s"
+        with log.step(Stage.ROWS, grid=(fine.n1, fine.n2), method="pointer", detail=under) as step:
+            table = _table(context, fine)
+            if catch:  # the coarser grid had no path, so no ride to start from
+                assert tracking is not None
+                table = _earliest_catch(table, tracking, "pointer")
+            fit = _fit_window(table, tracking, "pointer", scenario.timing)
+            if fit.solution is not None:
+                note = (
                     f"the {grid.n1} x {grid.n2} grid had no plan; refined the x2 rows to "
-                    f"{fine.n2}, uniform in x2², under x2_max = {fine.x2_max:.4g}/s"
-                ],
-            )
-        durations += [duration] if duration is not None else []
+                    f"{fine.n2}, uniform in x2², {under}"
+                )
+                step.end(Outcome.FOUND, weight=fit.solution.weight, notes=(note,))
+                return fine, table, fit.solution
+            step.end(fit.outcome, needed=fit.needed)
         rows = (3 * rows) // 2
-    if jerk and free is None and len(tried) > 1:  # does the finest grid plan without jerk?
-        free, _ = _fit_window(fine_table.with_limits(limits.without("jerk")), tracking, "pointer")
-    if free is not None:
+    if jerk and free is None and fine is not grid:  # does the finest grid plan without jerk?
+        free = _jerk_free(context, table)
+    raise _diagnosis(context, log.current(), grid, fine, method)
+
+
+def _jerk_free(context: _Context, table: EdgeTable) -> DPSolution | None:
+    """The JERK_FREE step: a path on the table without the jerk limit, or None."""
+    with context.log.step(Stage.JERK_FREE, grid=(table.grid.n1, table.grid.n2)) as step:
+        free = _fit_window(
+            table.with_limits(context.limits.without("jerk")), context.tracking, "pointer"
+        )
+        step.end(free.outcome, method="pointer", needed=free.needed)
+    return free.solution
+
+
+def _diagnosis(context: _Context, steps, grid: Grid, fine: Grid, method: str) -> Infeasible:
+    """Why :func:`_solve` found no plan, read from its steps: the grids and what each found.
+
+    Args:
+        context: the solve's context.
+        steps: the solve's steps (its round's, so far).
+        grid: the default grid.
+        fine: the finest grid tried (``grid`` where none finer was).
+        method: the scenario's jerk method.
+    """
+    scenario, tracking = context.scenario, context.tracking
+    grids = [s for s in steps if s.stage in (Stage.GRID, Stage.ROWS)]
+    durations = [s.needed for s in grids if s.outcome is Outcome.TOO_SLOW]
+    window = tracking.window if tracking is not None else np.inf  # too slow: a part's
+    methods = [s.method for s in steps if s.stage is Stage.GRID]
+    tried = [f"{grid.n1} x {grid.n2} ({', '.join(methods)})"] + [
+        f"{s.grid[0]} x {s.grid[1]} {s.detail}" for s in steps if s.stage is Stage.ROWS
+    ]
+    if any(s.stage is Stage.JERK_FREE and s.outcome is Outcome.FOUND for s in steps):
         # Without the jerk limit there is a plan: the jerk limit or the grid blocks. A
         # one-row speed change over a column changes r̈ by about (2β + 1) δ² / (2 Δx1) in a
         # segment of Δx1 / x2, so the rows needed for a jerk limit grow like N1².
-        raise Infeasible(
+        return Infeasible(
             "the jerk limit cuts every path on every grid tried, though plans exist without it"
             if not durations
             else f"with the jerk limit the fastest catch found takes {min(durations):.3f} s, "
-            f"longer than the {tracking.window:.3f} s window, though plans exist without it",
+            f"longer than the {window:.3f} s window, though plans exist without it",
             f"{scenario.source}; grids tried: " + "; ".join(tried),
             "relax the jerk limit, lengthen the line, or use fewer columns (grid.n1): the rows "
             "a jerk limit needs grow like n1 squared"
@@ -836,9 +1089,9 @@ def _solve(
         )
     if durations:
         sizes = f"{grid.n1} x {grid.n2}" + (f" to {fine.n1} x {fine.n2}" if len(tried) > 1 else "")
-        raise WindowTooShort(tracking.window, min(durations), scenario.source, grids=sizes)
+        return WindowTooShort(window, min(durations), scenario.source, grids=sizes)
     # the finest grid tried: a limit that blocks the default grid's rows alone may not
-    raise _infeasible(scenario, dynamics, fine if len(tried) > 1 else grid, limits, tracking)
+    return _infeasible(scenario, context.dynamics, fine, context.limits, tracking)
 
 
 def _jerk_rows(
@@ -868,9 +1121,34 @@ def _jerk_rows(
     return int(np.ceil(min(rows, 1e9))) + 1
 
 
+@dataclasses.dataclass(frozen=True)
+class _Fit:
+    """What :func:`_fit_window` found.
+
+    Attributes:
+        solution: the path, or None.
+        needed: where paths exist but the fastest is longer than the window, its duration
+            [s]; else None.
+    """
+
+    solution: DPSolution | None
+    needed: float | None = None
+
+    @property
+    def outcome(self) -> Outcome:
+        """FOUND, TOO_SLOW (the fastest path needs ``needed``) or NO_PATH."""
+        if self.solution is not None:
+            return Outcome.FOUND
+        return Outcome.NO_PATH if self.needed is None else Outcome.TOO_SLOW
+
+
 def _fit_window(
-    table: EdgeTable, tracking, method: str, timing: str = "node", fastest_first: bool = False
-):
+    table: EdgeTable,
+    tracking: Tracking | None,
+    method: str,
+    timing: str = "node",
+    fastest_first: bool = False,
+) -> _Fit:
     """The optimal path that starts at or after t0, with λ bisected when needed (§2.5).
 
     With ``timing = "state"`` the recursion carries time in its state and drops every path
@@ -878,27 +1156,22 @@ def _fit_window(
     fastest path first, which saves the λ = 0 solve when even that path is too long (the
     likely outcome where another recursion has already failed on this grid) and costs one
     more solve when a plan fits at λ = 0.
-
-    Returns:
-        ``(solution, None)`` on success; ``(None, duration)`` when paths exist but the
-        fastest one, of that duration [s], is longer than the window; ``(None, None)`` when
-        no path reaches the final node.
     """
     if tracking is None:
-        return table.solve(None, 0.0, method), None
+        return _Fit(table.solve(None, 0.0, method))
 
-    def fastest_path():  # the time-optimal path to the final node, if it fits the window
+    def fastest_path() -> _Fit:  # the time-optimal path to the final node, if it fits
         fastest = table.solve(None, 0.0, method)
         if fastest is None:
-            return None, None
+            return _Fit(None)
         duration = float(fastest.times[-1] - fastest.times[0])
-        return (fastest, None) if duration <= tracking.window else (None, duration)
+        return _Fit(fastest) if duration <= tracking.window else _Fit(None, duration)
 
     early = fastest_first and timing != "state"
     if early:
-        fastest, duration = fastest_path()
-        if fastest is None:
-            return None, duration
+        fastest = fastest_path()
+        if fastest.solution is None:
+            return fastest
     if timing == "state":
         try:
             solution = solve_timed(table, tracking)
@@ -911,21 +1184,29 @@ def _fit_window(
     else:
         solution = table.solve(tracking, 0.0, method)
     if solution is not None:
-        return solution, None
+        return _Fit(solution)
     if not early:
-        fastest, duration = fastest_path()
-        if fastest is None:
-            return None, duration
+        fastest = fastest_path()
+        if fastest.solution is None:
+            return fastest
+    assert fastest.solution is not None  # it fits the window
+    return _Fit(_weighted(table, tracking, method, fastest.solution))
+
+
+def _weighted(table: EdgeTable, tracking: Tracking, method: str, fastest: DPSolution):
+    """The optimal path at the smallest λ whose path starts at or after t0 (§2.5).
+
+    λ grows by 4 from 10⁻³ until a path fits, then is bisected to 0.1 %. Where none fits
+    at any λ, only time counts: the ``fastest`` path itself, started late.
+    """
     low, high = 0.0, 1e-3
     best = table.solve(tracking, high, method)
     while best is None and high < 1e9:
         low, high = high, high * 4.0
         best = table.solve(tracking, high, method)
-    if best is None:  # only time counts: take the fastest path itself, started late
+    if best is None:
         shift = tracking.window - fastest.times[-1]
-        return DPSolution(
-            fastest.rows, fastest.times + shift, np.inf, np.inf, fastest.jerk_method
-        ), None
+        return DPSolution(fastest.rows, fastest.times + shift, np.inf, np.inf, fastest.jerk_method)
     for _ in range(40):
         if high - low <= 1e-3 * high:
             break
@@ -935,7 +1216,7 @@ def _fit_window(
             low = middle
         else:
             high, best = middle, trial
-    return best, None
+    return best
 
 
 def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:

@@ -53,7 +53,8 @@ from dpct.errors import Blocking, Infeasible, InvalidInput, InvalidScenario, Win
 from dpct.limits import Limits
 from dpct.model.scenario import Scenario
 from dpct.numbers import figures, is_count, is_number, real_array
-from dpct.planning import catch, dense, jerk_catch, planner
+from dpct.planning import catch, dense, jerk_catch, planner, rounds
+from dpct.planning.attempts import Budget, Log, Outcome, Stage
 from dpct.planning.dp import LONG_HALVES, MEET_REACH, EdgeTable, Tracking, edge_cost
 from dpct.planning.grid import Grid
 from dpct.planning.max_velocity import max_velocity_curve
@@ -95,6 +96,7 @@ def replan(
     belt_velocity: ArrayLike | None = None,
     tries: int | None = None,
     retry: int = 0,
+    budget: Budget | None = None,
 ) -> Plan:
     """Plan again from the state of ``plan`` at ``t``, for the part as observed then.
 
@@ -118,11 +120,13 @@ def replan(
         retry: how many re-plans in a row have failed before this one: the others are
             taken from the ladder's ``retry * (tries - 1)``-th on, so that successive retries
             go through all of it.
+        budget: a bound on the searches or the wall time (:class:`dpct.Budget`), or None.
 
     Returns:
         The re-plan, with ``start_time = t`` and ``origin`` the old plan's state at ``t``.
         For a belt that (nearly) stops, or runs below the settling velocity tolerance:
-        :func:`stop`'s plan, with a note.
+        :func:`stop`'s plan. Its first attempt is the REPLAN step: its ``method`` the
+        :class:`Decision`, its first note what was done and why.
 
     Raises:
         InvalidInput: ``t`` outside the plan, a part more than 5 mm off the line, a belt
@@ -131,33 +135,47 @@ def replan(
         WindowTooShort: the part leaves the line before the hand can catch it from here.
         Infeasible: no motion from this state reaches the part within the limits, or the
             part has already left the line.
+        OutOfBudget: the budget ran out first.
     """
     started = time.perf_counter()
     seen = _observe(plan, t, part_position, belt_velocity, tries, retry)
+    log = Log(budget, f"replan at t = {seen.t:.6g} s")
     step = _decide(plan, seen)
+    try:
+        with log.step(Stage.REPLAN, method=step.decision.value):
+            result = _enacted(plan, seen, step, log, started)
+    except Infeasible as e:
+        e.attempts = log.attempts
+        raise
+    return dataclasses.replace(result, attempts=log.attempts)
+
+
+def _enacted(plan: Plan, seen: Observation, step: _Step, log: Log, started: float) -> Plan:
+    """The decision carried out, its steps and notes in the REPLAN step under way."""
     t = seen.t
     if step.decision is Decision.STOP:
-        halted = stop(plan, t)
-        note = (
+        halted = _stop(plan, t, log)
+        log.note(
             f"the belt runs at {seen.speed:.3g} m/s, {step.why}: the hand stops at "
             f"r = {halted.trajectory.r[-1]:.4f}; no re-plan resumes from there"
         )
-        return dataclasses.replace(halted, notes=(*halted.notes, note))
+        return halted
     if step.decision is Decision.CONTINUE:
+        log.note(
+            f"re-planned at t = {t:.6g} s: the part is where the plan predicted, so the "
+            "plan goes on unchanged"
+        )
+        log.add(*plan.attempts)
         return _continued(plan, t, started)
     moved, anchor = step.moved, step.anchor
     assert moved is not None and anchor is not None  # what _decide gives the other two
     if step.decision is Decision.FROM_REST:
-        fresh = planner.plan(moved, reuse=plan, start=t)
-        return dataclasses.replace(
-            fresh,
-            notes=(
-                f"re-planned at t = {t:.6g} s, before the arm left rest: a plan from rest that "
-                "starts no earlier",
-                *fresh.notes,
-            ),
+        log.note(
+            f"re-planned at t = {t:.6g} s, before the arm left rest: a plan from rest that "
+            "starts no earlier"
         )
-    return _splice(plan, seen, moved, anchor, started)
+        return planner.planned(moved, plan, t, log)
+    return _splice(plan, seen, moved, anchor, started, log)
 
 
 class Decision(enum.Enum):
@@ -294,10 +312,14 @@ def _halting(scenario: Scenario, seen: Observation) -> str | None:
 
 
 def _splice(
-    plan: Plan, seen: Observation, moved: Scenario, anchor: _Anchor, started: float
+    plan: Plan, seen: Observation, moved: Scenario, anchor: _Anchor, started: float, log: Log
 ) -> Plan:
-    """The re-plan from the moving state: the catch's searches, or the DP's route."""
-    t, tries, share = seen.t, seen.share[0], seen.share
+    """The re-plan from the moving state: the catch's searches, or the DP's route.
+
+    Each search is a CANDIDATE step: the averaged hand's, the reachable sets', and the
+    DP route's rounds (ROUTE steps) where neither caught.
+    """
+    t, tries = seen.t, seen.share[0]
     robot = moved.robot
     smooth = plan.smoothing > 0.0
     if moved.objective == "catch" and smooth:
@@ -305,23 +327,32 @@ def _splice(
         # catch earlier: their first search, before any jerk round, says whether they can.
         # A loop's share takes the averaged one where it holds: in the loop the reachable
         # sets' are seldom earlier (ur10_belt_sine: never), and cost as much again
-        averaged = _averaged_catch(moved, plan, anchor, t, started)
-        if averaged is not None and averaged.settling_time is None:
-            averaged = None  # it reaches the part but does not stay on it: not a catch
+        with log.step(Stage.CANDIDATE, method="averaged hand") as first:
+            averaged = _averaged_catch(moved, plan, anchor, t, started, log)
+            if averaged is not None and averaged[0].settling_time is None:
+                first.end(Outcome.DROPPED, detail="it reaches the part but does not stay on it")
+                averaged = None
+            first.end(Outcome.DROPPED if averaged is None else Outcome.KEPT)
         if averaged is not None and tries is not None:
-            return averaged
-        bar = averaged.settling_time if averaged is not None else None
-        caught = _caught(moved, plan, anchor, t, started, MAX_ROUNDS, bar)
-        if caught is None and tries is None and bar is None:  # hold r̈ where it must
-            caught = _caught(moved, plan, anchor, t, started, 0)
+            return _caught_by(averaged, t, anchor, log, started)
+        bar = averaged[0].settling_time if averaged is not None else None  # not None: it settles
+        with log.step(Stage.CANDIDATE, method="reachable sets") as second:
+            caught = _caught(moved, plan, anchor, t, started, MAX_ROUNDS, log, bar)
+            if caught is None and tries is None and bar is None:  # hold r̈ where it must
+                caught = _caught(moved, plan, anchor, t, started, 0, log)
+            second.end(Outcome.DROPPED if caught is None else Outcome.KEPT)
         if averaged is not None and (
             caught is None
-            or caught.settling_time is None
-            or (averaged.settling_time <= caught.settling_time)
+            or caught[0].settling_time is None
+            or (bar is not None and bar <= caught[0].settling_time)
         ):
+            if caught is not None:
+                second.end(Outcome.DROPPED, detail="it settles no earlier than the averaged hand")
             caught = averaged
-        if caught is not None:  # its solve time the whole re-plan's, both searches in it
-            return dataclasses.replace(caught, solve_time=time.perf_counter() - started)
+        elif averaged is not None:
+            first.end(Outcome.DROPPED, detail="it settles later than the reachable sets' catch")
+        if caught is not None:
+            return _caught_by(caught, t, anchor, log, started)
         if tries is not None:  # a loop's share: no time for the DP's route, try again next
             raise Infeasible(
                 f"the earliest catch from the splice still passed a limit on the samples "
@@ -332,42 +363,72 @@ def _splice(
             )
     # jerk and torque rate held by the smoothing on the samples, by (25) on the nodes
     limits = robot.limits.without("jerk") if smooth else robot.limits
-    notes = []
-    for _ in range(MAX_ROUNDS):
-        route = _route(moved, plan, limits, anchor, share)
-        motion = _joined_motion(plan, anchor, route)
-        checked, excess, ratio = dense.sample_check(moved, plan.path, motion, t, smooth)
-        if dense.holds(excess, ratio):
-            break
-        limits = dense.tighten(limits, excess) if excess else limits
-        if ratio > 1.0 + dense.TOLERANCE:  # the window is the old plan's: calm the DP instead
-            limits = _calmer(limits, checked, ratio)
-        notes.append(
-            "tightened the limits after a dense sample exceeded them"
-            + (f" (jerk or torque rate {ratio:.3g} times the limit)" if ratio > 1.0 else "")
-        )
-    else:
-        raise Infeasible(
-            f"the re-planned motion still exceeds a limit after {MAX_ROUNDS} rounds of tightening",
-            f"replan at t = {t:.6g} s",
-            "re-plan a little later, or relax the limits",
-            [Blocking("jerk" if ratio > 1.0 else "torque")],
-        )
-    joined = (
-        f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
-        f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s)"
-    )
+    routing = _Routing(plan, moved, anchor, seen, limits)
+    route, motion, checked = rounds.held(log, Stage.ROUTE, routing, MAX_ROUNDS).value
+    log.note(_joined(t, anchor))
     return assemble(
         moved, plan.path, plan.dynamics, route.grid, route.rows, motion, checked,
         tf=moved.window, dp_cost=route.cost, started=started, start_time=t,
-        weight=route.weight, jerk_method=plan.jerk_method, notes=(joined, *notes),
-        edge_table=route.table, origin=plan.at_time(t),
+        weight=route.weight, jerk_method=plan.jerk_method, edge_table=route.table,
+        origin=plan.at_time(t),
     )  # fmt: skip
 
 
+class _Routing:
+    """A re-plan's rounds on the DP's route from the splice (a ROUTE step each).
+
+    A sample over a torque, velocity or acceleration limit tightens it; the jerk or torque
+    rate over its limit calms the DP (:func:`_calmer`), since the window is the old plan's.
+    """
+
+    def __init__(
+        self, plan: Plan, moved: Scenario, anchor: _Anchor, seen: Observation, limits: Limits
+    ) -> None:
+        self.plan, self.moved, self.anchor, self.seen, self.limits = (
+            plan, moved, anchor, seen, limits
+        )  # fmt: skip
+
+    def propose(self) -> rounds.Proposal:
+        """The route under the limits so far, joined to the old motion, on its samples."""
+        plan, moved, seen = self.plan, self.moved, self.seen
+        route = _route(moved, plan, self.limits, self.anchor, seen.share)
+        motion = _joined_motion(plan, self.anchor, route)
+        smooth = plan.smoothing > 0.0
+        checked, excess, ratio = dense.sample_check(moved, plan.path, motion, seen.t, smooth)
+        fields = {"grid": (route.grid.n1, route.grid.n2), "weight": route.weight}
+        return rounds.Proposal((route, motion, checked), excess, ratio, fields)
+
+    def adjust(self, proposal: rounds.Proposal) -> tuple[str, ...]:
+        """Tighten what a sample passed, calm the DP for the jerk and torque rate."""
+        excess, ratio = proposal.excess, proposal.ratio
+        self.limits = dense.tighten(self.limits, excess) if excess else self.limits
+        if ratio > 1.0 + dense.TOLERANCE:
+            self.limits = _calmer(self.limits, proposal.value[2], ratio)
+        return (
+            "tightened the limits after a dense sample exceeded them"
+            + (f" (jerk or torque rate {ratio:.3g} times the limit)" if ratio > 1.0 else ""),
+        )
+
+    def exhausted(self, last: rounds.Proposal) -> Infeasible:
+        """The limit the last route still passed."""
+        return Infeasible(
+            f"the re-planned motion still exceeds a limit after {MAX_ROUNDS} rounds of tightening",
+            f"replan at t = {self.seen.t:.6g} s",
+            "re-plan a little later, or relax the limits",
+            [Blocking("jerk" if last.ratio > 1.0 else "torque")],
+        )
+
+
 def _caught(
-    scenario, plan: Plan, anchor: _Anchor, t: float, started: float, calm: int, bar=None
-) -> Plan | None:
+    scenario,
+    plan: Plan,
+    anchor: _Anchor,
+    t: float,
+    started: float,
+    calm: int,
+    log: Log,
+    bar: float | None = None,
+) -> tuple[Plan, str] | None:
     """The earliest catch from the anchor state by reachable sets (:mod:`dpct.planning.catch`).
 
     The window is the old plan's, so the jerk is held by bounds on r̈ (:class:`_Pace`): a
@@ -381,8 +442,9 @@ def _caught(
     after them at the least, on the examples), the rounds stop: they only go later.
 
     Returns:
-        The re-plan, or None when no catch held within the rounds (the DP route then plans,
-        and diagnoses) or none would beat ``bar``.
+        The re-plan and how it was found, or None when no catch held within the rounds (the
+        DP route then plans, and diagnoses) or none would beat ``bar``. Each round is a
+        REACHABLE_SETS step of ``log``.
 
     Raises:
         WindowTooShort, Infeasible: no catch from the anchor state on the full limits.
@@ -397,58 +459,78 @@ def _caught(
     # passed, is the mark
     passed = max(catch.rate_ratio(plan.motion, dynamics, limits, t), 1.0)
     for attempt in range(MAX_ROUNDS):
-        try:
-            found = catch.earliest(
-                pace.bound(stages),
-                scenario.part_offset,
-                scenario.part_speed,
-                begin,
-                1.0 - scenario.part_speed * plan.motion.lead,
-            )
-        except catch.NoCatch as e:
-            if attempt or bar is not None:  # narrowed limits to blame, or a catch in hand
+        with log.step(Stage.REACHABLE_SETS) as step:
+            try:
+                found = catch.earliest(
+                    pace.bound(stages),
+                    scenario.part_offset,
+                    scenario.part_speed,
+                    begin,
+                    1.0 - scenario.part_speed * plan.motion.lead,
+                )
+            except catch.NoCatch as e:
+                step.end(Outcome.NO_PATH, detail=e.reason)
+                if attempt or bar is not None:  # narrowed limits to blame, or a catch in hand
+                    return None
+                raise _no_catch(scenario, anchor, e) from None
+            if bar is not None and found.time + 0.5 * plan.motion.lead >= bar:
+                step.end(Outcome.DROPPED, detail="its nodes, smoothed, would catch no earlier")
                 return None
-            raise _no_catch(scenario, anchor, e) from None
-        if bar is not None and found.time + 0.5 * plan.motion.lead >= bar:
-            return None  # its nodes, smoothed, would catch no earlier
-        motion = _spliced(plan, anchor, found.r, found.rd, found.times)
-        nodes = catch.rate_ratio(motion, dynamics, limits, anchor.time) / passed
-        if nodes > 1.0 and attempt < MAX_ROUNDS - 1:  # the jerk shows on the nodes already
-            if attempt < calm:
-                pace.calm(nodes)
-            else:  # the band did not do: hold r̈ where the nodes pass the jerk
-                pace.clamp(motion, catch.over_rate(motion, dynamics, limits, anchor.time, passed))
-            continue
-        checked, excess, ratio = dense.sample_check(scenario, plan.path, motion, t)
-        if dense.holds(excess, ratio):
-            break
-        if excess:
-            factors = catch.tightened(factors, stages, motion, checked, limits, excess)
-            stages = catch.stages(dynamics, limits, factors)
-        if ratio > 1.0 + dense.TOLERANCE:
-            pace.calm(ratio)
+            motion = _spliced(plan, anchor, found.r, found.rd, found.times)
+            nodes = catch.rate_ratio(motion, dynamics, limits, anchor.time) / passed
+            if nodes > 1.0 and attempt < MAX_ROUNDS - 1:  # the jerk shows on the nodes already
+                step.end(Outcome.OVER, detail=f"the nodes' jerk is {nodes:.3g} times the mark")
+                if attempt < calm:
+                    pace.calm(nodes)
+                else:  # the band did not do: hold r̈ where the nodes pass the jerk
+                    over = catch.over_rate(motion, dynamics, limits, anchor.time, passed)
+                    pace.clamp(motion, over)
+                continue
+            checked, excess, ratio = dense.sample_check(scenario, plan.path, motion, t)
+            if dense.holds(excess, ratio):
+                step.end(Outcome.FOUND)
+                break
+            step.end(Outcome.OVER)
+            if excess:
+                factors = catch.tightened(factors, stages, motion, checked, limits, excess)
+                stages = catch.stages(dynamics, limits, factors)
+            if ratio > 1.0 + dense.TOLERANCE:
+                pace.calm(ratio)
     else:
         return None
     how = f"the earliest catch by reachable sets, at r = {found.position:.5f}"
-    return _catch_plan(scenario, plan, anchor, t, started, motion, checked, found.time, how)
+    return _catch_plan(scenario, plan, anchor, t, started, motion, checked, found.time), how
 
 
-def _catch_plan(scenario, plan: Plan, anchor: _Anchor, t, started, motion, checked, caught, how):
-    """The re-planned catch as a Plan: its motion checked on the samples, and how found."""
+def _catch_plan(scenario, plan: Plan, anchor: _Anchor, t, started, motion, checked, caught):
+    """The re-planned catch as a Plan: its motion checked on the samples."""
     grid = plan.grid
-    note = (
-        f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
-        f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s): {how}"
-    )
     return assemble(
         scenario, plan.path, plan.dynamics, grid,
         nearest_rows(grid, motion, grid.x1[grid.x1 >= anchor.r]), motion, checked,
-        tf=scenario.window, dp_cost=caught, started=started, start_time=t, notes=(note,),
+        tf=scenario.window, dp_cost=caught, started=started, start_time=t,
         origin=plan.at_time(t),
     )  # fmt: skip
 
 
-def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: float):
+def _caught_by(caught: tuple[Plan, str], t: float, anchor: _Anchor, log: Log, started):
+    """The catch found, noted in the REPLAN step; its solve time the whole re-plan's."""
+    found, how = caught
+    log.note(_joined(t, anchor, how))
+    return dataclasses.replace(found, solve_time=time.perf_counter() - started)
+
+
+def _joined(t: float, anchor: _Anchor, how: str = "") -> str:
+    """The re-plan's note: when, where it joins the old plan, and how it was found."""
+    return (
+        f"re-planned at t = {t:.6g} s from the state of the plan, joined at "
+        f"r = {anchor.r:.4f} (t = {anchor.time:.6g} s)" + (f": {how}" if how else "")
+    )
+
+
+def _averaged_catch(
+    scenario, plan: Plan, anchor: _Anchor, t: float, started: float, log: Log
+) -> tuple[Plan, str] | None:
     """The re-catch as a jerk-limited motion of the averaged hand (:mod:`jerk_catch`).
 
     Only where a jerk limit binds the smoothing (and no torque rate limit, which the
@@ -456,8 +538,9 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
     limit, for :data:`AVERAGED_ROUNDS` rounds.
 
     Returns:
-        The re-plan, or None where Ruckig finds no motion, the catch comes too late on the
-        line or cannot ride from there, or no round holds on the samples.
+        The re-plan and how it was found, or None where Ruckig finds no motion, the catch
+        comes too late on the line or cannot ride from there, or no round holds on the
+        samples. Each round is an AVERAGED step of ``log``.
     """
     limits = scenario.robot.limits
     motion = plan.motion
@@ -468,14 +551,97 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
     speed, offset = scenario.part_speed, scenario.part_offset
     state = (level - (offset + speed * start), speed_now - speed, accel)
     stages = catch.stages(plan.dynamics, limits)
-    spacing = float(stages.r[1] - stages.r[0])
 
     def arrival(phases) -> tuple[float, float]:
         """When the averaged hand reaches the part's state [s], and where the part is then."""
         caught = start + sum(d for d, _ in phases)
         return caught, offset + speed * caught
 
-    # bounds over the whole rest of the line first, then over what the motion covers
+    found = _profile_bounds(stages, plan, limits, state, (level, speed_now, accel), speed, arrival)
+    if found is None:
+        return None
+    phases, held = found
+    held, phases = jerk_catch.loosened(
+        stages, plan.path, limits, state, speed, (start, offset), held
+    )
+    top, low, high, jerk = held
+    # F's catch leaves s w / 2 of line for the hand, F averaged over s w, to reach the part
+    last = 1.0 - speed * 0.5 * motion.second * motion.width
+    speed_only = False  # onto the part's speed only, where the line ends before a catch
+    for round_ in range(AVERAGED_ROUNDS):
+        with log.step(Stage.AVERAGED) as step:
+            bounds = (top, low, high, jerk)
+            if round_:  # the bounds the samples narrowed; the first round's is the passes' own
+                phases = jerk_catch.profile(state, speed, bounds, speed_only)
+            if phases is not None and not speed_only and arrival(phases)[1] > last:
+                # the line ends first: match the part's speed at once, its offset kept (a
+                # catch where that is within the settling tolerance, as the samples tell)
+                speed_only = True
+                phases = jerk_catch.profile(state, speed, bounds, speed_only)
+            if phases is None:
+                step.end(Outcome.NO_PATH, detail="Ruckig found no motion")
+                return None
+            caught, position = arrival(phases)
+            new, why = _averaged_nodes(scenario, stages, motion, anchor, phases, position, last)
+            if new is None:
+                step.end(Outcome.NO_PATH, detail=why)
+                return None
+            spliced = _spliced(plan, anchor, *new)
+            checked, excess, ratio = dense.sample_check(scenario, plan.path, spliced, t)
+            if dense.holds(excess, ratio):
+                step.end(Outcome.FOUND)
+                onto = "the part's speed before the line ends" if speed_only else "the part"
+                how = (
+                    f"a jerk-limited motion of the averaged hand onto {onto}, caught at r = "
+                    f"{position:.5f}"
+                )
+                found = _catch_plan(scenario, plan, anchor, t, started, spliced, checked, caught)
+                return found, how
+            step.end(Outcome.OVER)
+            if excess:
+                over = 1.0 + max(excess.values())
+                low, high = low / (1.01 * over), high / (1.01 * over)
+            if ratio > 1.0 + dense.TOLERANCE:
+                jerk /= 1.01 * ratio
+    return None
+
+
+def _averaged_nodes(scenario, stages, motion: Motion, anchor: _Anchor, phases, position, last):
+    """The averaged hand's profile as nodes: ``(nodes, None)``, or ``(None, why)``.
+
+    ``position``: where it catches the part; ``last``: the latest catch the line leaves
+    room for.
+    """
+    spacing = float(stages.r[1] - stages.r[0])
+    speed = scenario.part_speed
+    if position > last:
+        return None, "the catch comes too late on the line"
+    if not stages.riding(speed * speed)[stages.r >= position - spacing].all():
+        return None, "the hand cannot ride with the part from there"
+    new = jerk_catch.nodes(motion, anchor, phases, scenario.window + motion.width)
+    return (new, None) if new is not None else (None, "the motion leaves the window")
+
+
+def _profile_bounds(stages, plan: Plan, limits: Limits, state, now, speed: float, arrival):
+    """The averaged hand's bounds and profile, over the stretch of line the profile covers.
+
+    The bounds hold over the whole rest of the line first, then over what the motion
+    covers, for :data:`BOUND_PASSES` passes, while the profile stays within them.
+
+    Args:
+        stages: the reachable-set stages on the scenario's limits.
+        plan: the plan re-planned from.
+        limits: the scenario's limits.
+        state: the averaged hand's state relative to the part (offset, speed, acceleration).
+        now: the averaged hand's own (r, ṙ, r̈) at the profile's start [1, 1/s, 1/s²].
+        speed: the part's path speed [1/s].
+        arrival: ``phases -> (when, where the part is then)``.
+
+    Returns:
+        ``(phases, bounds)`` of the last pass that held, or None.
+    """
+    level, speed_now, accel = now
+    spacing = float(stages.r[1] - stages.r[0])
     end, fastest, hardest = 1.0, jerk_catch.SPEED_ROOM * max(speed_now, speed), abs(accel)
     phases, held = None, None
     for _ in range(BOUND_PASSES):
@@ -491,51 +657,7 @@ def _averaged_catch(scenario, plan: Plan, anchor: _Anchor, t: float, started: fl
             break  # it left what its bounds hold on: keep the last that did not
         phases, held = trial, found
         end, fastest, hardest = reached, 1.02 * top, 1.02 * far
-    if held is None:
-        return None
-    held, phases = jerk_catch.loosened(
-        stages, plan.path, limits, state, speed, (start, offset), held
-    )
-    top, low, high, jerk = held
-    # F's catch leaves s w / 2 of line for the hand, F averaged over s w, to reach the part
-    last = 1.0 - speed * 0.5 * motion.second * motion.width
-    speed_only = False  # onto the part's speed only, where the line ends before a catch
-    for round_ in range(AVERAGED_ROUNDS):
-        if round_:  # the bounds the samples narrowed; the first round's is the passes' own
-            phases = jerk_catch.profile(state, speed, (top, low, high, jerk), speed_only)
-        if phases is None:
-            return None
-        caught, position = arrival(phases)
-        if position > last and not speed_only:
-            # the line ends first: match the part's speed at once, its offset kept (a catch
-            # where that is within the settling tolerance, as the samples then tell)
-            speed_only = True
-            phases = jerk_catch.profile(state, speed, (top, low, high, jerk), speed_only)
-            if phases is None:
-                return None
-            caught, position = arrival(phases)
-        if position > last:
-            return None
-        if not stages.riding(speed * speed)[stages.r >= position - spacing].all():
-            return None
-        new = jerk_catch.nodes(motion, anchor, phases, scenario.window + motion.width)
-        if new is None:
-            return None
-        spliced = _spliced(plan, anchor, *new)
-        checked, excess, ratio = dense.sample_check(scenario, plan.path, spliced, t)
-        if dense.holds(excess, ratio):
-            onto = "the part's speed before the line ends" if speed_only else "the part"
-            how = (
-                f"a jerk-limited motion of the averaged hand onto {onto}, caught at r = "
-                f"{position:.5f}"
-            )
-            return _catch_plan(scenario, plan, anchor, t, started, spliced, checked, caught, how)
-        if excess:
-            over = 1.0 + max(excess.values())
-            low, high = low / (1.01 * over), high / (1.01 * over)
-        if ratio > 1.0 + dense.TOLERANCE:
-            jerk /= 1.01 * ratio
-    return None
+    return None if held is None else (phases, held)
 
 
 def _no_catch(scenario, anchor: _Anchor, e: catch.NoCatch) -> Infeasible | WindowTooShort:
@@ -634,7 +756,7 @@ class _Pace:
 
 
 def _continued(plan: Plan, t: float, started: float) -> Plan:
-    """The plan itself from t on: the part is where it predicted."""
+    """The plan itself from t on: the part is where it predicted (its attempts the caller's)."""
     scenario = plan.scenario
     ts = sample_times(plan.tf, scenario.check_rate, t)
     checked = sample_path(scenario, plan.path, ts, *plan.motion.state(ts))
@@ -646,11 +768,6 @@ def _continued(plan: Plan, t: float, started: float) -> Plan:
         cost=tracking_cost(scenario, checked),
         start_time=t,
         origin=plan.at_time(t),
-        notes=(
-            f"re-planned at t = {t:.6g} s: the part is where the plan predicted, so the "
-            "plan goes on unchanged",
-            *plan.notes,
-        ),
         solve_time=time.perf_counter() - started,
     )
 
@@ -856,8 +973,18 @@ def _route(
             return _search(grid, table, columns, start, tracking, first, n1 - columns, weight)[0]
 
         route = _longest_ride(route, rides, n1 - first - 3, _ride(plan.rows, plan.grid), fits)
-    if route is not None:
-        return route
+    if route is None:
+        raise _no_route(scenario, plan, limits, anchor, latest)
+    return route
+
+
+def _no_route(scenario, plan: Plan, limits: Limits, anchor: _Anchor, latest: float) -> Infeasible:
+    """Why no route from the anchor reaches the part: the error to raise.
+
+    ``latest`` [s]: the latest time a DP tail that the route could meet leaves its column
+    (−∞ where none is reached; :func:`_search`).
+    """
+    length = scenario.line.length
     where = (
         f"replan at r = {anchor.r:.4f} (hand {anchor.rd * length:.4g} m/s, belt "
         f"{scenario.part_speed * length:.4g} m/s)"
@@ -871,7 +998,7 @@ def _route(
     allowed = f"; the limits allow the hand at most {fastest * length:.4g} m/s from here"
     if gap > 0.0:  # it must close the gap before the part leaves the line
         if fastest <= scenario.part_speed:
-            raise Infeasible(
+            return Infeasible(
                 f"the part is {gap * length * 1e3:.3g} mm ahead of the hand, and the limits let "
                 f"the hand go at most {fastest * length:.4g} m/s along the rest of the line: it "
                 "cannot catch up",
@@ -881,9 +1008,9 @@ def _route(
             )
         chase = gap / (fastest - scenario.part_speed)
         if chase > window:
-            raise WindowTooShort(window, chase, where)
+            return WindowTooShort(window, chase, where)
     if not np.isfinite(latest):
-        raise Infeasible(
+        return Infeasible(
             "from its state at the splice the hand cannot reach the part on the line within "
             f"the limits{allowed}",
             where,
@@ -891,8 +1018,8 @@ def _route(
             [Blocking("torque"), Blocking("velocity")],
         )
     if latest < anchor.time:  # every tail has left before the hand gets there
-        raise WindowTooShort(window, scenario.window - latest, where)
-    raise Infeasible(
+        return WindowTooShort(window, scenario.window - latest, where)
+    return Infeasible(
         f"from its state at the splice no route meets both the limits and the part's timing"
         f"{allowed}",
         where,
@@ -1182,54 +1309,79 @@ def stop(plan: Plan, t: float) -> Plan:
         InvalidInput: ``t`` outside the plan.
         Infeasible: the hand cannot stop before r = 1; the message gives the distance.
     """
+    log = Log(where=f"stop at t = {t!r} s")
+    result = _stop(plan, _splice_time(plan, t, "stop"), log)
+    return dataclasses.replace(result, attempts=log.attempts)
+
+
+def _stop(plan: Plan, t: float, log: Log) -> Plan:
+    """:func:`stop` from a checked ``t``, as a STOP step of ``log`` (its rounds in notes)."""
     started = time.perf_counter()
-    t = _splice_time(plan, t, "stop")
     scenario = plan.scenario.replace(objective="time", cost=None)
     anchor = _anchor(plan, t)
-    robot = scenario.robot
-    smooth = plan.smoothing > 0.0
-    scale, pace, notes = 1.0, 1.0, []
-    for _ in range(2 * MAX_ROUNDS):
-        x1, rd, times = _braking(plan, anchor, scale, pace)
-        motion = _spliced(plan, anchor, x1, rd, times)
-        tf = motion.end
-        samples = sample_times(tf, scenario.check_rate, t)
-        checked = sample_path(scenario, plan.path, samples, *motion.state(samples))
-        excess = dense.excess(checked, robot.limits, smooth)
-        ratio = (
-            dense.rate_ratio(checked, robot.limits)
-            if smooth
-            else _node_jerk(plan, motion, anchor.kept)
+    with log.step(Stage.STOP) as step:
+        braking = _Brakes(plan, scenario, anchor, t)
+        x1, times, motion, checked = rounds.held(log, Stage.ROUND, braking, 2 * MAX_ROUNDS).value
+        travel = (x1[-1] - anchor.r) * scenario.line.length * 1e3
+        step.end(
+            Outcome.FOUND,
+            notes=(
+                f"stopping from t = {t:.6g} s: at rest at r = {x1[-1]:.4f} "
+                f"({travel:.1f} mm on) at t = {times[-1]:.6g} s",
+            ),
         )
-        worst = max([*excess.values(), 0.0])
-        if worst == 0.0 and ratio <= 1.0 + dense.TOLERANCE:
-            break
-        scale *= 1.0 - 2.0 * worst - 1e-9 if worst > 0.0 else 1.0
-        if ratio > 1.0 + dense.TOLERANCE:  # the jerk or torque rate: a slower ramp of r̈,
-            factor = 1.05 * ratio  # and a gentler rate (q⃛ has f'' ṙ r̈ in it)
-            scale, pace = scale / math.sqrt(factor), pace / factor
-        notes.append(
-            f"braked at {scale:.3g} of the limits' rate (ramp {pace:.3g}) after a "
-            "sample exceeded a limit"
-        )
-    else:
-        raise Infeasible(
-            f"the stopping motion still exceeds a limit after {2 * MAX_ROUNDS} rounds",
-            f"stop at t = {t:.6g} s",
-            "relax the limits",
-        )
-    length = scenario.line.length
-    travel = (x1[-1] - anchor.r) * length * 1e3
-    notes.insert(
-        0,
-        f"stopping from t = {t:.6g} s: at rest at r = {x1[-1]:.4f} "
-        f"({travel:.1f} mm on) at t = {times[-1]:.6g} s",
-    )
+    tf = motion.end
     return assemble(
         scenario, plan.path, plan.dynamics, plan.grid, np.zeros(1, dtype=np.int64), motion,
-        checked, tf=tf, dp_cost=tf - t, started=started, start_time=t, notes=notes,
-        origin=plan.at_time(t),
+        checked, tf=tf, dp_cost=tf - t, started=started, start_time=t, origin=plan.at_time(t),
     )  # fmt: skip
+
+
+class _Brakes:
+    """:func:`stop`'s rounds: braking at a share of the limits' rate, eased until it holds.
+
+    A sample over a limit scales the rate back by twice its excess; the jerk or torque
+    rate over its limit (or the nodes' (25) with ``check = "nodes"``) slows the ramp of r̈
+    and gentles the rate.
+    """
+
+    def __init__(self, plan: Plan, scenario: Scenario, anchor: _Anchor, t: float) -> None:
+        self.plan, self.scenario, self.anchor, self.t = plan, scenario, anchor, t
+        self.scale, self.pace = 1.0, 1.0
+
+    def propose(self) -> rounds.Proposal:
+        """The braking motion at the scale and pace so far, on its samples."""
+        plan, scenario, anchor = self.plan, self.scenario, self.anchor
+        x1, rd, times = _braking(plan, anchor, self.scale, self.pace)
+        motion = _spliced(plan, anchor, x1, rd, times)
+        samples = sample_times(motion.end, scenario.check_rate, self.t)
+        checked = sample_path(scenario, plan.path, samples, *motion.state(samples))
+        smooth, limits = plan.smoothing > 0.0, scenario.robot.limits
+        excess = dense.excess(checked, limits, smooth)
+        ratio = (
+            dense.rate_ratio(checked, limits) if smooth else _node_jerk(plan, motion, anchor.kept)
+        )
+        return rounds.Proposal((x1, times, motion, checked), excess, ratio)
+
+    def adjust(self, proposal: rounds.Proposal) -> tuple[str, ...]:
+        """Scale the rate back by the excess; slow the ramp for the jerk and torque rate."""
+        worst = max([*proposal.excess.values(), 0.0])
+        self.scale *= 1.0 - 2.0 * worst - 1e-9 if worst > 0.0 else 1.0
+        if proposal.ratio > 1.0 + dense.TOLERANCE:  # a slower ramp of r̈, and a gentler rate
+            factor = 1.05 * proposal.ratio  # (q⃛ has f'' ṙ r̈ in it)
+            self.scale, self.pace = self.scale / math.sqrt(factor), self.pace / factor
+        return (
+            f"braked at {self.scale:.3g} of the limits' rate (ramp {self.pace:.3g}) after a "
+            "sample exceeded a limit",
+        )
+
+    def exhausted(self, last: rounds.Proposal) -> Infeasible:
+        """The stop that still passed a limit."""
+        return Infeasible(
+            f"the stopping motion still exceeds a limit after {2 * MAX_ROUNDS} rounds",
+            f"stop at t = {self.t:.6g} s",
+            "relax the limits",
+        )
 
 
 def _braking(plan: Plan, anchor: _Anchor, scale: float, pace: float = 1.0):

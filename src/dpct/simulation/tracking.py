@@ -57,7 +57,7 @@ from dpct.model.scenario import Scenario
 from dpct.numbers import is_count, is_number
 from dpct.planning.plan_result import Plan, peak_ratios, sample_path, sample_times
 from dpct.planning.planner import plan as plan_scenario
-from dpct.planning.replanning import replan, stop
+from dpct.planning.replanning import Decision, replan, stop
 from dpct.planning.verification import node_forms
 from dpct.simulation.result import Simulation
 from dpct.simulation.run import simulate
@@ -314,27 +314,8 @@ def track(
         DpctError: the first plan fails (as :func:`dpct.plan`).
     """
     started = time.perf_counter()
-    if not scenario.tracks_part:
-        raise InvalidInput(
-            "a time-optimal traverse has no part to track",
-            "track",
-            "use a tracking or catch objective",
-        )
-    settings = _settings(encoder_rate, noise, quantum, latency, threshold, seed)
-    if encoder_rate > scenario.rate:
-        raise InvalidArgument(
-            "track",
-            ("encoder_rate",),
-            f"the encoder rate {encoder_rate:g} Hz is above the controller's "
-            f"{scenario.rate:g} Hz (output.rate): updates between its samples change nothing",
-            f"give at most {scenario.rate:g} Hz, or raise output.rate",
-        )
-    if profile is None:
-        profile = scenario.belt_profile
-    if profile is None:
-        belt = BeltProfile.constant(scenario.belt_speed)
-    else:
-        belt = profile if isinstance(profile, BeltProfile) else BeltProfile.parse(profile)
+    settings = _settings(scenario, encoder_rate, noise, quantum, latency, threshold, seed)
+    belt = _belt(scenario, profile)
     rng = np.random.default_rng(seed)
     line, direction = scenario.line, scenario.line.direction
     current = plan_scenario(scenario)
@@ -363,9 +344,7 @@ def track(
                 bar.total = round(current.tf, 3)
                 bar.update(round(now - bar.n, 3))
             true = float((_true_part(scenario, belt, now) - line.start) @ direction)
-            reading = true + noise * rng.standard_normal()
-            if quantum > 0.0:
-                reading = quantum * np.round(reading / quantum)
+            reading = _reading(true, noise, quantum, rng)
             measured_t.append(now)
             measured_s.append(reading)
             position, speed = estimate.update(now, reading)
@@ -415,11 +394,12 @@ def track(
                 continue
             spent = time.perf_counter() - clock
             failing, retries = None, 0
-            halted = not nxt.scenario.tracks_part
+            decided = nxt.attempts[0]  # the REPLAN step: what it did, and its first note why
+            halted = decided.method == Decision.STOP.value
             events.append(Replan(now, splice, spent, moved, "stop" if halted else "ok"))
             current = nxt
             if halted:
-                stopped = nxt.notes[-1]
+                stopped = decided.notes[0]
     return _report(
         scenario, belt, settings, current, tuple(events), measured_t, measured_s, stopped, started
     )
@@ -476,7 +456,33 @@ def _event(replan: Replan) -> dict:
     }
 
 
-def _settings(encoder_rate, noise, quantum, latency, threshold, seed) -> dict:
+def _belt(scenario: Scenario, profile) -> BeltProfile:
+    """The belt's speed profile: ``profile``, else the scenario's, else its constant belt."""
+    if profile is None:
+        profile = scenario.belt_profile
+    if profile is None:
+        return BeltProfile.constant(scenario.belt_speed)
+    return profile if isinstance(profile, BeltProfile) else BeltProfile.parse(profile)
+
+
+def _reading(true: float, noise: float, quantum: float, rng: np.random.Generator) -> float:
+    """The encoder's reading of the part at ``true`` [m]: with noise σ, to its resolution."""
+    reading = true + noise * rng.standard_normal()
+    return quantum * np.round(reading / quantum) if quantum > 0.0 else reading
+
+
+def _settings(scenario: Scenario, encoder_rate, noise, quantum, latency, threshold, seed) -> dict:
+    """The loop's settings, checked, as floats (the seed an int).
+
+    Raises:
+        InvalidInput: a scenario without a part, or a bad setting.
+    """
+    if not scenario.tracks_part:
+        raise InvalidInput(
+            "a time-optimal traverse has no part to track",
+            "track",
+            "use a tracking or catch objective",
+        )
     checks = {
         "encoder_rate": (encoder_rate, lambda v: v > 0, "the encoder rate", "a rate > 0 [Hz]"),
         "noise": (noise, lambda v: v >= 0, "the encoder noise", "a noise σ >= 0 [m]"),
@@ -493,6 +499,14 @@ def _settings(encoder_rate, noise, quantum, latency, threshold, seed) -> dict:
     if not (is_count(seed) and seed >= 0):
         raise InvalidArgument("track", ("seed",), f"the seed is {seed!r}", "give an integer >= 0")
     settings["seed"] = int(seed)
+    if encoder_rate > scenario.rate:
+        raise InvalidArgument(
+            "track",
+            ("encoder_rate",),
+            f"the encoder rate {encoder_rate:g} Hz is above the controller's "
+            f"{scenario.rate:g} Hz (output.rate): updates between its samples change nothing",
+            f"give at most {scenario.rate:g} Hz, or raise output.rate",
+        )
     return settings
 
 

@@ -124,7 +124,7 @@ def _stop(pool) -> None:
         thread.join(max(0.0, deadline - time.monotonic()))
 
 
-def run_pool(
+def run_pool(  # noqa: C901 - to split (issue 32): one long validation or loop
     spec: SweepSpec,
     simulate: bool,
     pending: list[int],

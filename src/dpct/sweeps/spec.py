@@ -397,7 +397,7 @@ def _digest(value) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _values(name: str, value, base: Scenario, source: str) -> tuple:
+def _values(name: str, value, base: Scenario, source: str) -> tuple:  # noqa: C901 - to split (issue 32): one long validation or loop
     """Validate the values of one axis, a list or a range table; return them as a tuple."""
     key = f"axes.{name}"
 
@@ -497,7 +497,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
     return tuple(values)
 
 
-def _range(key: str, table: dict, source: str) -> list:
+def _range(key: str, table: dict, source: str) -> list:  # noqa: C901 - to split (issue 32): one long validation or loop
     """The values of a range table {start, stop, num} or {start, stop, step}, stop included."""
 
     def fail(what: str, fix: str) -> NoReturn:
