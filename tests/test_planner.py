@@ -467,14 +467,11 @@ def test_a_prismatic_joint_s_limits_are_in_newtons_and_metres(tmp_path):
     plan = dpct.plan(scenario)
     (row,) = [line for line in plan.summary().splitlines() if line.startswith("slide ")]
     assert row.endswith(" N")  # a force, not a torque
-    from dpct.limits import unit
+    from dpct.limit_kinds import named
 
-    assert (unit("torque", True), unit("velocity", True), unit("position", True)) == (
-        "N",
-        "m/s",
-        "m",
-    )
-    assert (unit("torque"), unit("velocity")) == ("N m", "rad/s")
+    units = [named(kind).unit_on(True) for kind in ("torque", "velocity", "position")]
+    assert units == ["N", "m/s", "m"]
+    assert (named("torque").unit_on(), named("velocity").unit_on()) == ("N m", "rad/s")
 
 
 def test_limits_that_block_only_together_are_named_together():

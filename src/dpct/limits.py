@@ -8,39 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct.arrays import frozen
+from dpct.limit_kinds import NAMES, named
 
-#: The kinds of limit, in the order they are reported.
-KINDS = ("torque", "velocity", "acceleration", "jerk", "torque_rate", "position")
-#: The kinds that a symmetric bound |value| <= limit can give (all but the positions).
-SYMMETRIC_KINDS = tuple(kind for kind in KINDS if kind != "position")
 #: Lowest rate at which a plan with ``check = "samples"`` meets its limits on the samples,
 #: whatever rate its output is written at [Hz].
 CHECK_RATE = 1000.0
-#: Units of each kind, for messages.
-UNITS = {
-    "torque": "N m",
-    "velocity": "rad/s",
-    "acceleration": "rad/s^2",
-    "jerk": "rad/s^3",
-    "torque_rate": "N m/s",
-    "position": "rad",
-}
-
-
-#: Units of each kind on a prismatic joint, for messages.
-PRISMATIC_UNITS = {
-    "torque": "N",
-    "velocity": "m/s",
-    "acceleration": "m/s^2",
-    "jerk": "m/s^3",
-    "torque_rate": "N/s",
-    "position": "m",
-}
-
-
-def unit(kind: str, prismatic: bool = False) -> str:
-    """The unit of a kind of limit on a revolute (rad, N m) or a prismatic (m, N) joint."""
-    return (PRISMATIC_UNITS if prismatic else UNITS)[kind]
 
 
 def _pair(value, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -59,7 +31,8 @@ def _pair(value, n: int) -> tuple[np.ndarray, np.ndarray]:
 class Limits:
     """Lower and upper bounds per joint, each of shape (n,).
 
-    A disabled bound is ``-inf`` / ``+inf``. Prismatic joints use m instead of rad.
+    A disabled bound is ``-inf`` / ``+inf``. Prismatic joints use m instead of rad. Each
+    kind's name, unit and checks are in :mod:`dpct.limit_kinds`.
 
     Attributes:
         torque_min, torque_max: joint torque bounds (5) [N m].
@@ -91,7 +64,7 @@ class Limits:
             if value.shape != (n,):
                 raise ValueError(f"Limits.{field.name} has shape {value.shape}, expected ({n},)")
             object.__setattr__(self, field.name, value)
-        for kind in KINDS:
+        for kind in NAMES:
             lo, hi = self.bounds(kind)
             if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
                 raise ValueError(f"Limits: {kind} bounds must satisfy min <= max, got {lo}, {hi}")
@@ -114,7 +87,7 @@ class Limits:
     def unlimited(cls, n: int) -> Limits:
         """Limits with every bound disabled."""
         inf = np.full(n, np.inf)
-        return cls(*([-inf, inf] * len(KINDS)))
+        return cls(*([-inf, inf] * len(NAMES)))
 
     def replace(self, **kinds) -> Limits:
         """Return a copy with some kinds replaced.
@@ -125,8 +98,7 @@ class Limits:
         """
         changes = {}
         for kind, value in kinds.items():
-            if kind not in KINDS:
-                raise ValueError(f"unknown limit kind {kind!r}; expected one of {KINDS}")
+            named(kind)  # raises for an unknown kind
             if value is None:
                 continue
             lo, hi = _pair(value, self.n)

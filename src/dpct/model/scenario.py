@@ -22,7 +22,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from dpct.errors import DpctError, InvalidInput, InvalidScenario, RobotLoadError, TaskMismatch
-from dpct.limits import CHECK_RATE, KINDS
+from dpct.limit_kinds import NAMES, named
+from dpct.limits import CHECK_RATE
 from dpct.model.belt import BeltProfile
 from dpct.model.line import Line
 from dpct.model.robot import Robot, parse_task
@@ -489,7 +490,7 @@ class Scenario:
     def to_dict(self) -> dict:
         """The resolved inputs, every default filled in, as plain JSON types."""
         limits: dict[str, Any] = {}
-        for kind in KINDS:
+        for kind in NAMES:
             lo, hi = self.robot.limits.bounds(kind)
             limits[kind] = {"min": _json_list(lo), "max": _json_list(hi)}
         limits["check"] = self.check
@@ -881,7 +882,7 @@ def _load_robot(reader: _Reader, table: dict, base: Path, source: str) -> Robot:
 def _limits(reader: _Reader, n: int) -> dict:
     """The [limits] overrides as ``Limits.replace`` arguments."""
     table = reader.table("limits")
-    reader.keys("limits", table, {*KINDS, "check"})
+    reader.keys("limits", table, {*NAMES, "check"})
     overrides: dict[str, Any] = {}
     for kind, value in table.items():
         if kind == "check":
@@ -905,11 +906,12 @@ def _limits(reader: _Reader, n: int) -> dict:
                 )
             overrides[kind] = (lo, hi)
         else:
-            if kind == "position":
+            limit = named(kind)
+            if not limit.symmetric:
                 reader.fail(
                     key,
-                    "position limits must be given as {min = [...], max = [...]}",
-                    "give min = [...] and max = [...] [rad or m]",
+                    f"{kind} limits must be given as {{min = [...], max = [...]}}",
+                    f"give min = [...] and max = [...] [{limit.unit} or {limit.prismatic_unit}]",
                 )
             hi = _limit_vector(reader, key, value, n)
             if np.any(hi <= 0):

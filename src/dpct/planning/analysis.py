@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct.errors import Blocking, Infeasible, WindowTooShort
-from dpct.limits import unit
+from dpct.limit_kinds import named
 from dpct.model.joint_path import JointPath, build_joint_path
 from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.model.scenario import Scenario
@@ -47,7 +47,7 @@ class SpeedLimit:
     @property
     def unit(self) -> str:
         """The limit's unit on this joint."""
-        return unit(self.kind, self.prismatic)
+        return named(self.kind).unit_on(self.prismatic)
 
     def describe(self, belt_speed: float) -> str:
         """A sentence such as "joint2 velocity limit 0.21 rad/s allows at most ..."."""

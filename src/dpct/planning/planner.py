@@ -51,7 +51,8 @@ from dpct.errors import (
     InvalidScenario,
     WindowTooShort,
 )
-from dpct.limits import Limits, unit
+from dpct.limit_kinds import named
+from dpct.limits import Limits
 from dpct.model.joint_path import JointPath, build_joint_path
 from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
 from dpct.model.scenario import MAX_EDGES, MAX_SAMPLES, Scenario
@@ -1016,5 +1017,7 @@ def _describe(blocking: Blocking, limits: Limits, robot) -> str:
     if blocking.joint is not None:
         j = robot.joint_names.index(blocking.joint)
         hi = limits.bounds(kind)[1][j]
-        return f"the {blocking.joint} {kind} limit {hi:.4g} {unit(kind, robot.prismatic[j])}"
+        return (
+            f"the {blocking.joint} {kind} limit {hi:.4g} {named(kind).unit_on(robot.prismatic[j])}"
+        )
     return f"the {kind} limits"

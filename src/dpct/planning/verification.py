@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from dpct.limits import unit
+from dpct.limit_kinds import named
 
 if TYPE_CHECKING:
     from dpct.planning.plan_result import Plan
@@ -345,8 +345,9 @@ def _limit_check(kind, values, bounds, joints, times, form) -> Check:
     if ratio.size == 0 or not np.any(np.isfinite(lo) | np.isfinite(hi)):
         return Check(f"{kind} limits {form}", True, 0.0, 1.0, 1.0, "of limit", "no limit")
     k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    unit = named(kind).unit_on(joints[j][1])
     detail = (
-        f"{joints[j][0]} at t = {times[k]:.3f} s: {values[k, j]:.6g} {unit(kind, joints[j][1])} "
+        f"{joints[j][0]} at t = {times[k]:.3f} s: {values[k, j]:.6g} {unit} "
         f"against [{lo[j]:.6g}, {hi[j]:.6g}]"
     )
     return _check(

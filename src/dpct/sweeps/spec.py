@@ -30,10 +30,12 @@ import numpy as np
 
 from dpct._version import __version__
 from dpct.errors import InvalidScenario
-from dpct.limits import SYMMETRIC_KINDS, UNITS
+from dpct.limit_kinds import KINDS, named
 from dpct.model.scenario import MAX_EDGES, Scenario, brief, check_count, read_toml
 from dpct.numbers import is_count, is_number
 
+#: The kinds of limit a sweep's axes set or scale, by name: those a symmetric bound gives.
+LIMIT_AXES = tuple(kind.name for kind in KINDS if kind.symmetric)
 #: Largest number of points in one sweep.
 MAX_POINTS = 100_000
 #: Every axis, with its unit and what it changes in the base scenario.
@@ -45,8 +47,8 @@ AXES = {
         for c in "xyz"
     },
     **{f"base_{c}": ("m", f"translation of the robot base along world {c}") for c in "xyz"},
-    **{f"{k}_scale": ("", f"factor on every joint's {k} limits") for k in SYMMETRIC_KINDS},
-    **{k: ("per joint", f"symmetric {k} limits, one list per point") for k in SYMMETRIC_KINDS},
+    **{f"{k}_scale": ("", f"factor on every joint's {k} limits") for k in LIMIT_AXES},
+    **{k: ("per joint", f"symmetric {k} limits, one list per point") for k in LIMIT_AXES},
     "n1": ("", "grid columns"),
     "n2": ("", "grid rows"),
     "objective_kind": ("", 'the objective, "tracking" or "catch"'),
@@ -73,7 +75,7 @@ class Axis:
     @property
     def unit(self) -> str:
         """The unit of the values, e.g. ``"m/s"`` ("" when dimensionless)."""
-        return UNITS[self.name] if self.is_vector else AXES[self.name][0]
+        return named(self.name).unit if self.is_vector else AXES[self.name][0]
 
     @property
     def label(self) -> str:
@@ -83,7 +85,7 @@ class Axis:
     @property
     def is_vector(self) -> bool:
         """Whether each value is a per-joint list."""
-        return self.name in SYMMETRIC_KINDS
+        return self.name in LIMIT_AXES
 
     @property
     def is_text(self) -> bool:
@@ -294,7 +296,7 @@ class SweepSpec:
         if "belt_speed" in values:
             changes["belt_velocity"] = float(values["belt_speed"]) * direction
         overrides: dict[str, Any] = {}
-        for kind in SYMMETRIC_KINDS:
+        for kind in LIMIT_AXES:
             lo, hi = base.robot.limits.bounds(kind)
             if kind in values:
                 hi = np.asarray(values[kind], float)
@@ -427,7 +429,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
             )
         return tuple(value)
     if isinstance(value, dict):
-        if name in SYMMETRIC_KINDS:
+        if name in LIMIT_AXES:
             fail(
                 "a per-joint limit axis takes a list of per-joint lists, not a range",
                 f"e.g. {name} = [[0.2, 0.21], [0.3, 0.3]], or use {name}_scale for a range",
@@ -445,7 +447,7 @@ def _values(name: str, value, base: Scenario, source: str) -> tuple:
         fail("the axis has no values", "give at least one value")
     if len(values) > MAX_POINTS:
         fail(f"the axis has {len(values)} values, more than {MAX_POINTS}", "use fewer")
-    if name in SYMMETRIC_KINDS:
+    if name in LIMIT_AXES:
         n = base.robot.n
         out = []
         for item in values:
