@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct.kernel_cache import kernel
+from dpct.limit_kinds import ACCELERATION, KINDS, named
 from dpct.limits import Limits
 from dpct.model.path_dynamics import PathDynamics
 
@@ -155,16 +156,15 @@ def stages(dynamics: PathDynamics, limits: Limits, factors: dict | None = None) 
 
 def _stages(dynamics: PathDynamics, limits: Limits, factors: dict) -> Stages:
     """:func:`stages`, built."""
-    path = dynamics.path
-    f1, f2 = path.dq, path.ddq
+    f1 = dynamics.path.dq
     size, n = f1.shape
     rows = []
-    for kind, slope, curve, offset in (
-        ("torque", dynamics.a, dynamics.b, dynamics.c),
-        ("acceleration", f1, f2, np.zeros_like(f1)),
-    ):
-        lo, hi = limits.bounds(kind)
-        scale = factors.get(kind, np.ones((size, n)))
+    for kind in KINDS:
+        if kind.rows is None:
+            continue
+        slope, curve, offset = kind.rows(dynamics)
+        lo, hi = limits.bounds(kind.name)
+        scale = factors.get(kind.name, np.ones((size, n)))
         for sign, bound in ((1.0, hi), (-1.0, lo)):
             finite = np.isfinite(bound)
             rows.append(
@@ -430,12 +430,11 @@ def tightened(factors: dict, base: Stages, motion, checked, limits: Limits, exce
         excess: :func:`dpct.planning.dense.excess` of those samples.
     """
     factors = {kind: value.copy() for kind, value in factors.items()}
-    values = {"torque": checked.tau, "velocity": checked.qd, "acceleration": checked.qdd}
     reach = motion.lead + 1e-9
     spacing = float(np.max(np.diff(base.r)))
     for (kind, j), e in excess.items():
         lo, hi = limits.bounds(kind)
-        column = values[kind][:, j]
+        column = named(kind).forms[0].of(checked)[0][:, j]
         over = (column > hi[j] * (1.0 + 1e-12)) | (column < lo[j] * (1.0 + 1e-12))
         times = checked.t[over]
         if not len(times):
@@ -518,7 +517,7 @@ def _steps(r, rd, times, dynamics: PathDynamics, limits: Limits, rest: bool):
         ``(t (P,), values (P, columns))``, or None without jerk and torque rate limits.
         ``rest``: the motion leaves rest at its first node (a 0 comes before).
     """
-    kinds = [k for k in ("jerk", "torque_rate") if limits.has(k)]
+    kinds = [k for k in KINDS if k.rate_of and limits.has(k.name)]
     if not kinds:
         return None
     x = rd * rd
@@ -526,9 +525,9 @@ def _steps(r, rd, times, dynamics: PathDynamics, limits: Limits, rest: bool):
     _, f1, f2 = dynamics.path.at(r)
     columns = []
     for kind in kinds:
-        lo, hi = limits.bounds(kind)
+        lo, hi = limits.bounds(kind.name)
         bound = np.minimum(-lo, hi)
-        if kind == "jerk":
+        if kind.rate_of == ACCELERATION.name:
             slope, curve = f1, f2
         else:
             slope, curve = (

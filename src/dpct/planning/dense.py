@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dpct.limit_kinds import KINDS
 from dpct.limits import Limits
 from dpct.planning.plan_result import peak_ratios, sample_path, sample_times
 
@@ -39,20 +40,26 @@ def holds(over: dict, ratio: float) -> bool:
 def excess(trajectory, limits: Limits, acceleration: bool = False) -> dict:
     """Relative excess of each (kind, joint) over its limit on the dense samples.
 
-    The acceleration counts with ``acceleration`` (``check = "samples"``); with
-    ``check = "nodes"`` it holds in the discrete form (24) instead.
+    The kinds are those of the DP's static table (torque, velocity, acceleration), which
+    :func:`tighten` narrows. Those held in a discrete form on the nodes with ``check =
+    "nodes"`` (the acceleration, (24)) count only with ``acceleration`` (``check =
+    "samples"``).
     """
-    excess = {}
-    kinds = [("torque", trajectory.tau), ("velocity", trajectory.qd)]
-    for kind, values in kinds + ([("acceleration", trajectory.qdd)] if acceleration else []):
-        lo, hi = limits.bounds(kind)
-        # column by column: a reduction along axis 0 of a (K, n) array is 5x slower here
-        low = np.array([column.min() for column in values.T])
-        high = np.array([column.max() for column in values.T])
-        with np.errstate(invalid="ignore"):  # inf / inf, NaN, for an unbounded side
-            over = np.fmax((high - hi) / np.abs(hi), (lo - low) / np.abs(lo))
-        for j in np.flatnonzero(np.nan_to_num(over, nan=-np.inf) > TOLERANCE):
-            excess[(kind, int(j))] = float(over[j])
+    excess: dict = {}
+    for kind in KINDS:
+        if kind.dp != "table" or (kind.smoothed and not acceleration):
+            continue
+        lo, hi = limits.bounds(kind.name)
+        for form in kind.forms:
+            values = form.of(trajectory)[0]
+            # column by column: a reduction along axis 0 of a (K, n) array is 5x slower here
+            low = np.array([column.min() for column in values.T])
+            high = np.array([column.max() for column in values.T])
+            with np.errstate(invalid="ignore"):  # inf / inf, NaN, for an unbounded side
+                over = np.fmax((high - hi) / np.abs(hi), (lo - low) / np.abs(lo))
+            for j in np.flatnonzero(np.nan_to_num(over, nan=-np.inf) > TOLERANCE):
+                key = (kind.name, int(j))
+                excess[key] = max(excess.get(key, 0.0), float(over[j]))
     return excess
 
 
@@ -66,19 +73,23 @@ def rate_ratio(trajectory, limits: Limits) -> float:
 
 
 def rate_ratios(trajectory, limits: Limits) -> dict:
-    """:func:`rate_ratio` of each limited (kind, joint): ``{("jerk", 1): 2.5, ...}``."""
-    dt = np.diff(trajectory.t)[:, None]
+    """:func:`rate_ratio` of each limited (kind, joint): ``{("jerk", 1): 2.5, ...}``.
+
+    The kinds are those that bound a rate (:attr:`~dpct.limit_kinds.LimitKind.rate_of`),
+    each on all its forms.
+    """
     ratios: dict = {}
-    for kind, values in (
-        ("jerk", trajectory.qddd),
-        ("jerk", np.diff(trajectory.qdd, axis=0) / dt),
-        ("torque_rate", np.diff(trajectory.tau, axis=0) / dt),
-    ):
-        if limits.has(kind) and len(values):
-            lo, hi = limits.bounds(kind)
+    for kind in KINDS:
+        if not kind.rate_of or not limits.has(kind.name):
+            continue
+        lo, hi = limits.bounds(kind.name)
+        for form in kind.forms:
+            values = form.of(trajectory)[0]
+            if not len(values):
+                continue
             peaks = peak_ratios(values, lo, hi)
             for j in np.flatnonzero(np.isfinite(lo) | np.isfinite(hi)):
-                key = (kind, int(j))
+                key = (kind.name, int(j))
                 ratios[key] = max(ratios.get(key, 0.0), float(peaks[j]))
     return ratios
 
