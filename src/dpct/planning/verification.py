@@ -6,13 +6,14 @@ and RNEA on the plan's dense samples, and the discrete forms (24)–(25) on its 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from dpct.limit_kinds import named
+from dpct.limit_kinds import ACCELERATION, JERK, KINDS, TORQUE_RATE, LimitKind
 
 if TYPE_CHECKING:
     from dpct.planning.plan_result import Plan
@@ -199,43 +200,26 @@ def verify(plan: Plan) -> VerificationReport:
             worst = np.abs(central - traj.qdd[1:-1]).max()
             checks.append(_check("qdd = dqd/dt", worst, allowed, "rad/s^2"))
 
-    # Limits on every dense sample.
-    for kind, values in (("torque", traj.tau), ("velocity", traj.qd), ("position", traj.q)):
-        checks.append(_limit_check(kind, values, limits.bounds(kind), joints, traj.t, "dense"))
-
-    if samples:
-        dt = np.diff(traj.t)[:, None]
-        for kind, values, times, form in (
-            ("acceleration", traj.qdd, traj.t, "dense"),
-            ("jerk", traj.qddd, traj.t, "dense"),
-            ("jerk", np.diff(traj.qdd, axis=0) / dt, traj.t[:-1], "dense, d(qdd)/dt"),
-            ("torque_rate", np.diff(tau, axis=0) / dt, traj.t[:-1], "dense, d(tau)/dt"),
-        ):
-            checks.append(_limit_check(kind, values, limits.bounds(kind), joints, times, form))
-        return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
-
-    # Acceleration and jerk in the discrete forms (24)-(25) on the nodes.
-    times = plan.node_times
-    acceleration, jerk = node_forms(plan.node_r, plan.node_rd, times, plan.path)
-    checks.append(
-        _limit_check(
-            "acceleration", acceleration, limits.bounds("acceleration"), joints, times[:-1], "(24)"
-        )
-    )
-    checks.append(_limit_check("jerk", jerk, limits.bounds("jerk"), joints, times[:-1], "(25)"))
-    # The torque rate in its discrete form on the nodes (the planner refuses a torque rate
-    # limit with check = "nodes", so only a plan built around it can fail here).
-    rate = node_torque_rate(model, data, plan.node_r, plan.node_rd, times, plan.path)
-    checks.append(
-        _limit_check(
-            "torque_rate",
-            rate,
-            limits.bounds("torque_rate"),
-            joints,
-            times[:-1],
-            "nodes, d(tau)/dt",
-        )
-    )
+    # Limits on every dense sample; with check = "nodes", those of the kinds that have a
+    # discrete form on the nodes in that form instead, after the others.
+    if not samples:
+        times = plan.node_times
+        acceleration, jerk = node_forms(plan.node_r, plan.node_rd, times, plan.path)
+        # (the planner refuses a torque rate limit with check = "nodes", so only a plan
+        # built around it can fail the torque rate's form)
+        rate = node_torque_rate(model, data, plan.node_r, plan.node_rd, times, plan.path)
+        on_nodes = {ACCELERATION: acceleration, JERK: jerk, TORQUE_RATE: rate}
+    recomputed = dataclasses.replace(traj, tau=tau)  # the smoothed rates: of RNEA's torques
+    for kind in sorted(KINDS, key=lambda kind: kind.smoothed):
+        bounds = limits.bounds(kind.name)
+        if kind.smoothed and not samples:
+            checks.append(
+                _limit_check(kind, on_nodes[kind], bounds, joints, times[:-1], kind.node_form)
+            )
+            continue
+        for form in kind.forms:
+            values, when = form.of(recomputed if kind.smoothed else traj)
+            checks.append(_limit_check(kind, values, bounds, joints, when, form.label))
 
     return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
 
@@ -331,7 +315,7 @@ def _tracking_checks(plan, traj, hand, hand_velocity) -> list[Check]:
     return checks
 
 
-def _limit_check(kind, values, bounds, joints, times, form) -> Check:
+def _limit_check(kind: LimitKind, values, bounds, joints, times, form) -> Check:
     """Worst fraction of a limit used, over samples and joints; 1 is the limit.
 
     ``joints``: (name, prismatic) of each joint, for the message's unit.
@@ -343,13 +327,12 @@ def _limit_check(kind, values, bounds, joints, times, form) -> Check:
         )
     ratio = np.nan_to_num(ratio, nan=0.0)
     if ratio.size == 0 or not np.any(np.isfinite(lo) | np.isfinite(hi)):
-        return Check(f"{kind} limits {form}", True, 0.0, 1.0, 1.0, "of limit", "no limit")
+        return Check(f"{kind.name} limits {form}", True, 0.0, 1.0, 1.0, "of limit", "no limit")
     k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-    unit = named(kind).unit_on(joints[j][1])
     detail = (
-        f"{joints[j][0]} at t = {times[k]:.3f} s: {values[k, j]:.6g} {unit} "
+        f"{joints[j][0]} at t = {times[k]:.3f} s: {values[k, j]:.6g} {kind.unit_on(joints[j][1])} "
         f"against [{lo[j]:.6g}, {hi[j]:.6g}]"
     )
     return _check(
-        f"{kind} limits {form}", ratio[k, j], 1.0 + RELATIVE_TOLERANCE, "of limit", detail
+        f"{kind.name} limits {form}", ratio[k, j], 1.0 + RELATIVE_TOLERANCE, "of limit", detail
     )
