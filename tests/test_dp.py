@@ -1,7 +1,8 @@
 import numpy as np
 from scipy.integrate import quad
 
-from dpct.planning.dp import Tracking, _within, segment_cost
+from dpct.limits import Limits
+from dpct.planning.dp import Tracking, _static_bounds, _within, segment_cost
 
 
 def test_segment_cost_is_the_integral_of_19():
@@ -17,6 +18,15 @@ def test_segment_cost_is_the_integral_of_19():
 
         expected, _ = quad(integrand, 0.0, dt, epsabs=1e-14, epsrel=1e-13)
         assert np.isclose(segment_cost(position, speed, 0.5 * rdd, dt), expected, rtol=1e-12)
+
+
+def test_the_static_table_bounds_are_torque_velocity_and_acceleration_rows():
+    """The kernels read rows 0-1 as the torque-like bounds, 2-3 the velocity, 4-5 (24)."""
+    limits = Limits.unlimited(2).replace(
+        torque=([-1.0, -2.0], [3.0, 4.0]), velocity=5.0, acceleration=(-6.0, 7.0), jerk=8.0
+    )
+    expected = [[-1, -2], [3, 4], [-5, -5], [5, 5], [-6, -6], [7, 7]]
+    np.testing.assert_array_equal(_static_bounds(limits), expected)
 
 
 def test_dwell_cost_is_the_integral_at_rest():

@@ -43,12 +43,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpct.kernel_cache import kernel
+from dpct.limit_kinds import KINDS
 from dpct.limits import Limits
 from dpct.model.path_dynamics import PathDynamics
 from dpct.planning.grid import Grid
-
-#: Limit kinds that the static edge table checks.
-STATIC_KINDS = ("torque", "velocity", "acceleration")
 
 
 @dataclass(frozen=True)
@@ -1141,8 +1139,13 @@ LONG_HALVES = (8,)
 
 
 def _static_bounds(limits: Limits) -> np.ndarray:
-    """Minima and maxima of the static kinds, (6, n): torque, velocity, acceleration."""
-    return np.array([b for kind in STATIC_KINDS for b in limits.bounds(kind)], dtype=float)
+    """Minima and maxima of the static table's kinds, (6, n): torque, velocity, acceleration.
+
+    They are the kinds with ``dp = "table"`` in :data:`~dpct.limit_kinds.KINDS`, in its
+    order, which is the order of the kernels' rows.
+    """
+    table = [kind.name for kind in KINDS if kind.dp == "table"]
+    return np.array([b for kind in table for b in limits.bounds(kind)], dtype=float)
 
 
 class EdgeTable:
