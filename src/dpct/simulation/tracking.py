@@ -51,6 +51,7 @@ from numpy.typing import ArrayLike
 from dpct._version import __version__
 from dpct.atomic import write_text
 from dpct.errors import DpctError, InvalidArgument, InvalidInput
+from dpct.limit_kinds import KINDS
 from dpct.limits import CHECK_RATE
 from dpct.model.belt import BeltProfile
 from dpct.model.scenario import Scenario
@@ -551,14 +552,8 @@ def _report(scenario, belt, settings, last, events, measured_t, measured_s, stop
         e = np.linalg.norm(simulation.hand[sim_after] - sim_part, axis=1)
         errors["simulation"] = (float(e.max()), float(np.sqrt(np.mean(e**2))))
     limits = scenario.robot.limits
-    dt = np.diff(t)[:, None]
     on_reference = {
-        "torque": reference.tau,
-        "velocity": reference.qd,
-        "acceleration": reference.qdd,
-        "jerk": np.vstack([reference.qddd, np.diff(reference.qdd, axis=0) / dt]),
-        "torque_rate": np.diff(reference.tau, axis=0) / dt,
-        "position": reference.q,
+        kind.name: np.vstack([form.of(reference)[0] for form in kind.forms]) for kind in KINDS
     }
     sim_dt = np.diff(simulation.t)[:, None]
     in_simulation = {
