@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dpct.limit_kinds import KINDS, LimitKind, Plot
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -26,16 +28,10 @@ if TYPE_CHECKING:
     from dpct.sweeps.run import SweepResult
     from dpct.sweeps.spec import SweepSpec
 
+#: The kinds of limit with a figure of their own, by the figure's name: (kind, its plot).
+_PLOTTED = {kind.plot.figure: (kind, kind.plot) for kind in KINDS if kind.plot}
 #: The figures :func:`save_all` writes, by file stem.
-FIGURES = (
-    "position",
-    "velocity",
-    "torques",
-    "joint_velocities",
-    "joint_accelerations",
-    "joint_jerks",
-    "phase_plane",
-)
+FIGURES = ("position", "velocity", *_PLOTTED, "phase_plane")
 
 
 def _pyplot():
@@ -126,15 +122,31 @@ def velocity(obj: Plan | Simulation) -> Figure:
     return _along_line(obj, velocity=True)
 
 
-def _per_joint(obj, values_of, kind: str, label: str, unit: str, what: str):
+def _drawn(kind: LimitKind, plot: Plot, trajectory: Trajectory) -> np.ndarray:
+    """The values of a kind that its figure draws, one per sample, (K, n).
+
+    A differenced form's last sample repeats the one before.
+    """
+    form = kind.forms[plot.form]
+    values = form.of(trajectory)[0]
+    if not form.differenced:
+        return values
+    if not len(values):
+        return np.zeros_like(getattr(trajectory, form.field))
+    return np.vstack([values, values[-1:]])
+
+
+def _per_joint(obj, figure: str):
     plt = _pyplot()
     plan, traj = _split(obj)
-    values = values_of(traj)
+    kind, plot = _PLOTTED[figure]
+    label, unit, what = plot.symbol, plot.unit, plot.title
+    values = _drawn(kind, plot, traj)
     n = values.shape[1]
     fig, axes = plt.subplots(
         n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True, layout="constrained", squeeze=False
     )
-    limits = plan.scenario.robot.limits.bounds(kind) if plan is not None and kind else None
+    limits = plan.scenario.robot.limits.bounds(kind.name) if plan is not None else None
     prismatic = plan.scenario.robot.prismatic if plan is not None else (False,) * n
     for i, ax in enumerate(axes[:, 0]):
         ax.plot(traj.t, values[:, i], linewidth=1.6, label=traj.joint_names[i])
@@ -159,12 +171,12 @@ def _per_joint(obj, values_of, kind: str, label: str, unit: str, what: str):
 
 def torques(obj: Plan | Simulation) -> Figure:
     """Joint torques τ = RNEA(q, q̇, q̈) with their limits (paper's Fig. 5)."""
-    return _per_joint(obj, lambda t: t.tau, "torque", "τ", "N m", "Joint torques")
+    return _per_joint(obj, "torques")
 
 
 def joint_velocities(obj: Plan | Simulation) -> Figure:
     """Joint velocities with their limits (paper's Fig. 6)."""
-    return _per_joint(obj, lambda t: t.qd, "velocity", "q̇", "rad/s", "Joint velocities")
+    return _per_joint(obj, "joint_velocities")
 
 
 def joint_accelerations(obj: Plan | Simulation) -> Figure:
@@ -174,7 +186,7 @@ def joint_accelerations(obj: Plan | Simulation) -> Figure:
     ``check = "nodes"`` the limits bind the discrete form (24) on the nodes, and q̈ steps at
     every node, briefly past them.
     """
-    return _per_joint(obj, lambda t: t.qdd, "acceleration", "q̈", "rad/s²", "Joint accelerations")
+    return _per_joint(obj, "joint_accelerations")
 
 
 def sampled_jerk(trajectory: Trajectory) -> np.ndarray:
@@ -184,13 +196,12 @@ def sampled_jerk(trajectory: Trajectory) -> np.ndarray:
     ``check = "nodes"`` it also shows the steps of q̈ at the nodes, which q⃛ between them
     hides. Shape (K, n) [rad/s³]: the last sample repeats the one before.
     """
-    jerk = np.diff(trajectory.qdd, axis=0) / np.diff(trajectory.t)[:, None]
-    return np.vstack([jerk, jerk[-1:]]) if len(jerk) else np.zeros_like(trajectory.qdd)
+    return _drawn(*_PLOTTED["joint_jerks"], trajectory)
 
 
 def joint_jerks(obj: Plan | Simulation) -> Figure:
     """Joint jerks with the jerk limits, as sampled (:func:`sampled_jerk`)."""
-    return _per_joint(obj, sampled_jerk, "jerk", "q⁽³⁾", "rad/s³", "Joint jerks, sampled")
+    return _per_joint(obj, "joint_jerks")
 
 
 def phase_plane(plan: Plan, others: dict | None = None) -> Figure:
@@ -320,23 +331,18 @@ def compare(plans: dict, quantity: str = "position") -> Figure:
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")
         return fig
-    columns: dict[str, tuple[Any, str, str, str]] = {
-        "torques": ("tau", "torque", "τ", "N m"),
-        "joint_velocities": ("qd", "velocity", "q̇", "rad/s"),
-        "joint_accelerations": ("qdd", "acceleration", "q̈", "rad/s²"),
-        "joint_jerks": (sampled_jerk, "jerk", "q⁽³⁾", "rad/s³"),
-    }
-    attribute, kind, symbol, unit = columns[quantity]
+    kind, plot = _PLOTTED[quantity]
+    symbol, unit = plot.symbol, plot.unit
     n = items[0][2].q.shape[1]
     fig, axes = plt.subplots(
         n, 1, figsize=(7, 1.2 + 1.9 * n), sharex=True, layout="constrained", squeeze=False
     )
     for k, (label, plan, traj) in enumerate(items):
-        values = attribute(traj) if callable(attribute) else getattr(traj, attribute)
+        values = _drawn(kind, plot, traj)
         for i, ax in enumerate(axes[:, 0]):
             ax.plot(traj.t, values[:, i], linewidth=1.5, color=f"C{k}", label=label)
             if plan is not None:
-                lo, hi = plan.scenario.robot.limits.bounds(kind)
+                lo, hi = plan.scenario.robot.limits.bounds(kind.name)
                 for bound in (lo[i], hi[i]):
                     if np.isfinite(bound):
                         ax.axhline(bound, color=f"C{k}", linestyle="--", linewidth=0.9)
@@ -519,13 +525,8 @@ SWEEP_MAPS = ("settling_time", "cost", "feasibility")
 #: the letter means; its colour on the feasibility map). "" is a planned point.
 _SWEEP_MARKS = {
     "": (None, "planned", "#74c476"),
-    "T": ("torque", "torque limit", "#9e9ac8"),
-    "V": ("velocity", "velocity limit", "#6baed6"),
-    "A": ("acceleration", "acceleration limit", "#f2d35c"),
-    "J": ("jerk", "jerk limit", "#e7a1cf"),
-    "Q": ("torque_rate", "torque rate limit", "#c994c7"),
+    **{kind.letter: (kind.name, kind.mark, kind.colour) for kind in KINDS},
     "W": ("window", "window too short", "#fd9f4d"),
-    "P": ("position", "position limit on the line", "#b08d57"),
     "R": ("reach", "line out of reach", "#737373"),
     "S": ("singular", "singular line", "#a3a3a3"),
     "K": ("ik", "IK failure", "#8c8c8c"),
