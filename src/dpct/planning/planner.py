@@ -51,7 +51,7 @@ from dpct.errors import (
     InvalidScenario,
     WindowTooShort,
 )
-from dpct.limit_kinds import named
+from dpct.limit_kinds import KINDS, named
 from dpct.limits import Limits
 from dpct.model.joint_path import JointPath, build_joint_path
 from dpct.model.path_dynamics import PathDynamics, build_path_dynamics
@@ -449,14 +449,17 @@ def _rounds(scenario, path, dynamics, limits, tracking, known, width, start=0.0)
                 f"for the jerk and torque rate limits ({ratio:.3g} times them at {width:.3g} s)"
             )
             width *= ratio * 1.05
-    kinds = ("jerk", "torque_rate") if ratio > 1.0 + dense.TOLERANCE else ("torque", "velocity")
-    over = " or ".join(kind.replace("_", " ") for kind in kinds)
+    if ratio > 1.0 + dense.TOLERANCE:  # the rates, which the smoothing window meets
+        kinds = [k for k in KINDS if k.rate_of]
+    else:  # the table's kinds that the samples hold with or without smoothing
+        kinds = [k for k in KINDS if k.dp == "table" and not k.smoothed]
+    over = " or ".join(kind.label for kind in kinds)
     raise Infeasible(
         f"the dense trajectory still exceeds a {over} limit after {MAX_ROUNDS} rounds of "
         "smoothing and tightening",
         scenario.source,
         'relax the jerk and torque rate limits, slow the belt, or use check = "nodes"',
-        [Blocking(kind) for kind in kinds],
+        [Blocking(kind.name) for kind in kinds],
     )
 
 
@@ -472,7 +475,7 @@ def _too_smooth(scenario: Scenario, widened: dict, width: float) -> Infeasible:
     names = scenario.robot.joint_names
     order = sorted(widened, key=lambda key: -widened[key])
     found = {kind for kind, _ in widened}
-    kinds = " and ".join(k.replace("_", " ") for k in ("jerk", "torque_rate") if k in found)
+    kinds = " and ".join(k.label for k in KINDS if k.rate_of and k.name in found)
     kind, j = order[0]
     return Infeasible(
         f"the {kinds} limits widen the smoothing window to {width:.3g} s, and no path fits "
@@ -972,7 +975,8 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
         return table.solve(None, 0.0, "pointer") is not None
 
     blocking = []
-    for kind in ("torque", "velocity", "acceleration", "jerk"):
+    held = [k.name for k in KINDS if k.dp]  # the kinds the DP holds, whose removal may help
+    for kind in held:
         if not limits.has(kind) or not reachable(limits.without(kind)):
             continue
         joints = [j for j in range(limits.n) if reachable(limits.without(kind, j))]
@@ -984,7 +988,7 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
             _describe(b, limits, scenario.robot) for b in blocking
         )
     else:  # no one kind blocks alone: which two do together?
-        kinds = [k for k in ("torque", "velocity", "acceleration", "jerk") if limits.has(k)]
+        kinds = [k for k in held if limits.has(k)]
         pairs = [
             (a, b)
             for i, a in enumerate(kinds)
