@@ -51,11 +51,11 @@ def test_a_kind_is_found_by_its_name_and_an_unknown_one_is_refused():
 def test_a_differenced_form_is_the_slope_between_samples():
     t = np.array([0.0, 0.1, 0.3, 0.35])
     samples = SimpleNamespace(t=t, qd=np.column_stack([t**2, 3.0 * t]))
-    values, times = Form("qd", differenced=True).of(samples)
-    np.testing.assert_allclose(values, np.column_stack([t[1:] + t[:-1], np.full(3, 3.0)]))
-    np.testing.assert_array_equal(times, t[:-1])
-    values, times = Form("qd").of(samples)
-    assert values is samples.qd and times is t
+    differenced = Form("qd", differenced=True)
+    expected = np.column_stack([t[1:] + t[:-1], np.full(3, 3.0)])
+    np.testing.assert_allclose(differenced.of(samples), expected)
+    np.testing.assert_array_equal(differenced.at(t), t[:-1])
+    assert Form("qd").of(samples) is samples.qd and Form("qd").at(t) is t
 
 
 def _quantities(samples) -> dict[str, list[np.ndarray]]:

@@ -12,13 +12,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from dpct.model.path_dynamics import PathDynamics
-    from dpct.planning.trajectory import Trajectory
 
 #: A kind's torque-like rows α r̈ + β ṙ² + γ at the path's samples, each (K, n).
 Rows = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -44,12 +40,21 @@ class Form:
         """How a check names it: ``"dense"`` or ``"dense, d(qdd)/dt"``."""
         return f"dense, d({self.field})/dt" if self.differenced else "dense"
 
-    def of(self, trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-        """The quantity on the samples, (K, n) or (K - 1, n) when differenced, and its times [s]."""
+    def of(self, trajectory: Any) -> np.ndarray:
+        """The quantity on the samples, (K, n), or (K - 1, n) when differenced.
+
+        Args:
+            trajectory: a :class:`~dpct.planning.trajectory.Trajectory`, or anything with its
+                ``field`` (and its times ``t`` [s] when differenced).
+        """
         values = getattr(trajectory, self.field)
         if not self.differenced:
-            return values, trajectory.t
-        return np.diff(values, axis=0) / np.diff(trajectory.t)[:, None], trajectory.t[:-1]
+            return values
+        return np.diff(values, axis=0) / np.diff(trajectory.t)[:, None]
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        """The times of its values on samples at times t [s]: t, or t[:-1] when differenced."""
+        return t[:-1] if self.differenced else t
 
 
 @dataclass(frozen=True)
@@ -71,12 +76,12 @@ class Plot:
     form: int = 0
 
 
-def _torque_rows(dynamics: PathDynamics) -> Rows:
+def _torque_rows(dynamics: Any) -> Rows:
     """τ = a r̈ + b ṙ² + c, eq. (12)."""
     return dynamics.a, dynamics.b, dynamics.c
 
 
-def _acceleration_rows(dynamics: PathDynamics) -> Rows:
+def _acceleration_rows(dynamics: Any) -> Rows:
     """q̈ = f′ r̈ + f″ ṙ²."""
     slope = dynamics.path.dq
     return slope, dynamics.path.ddq, np.zeros_like(slope)
@@ -104,8 +109,9 @@ class LimitKind:
             to a smoothed motion (``check = "samples"``).
         rate_of: the kind whose time derivative it bounds (``"acceleration"`` for the jerk),
             met by widening the smoothing window; ``""`` for none.
-        rows: its torque-like rows at the path's samples, for a kind the DP and the
-            reachable sets hold as bounds on α r̈ + β ṙ² + γ; None for none.
+        rows: its torque-like rows of a :class:`~dpct.model.path_dynamics.PathDynamics` at the
+            path's samples, for a kind the reachable sets hold as bounds on α r̈ + β ṙ² + γ;
+            None for none.
         symmetric: whether a symmetric bound ``|value| <= limit`` may give it (a scenario's
             single list, a sweep's axis).
         plot: how the plots draw it; None for no figure of its own.
@@ -121,7 +127,7 @@ class LimitKind:
     dp: str = ""
     node_form: str = ""
     rate_of: str = ""
-    rows: Callable[[PathDynamics], Rows] | None = None
+    rows: Callable[[Any], Rows] | None = None
     symmetric: bool = True
     plot: Plot | None = None
 

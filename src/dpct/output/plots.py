@@ -128,7 +128,7 @@ def _drawn(kind: LimitKind, plot: Plot, trajectory: Trajectory) -> np.ndarray:
     A differenced form's last sample repeats the one before.
     """
     form = kind.forms[plot.form]
-    values = form.of(trajectory)[0]
+    values = form.of(trajectory)
     if not form.differenced:
         return values
     if not len(values):

@@ -434,7 +434,7 @@ def tightened(factors: dict, base: Stages, motion, checked, limits: Limits, exce
     spacing = float(np.max(np.diff(base.r)))
     for (kind, j), e in excess.items():
         lo, hi = limits.bounds(kind)
-        column = named(kind).forms[0].of(checked)[0][:, j]
+        column = named(kind).forms[0].of(checked)[:, j]
         over = (column > hi[j] * (1.0 + 1e-12)) | (column < lo[j] * (1.0 + 1e-12))
         times = checked.t[over]
         if not len(times):

@@ -51,7 +51,7 @@ def excess(trajectory, limits: Limits, acceleration: bool = False) -> dict:
             continue
         lo, hi = limits.bounds(kind.name)
         for form in kind.forms:
-            values = form.of(trajectory)[0]
+            values = form.of(trajectory)
             # column by column: a reduction along axis 0 of a (K, n) array is 5x slower here
             low = np.array([column.min() for column in values.T])
             high = np.array([column.max() for column in values.T])
@@ -84,7 +84,7 @@ def rate_ratios(trajectory, limits: Limits) -> dict:
             continue
         lo, hi = limits.bounds(kind.name)
         for form in kind.forms:
-            values = form.of(trajectory)[0]
+            values = form.of(trajectory)
             if not len(values):
                 continue
             peaks = peak_ratios(values, lo, hi)

@@ -218,8 +218,8 @@ def verify(plan: Plan) -> VerificationReport:
             )
             continue
         for form in kind.forms:
-            values, when = form.of(recomputed if kind.smoothed else traj)
-            checks.append(_limit_check(kind, values, bounds, joints, when, form.label))
+            values = form.of(recomputed if kind.smoothed else traj)
+            checks.append(_limit_check(kind, values, bounds, joints, form.at(traj.t), form.label))
 
     return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
 

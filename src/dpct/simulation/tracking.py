@@ -553,7 +553,7 @@ def _report(scenario, belt, settings, last, events, measured_t, measured_s, stop
         errors["simulation"] = (float(e.max()), float(np.sqrt(np.mean(e**2))))
     limits = scenario.robot.limits
     on_reference = {
-        kind.name: np.vstack([form.of(reference)[0] for form in kind.forms]) for kind in KINDS
+        kind.name: np.vstack([form.of(reference) for form in kind.forms]) for kind in KINDS
     }
     sim_dt = np.diff(simulation.t)[:, None]
     in_simulation = {
