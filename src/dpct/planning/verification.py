@@ -6,13 +6,14 @@ and RNEA on the plan's dense samples, and the discrete forms (24)–(25) on its 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from dpct.limits import unit
+from dpct.limit_kinds import ACCELERATION, JERK, KINDS, TORQUE_RATE, LimitKind
 
 if TYPE_CHECKING:
     from dpct.planning.plan_result import Plan
@@ -108,7 +109,6 @@ def verify(plan: Plan) -> VerificationReport:
     data = model.createData()
     samples = scenario.check == "samples"
     traj = plan.checked
-    limits = robot.limits
     line = scenario.line
     rows = list(robot.task_rows)
     rotation_axes = [i - 3 for i in rows if i >= 3]
@@ -199,45 +199,38 @@ def verify(plan: Plan) -> VerificationReport:
             worst = np.abs(central - traj.qdd[1:-1]).max()
             checks.append(_check("qdd = dqd/dt", worst, allowed, "rad/s^2"))
 
-    # Limits on every dense sample.
-    for kind, values in (("torque", traj.tau), ("velocity", traj.qd), ("position", traj.q)):
-        checks.append(_limit_check(kind, values, limits.bounds(kind), joints, traj.t, "dense"))
-
-    if samples:
-        dt = np.diff(traj.t)[:, None]
-        for kind, values, times, form in (
-            ("acceleration", traj.qdd, traj.t, "dense"),
-            ("jerk", traj.qddd, traj.t, "dense"),
-            ("jerk", np.diff(traj.qdd, axis=0) / dt, traj.t[:-1], "dense, d(qdd)/dt"),
-            ("torque_rate", np.diff(tau, axis=0) / dt, traj.t[:-1], "dense, d(tau)/dt"),
-        ):
-            checks.append(_limit_check(kind, values, limits.bounds(kind), joints, times, form))
-        return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
-
-    # Acceleration and jerk in the discrete forms (24)-(25) on the nodes.
-    times = plan.node_times
-    acceleration, jerk = node_forms(plan.node_r, plan.node_rd, times, plan.path)
-    checks.append(
-        _limit_check(
-            "acceleration", acceleration, limits.bounds("acceleration"), joints, times[:-1], "(24)"
-        )
-    )
-    checks.append(_limit_check("jerk", jerk, limits.bounds("jerk"), joints, times[:-1], "(25)"))
-    # The torque rate in its discrete form on the nodes (the planner refuses a torque rate
-    # limit with check = "nodes", so only a plan built around it can fail here).
-    rate = node_torque_rate(model, data, plan.node_r, plan.node_rd, times, plan.path)
-    checks.append(
-        _limit_check(
-            "torque_rate",
-            rate,
-            limits.bounds("torque_rate"),
-            joints,
-            times[:-1],
-            "nodes, d(tau)/dt",
-        )
-    )
-
+    checks += _limit_checks(plan, traj, tau, joints, model, data)
     return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
+
+
+def _limit_checks(plan: Plan, traj, tau: np.ndarray, joints, model, data) -> list[Check]:
+    """Every kind of limit on every dense sample, against RNEA's torques ``tau``.
+
+    With check = "nodes", the kinds that have a discrete form on the nodes are checked in
+    that form instead, after the others.
+    """
+    samples = plan.scenario.check == "samples"
+    limits = plan.scenario.robot.limits
+    if not samples:
+        times = plan.node_times
+        acceleration, jerk = node_forms(plan.node_r, plan.node_rd, times, plan.path)
+        # (the planner refuses a torque rate limit with check = "nodes", so only a plan
+        # built around it can fail the torque rate's form)
+        rate = node_torque_rate(model, data, plan.node_r, plan.node_rd, times, plan.path)
+        on_nodes = {ACCELERATION: acceleration, JERK: jerk, TORQUE_RATE: rate}
+    recomputed = dataclasses.replace(traj, tau=tau)  # the smoothed rates: of RNEA's torques
+    checks = []
+    for kind in sorted(KINDS, key=lambda kind: kind.smoothed):
+        bounds = limits.bounds(kind.name)
+        if kind.smoothed and not samples:
+            checks.append(
+                _limit_check(kind, on_nodes[kind], bounds, joints, times[:-1], kind.node_form)
+            )
+            continue
+        for form in kind.forms:
+            values = form.of(recomputed if kind.smoothed else traj)
+            checks.append(_limit_check(kind, values, bounds, joints, form.at(traj.t), form.label))
+    return checks
 
 
 def node_forms(r, rd, times, path) -> tuple[np.ndarray, np.ndarray]:
@@ -331,7 +324,7 @@ def _tracking_checks(plan, traj, hand, hand_velocity) -> list[Check]:
     return checks
 
 
-def _limit_check(kind, values, bounds, joints, times, form) -> Check:
+def _limit_check(kind: LimitKind, values, bounds, joints, times, form) -> Check:
     """Worst fraction of a limit used, over samples and joints; 1 is the limit.
 
     ``joints``: (name, prismatic) of each joint, for the message's unit.
@@ -343,12 +336,12 @@ def _limit_check(kind, values, bounds, joints, times, form) -> Check:
         )
     ratio = np.nan_to_num(ratio, nan=0.0)
     if ratio.size == 0 or not np.any(np.isfinite(lo) | np.isfinite(hi)):
-        return Check(f"{kind} limits {form}", True, 0.0, 1.0, 1.0, "of limit", "no limit")
+        return Check(f"{kind.name} limits {form}", True, 0.0, 1.0, 1.0, "of limit", "no limit")
     k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     detail = (
-        f"{joints[j][0]} at t = {times[k]:.3f} s: {values[k, j]:.6g} {unit(kind, joints[j][1])} "
+        f"{joints[j][0]} at t = {times[k]:.3f} s: {values[k, j]:.6g} {kind.unit_on(joints[j][1])} "
         f"against [{lo[j]:.6g}, {hi[j]:.6g}]"
     )
     return _check(
-        f"{kind} limits {form}", ratio[k, j], 1.0 + RELATIVE_TOLERANCE, "of limit", detail
+        f"{kind.name} limits {form}", ratio[k, j], 1.0 + RELATIVE_TOLERANCE, "of limit", detail
     )
