@@ -196,3 +196,36 @@ def test_a_start_beyond_the_reach_says_how_far(planar2):
     line = Line([2.5, 0.0, 0.0], [2.6, 0.0, 0.0], np.eye(3))
     with pytest.raises(Unreachable, match="out of reach: 500 mm beyond the 2 m"):
         build_joint_path(planar2, line, np.linspace(0, 1, 5), [0.1, 0.1])
+
+
+class _Curve:
+    """A line presented as a general hand path, so that the Python tracer follows it."""
+
+    turns = False
+
+    def __init__(self, line: Line) -> None:
+        self.line = line
+
+    def __getattr__(self, name):
+        return getattr(self.line, name)
+
+
+@pytest.mark.parametrize("arm", ["planar2", "ur5"])
+def test_the_path_tracer_follows_a_line_as_the_kernels_do(arm, request):
+    """The Python continuation and stencil of curved paths (joint_path._PathTracer) give
+    the compiled ones' joint path on a line: f to round-off, f' and f'' to the stencil's
+    own noise (1e-10, its round-off at a 1 mm step)."""
+    robot = request.getfixturevalue(arm)
+    if arm == "planar2":
+        line, seed = PAPER_LINE, PAPER_Q0
+    else:
+        rotation = np.array([[0, -1, 0], [-1, 0, 0], [0, 0, -1.0]])
+        line = Line([0.5, -0.2, 0.3], [0.5, 0.2, 0.3], rotation)
+        seed = [-0.585, -1.425, 1.756, -1.902, -1.571, -0.585]
+    r = np.linspace(0, 1, 41)
+    compiled = build_joint_path(robot, line, r, seed)
+    traced = build_joint_path(robot, _Curve(line), r, seed)
+    np.testing.assert_allclose(traced.q, compiled.q, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(traced.dq, compiled.dq, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(traced.ddq, compiled.ddq, rtol=0, atol=2e-9)
+    np.testing.assert_allclose(traced.condition, compiled.condition, rtol=1e-9)

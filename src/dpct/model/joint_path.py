@@ -233,9 +233,7 @@ class JointPath:
         """
         middle = 0.5 * (self.r[1:] + self.r[:-1])
         guess = self.interpolate(middle)[0]
-        exact, _, converged = solve_ik_batch(
-            self.robot, self.line.point(middle), self.line.rotation, guess
-        )
+        exact, converged = _tracer(self.robot, self.line, self.fd_step).refine(middle, guess)
         return np.where(converged, _row_max(np.abs(exact - guess)), np.inf)
 
     def at(self, r: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -276,7 +274,7 @@ class JointPath:
         left = np.clip(nearest - 1, 0, len(self.r) - 1)
         closer = np.abs(self.r[left] - r) < np.abs(self.r[nearest] - r)
         nearest = np.where(closer, left, nearest)
-        tracer = _Tracer(self.robot, self.line, self.fd_step)
+        tracer = _tracer(self.robot, self.line, self.fd_step)
         q, jacobian, ok = tracer.batch(
             r, self.r[nearest], self.q[nearest], self.dq[nearest], self.ddq[nearest]
         )
@@ -318,6 +316,15 @@ class _Tracer:
 
     def solve(self, r: float, seed: np.ndarray) -> IKResult:
         return solve_ik(self.robot, self.line.point(r), self.line.rotation, seed)
+
+    def trace(self, r: np.ndarray, q0: np.ndarray):
+        """Continue q0 at r[0] along r: :func:`dpct.model.kinematics.trace`'s result."""
+        return kinematics.trace(self.robot.chain, self.task, writable(r), q0)
+
+    def refine(self, r: np.ndarray, seeds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Newton from good seeds at many r: ``(q (K, n), converged (K,))``."""
+        q, _, converged = solve_ik_batch(self.robot, self.line.point(r), self.line.rotation, seeds)
+        return q, converged
 
     def batch(
         self, r, r_from, q_from, dq_from, ddq_from=0.0
@@ -450,6 +457,188 @@ class _Tracer:
         )
 
 
+class _PathTracer(_Tracer):
+    """IK along a curved hand path (:class:`dpct.model.hand_path.HandPath`), as along a line.
+
+    The compiled continuation and stencil of :mod:`dpct.model.kinematics` target the points
+    start + r·delta at one orientation. Along a curve each target has its own point and,
+    where the path turns, its own orientation, so the same steps run here, in Python, over
+    the compiled IK: the tangent predictor J⁻¹ d(task)/dr, with d(task)/dr the task rows of
+    [dp/dr, ω_r]; Newton from it, the same acceptance and halving (:meth:`_advance`); and the
+    same five-point stencil (:meth:`batch_derivatives`). A step costs a few microseconds
+    more than in the kernel.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        path,
+        fd_step: float,
+        max_condition: float = 1e4,
+        max_joint_step: float = 0.05,
+    ) -> None:
+        self.robot, self.line = robot, path
+        self.h = fd_step / path.length
+        self.max_condition, self.max_joint_step = max_condition, max_joint_step
+
+    def _rotation(self, r: float) -> np.ndarray | None:
+        """The target orientation at r as the kernels take it (None for a position task)."""
+        return self.robot.chain.target_rotation(self.line.rotation_at(float(r)))
+
+    def _twist(self, r: float) -> np.ndarray:
+        """d(task)/dr at r: the task rows of [dp/dr, ω_r] (m,) [m, rad]."""
+        twist = np.concatenate([self.line.tangent(float(r)), self.line.angular(float(r))])
+        return twist[list(self.robot.task_rows)]
+
+    def solve(self, r: float, seed: np.ndarray) -> IKResult:
+        return solve_ik(self.robot, self.line.point(r), self.line.rotation_at(r), seed)
+
+    def _each(self, r: np.ndarray, solve):
+        """``solve(rows, rotation)`` over r in groups of one orientation, joined by rows.
+
+        One group where the path does not turn, else one per point.
+        """
+        groups = [np.arange(len(r))] if not self.line.turns else np.arange(len(r))[:, None]
+        parts = [solve(rows, self._rotation(r[rows[0]])) for rows in groups]
+        order = np.argsort(np.concatenate(groups))
+        return tuple(np.concatenate(values)[order] for values in zip(*parts, strict=True))
+
+    def refine(self, r: np.ndarray, seeds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        chain, points = self.robot.chain, writable(self.line.point(r))
+
+        def solve(rows, rotation):
+            q, _, converged = kinematics.solve_ik_batch(
+                chain, points[rows], rotation, writable(seeds[rows]), 1e-12, 8
+            )
+            return q, converged
+
+        return self._each(r, solve)
+
+    def _continued(self, r: np.ndarray, q_from: np.ndarray, seeds: np.ndarray):
+        """:func:`dpct.model.kinematics.continue_batch` to the path's points at r."""
+        chain, points = self.robot.chain, writable(self.line.point(r))
+
+        def solve(rows, rotation):
+            return kinematics.continue_batch(
+                chain,
+                points[rows],
+                rotation,
+                writable(q_from[rows]),
+                writable(seeds[rows]),
+                self.max_joint_step,
+            )
+
+        return self._each(r, solve)
+
+    def batch(self, r, r_from, q_from, dq_from, ddq_from=0.0):
+        delta = (r - r_from)[:, None]
+        return self._continued(r, q_from, q_from + dq_from * delta + 0.5 * ddq_from * delta**2)
+
+    def batch_derivatives(self, r, q, jacobian, ddq_guess=None):
+        size, n = q.shape
+        twists = np.array([self._twist(v) for v in r])
+        tangent = np.linalg.solve(jacobian, twists[..., None])[..., 0]
+        if ddq_guess is None:  # the central differences of the tangents, as the kernel's
+            lo, hi = np.maximum(np.arange(size) - 1, 0), np.minimum(np.arange(size) + 1, size - 1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                guess = (tangent[hi] - tangent[lo]) / (r[hi] - r[lo])[:, None]
+            guess = np.nan_to_num(guess)
+        else:
+            guess = ddq_guess
+        steps = np.repeat(np.array(_CENTRAL, dtype=float) * self.h, size)[:, None]
+        origins, ahead = np.tile(q, (4, 1)), np.tile(tangent, (4, 1))
+        seeds = origins + ahead * steps + 0.5 * np.tile(guess, (4, 1)) * steps**2
+        targets = np.tile(r, 4) + steps[:, 0]
+        values, _, ok = self._continued(targets, origins, seeds)
+        values, ok = values.reshape(4, size, n), ok.reshape(4, size)
+        stencil = np.concatenate([q[None], values])
+        dq = np.einsum("j,jkn->kn", _STENCIL_WEIGHTS[0], stencil) / self.h
+        ddq = np.einsum("j,jkn->kn", _STENCIL_WEIGHTS[1], stencil) / self.h**2
+        return dq, ddq, ok.all(axis=0)
+
+    def step(self, r_from: float, q: np.ndarray, r: float) -> np.ndarray:
+        status, _, solutions, jacobian, _, failure = self.trace(np.array([r_from, r]), q)
+        if status != kinematics.OK:
+            self.fail(status, failure, jacobian[1])
+        return solutions[1]
+
+    def trace(self, r: np.ndarray, q0: np.ndarray):
+        size, n = len(r), len(q0)
+        q, jacobians = np.empty((size, n)), np.empty((size, n, n))
+        failure = np.zeros(4)
+        q[0] = q0
+        jacobians[0] = self._errors(r[:1], q[:1])[1][0]
+        for i in range(1, size):
+            status, q[i], jacobians[i] = self._advance(
+                r[i - 1], q[i - 1], jacobians[i - 1], r[i], failure
+            )
+            if status != kinematics.OK:
+                return status, i, q, jacobians, np.empty((size, 3)), failure
+        return kinematics.OK, size, q, jacobians, self._errors(r, q)[2], failure
+
+    def _errors(self, r: np.ndarray, q: np.ndarray):
+        """:func:`dpct.model.kinematics.task_errors` at the path's targets at r."""
+        chain, points = self.robot.chain, writable(self.line.point(r))
+        return self._each(
+            r,
+            lambda rows, rotation: kinematics.task_errors(
+                chain, writable(q[rows]), points[rows], rotation
+            ),
+        )
+
+    def _advance(self, r_from: float, q: np.ndarray, jac: np.ndarray, r_to: float, failure):
+        """One continuation step, halved up to ``MAX_DEPTH`` times: ``(status, q, jac)``.
+
+        As :func:`dpct.model.kinematics._advance`: ``failure`` receives a failed step's
+        target r, IK residual and Newton's correction, and jac is then the failed attempt's.
+        """
+        chain = self.robot.chain
+        targets, depths, current = [r_to], [0], r_from
+        while targets:
+            target, depth = targets[-1], depths[-1]
+            tangent = _solved(jac, self._twist(current))
+            if tangent is None:
+                failure[0] = current
+                return kinematics.SINGULAR_START, q, jac
+            seed = q + tangent * (target - current)
+            predicted = float(np.max(np.abs(seed - q)))
+            new_q, error, new_jac, converged, _ = kinematics.solve_ik(
+                chain, writable(self.line.point(target)), self._rotation(target), seed, 1e-12, 60
+            )
+            correction = float(np.max(np.abs(new_q - seed))) if converged else np.inf
+            if (
+                converged
+                and correction <= 0.25 * predicted + 1e-9
+                and predicted <= self.max_joint_step
+            ):
+                q, jac, current = new_q, new_jac, target
+                targets.pop()
+                depths.pop()
+            elif depth >= kinematics.MAX_DEPTH:
+                failure[:3] = target, float(np.max(np.abs(error))), correction
+                return (kinematics.JUMPED if converged else kinematics.NOT_CONVERGED), q, new_jac
+            else:
+                depths[-1] = depth + 1
+                targets.append(0.5 * (current + target))
+                depths.append(depth + 1)
+        return kinematics.OK, q, jac
+
+
+def _solved(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
+    """matrix⁻¹ rhs, or None where the matrix is singular."""
+    try:
+        x = np.linalg.solve(matrix, rhs)
+    except np.linalg.LinAlgError:
+        return None
+    return x if np.all(np.isfinite(x)) else None
+
+
+def _tracer(robot: Robot, path, fd_step: float, max_condition: float = 1e4) -> _Tracer:
+    """The IK tracer of a hand path: compiled along a :class:`Line`, else :class:`_PathTracer`."""
+    kind = _Tracer if isinstance(path, Line) else _PathTracer
+    return kind(robot, path, fd_step, max_condition)
+
+
 def _wrap_into_limits(robot: Robot, q: np.ndarray) -> np.ndarray:
     """Shift each revolute joint by whole turns so that it lies within its position limits.
 
@@ -505,14 +694,12 @@ def build_joint_path(
         q0 = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
         seed = "the default seed (robot.q0 not given: the middle of the position limits)"
     _check_rank(robot, np.asarray(q0, dtype=float), seed)
-    tracer = _Tracer(robot, line, fd_step, max_condition)
+    tracer = _tracer(robot, line, fd_step, max_condition)
     first = tracer.solve(r[0], np.asarray(q0, dtype=float))
     if not first.converged:
         raise _not_converged(robot, line, first)
     q_first = _wrap_into_limits(robot, first.q)
-    status, reached, q, jacobian, tips, failure = kinematics.trace(
-        robot.chain, tracer.task, writable(r), q_first
-    )
+    status, reached, q, jacobian, tips, failure = tracer.trace(r, q_first)
     lo, hi = robot.limits.bounds("position")
     outside = np.argwhere((q[:reached] < lo - 1e-12) | (q[:reached] > hi + 1e-12))
     if outside.size:

@@ -54,8 +54,8 @@ class _IKWork(NamedTuple):
 class _StepWork(NamedTuple):
     """Scratch arrays of one continuation step with n joints."""
 
-    targets: np.ndarray  # (_MAX_DEPTH + 2,), the r of the pending steps
-    depths: np.ndarray  # (_MAX_DEPTH + 2,), their halvings
+    targets: np.ndarray  # (MAX_DEPTH + 2,), the r of the pending steps
+    depths: np.ndarray  # (MAX_DEPTH + 2,), their halvings
     tangent: np.ndarray  # (n,)
     seed: np.ndarray  # (n,)
     solution: np.ndarray  # (n,), the new solution
@@ -95,7 +95,7 @@ class LineTask(NamedTuple):
 #: Status codes of :func:`trace`.
 OK, NOT_CONVERGED, JUMPED, SINGULAR_START = 0, 1, 2, 3
 #: Step halvings of the continuation before a step counts as failed (as in ``_Tracer.step``).
-_MAX_DEPTH = 12
+MAX_DEPTH = 12
 
 
 def writable(x) -> np.ndarray:
@@ -726,8 +726,8 @@ def _continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step, b
 def _step_work(n: int) -> _StepWork:
     """Scratch arrays of one continuation step with n joints."""
     return _StepWork(
-        np.empty(_MAX_DEPTH + 2),
-        np.empty(_MAX_DEPTH + 2, dtype=np.int64),
+        np.empty(MAX_DEPTH + 2),
+        np.empty(MAX_DEPTH + 2, dtype=np.int64),
         np.empty(n),
         np.empty(n),
         np.empty(n),
@@ -753,7 +753,7 @@ def _advance(chain, task, r_from, q, jac, r_to, out, work, ik, steps):
 
     A step is accepted when IK converges from the tangent predictor, the predicted joint step
     is at most ``task.max_joint_step`` and Newton's correction at most a quarter of it; a
-    failed step is halved, up to ``_MAX_DEPTH`` times. On success q and jac hold the solution
+    failed step is halved, up to ``MAX_DEPTH`` times. On success q and jac hold the solution
     at r_to.
 
     ``out`` (4,) receives, for a failed step, its target r, the IK residual and Newton's
@@ -792,7 +792,7 @@ def _advance(chain, task, r_from, q, jac, r_to, out, work, ik, steps):
             _copy2(new_jac, jac)
             current = target
             top -= 1
-        elif depth >= _MAX_DEPTH:
+        elif depth >= MAX_DEPTH:
             _copy2(new_jac, jac)
             out[0], out[1], out[2] = target, _max_abs(error), correction
             return JUMPED if converged else NOT_CONVERGED

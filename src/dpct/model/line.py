@@ -52,7 +52,29 @@ class Line:
         """Unit vector from start to end, shape (3,)."""
         return self.delta / self.length
 
+    #: The hand's orientation does not change along a line (the hand path protocol of
+    #: :class:`dpct.model.hand_path.HandPath`).
+    turns = False
+
     def point(self, r: ArrayLike) -> np.ndarray:
         """Hand position at path parameter(s) r: shape (3,) for a scalar, (K, 3) for (K,) [m]."""
         r = np.asarray(r, dtype=float)
         return self.start + r[..., None] * self.delta
+
+    def rotation_at(self, r: ArrayLike) -> np.ndarray:
+        """The hand's orientation at r: the fixed one, (3, 3) or (..., 3, 3)."""
+        r = np.asarray(r, dtype=float)
+        return np.broadcast_to(self.rotation, (*r.shape, 3, 3))
+
+    def tangent(self, r: ArrayLike) -> np.ndarray:
+        """dp/dr at r: the line's delta, (3,) or (..., 3) [m]."""
+        r = np.asarray(r, dtype=float)
+        return np.broadcast_to(self.delta, (*r.shape, 3))
+
+    def curvature(self, r: ArrayLike) -> np.ndarray:
+        """d²p/dr² at r: zero on a line, (3,) or (..., 3) [m]."""
+        return np.zeros((*np.shape(r), 3))
+
+    def angular(self, r: ArrayLike) -> np.ndarray:
+        """The orientation's rate dR/dr as a world vector: zero on a line (..., 3) [rad]."""
+        return np.zeros((*np.shape(r), 3))

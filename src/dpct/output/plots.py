@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dpct.limit_kinds import KINDS, LimitKind, Plot
+from dpct.model.line import Line
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -51,7 +52,13 @@ def _split(obj):
 
 
 def _along(plan, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """Hand and part position and velocity along the line, from x_h(t0) [m], [m/s]."""
+    """Hand and part position and velocity along the line, from x_h(t0) [m], [m/s].
+
+    Along a curved hand path (no part), the distance and speed along it: r L and ṙ L.
+    """
+    if plan is not None and not isinstance(plan.scenario.line, Line):
+        length = plan.scenario.line.length
+        return trajectory.r * length, trajectory.rd * length, None, None
     if plan is not None:
         start, direction = plan.scenario.line.start, plan.scenario.line.direction
     else:

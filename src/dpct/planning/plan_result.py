@@ -459,10 +459,10 @@ def sample_path(scenario: Scenario, path: JointPath, t: np.ndarray, r, rd, rdd, 
     qddd = f1 * rddd[:, None] + (3.0 * f2 * (rd * rdd)[:, None]) + path.third(r) * (rd**3)[:, None]
     tau = np.empty_like(q)
     path.robot.batched.inverse(q, qd, qdd, tau)
-    # q is f(r) to INTERPOLATION_TOLERANCE, so the tip is on the line to ~1e-9 m (verify
+    # q is f(r) to INTERPOLATION_TOLERANCE, so the tip is on the path to ~1e-9 m (verify
     # checks it by forward kinematics)
     hand = path.line.point(r)
-    hand_velocity = path.line.delta * rd[:, None]
+    hand_velocity = path.line.tangent(r) * rd[:, None]
     part = scenario.part_position(t) if scenario.tracks_part else None
     return Trajectory(
         t=t,

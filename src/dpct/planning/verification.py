@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from dpct.limit_kinds import ACCELERATION, JERK, KINDS, TORQUE_RATE, LimitKind
+from dpct.model.line import Line
 
 if TYPE_CHECKING:
     from dpct.planning.plan_result import Plan
@@ -121,6 +122,7 @@ def verify(plan: Plan) -> VerificationReport:
     tau = np.empty_like(traj.tau)
     frame = robot.tip_id
     world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    orientations = line.rotation_at(traj.r)
     for k in range(size):
         q, qd = traj.q[k], traj.qd[k]
         pin.forwardKinematics(model, data, q, qd)
@@ -128,35 +130,19 @@ def verify(plan: Plan) -> VerificationReport:
         hand[k] = placement.translation
         hand_velocity[k] = pin.getFrameVelocity(model, data, frame, world).linear
         if rotation_axes:
-            error = pin.log3(placement.rotation @ line.rotation.T)
+            error = pin.log3(placement.rotation @ orientations[k].T)
             rotation_error[k] = np.abs(error[rotation_axes]).max()
         tau[k] = pin.rnea(model, data, q, qd, traj.qdd[k])
     checks = []
 
-    # The hand on the line in all three coordinates, controlled or not (it must meet the
-    # part), with the fixed orientation.
-    offset = hand - line.start
-    direction = line.direction
-    across = offset - np.outer(offset @ direction, direction)
-    distance = np.linalg.norm(across, axis=1)
-    k = int(np.argmax(distance))
-    checks.append(_check("hand on the line", distance[k], ON_LINE, "m", f"t = {traj.t[k]:.3f} s"))
-    along = np.abs(offset @ direction / line.length - traj.r)
-    k = int(np.argmax(along))
-    checks.append(
-        _check(
-            "hand at r(t) along the line",
-            along[k] * line.length,
-            ON_LINE,
-            "m",
-            f"t = {traj.t[k]:.3f} s",
-        )
-    )
+    # The hand on the line (or the path) in all three coordinates, controlled or not (it
+    # must meet the part), with the line's fixed orientation (the path's at r(t)).
+    checks += _on_path_checks(line, hand, traj)
     if rotation_axes:
         k = int(np.argmax(rotation_error))
         checks.append(
             _check(
-                "hand orientation fixed",
+                "hand orientation fixed" if isinstance(line, Line) else "hand orientation at r(t)",
                 rotation_error[k],
                 ON_LINE,
                 "rad",
@@ -201,6 +187,31 @@ def verify(plan: Plan) -> VerificationReport:
 
     checks += _limit_checks(plan, traj, tau, joints, model, data)
     return VerificationReport(tuple(checks + _tracking_checks(plan, traj, hand, hand_velocity)))
+
+
+def _on_path_checks(line, hand: np.ndarray, traj) -> list[Check]:
+    """The hand on the line, and at r(t) along it; on a curved path, at p(r(t)).
+
+    Args:
+        line: the scenario's :class:`~dpct.model.line.Line` or hand path.
+        hand: the hand's positions by forward kinematics (K, 3) [m].
+        traj: the samples, with their r.
+    """
+    if not isinstance(line, Line):
+        miss = np.linalg.norm(hand - line.point(traj.r), axis=1)
+        k = int(np.argmax(miss))
+        return [_check("hand on the path at r(t)", miss[k], ON_LINE, "m", f"t = {traj.t[k]:.3f} s")]
+    offset = hand - line.start
+    direction = line.direction
+    across = offset - np.outer(offset @ direction, direction)
+    distance = np.linalg.norm(across, axis=1)
+    k = int(np.argmax(distance))
+    checks = [_check("hand on the line", distance[k], ON_LINE, "m", f"t = {traj.t[k]:.3f} s")]
+    along = np.abs(offset @ direction / line.length - traj.r)
+    k = int(np.argmax(along))
+    at = f"t = {traj.t[k]:.3f} s"
+    checks.append(_check("hand at r(t) along the line", along[k] * line.length, ON_LINE, "m", at))
+    return checks
 
 
 def _limit_checks(plan: Plan, traj, tau: np.ndarray, joints, model, data) -> list[Check]:

@@ -172,8 +172,8 @@ def _result(plan, loop, settings, saturate, payload, t, x, evaluations, rounds, 
         target_velocity = np.broadcast_to(scenario.belt_velocity, target.shape)
     else:
         target = loop.reference.hand(t)
-        _, rd, _ = plan.path_state(np.minimum(t, plan.tf))
-        target_velocity = np.where(t > plan.tf, 0.0, rd)[:, None] * scenario.line.delta
+        r, rd, _ = plan.path_state(np.minimum(t, plan.tf))
+        target_velocity = np.where(t > plan.tf, 0.0, rd)[:, None] * scenario.line.tangent(r)
     error = np.linalg.norm(hand[:, axes] - target[:, axes], axis=1)
     velocity_error = np.linalg.norm(hand_velocity[:, axes] - target_velocity[:, axes], axis=1)
     within = t <= plan.tf + 1e-9
