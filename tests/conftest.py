@@ -91,3 +91,22 @@ def verify_every_plan(monkeypatch):
 
     monkeypatch.setattr(dpct.planning.planner, "plan", checked)
     monkeypatch.setattr(dpct, "plan", checked)
+
+
+def helix_segments(rotation: np.ndarray) -> tuple[dict, ...]:
+    """A UR5 hand path from ur5_tool_down.toml's hand.start: a spline through six points of
+    a helix (radius 0.1 m, half a turn, 8 cm up), the tool turning by half its angle about
+    z, so that both the position and the orientation curve."""
+    import pinocchio as pin
+
+    center, radius = np.array([0.5, -0.1, 0.3]), 0.1
+    angles = np.linspace(-np.pi / 2, np.pi / 2, 7)[1:]
+    points = [
+        center + radius * np.array([np.cos(a), np.sin(a), 0.0]) + [0, 0, 0.08 * (a / np.pi + 0.5)]
+        for a in angles
+    ]
+    turns = [
+        pin.Quaternion(pin.rpy.rpyToMatrix(0, 0, 0.5 * (a + np.pi / 2)) @ rotation) for a in angles
+    ]
+    orientations = [[q.x, q.y, q.z, q.w] for q in turns]
+    return ({"kind": "spline", "points": points, "orientations": orientations},)

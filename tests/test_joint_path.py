@@ -229,3 +229,28 @@ def test_the_path_tracer_follows_a_line_as_the_kernels_do(arm, request):
     np.testing.assert_allclose(traced.dq, compiled.dq, rtol=0, atol=1e-10)
     np.testing.assert_allclose(traced.ddq, compiled.ddq, rtol=0, atol=2e-9)
     np.testing.assert_allclose(traced.condition, compiled.condition, rtol=1e-9)
+
+
+def test_ik_follows_a_helix_and_its_turning_orientation(ur5):
+    """Along a curved, turning path every sample is exact IK (to 1e-9 in position and
+    orientation), and f' maps to the path's twist: J f' = (dp/dr, ω_r), to the stencil's
+    truncation where it straddles a spline point (the path is C², its third derivative
+    steps there, so the five-point f' errs by about h² Δp‴: 3e-6 there, below 1e-8 elsewhere)."""
+    import pinocchio as pin
+
+    from dpct.model.hand_path import HandPath
+
+    from conftest import helix_segments
+
+    rotation = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])  # tool z down
+    start = np.array([0.5, -0.2, 0.3])
+    helix = HandPath.from_segments(start, rotation, list(helix_segments(rotation)))
+    seed = [-0.585, -1.425, 1.756, -1.902, -1.571, -0.585]
+    path = build_joint_path(ur5, helix, np.linspace(0, 1, 61), seed)
+    for r, q, f1 in zip(path.r, path.q, path.dq, strict=True):
+        placement = ur5.tip_placement(q)
+        np.testing.assert_allclose(placement.translation, helix.point(r), rtol=0, atol=1e-9)
+        turn = pin.log3(placement.rotation @ helix.rotation_at(r).T)
+        assert np.abs(turn).max() <= 1e-9
+        twist = ur5.tip_jacobian(q) @ f1
+        np.testing.assert_allclose(twist, np.r_[helix.tangent(r), helix.angular(r)], atol=1e-5)

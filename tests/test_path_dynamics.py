@@ -2,11 +2,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from dpct.model.hand_path import HandPath
 from dpct.model.joint_path import build_joint_path
 from dpct.model.line import Line
 from dpct.model.path_dynamics import build_path_dynamics
 
-from conftest import PAPER_END, PAPER_Q0, PAPER_START
+from conftest import PAPER_END, PAPER_Q0, PAPER_START, two_link_mass_matrix
 
 UR5_ROTATION = np.array([[0, -1, 0], [-1, 0, 0], [0, 0, -1.0]])
 
@@ -77,3 +78,29 @@ def test_coefficients_match_crba_and_rnea_term_by_term(paths, name):
         np.testing.assert_allclose(dynamics.b[k], mass @ f2 + coriolis, atol=1e-10 * scale)
         np.testing.assert_allclose(dynamics.c[k], gravity, atol=1e-12 * scale)
         np.testing.assert_allclose(dynamics.mass_matrix[k], mass, atol=1e-14)
+
+
+@pytest.mark.parametrize("angle", [-0.3, 0.25])
+def test_planar2_on_a_circle_about_its_base_has_the_closed_form_dynamics(planar2, angle):
+    """The hand on a circle centred on joint 1 keeps the elbow q2 fixed (|p| fixes it), and
+    q1 turns with the arc, linear in r: f' = (angle, 0), f'' = 0. Then a = M(q2) f',
+    b = (0, m2 l1 lc2 sin q2 angle²) (the only velocity term with q̇2 = 0) and c = 0 (gravity
+    is along z), all constant along the path; M is the closed form of the point masses."""
+    arc = HandPath.from_segments(
+        PAPER_START,
+        np.eye(3),
+        [{"kind": "arc", "center": [0.0, 0, 0], "axis": [0, 0, 1.0], "angle": angle}],
+    )
+    path = build_joint_path(planar2, arc, np.linspace(0.0, 1.0, 81), PAPER_Q0)
+    np.testing.assert_allclose(path.q[:, 1], PAPER_Q0[1], atol=1e-3)  # the seed's elbow
+    np.testing.assert_allclose(path.q[:, 1], path.q[0, 1], rtol=0, atol=1e-11)
+    np.testing.assert_allclose(path.q[:, 0], path.q[0, 0] + angle * path.r, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(path.dq, np.tile([angle, 0.0], (len(path.r), 1)), atol=1e-10)
+    np.testing.assert_allclose(path.ddq, 0.0, atol=1e-8)  # the stencil's noise at 1 mm
+    dynamics = build_path_dynamics(path)
+    q2 = path.q[0, 1]
+    a = two_link_mass_matrix(path.q[0]) @ np.array([angle, 0.0])
+    b = np.array([0.0, 0.5 * np.sin(q2) * angle**2])  # m2 l1 lc2 = 1 * 1 * 0.5
+    np.testing.assert_allclose(dynamics.a, np.tile(a, (len(path.r), 1)), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(dynamics.b, np.tile(b, (len(path.r), 1)), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(dynamics.c, 0.0, atol=1e-12)

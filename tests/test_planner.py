@@ -523,3 +523,37 @@ def test_an_ik_failure_under_the_catch_objective_surfaces_at_once(monkeypatch):
     with pytest.raises(IKFailed):  # the line ends where the arm is stretched straight
         dpct.plan(scenario)
     assert len(calls) == 1
+
+
+def test_a_traverse_along_a_helix_holds_the_path_and_its_turning_orientation():
+    """[[hand.path]]: the UR5's tool along a helical spline, turning about z: the traverse
+    passes verify (the hand at p(r(t)) and R(r(t)) to 1e-6 by forward kinematics, τ by RNEA,
+    every limit on the samples)."""
+    from conftest import helix_segments
+
+    base = dpct.Scenario.from_toml(EXAMPLES / "ur5_tool_down.toml").replace(objective="time")
+    helix = base.replace(hand_end=None, hand_path=helix_segments(base.rotation))
+    plan = dpct.plan(helix)
+    report = dpct.verify(plan)
+    checks = {check.name: check for check in report.checks}
+    assert report.ok and checks["hand on the path at r(t)"].worst <= 1e-9
+    assert checks["hand orientation at r(t)"].worst <= 1e-9
+    np.testing.assert_allclose(plan.trajectory.hand[-1], helix.hand_end, atol=1e-9)
+
+
+def test_one_straight_segment_is_the_line_and_plans_the_same():
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    segment = base.replace(hand_end=None, hand_path=({"kind": "line", "to": base.hand_end},))
+    assert isinstance(segment.line, dpct.Line)
+    np.testing.assert_array_equal(segment.hand_end, base.hand_end)
+    a, b = dpct.plan(base), dpct.plan(segment)
+    np.testing.assert_array_equal(a.trajectory.q, b.trajectory.q)
+
+
+def test_a_curved_path_asks_for_a_traverse_for_now():
+    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
+    arc = {"kind": "arc", "center": [0.0, 0.0, 0.0], "axis": [0.0, 0.0, 1.0], "angle": -0.2}
+    with pytest.raises(InvalidScenario, match="kind = 'time' for now") as info:
+        base.replace(hand_end=None, hand_path=(arc,))
+    assert info.value.key == "objective.kind"
+    assert dpct.plan(base.replace(objective="time", hand_end=None, hand_path=(arc,))).tf > 0

@@ -3,10 +3,10 @@
 toppra is a test extra, never a runtime dependency; the test extra installs it.
 
 toppra gets the same joint path (a cubic spline through exact IK samples of dpct's path, s =
-r) and the same limits: torque (``pinocchio.rnea``, no friction), velocity and acceleration,
-with its first-order interpolation discretization. Its reference value is its duration on
-2000 grid intervals; it converges like 1/N from above, so |T(2000) - T(1000)| bounds its own
-discretization error.
+r: a line, or a curved ``[[hand.path]]``) and the same limits: torque (``pinocchio.rnea``, no
+friction), velocity and acceleration, with its first-order interpolation discretization. Its
+reference value is its duration on 2000 grid intervals; it converges like 1/N from above, so
+|T(2000) - T(1000)| bounds its own discretization error.
 
 dpct checks joint acceleration in the paper's discrete form (24), the mean of q̈ over a
 segment, where toppra bounds the continuous q̈ = f' r̈ + f'' ṙ². The discrete bound is the
@@ -36,17 +36,25 @@ import toppra.constraint as tc
 import dpct
 from dpct.planning.dp import EdgeTable
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, helix_segments
 
 logging.getLogger("toppra").setLevel(logging.WARNING)
 
-#: Case -> (example, limit overrides).
+#: The paper's hand on an arc about a point beside its line, and the UR5's on a helix.
+_ARC = ({"kind": "arc", "center": [-1.2, 1.4, 0.0], "axis": [0.0, 0.0, 1.0], "angle": -0.6},)
+#: Case -> (example, limit overrides, hand path or None for the example's line).
 CASES = {
-    "planar2 torque": ("paper_case1.toml", {"jerk": np.inf}),
-    "planar2 torque+velocity": ("paper_case2.toml", {"jerk": np.inf, "acceleration": np.inf}),
-    "planar2 torque+velocity+acceleration": ("paper_case2.toml", {"jerk": np.inf}),
-    "ur5 torque+velocity": ("ur5_tool_down.toml", {"acceleration": np.inf}),
-    "ur5 torque+velocity+acceleration": ("ur5_tool_down.toml", {}),
+    "planar2 torque": ("paper_case1.toml", {"jerk": np.inf}, None),
+    "planar2 torque+velocity": ("paper_case2.toml", {"jerk": np.inf, "acceleration": np.inf}, None),
+    "planar2 torque+velocity+acceleration": ("paper_case2.toml", {"jerk": np.inf}, None),
+    "ur5 torque+velocity": ("ur5_tool_down.toml", {"acceleration": np.inf}, None),
+    "ur5 torque+velocity+acceleration": ("ur5_tool_down.toml", {}, None),
+    "planar2 arc torque+velocity": (
+        "paper_case2.toml",
+        {"jerk": np.inf, "acceleration": np.inf},
+        _ARC,
+    ),
+    "ur5 helix torque+velocity+acceleration": ("ur5_tool_down.toml", {}, "helix"),
 }
 REFINEMENT = ((50, 100), (50, 200), (50, 400))
 TOLERANCE = 0.03
@@ -58,8 +66,11 @@ RATE = 200.0
 
 @functools.cache
 def scenario(case: str) -> dpct.Scenario:
-    toml, overrides = CASES[case]
+    toml, overrides, path = CASES[case]
     base = dpct.Scenario.from_toml(EXAMPLES / toml)
+    if path is not None:
+        segments = helix_segments(base.rotation) if path == "helix" else path
+        base = base.replace(objective="time", hand_end=None, hand_path=segments)
     # TOPP-RA's motions are second order, with steps in r̈: compared with dpct's, unsmoothed
     return base.replace(objective="time", check="nodes", robot=base.robot.with_limits(**overrides))
 
@@ -139,6 +150,13 @@ def test_toppra_reference_has_converged(case):
 def test_within_3_percent_of_toppra_at_50x100(case):
     """The requirement: a 50 x 100 scenario plans within 3 % of toppra's converged time."""
     assert 0.0 < error(planned(case).tf, case) < TOLERANCE
+
+
+@pytest.mark.parametrize("case", [case for case in CASES if CASES[case][2] is not None])
+def test_a_curved_path_plans_within_1_percent_of_toppra(case):
+    """Issue 33: on an arc and a turning helix the traverse is within 1 % of toppra's, on
+    the joint path dpct's tracer follows along them (the line cases sit at 0.2–0.7 %)."""
+    assert 0.0 < error(planned(case).tf, case) < 0.01
 
 
 @pytest.mark.parametrize("case", list(CASES))

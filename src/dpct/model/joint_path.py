@@ -481,14 +481,37 @@ class _PathTracer(_Tracer):
         self.h = fd_step / path.length
         self.max_condition, self.max_joint_step = max_condition, max_joint_step
 
-    def _rotation(self, r: float) -> np.ndarray | None:
-        """The target orientation at r as the kernels take it (None for a position task)."""
-        return self.robot.chain.target_rotation(self.line.rotation_at(float(r)))
+    def _rotations(self, r: np.ndarray) -> list:
+        """The target orientations at r (K,) as the kernels take them (None: position task).
 
-    def _twist(self, r: float) -> np.ndarray:
-        """d(task)/dr at r: the task rows of [dp/dr, ω_r] (m,) [m, rad]."""
-        twist = np.concatenate([self.line.tangent(float(r)), self.line.angular(float(r))])
-        return twist[list(self.robot.task_rows)]
+        One for all where the path does not turn.
+        """
+        chain = self.robot.chain
+        if not self.line.turns:
+            return [chain.target_rotation(self.line.rotation_at(float(r[0])))] * len(r)
+        return [chain.target_rotation(rotation) for rotation in self.line.rotation_at(r)]
+
+    def _twists(self, r: np.ndarray) -> np.ndarray:
+        """d(task)/dr at r (K,): the task rows of [dp/dr, ω_r], (K, m) [m, rad]."""
+        twist = np.concatenate([self.line.tangent(r), self.line.angular(r)], axis=-1)
+        return twist[:, list(self.robot.task_rows)]
+
+    def _targets(self, r: np.ndarray):
+        """``target(x) -> (point, orientation, twist)``: at once for r, others as asked."""
+        points, rotations, twists = self.line.point(r), self._rotations(r), self._twists(r)
+        known = {float(x): (points[k], rotations[k], twists[k]) for k, x in enumerate(r)}
+
+        def target(x: float):
+            if float(x) not in known:
+                at = np.array([float(x)])
+                known[float(x)] = (
+                    self.line.point(at)[0],
+                    self._rotations(at)[0],
+                    self._twists(at)[0],
+                )
+            return known[float(x)]
+
+        return target
 
     def solve(self, r: float, seed: np.ndarray) -> IKResult:
         return solve_ik(self.robot, self.line.point(r), self.line.rotation_at(r), seed)
@@ -499,7 +522,8 @@ class _PathTracer(_Tracer):
         One group where the path does not turn, else one per point.
         """
         groups = [np.arange(len(r))] if not self.line.turns else np.arange(len(r))[:, None]
-        parts = [solve(rows, self._rotation(r[rows[0]])) for rows in groups]
+        rotations = self._rotations(r)
+        parts = [solve(rows, rotations[rows[0]]) for rows in groups]
         order = np.argsort(np.concatenate(groups))
         return tuple(np.concatenate(values)[order] for values in zip(*parts, strict=True))
 
@@ -536,8 +560,7 @@ class _PathTracer(_Tracer):
 
     def batch_derivatives(self, r, q, jacobian, ddq_guess=None):
         size, n = q.shape
-        twists = np.array([self._twist(v) for v in r])
-        tangent = np.linalg.solve(jacobian, twists[..., None])[..., 0]
+        tangent = np.linalg.solve(jacobian, self._twists(r)[..., None])[..., 0]
         if ddq_guess is None:  # the central differences of the tangents, as the kernel's
             lo, hi = np.maximum(np.arange(size) - 1, 0), np.minimum(np.arange(size) + 1, size - 1)
             with np.errstate(invalid="ignore", divide="ignore"):
@@ -568,9 +591,10 @@ class _PathTracer(_Tracer):
         failure = np.zeros(4)
         q[0] = q0
         jacobians[0] = self._errors(r[:1], q[:1])[1][0]
+        target = self._targets(r)
         for i in range(1, size):
             status, q[i], jacobians[i] = self._advance(
-                r[i - 1], q[i - 1], jacobians[i - 1], r[i], failure
+                r[i - 1], q[i - 1], jacobians[i - 1], r[i], failure, target
             )
             if status != kinematics.OK:
                 return status, i, q, jacobians, np.empty((size, 3)), failure
@@ -586,24 +610,26 @@ class _PathTracer(_Tracer):
             ),
         )
 
-    def _advance(self, r_from: float, q: np.ndarray, jac: np.ndarray, r_to: float, failure):
+    def _advance(self, r_from, q, jac, r_to, failure, at):
         """One continuation step, halved up to ``MAX_DEPTH`` times: ``(status, q, jac)``.
 
         As :func:`dpct.model.kinematics._advance`: ``failure`` receives a failed step's
         target r, IK residual and Newton's correction, and jac is then the failed attempt's.
+        ``at``: :meth:`_targets`' function.
         """
         chain = self.robot.chain
         targets, depths, current = [r_to], [0], r_from
         while targets:
             target, depth = targets[-1], depths[-1]
-            tangent = _solved(jac, self._twist(current))
+            tangent = _solved(jac, at(current)[2])
             if tangent is None:
                 failure[0] = current
                 return kinematics.SINGULAR_START, q, jac
             seed = q + tangent * (target - current)
             predicted = float(np.max(np.abs(seed - q)))
+            point, rotation, _ = at(target)
             new_q, error, new_jac, converged, _ = kinematics.solve_ik(
-                chain, writable(self.line.point(target)), self._rotation(target), seed, 1e-12, 60
+                chain, writable(point), rotation, seed, 1e-12, 60
             )
             correction = float(np.max(np.abs(new_q - seed))) if converged else np.inf
             if (

@@ -25,6 +25,7 @@ from dpct.errors import DpctError, InvalidInput, InvalidScenario, RobotLoadError
 from dpct.limit_kinds import NAMES, named
 from dpct.limits import CHECK_RATE
 from dpct.model.belt import BeltProfile
+from dpct.model.hand_path import HandPath
 from dpct.model.line import Line
 from dpct.model.robot import Robot, parse_task
 from dpct.numbers import is_count, is_number, real_array, unit_norm_problem
@@ -36,7 +37,7 @@ COSTS = ("paper", "integral")
 _SECTIONS = {
     "robot": {"urdf", "example", "tip", "task", "q0", "package_dirs", "lock", "tcp"},
     "conveyor": {"velocity", "part_start", "profile"},
-    "hand": {"start", "end", "orientation"},
+    "hand": {"start", "end", "orientation", "path"},
     "limits": set(),
     "grid": {"n1", "n2", "x2_max", "jerk_method", "timing"},
     "objective": {"kind", "cost"},
@@ -118,7 +119,8 @@ class Scenario:
     Attributes:
         robot: the arm, with the limits the plan must meet.
         hand_start: x_h(t0), where the hand rests at t0, shape (3,) [m].
-        hand_end: x_h(tf), the end of the tracking line, shape (3,) [m].
+        hand_end: x_h(tf), the end of the tracking line, shape (3,) [m]; the end of
+            ``hand_path`` where that is given (then leave it None).
         belt_velocity: v_b, shape (3,) [m/s]; required for ``objective = "tracking"``.
         part_start: x_p(t0), shape (3,) [m]; required for ``objective = "tracking"``.
         q0: seed that selects the IK branch at the start, shape (n,) [rad]; or ``"auto"``,
@@ -149,6 +151,9 @@ class Scenario:
         simulation: settings of the closed-loop simulation.
         belt_profile: the belt's speed over time for :func:`dpct.track`, or None for the
             constant ``belt_velocity`` (planning always uses ``belt_velocity``).
+        hand_path: the hand's path from ``hand_start`` as segments (``[[hand.path]]``:
+            line, arc or spline, docs/design.md §16), or None for the line to ``hand_end``.
+            :attr:`line` is then a :class:`dpct.model.hand_path.HandPath`.
         source: where the scenario came from, used in messages.
     """
 
@@ -172,6 +177,7 @@ class Scenario:
     settle_velocity_tol: float = 1e-3
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     belt_profile: BeltProfile | None = None
+    hand_path: tuple[dict, ...] | None = None
     source: str = "<python>"
 
     def __post_init__(self) -> None:  # noqa: C901 - to split (issue 32): one long validation or loop
@@ -194,6 +200,7 @@ class Scenario:
             value = getattr(self, name)
             if value is not None and not (name == "q0" and self.seed_is_auto):
                 object.__setattr__(self, name, self._vector(key, value, size))
+        self._resolve_path()
         if self.belt_profile is not None and not isinstance(self.belt_profile, BeltProfile):
             try:
                 profile = BeltProfile.parse(self.belt_profile, "conveyor.profile")
@@ -297,7 +304,39 @@ class Scenario:
         array.setflags(write=False)
         return array
 
+    def _resolve_path(self) -> None:
+        """The hand's path: a line to hand.end, or ``hand_path``'s segments.
+
+        The path's end is then hand.end. One straight segment that does not turn is the
+        line itself.
+        """
+        if self.hand_path is None:
+            if self.hand_end is None:
+                self._fail("hand.end", "missing", "give hand.end, or the path as [[hand.path]]")
+            return
+        if isinstance(self.hand_path, dict) or not all(
+            isinstance(segment, dict) for segment in self.hand_path
+        ):
+            self._fail("hand.path", "must be a list of segment tables", "give [[hand.path]] tables")
+        segments = tuple({k: _plain(v) for k, v in segment.items()} for segment in self.hand_path)
+        object.__setattr__(self, "hand_path", segments)
+        if self.orientation is not None and (problem := unit_norm_problem(self.orientation)):
+            self._fail("hand.orientation", problem, "give a unit quaternion [x, y, z, w]")
+        path = HandPath.from_segments(self.hand_start, self.rotation, list(self.hand_path))
+        if self.hand_end is not None and not np.allclose(self.hand_end, path.end, atol=1e-9):
+            self._fail(
+                "hand.end",
+                f"{brief(self.hand_end)} is not where [[hand.path]] ends, {brief(path.end)}",
+                "remove hand.end (the last segment ends the path), or make them agree",
+            )
+        object.__setattr__(self, "hand_end", path.end)
+        line = Line(self.hand_start, path.end, self.rotation) if path.is_line else path
+        self.__dict__["line"] = line  # the cached property's value, built once
+
     def _check_line(self) -> None:
+        if self.hand_path is not None and not isinstance(self.line, Line):
+            self._check_path()
+            return
         delta = self.hand_end - self.hand_start
         if np.linalg.norm(delta) < GEOMETRY_TOLERANCE:
             self._fail(
@@ -324,6 +363,35 @@ class Scenario:
                 f"task {self.robot.task!r} holds the hand orientation, "
                 "but neither hand.orientation nor a robot.q0 posture is given",
                 "give robot.q0 (the orientation at q0 is used) or hand.orientation",
+            )
+
+    def _check_path(self) -> None:
+        """A curved path: it keeps to the coordinates the task controls; for now a traverse."""
+        free = [i for i in range(3) if i not in self.robot.task_rows]
+        points = self.line.point(np.linspace(0.0, 1.0, 1001))
+        for i in free:
+            move = float(np.max(np.abs(points[:, i] - self.hand_start[i])))
+            if move > GEOMETRY_TOLERANCE:
+                self._fail(
+                    "hand.path",
+                    f"the path moves along {'xyz'[i]} by up to {move:.3g} m, which task "
+                    f"{self.robot.task!r} does not control",
+                    f"keep the path in the plane {'xyz'[i]} = {self.hand_start[i]:.6g}",
+                )
+        needs_rotation = self.robot.task_rows[-1] >= 3
+        if needs_rotation and self.orientation is None and (self.q0 is None or self.seed_is_auto):
+            self._fail(
+                "robot.q0" if self.q0 is None else "hand.orientation",
+                f"task {self.robot.task!r} holds the hand orientation, "
+                "but neither hand.orientation nor a robot.q0 posture is given",
+                "give robot.q0 (the orientation at q0 is used) or hand.orientation",
+            )
+        if self.tracks_part:
+            self._fail(
+                "objective.kind",
+                f"a curved [[hand.path]] takes kind = 'time' for now, not {self.objective!r}: "
+                "the conveyor is a line, and the part rides on the hand's path only along one",
+                "plan the traverse (kind = 'time'), or give the line as hand.start and hand.end",
             )
 
     def _check_belt(self) -> None:
@@ -512,6 +580,7 @@ class Scenario:
                 "orientation": _json_list(
                     self.orientation if self.orientation is not None else _quaternion(self.rotation)
                 ),
+                **({"path": list(self.hand_path)} if self.hand_path is not None else {}),
             },
             "limits": limits,
             "grid": {
@@ -576,13 +645,18 @@ class Scenario:
             return reader.number(key, value) if kind is float else reader.value(key, value, kind)
 
         sim_types = {"integrator": str, "block": int, "corrections": int}
+        # a path's last segment ends it: hand.end is then optional
+        end: Any = (
+            hand.get("end") if "path" in hand else reader.required("hand.end", hand.get("end"))
+        )
         settings = SimulationSettings(
             **{k: get("simulation", k, v, sim_types.get(k, float)) for k, v in sim_defaults.items()}
         )
         return cls(
             robot=robot,
             hand_start=reader.required("hand.start", hand.get("start")),
-            hand_end=reader.required("hand.end", hand.get("end")),
+            hand_end=end,
+            hand_path=hand.get("path"),
             belt_velocity=conveyor.get("velocity"),
             part_start=conveyor.get("part_start"),
             belt_profile=conveyor.get("profile"),
@@ -638,6 +712,16 @@ def _numeric_list(value) -> bool:
     if isinstance(value, np.ndarray):
         return value.dtype.kind in "fiu"
     return isinstance(value, list | tuple) and all(is_number(v) for v in value)
+
+
+def _plain(value):
+    """A segment's value with arrays as nested lists of floats, so that segments compare."""
+    if isinstance(value, list | tuple | np.ndarray):
+        try:
+            return np.asarray(value, dtype=float).tolist()
+        except (TypeError, ValueError):  # the path's own checks name what is wrong
+            return value
+    return value
 
 
 def _json_list(value):

@@ -18,6 +18,7 @@ The arm's meshes are read by :mod:`dpct.output.meshes`, the workcell and its cam
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import time
@@ -33,6 +34,7 @@ import pinocchio as pin
 from dpct import interrupts
 from dpct.atomic import write_text
 from dpct.errors import InvalidInput
+from dpct.model.line import Line
 from dpct.numbers import is_number
 
 if TYPE_CHECKING:
@@ -51,6 +53,8 @@ ROBOT, BELT, PART, LINE, SETTLE, FLOOR = "robot", "belt", "part", "line", "settl
 _BELT_COLOR = 0x3A3A3A
 _PART_COLOR = 0xD62728
 _LINE_COLOR = 0x2CA02C
+#: Straight pieces a curved hand path is drawn with.
+_PATH_PIECES = 48
 _SETTLE_COLOR = 0xFFD000
 _FLOOR_COLOR = 0x8A8A8A
 
@@ -241,13 +245,17 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
             corners += list(visual.corners @ placement.rotation.T + placement.translation)
         corners += [data.oMi[i].translation.copy() for i in range(model.njoints)]
         placements.append(frame)
-    points = np.array([*corners, line.start, line.end])
+    path_points = _path_points(line)
+    points = np.array([*corners, *path_points])
     reach = float(np.max(points.max(0) - points.min(0)))
     cell = Workcell.of(plan, t0 + frame_times, reach, settle, parts)
     points = np.vstack([points, cell.points(line)])
     base = data.oMi[0].translation
     belt_center = cell.belt[0][:3, 3] if cell.belt is not None else 0.5 * (line.start + line.end)
-    target, eye = frame_camera(points, base, line.direction, belt_center)
+    chord = line.end - line.start
+    along = chord / np.linalg.norm(chord) if np.linalg.norm(chord) > 1e-9 else line.tangent(0.0)
+    along = along / np.linalg.norm(along)
+    target, eye = frame_camera(points, base, along, belt_center)
     floor = grid_floor(points.min(0), points.max(0))
 
     vis = meshcat.Visualizer(window=_Scene())
@@ -266,13 +274,7 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
         vis[PART].set_object(mg.Box([cell.part] * 3), material)
         part_frame = frame_along(line.direction, cell.parts[0])
         vis[PART].set_transform(part_frame)
-    # The line: a thin cylinder; meshcat's cylinders run along their y axis.
-    axis = frame_along(line.direction, 0.5 * (line.start + line.end))
-    axis[:3, :3] = axis[:3, :3] @ np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]])
-    vis[LINE].set_object(
-        mg.Cylinder(line.length, 0.08 * cell.part), mg.MeshLambertMaterial(color=_LINE_COLOR)
-    )
-    vis[LINE].set_transform(axis)
+    _draw_path(vis[LINE], line, path_points, 0.08 * cell.part)
     if cell.settle is not None:
         marker = mg.Sphere(0.3 * cell.part)
         vis[SETTLE].set_object(marker, mg.MeshLambertMaterial(color=_SETTLE_COLOR))
@@ -353,3 +355,32 @@ class _Scene:
         self.bridge.handle_zmq(frames)
         (reply,) = self.replies
         return reply
+
+
+def _path_points(line) -> np.ndarray:
+    """The hand's line, its two ends; or points along its curved path (K, 3) [m]."""
+    if isinstance(line, Line):
+        return np.array([line.start, line.end])
+    return line.point(np.linspace(0.0, 1.0, _PATH_PIECES + 1))
+
+
+def _draw_path(node, line, points: np.ndarray, radius: float) -> None:
+    """The line as a thin cylinder; a curved path as one between each two of its points."""
+    if isinstance(line, Line):
+        _cylinder(node, line.start, line.end, radius)
+        return
+    for k, (a, b) in enumerate(itertools.pairwise(points)):
+        _cylinder(node[str(k)], a, b, radius)
+
+
+def _cylinder(node, start: np.ndarray, end: np.ndarray, radius: float) -> None:
+    """A thin cylinder from start to end [m] at ``node`` (meshcat's run along their y axis)."""
+    import meshcat.geometry as mg
+
+    span = end - start
+    axis = frame_along(span / np.linalg.norm(span), 0.5 * (start + end))
+    axis[:3, :3] = axis[:3, :3] @ np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]])
+    node.set_object(
+        mg.Cylinder(float(np.linalg.norm(span)), radius), mg.MeshLambertMaterial(color=_LINE_COLOR)
+    )
+    node.set_transform(axis)

@@ -672,17 +672,22 @@ def _too_smooth(scenario: Scenario, widened: dict, width: float) -> Infeasible:
 def reusable(scenario: Scenario, earlier: Plan) -> bool:
     """Whether ``plan(scenario, reuse=earlier)`` may reuse the earlier plan's joint path.
 
-    It may when both have the same Pinocchio model (object), tip, task, line, seed q0 and n1.
+    It may when both have the same Pinocchio model (object), tip, task, line (or path, the
+    same segments from the same start and orientation), seed q0 and n1.
     """
     robot, other = scenario.robot, earlier.scenario.robot
     line, old = scenario.line, earlier.path.line
     seed, old_seed = scenario.seed, earlier.scenario.seed
+    same_path = (
+        np.array_equal(line.start, old.start)
+        and np.array_equal(line.end, old.end)
+        and np.array_equal(line.rotation_at(0.0), old.rotation_at(0.0))
+        and scenario.hand_path == earlier.scenario.hand_path
+    )
     return bool(
         robot.model is other.model
         and (robot.tip, robot.task) == (other.tip, other.task)
-        and np.array_equal(line.start, old.start)
-        and np.array_equal(line.end, old.end)
-        and np.array_equal(line.rotation, old.rotation)
+        and same_path
         and len(earlier.path.r) == 2 * scenario.n1 + 1
         and (seed is None) == (old_seed is None)
         and (seed is None or old_seed is None or np.array_equal(seed, old_seed))
