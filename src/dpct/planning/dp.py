@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -141,6 +142,70 @@ class Tails:
         for k, alpha in enumerate(range(column, n1)):
             path[k + 1] = self.pointers[alpha, path[k]]
         return path
+
+
+# The kernels' arguments, grouped as they travel together (numba types a named tuple by
+# field). N1 columns, R rows, n joints; n' torque-like rows, n or 2 n (:class:`EdgeTable`).
+
+
+class _Edges(NamedTuple):
+    """A table's edges and grid as the recursions take them (:meth:`EdgeTable._edges`)."""
+
+    masks: np.ndarray  # (N1, R, R) bool, the static feasibility of (α, β) → (α+1, γ)
+    spans: np.ndarray  # (N1, R, 2) int64, each node's end rows [first, stop) with edges
+    dt: np.ndarray  # (R, R), the duration of an edge from row β to row γ [s]
+    rdd: np.ndarray  # (R, R), its r̈ [1/s²]
+    x1: np.ndarray  # (N1 + 1,), the columns' path positions [-]
+    x2: np.ndarray  # (R,), the rows' path speeds [1/s]
+    final_row: int  # the row of the final node (N1, final_row)
+    f1: np.ndarray  # (N1 + 1, n), f' at the columns [rad]
+    jerk_bounds: np.ndarray  # (2, n), the jerk minima and maxima [rad/s³]
+
+
+class _Checks(NamedTuple):
+    """The static checks' coefficients, for edges off the grid's rows (:attr:`EdgeTable.checks`).
+
+    Sampled at r = j / (2 N1), j = 0..2 N1: the columns and the segment middles.
+    """
+
+    a: np.ndarray  # (2 N1 + 1, n'), the torque-like rows' r̈ term [N·m s², or rad]
+    b: np.ndarray  # (2 N1 + 1, n'), their ṙ² term [N·m s², or rad]
+    c: np.ndarray  # (2 N1 + 1, n'), their constant term [N·m, or rad/s²]
+    f1: np.ndarray  # (2 N1 + 1, n'), f' [rad], 0 on the acceleration's rows
+    bounds: np.ndarray  # (6, n'), torque-like, velocity [rad/s] and (24) [rad/s²] min and max
+
+
+class _Labels(NamedTuple):
+    """A recursion's labels: one per node, of every column or of one column.
+
+    Each node's cost (to go, or to come), time, and its edge's (24) and duration: the
+    optimal edge out of it for a backward recursion, the last edge into it for a forward one.
+    """
+
+    cost: np.ndarray  # (N1 + 1, R) or (R,), with the λ term; inf where no path is
+    times: np.ndarray  # (N1 + 1, R) or (R,), from t0 [s]
+    acc: np.ndarray  # (N1 + 1, n, R) or (n, R), (24) by joint [rad/s²]
+    dt: np.ndarray  # (N1 + 1, R) or (R,), the edge's duration [s]
+
+
+class _MaskWork(NamedTuple):
+    """Scratch of :func:`_static_masks_into`."""
+
+    ok: np.ndarray  # (R,) bool, the check of one node's edges, by end row
+    speed_middle: np.ndarray  # (R,), the path speed at each of those edges' middle [1/s]
+    reached: np.ndarray  # (N1 + 1, R) bool, the nodes a path from the start reaches, False
+
+
+class _PointerWork(NamedTuple):
+    """Scratch of :func:`_pointer_into`: the successors' edges, then a column's new labels."""
+
+    next_acc: np.ndarray  # (n, R) of zeros, the successors' optimal edges' (24) [rad/s²]
+    next_dt: np.ndarray  # (R,) of inf, their durations [s]
+    new_acc: np.ndarray  # (n, R) of zeros, the column's labels' (24) [rad/s²]
+    new_cost: np.ndarray  # (R,), the column's labels' cost to go
+    new_times: np.ndarray  # (R,), their times [s]
+    new_dt: np.ndarray  # (R,), their optimal edges' durations [s]
+    totals: np.ndarray  # (R,), one node's edges' totals
 
 
 @kernel
@@ -278,68 +343,39 @@ def _search_from(table, row, value, hint, right):
     return i
 
 
-def _static_masks(x2, dt, rdd, a, b, c, f1, bounds, limited, start, start_rows):
+def _static_masks(x2, dt, rdd, checks, limited, start, start_rows):
     """Static feasibility of every edge: ``(masks, spans)``, see :func:`_static_masks_into`.
 
     The arrays are made here, in Python, so that the compiled kernel needs none of numba's
     allocators (seconds of a cold compile).
     """
-    n1, size = (a.shape[0] - 1) // 2, x2.shape[0]
+    n1, size = (checks.a.shape[0] - 1) // 2, x2.shape[0]
     masks = np.zeros((n1, size, size), dtype=np.bool_)
     spans = np.zeros((n1, size, 2), dtype=np.int64)
-    _static_masks_into(
-        x2,
-        dt,
-        rdd,
-        a,
-        b,
-        c,
-        f1,
-        bounds,
-        start,
-        start_rows,
-        masks,
-        spans,
-        limited,
-        np.empty(size, dtype=np.bool_),
-        np.empty(size),
-        np.zeros((n1 + 1, size), dtype=np.bool_),
+    work = _MaskWork(
+        np.empty(size, dtype=np.bool_), np.empty(size), np.zeros((n1 + 1, size), dtype=np.bool_)
     )
+    _static_masks_into(x2, dt, rdd, checks, limited, start, start_rows, masks, spans, work)
     return masks, spans
 
 
 @kernel(error_model="numpy")
 def _static_masks_into(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
-    x2,
-    dt,
-    rdd,
-    a,
-    b,
-    c,
-    f1,
-    bounds,
-    start,
-    start_rows,
-    masks,
-    spans,
-    limited,
-    ok,
-    speed_middle,
-    reached,
+    x2, dt, rdd, checks, limited, start, start_rows, masks, spans, work
 ):  # pragma: no cover
     """Static feasibility of every edge (α, β) → (α+1, γ): masks (N1, R, R), and spans.
 
-    ``a, b, c, f1`` are sampled at r = j / (2 N1); ``bounds`` is (6, n): torque, velocity and
-    acceleration minima and maxima. ``spans`` (N1, R, 2) holds, for each node, the rows
+    ``x2`` (R,) [1/s], ``dt`` and ``rdd`` (R, R) as in :class:`_Edges`; ``checks`` a
+    :class:`_Checks`. ``spans`` (N1, R, 2) holds, for each node, the rows
     [first, stop) from its first to its last feasible edge, so that the recursions visit only
     those. Only the nodes that a path from rest at (0, 0) reaches have edges, or, with
     ``start`` > 0, those that a path from the rows ``start_rows`` (R,) of column ``start``
     reaches (a re-plan from a moving state); and only the rows that ``band`` keeps are
     checked.
 
-    Into ``masks`` and ``spans``, zeroed by the caller, which also passes ``limited`` (3, n),
+    Into ``masks`` and ``spans``, zeroed by the caller, which also passes ``limited`` (3, n'),
     which of each joint's torque, velocity and acceleration bounds are finite, and the
-    scratch ``ok`` (R,) and ``speed_middle`` (R,), and ``reached`` (N1 + 1, R), all False.
+    scratch ``work``, a :class:`_MaskWork`.
 
     Under torque limits alone the feasible end rows of a node are one interval: the torque
     at the segment's start, middle and end is affine in r̈, so the extrema of the quadratic
@@ -348,6 +384,8 @@ def _static_masks_into(  # noqa: C901 - a numba kernel: its loops run per edge o
     them are feasible. The velocity check (through a square root) and (24) (a quadratic in
     the end speed) have no such property, so with them every row of the band is checked.
     """
+    a, b, c, f1, bounds = checks
+    ok, speed_middle, reached = work
     n1 = (a.shape[0] - 1) // 2
     size, n = x2.shape[0], a.shape[1]
     interval = not (limited[1].any() or limited[2].any())
@@ -519,100 +557,55 @@ def _static_masks_into(  # noqa: C901 - a numba kernel: its loops run per edge o
                     reached[alpha + 1, gamma] |= masks[alpha, beta, gamma]
 
 
-#: What the backward recursions take first: masks, spans, dt, rdd, x1, x2, the final row, f1
-#: and the jerk bounds (:meth:`EdgeTable._recursion_args`).
-_RecursionArgs = tuple[
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    int,
-    np.ndarray,
-    np.ndarray,
-]
-
-
-def _pointer_recursion(
-    masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part, weight,
-    last, ride,
-):  # fmt: skip
+def _pointer_recursion(edges, use_jerk, tracking, part, weight, last, ride):
     """Backward recursion with one label per node (Steps 1–12): see :func:`_pointer_into`.
 
     The arrays are made here, in Python, so that the compiled kernel needs none of numba's
     allocators (seconds of a cold compile).
 
     Returns:
-        ``(cost, times, acc, dt, pointers)``: the labels of :func:`_pointer_into`.
+        ``(labels, pointers)``: the :class:`_Labels` and pointers of :func:`_pointer_into`.
     """
-    n1, size, n = masks.shape[0], x2.shape[0], f1.shape[1]
-    labels = (
+    n1, size, n = edges.masks.shape[0], edges.x2.shape[0], edges.f1.shape[1]
+    labels = _Labels(
         np.full((n1 + 1, size), np.inf),
         np.zeros((n1 + 1, size)),
         np.zeros((n1 + 1, n, size)),
         np.full((n1 + 1, size), np.inf),
-        np.zeros((n1, size), dtype=np.int64),
     )
+    pointers = np.zeros((n1, size), dtype=np.int64)
     next_acc, next_dt, new_acc = np.zeros((n, size)), np.full(size, np.inf), np.zeros((n, size))
     new_cost, new_times, new_dt, totals = (np.empty(size) for _ in range(4))
-    scratch = (next_acc, next_dt, new_acc, new_cost, new_times, new_dt, totals)
-    _pointer_into(
-        masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, use_jerk, tracking, part,
-        weight, last, ride, *labels, *scratch,
-    )  # fmt: skip
-    return labels
+    work = _PointerWork(next_acc, next_dt, new_acc, new_cost, new_times, new_dt, totals)
+    _pointer_into(edges, use_jerk, tracking, part, weight, last, ride, labels, pointers, work)
+    return labels, pointers
 
 
 @kernel(error_model="numpy")
 def _pointer_into(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
-    masks,
-    spans,
-    dt,
-    rdd,
-    x1,
-    x2,
-    final_row,
-    f1,
-    jerk_bounds,
-    use_jerk,
-    tracking,
-    part,
-    weight,
-    last,
-    ride,
-    all_cost,
-    all_times,
-    all_acc,
-    all_dt,
-    pointers,
-    next_acc,
-    next_dt,
-    new_acc,
-    new_cost,
-    new_times,
-    new_dt,
-    totals,
+    edges, use_jerk, tracking, part, weight, last, ride, labels, pointers, work
 ):  # pragma: no cover - compiled
     """Backward recursion with one label per node (Steps 1–12); the pointer jerk variant.
 
-    The nodes of the last ``ride`` columns off the final row are dropped (as
-    :meth:`EdgeTable.riding` does with masks).
+    On the :class:`_Edges` ``edges``. The nodes of the last ``ride`` columns off the final
+    row are dropped (as :meth:`EdgeTable.riding` does with masks).
 
     ``part`` is (x̃1(t0), x̃2, tf − t0). The recursion runs back to column ``last``: 0 for a
-    plan from rest, where only the root (0, 0) counts. Returns, for every node of the
-    columns from ``last`` on, the cost to go (N1 + 1, R), the node's time (N1 + 1, R), and
-    the (24) accelerations (N1 + 1, n, R) and duration (N1 + 1, R) of its optimal edge; and
-    the pointers (N1, R), into all_cost, all_times, all_acc, all_dt and pointers, which
-    come filled with inf, 0, 0, inf and 0. The scratch: next_acc (n, R) of zeros and
-    next_dt (R,) of inf, the successors' edges; new_acc (n, R) of zeros, new_cost, new_times,
-    new_dt and totals (R,), the column's labels and a node's edges.
+    plan from rest, where only the root (0, 0) counts. Into ``labels``, a :class:`_Labels`
+    of every column that comes filled with inf, 0, 0 and inf: for every node of the columns
+    from ``last`` on, the cost to go, the node's time, and the (24) accelerations and
+    duration of its optimal edge; and the pointers (N1, R), filled with 0. The scratch
+    ``work``, a :class:`_PointerWork`, holds the successors' edges, the column's labels and
+    a node's edges.
 
     For each node, one pass prices every edge and one pass per joint drops the edges whose
     jerk with the successor's optimal edge breaks the limit (the paper's Step 9b); numba
     vectorises both, over unsigned rows (the wrap-around of a negative index would block
     it). The node's label is then the first smallest total.
     """
+    masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds = edges
+    all_cost, all_times, all_acc, all_dt = labels
+    next_acc, next_dt, new_acc, new_cost, new_times, new_dt, totals = work
     n1, size = masks.shape[0], x2.shape[0]
     n = f1.shape[1]
     offset, speed, window = part[0], part[1], part[2]
@@ -681,9 +674,11 @@ def _pointer_into(  # noqa: C901 - a numba kernel: its loops run per edge or nod
 
 @kernel(error_model="numpy")
 def _exact_recursion(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
-    masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds, tracking, part, weight
+    edges, tracking, part, weight
 ):  # pragma: no cover - compiled
     """Backward recursion on states (α, β_prev, β): every pair of segments meets the jerk limit.
+
+    On the :class:`_Edges` ``edges``; ``part`` and ``weight`` as in :func:`_pointer_into`.
 
     The state arrays are indexed [β, β_prev], so that the scans over the predecessors β_prev
     of a node (α, β), the innermost loops, run along memory. They visit only the rows
@@ -693,6 +688,7 @@ def _exact_recursion(  # noqa: C901 - a numba kernel: its loops run per edge or 
     Returns the root's cost, its first row, and the pointers (N1, R, R) from state
     (α, β_prev, β), stored at [α, β, β_prev], to the next row γ.
     """
+    masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds = edges
     n1, size = masks.shape[0], x2.shape[0]
     n = f1.shape[1]
     offset, speed, window = part[0], part[1], part[2]
@@ -790,12 +786,14 @@ def _exact_recursion(  # noqa: C901 - a numba kernel: its loops run per edge or 
 
 
 @kernel
-def _segment_ok(alpha, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compiled
+def _segment_ok(alpha, v0, v1, checks):  # pragma: no cover - compiled
     """The static check of one segment from (α, v0) to (α+1, v1) at any speeds [1/s].
 
-    As :func:`_static_masks` checks the grid's edges: the torque-like rows (a, b, c) over
-    the whole segment, the velocity at its ends and middle, and (24) where it is bounded.
+    As :func:`_static_masks` checks the grid's edges, with ``checks`` (:class:`_Checks`):
+    the torque-like rows (a, b, c) over the whole segment, the velocity at its ends and
+    middle, and (24) where it is bounded.
     """
+    a, b, c, f1, bounds = checks
     n1 = (a.shape[0] - 1) // 2
     dx1 = 1.0 / n1
     if v0 + v1 <= 0.0:
@@ -824,13 +822,14 @@ def _segment_ok(alpha, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compi
 
 
 @kernel(error_model="numpy")
-def _segments_ok(alpha, v0, v1, a, b, c, f1, bounds, limited, ok):  # pragma: no cover
+def _segments_ok(alpha, v0, v1, checks, limited, ok):  # pragma: no cover
     """:func:`_segment_ok` of the segments (α, v0[k]) → (α+1, v1[k]), k < K, into ok (K,).
 
     One pass per limit and joint without a branch, which compiles to vector instructions, as
-    ``check`` in :func:`_static_masks_into` does; ``limited`` (3, n) says which of each
+    ``check`` in :func:`_static_masks_into` does; ``limited`` (3, n') says which of each
     joint's torque-like, velocity and (24) bounds are finite.
     """
+    a, b, c, f1, bounds = checks
     n1 = (a.shape[0] - 1) // 2
     dx1 = 1.0 / n1
     s, m, e = 2 * alpha, 2 * alpha + 1, 2 * alpha + 2
@@ -865,7 +864,7 @@ def _segments_ok(alpha, v0, v1, a, b, c, f1, bounds, limited, ok):  # pragma: no
 
 @kernel(error_model="numpy")
 def _move_row(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
-    masks, spans, x2, row, a, b, c, f1, bounds, start, limited, speed, ok
+    masks, spans, x2, row, checks, limited, start, speed, ok
 ):  # pragma: no cover - compiled
     """Re-check every edge into and out of ``row`` after its speed moved to ``x2[row]``.
 
@@ -873,12 +872,12 @@ def _move_row(  # noqa: C901 - a numba kernel: its loops run per edge or node, w
     are the same as before, since their ends are. A node whose span gains ``row`` grows to
     hold it; the moved row's own spans are found anew. Only nodes with edges before
     (reached) keep edges, and the moved row at a re-plan's start column (``start`` > 0),
-    which the re-plan labels itself. ``limited`` as in :func:`_segments_ok`; ``speed`` (R,)
-    holds ``x2[row]`` in every entry, and ``ok`` (R,) is scratch.
+    which the re-plan labels itself. ``checks`` and ``limited`` as in :func:`_segments_ok`;
+    ``speed`` (R,) holds ``x2[row]`` in every entry [1/s], and ``ok`` (R,) is scratch.
     """
     n1, size = masks.shape[0], masks.shape[1]
     for alpha in range(start, n1):
-        _segments_ok(alpha, x2, speed, a, b, c, f1, bounds, limited, ok)  # into the row
+        _segments_ok(alpha, x2, speed, checks, limited, ok)  # into the row
         for beta in range(size):
             if beta == row:
                 continue
@@ -895,7 +894,7 @@ def _move_row(  # noqa: C901 - a numba kernel: its loops run per edge or node, w
                     reached = True
                     break
         if reached:
-            _segments_ok(alpha, speed, x2, a, b, c, f1, bounds, limited, ok)  # out of it
+            _segments_ok(alpha, speed, x2, checks, limited, ok)  # out of it
         lowest, highest = size, -1
         for gamma in range(size):
             edge = reached and ok[gamma]
@@ -909,41 +908,26 @@ def _move_row(  # noqa: C901 - a numba kernel: its loops run per edge or node, w
 
 @kernel(error_model="numpy")
 def _forward_recursion(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
-    masks,
-    spans,
-    dt,
-    rdd,
-    x1,
-    x2,
-    f1,
-    jerk_bounds,
-    use_jerk,
-    part,
-    weight,
-    first,
-    start_cost,
-    start_time,
-    start_acc,
-    start_dt,
-    final_row,
-    ride,
-    stop,
+    edges, use_jerk, part, weight, first, start, ride, stop
 ):  # pragma: no cover - compiled
     """The forward recursion from labelled nodes of column ``first``: one label a node.
 
-    It labels the columns up to ``stop`` (at most N1) only.
+    On the :class:`_Edges` ``edges``. It labels the columns up to ``stop`` (at most N1)
+    only.
 
     The last ``ride`` columns keep only the final row (:meth:`EdgeTable.riding`).
 
     Each node keeps the least cost to come from the start, the time it is reached (from
     t0, on the true clock of its path) and its last edge's (24) and duration, for the jerk
-    (25) with the next edge under ``use_jerk``. Column ``first`` is labelled by
-    ``start_*`` (R,), (n, R); inf cost where the start cannot reach.
+    (25) with the next edge under ``use_jerk``. Column ``first`` is labelled by ``start``,
+    a :class:`_Labels` of one column; inf cost where the start cannot reach.
 
     Returns:
         ``(cost, time, acceleration, duration, parent)``: (N1 + 1, R), (N1 + 1, R),
         (N1 + 1, n, R), (N1 + 1, R) and (N1 + 1, R), the parent's row.
     """
+    masks, spans, dt, rdd, x1, x2, final_row, f1, jerk_bounds = edges
+    start_cost, start_time, start_acc, start_dt = start
     n1, size, n = masks.shape[0], x2.shape[0], f1.shape[1]
     inf = np.inf
     cost, times = np.full((n1 + 1, size), inf), np.zeros((n1 + 1, size))
@@ -996,59 +980,41 @@ def _forward_recursion(  # noqa: C901 - a numba kernel: its loops run per edge o
 
 
 @kernel
-def _run_ok(alpha, columns, v0, v1, a, b, c, f1, bounds):  # pragma: no cover - compiled
+def _run_ok(alpha, columns, v0, v1, checks):  # pragma: no cover - compiled
     """:func:`_segment_ok` over ``columns`` columns from α at one constant r̈, v0 → v1."""
     if columns == 1:
-        return _segment_ok(alpha, v0, v1, a, b, c, f1, bounds)
+        return _segment_ok(alpha, v0, v1, checks)
     sq0, step = v0 * v0, (v1 * v1 - v0 * v0) / columns
     for k in range(columns):
         low, high = sq0 + k * step, sq0 + (k + 1) * step
         if low < 0.0 or high < 0.0:
             return False
-        if not _segment_ok(alpha + k, np.sqrt(low), np.sqrt(high), a, b, c, f1, bounds):
+        if not _segment_ok(alpha + k, np.sqrt(low), np.sqrt(high), checks):
             return False
     return True
 
 
 @kernel(error_model="numpy")
 def _meet(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
-    forward_cost,
-    forward_time,
-    forward_acc,
-    forward_dt,
-    tail_cost,
-    tail_time,
-    tail_acc,
-    tail_dt,
-    x1,
-    x2,
-    f1_columns,
-    a,
-    b,
-    c,
-    f1,
-    bounds,
-    jerk_bounds,
-    use_jerk,
-    part,
-    weight,
-    first,
-    last,
-    halves,
-    spans,
-    reach,
+    forward, tails, edges, checks, use_jerk, part, weight, first, last, halves, reach
 ):  # pragma: no cover - compiled
     """The least-cost meeting of a forward label (α, β) and a tail (α + 2h, γ).
 
+    ``forward`` and ``tails`` are the :class:`_Labels` of the forward recursion and of the
+    tails, on the :class:`_Edges` ``edges``; ``checks`` (:class:`_Checks`) check the runs.
     For h in ``halves`` (columns), α ≥ first and α + 2h ≤ last: two runs of constant r̈ of h columns
     each, through (α + h, v) at the one speed v that makes them last exactly from the
     label's time to the tail's. Only the tails within 2h times the change of x2² that one
-    edge of (α, β) may make (its ``spans``) are tried, and α within ``reach`` columns of
+    edge of (α, β) may make (its spans) are tried, and α within ``reach`` columns of
     ``first``.
 
     Returns:
         ``(cost, α, β, γ, v, h)``; cost inf when no meeting meets the limits.
     """
+    forward_cost, forward_time, forward_acc, forward_dt = forward
+    tail_cost, tail_time, tail_acc, tail_dt = tails
+    spans, x1, x2 = edges.spans, edges.x1, edges.x2
+    f1_columns, jerk_bounds = edges.f1, edges.jerk_bounds
     size, n = x2.shape[0], f1_columns.shape[1]
     dx1 = x1[1] - x1[0]
     square = x2 * x2
@@ -1122,9 +1088,7 @@ def _meet(  # noqa: C901 - a numba kernel: its loops run per edge or node, where
                     total = start + edge1 + edge2 + tail_cost[end, g]
                     if total >= best:
                         continue
-                    if _run_ok(alpha, h, v0, v, a, b, c, f1, bounds) and _run_ok(
-                        alpha + h, h, v, v2, a, b, c, f1, bounds
-                    ):
+                    if _run_ok(alpha, h, v0, v, checks) and _run_ok(alpha + h, h, v, v2, checks):
                         best, best_alpha, best_beta, best_gamma = total, alpha, beta, g
                         best_v, best_h = v, h
     return best, best_alpha, best_beta, best_gamma, best_v, best_h
@@ -1208,18 +1172,14 @@ class EdgeTable:
         # (those of a frozen PathDynamics) is another type to numba, and would compile
         # the kernels a second time next to the writable copies that np.hstack makes.
         a, b, c, f1, bounds = (np.require(v, np.float64, ("C", "W")) for v in (a, b, c, f1, bounds))
-        self.checks = (a, b, c, f1, bounds)
-        #: which of each joint's torque-like, velocity and (24) bounds are finite, (3, n)
+        self.checks = _Checks(a, b, c, f1, bounds)
+        #: which of each joint's torque-like, velocity and (24) bounds are finite, (3, n')
         self.limited = np.isfinite(bounds[0::2]) | np.isfinite(bounds[1::2])
         self.masks, self.spans = _static_masks(
             np.require(x2, np.float64, ("C", "W")),
             self.dt,
             self.rdd,
-            a,
-            b,
-            c,
-            f1,
-            bounds,
+            self.checks,
             self.limited,
             self.start,
             np.ones(len(x2), np.bool_) if start_rows is None else start_rows,
@@ -1305,19 +1265,14 @@ class EdgeTable:
             table.dt = np.where(speed_sum > 0, 2.0 * base.grid.dx1 / speed_sum, np.inf)
         table.rdd = (x2[None, :] ** 2 - x2[:, None] ** 2) / (2.0 * base.grid.dx1)
         table.masks, table.spans = base.masks.copy(), base.spans.copy()
-        a, b, c, f1, bounds = base.checks
         _move_row(
             table.masks,
             table.spans,
             x2,
             row,
-            a,
-            b,
-            c,
-            f1,
-            bounds,
-            table.start,
+            base.checks,
             base.limited,
+            table.start,
             np.full(len(x2), speed),
             np.empty(len(x2), dtype=np.bool_),
         )
@@ -1354,8 +1309,8 @@ class EdgeTable:
         these tails. ``ride``: the last columns ride on the final row, as :meth:`riding`
         makes them without copying the masks.
         """
-        cost, times, acc, dt, pointers = _pointer_recursion(
-            *self._recursion_args(),
+        labels, pointers = _pointer_recursion(
+            self._edges(),
             self.limits.has("jerk"),
             True,
             tracking.part,
@@ -1363,45 +1318,43 @@ class EdgeTable:
             max(start, self.start),
             max(ride, self.ride),
         )
+        cost, times, acc, dt = labels
         return Tails(self, cost, times, acc, dt, pointers, weight)
 
     def forward(
-        self, tracking: Tracking, weight: float, first: int, start, ride: int = 0, stop=None
-    ):
+        self, tracking: Tracking, weight: float, first: int, start: tuple, ride: int = 0, stop=None
+    ) -> tuple[_Labels, np.ndarray]:
         """The forward recursion from labels of column ``first``; see :func:`_forward_recursion`.
 
         Args:
             tracking: the part.
             weight: λ [1/s].
             first: the labelled column.
-            start: ``(cost (R,), time (R,) [s], acceleration (n, R), duration (R,) [s])``.
+            start: the labels of column ``first``: cost (R,), time (R,) [s], acceleration
+                (n, R) [rad/s²] and duration (R,) [s].
             ride: as in :meth:`tails`.
             stop: the last column to label; N1 by default.
+
+        Returns:
+            ``(labels, parent)``: the labels of every column, and each node's parent's row,
+            (N1 + 1, R).
         """
-        jerk = self.limits.has("jerk")
         grid = self.grid
-        return _forward_recursion(
-            self.masks,
-            self.spans,
-            self.dt,
-            self.rdd,
-            grid.x1,
-            grid.x2,
-            self.f1,
-            np.array(self.limits.bounds("jerk")),
-            jerk,
+        *labels, parent = _forward_recursion(
+            self._edges(),
+            self.limits.has("jerk"),
             tracking.part,
             weight,
             first,
-            *(np.ascontiguousarray(v, dtype=float) for v in start),
-            grid.final_row,
+            _Labels(*(np.ascontiguousarray(v, dtype=float) for v in start)),
             max(ride, self.ride),
             grid.n1 if stop is None else stop,
         )
+        return _Labels(*labels), parent
 
     def meet(
         self,
-        forward: tuple,
+        forward: _Labels,
         tails: Tails,
         tracking: Tracking,
         first: int,
@@ -1414,29 +1367,17 @@ class EdgeTable:
         It reads the labels of columns ``first`` to ``first + reach`` and the tails from
         ``first + 2`` on.
         """
-        a, b, c, f1, bounds = self.checks
         return _meet(
-            *forward[:4],
-            tails.cost,
-            tails.times,
-            tails.acceleration,
-            tails.duration,
-            self.grid.x1,
-            self.grid.x2,
-            self.f1,
-            a,
-            b,
-            c,
-            f1,
-            bounds,
-            np.array(self.limits.bounds("jerk")),
+            forward,
+            _Labels(tails.cost, tails.times, tails.acceleration, tails.duration),
+            self._edges(),
+            self.checks,
             self.limits.has("jerk"),
             tracking.part,
             tails.weight,
             first,
             last,
             np.array(halves, dtype=np.int64),
-            self.spans,
             reach,
         )
 
@@ -1464,24 +1405,24 @@ class EdgeTable:
         grid = self.grid
         jerk = self.limits.has("jerk")
         part = tracking.part if tracking is not None else np.zeros(4)
-        args = self._recursion_args()
+        edges = self._edges()
         path = np.zeros(grid.n1 + 1, dtype=np.int64)
         if jerk and jerk_method == "exact":
             if ride > self.ride:  # the exact recursion rides by the masks only: a copy,
                 base = self.base  # not kept, since a search tries many rides
                 table = base._around(base._ridden_masks(ride), ride)
                 return table.solve(tracking, weight, jerk_method)
-            cost, first, pointers = _exact_recursion(*args, tracking is not None, part, weight)
+            cost, first, pointers = _exact_recursion(edges, tracking is not None, part, weight)
             if not np.isfinite(cost):
                 return None
             path[1] = first
             for alpha in range(1, grid.n1):
                 path[alpha + 1] = pointers[alpha, path[alpha], path[alpha - 1]]
         else:
-            cost, _, _, _, pointers = _pointer_recursion(
-                *args, jerk, tracking is not None, part, weight, 0, ride
+            labels, pointers = _pointer_recursion(
+                edges, jerk, tracking is not None, part, weight, 0, ride
             )
-            cost = cost[0, 0]
+            cost = labels.cost[0, 0]
             if not np.isfinite(cost):
                 return None
             for alpha in range(grid.n1):
@@ -1489,11 +1430,11 @@ class EdgeTable:
         method = "none" if not jerk else jerk_method
         return self._solution(path, float(cost), weight, method, tracking)
 
-    def _recursion_args(self) -> _RecursionArgs:
-        """The edges, the grid and the jerk bounds, as the backward recursions take them."""
+    def _edges(self) -> _Edges:
+        """The edges, the grid and the jerk bounds, as the recursions take them."""
         grid = self.grid
         jerk_bounds = np.array(self.limits.bounds("jerk"))
-        return (
+        return _Edges(
             self.masks,
             self.spans,
             self.dt,

@@ -1119,10 +1119,10 @@ def _search(grid, table, ride, start, tracking, first, last, weights):
         forward = table.forward(
             tracking, weight, first, start.labels(tracking, weight), ride, first + MEET_REACH
         )
-        cost, alpha, beta, gamma, speed, half = table.meet(forward, tails, tracking, first, last)
+        cost, alpha, beta, gamma, speed, half = table.meet(forward[0], tails, tracking, first, last)
         if not np.isfinite(cost) and weight == weights[0]:  # longer runs, at the first λ
             cost, alpha, beta, gamma, speed, half = table.meet(
-                forward, tails, tracking, first, last, halves=LONG_HALVES
+                forward[0], tails, tracking, first, last, halves=LONG_HALVES
             )
         reach = np.isfinite(tails.cost[first + 2 : last + 1])
         if reach.any():
@@ -1152,9 +1152,10 @@ def _assemble(grid, table, forward, tails, first, alpha, beta, gamma, speed, hal
     """The route's rows and nodes.
 
     The forward labels to (α, β), the two runs of ``half`` columns through the middle node,
-    and the tail.
+    and the tail. ``forward``: the labels and parents of :meth:`EdgeTable.forward`.
     """
-    _, times, _, _, parent = forward
+    labels, parent = forward
+    times = labels.times
     back = [beta]
     for column in range(alpha, first, -1):
         back.append(parent[column, back[-1]])
