@@ -93,31 +93,20 @@ def _head_times(dt, masks):  # pragma: no cover - compiled
 
 @kernel
 def _timed_kernel(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
-    x1,
-    x2,
-    dt,
-    rdd,
-    masks,
-    f1,
-    jerk_lo,
-    jerk_hi,
-    use_jerk,
-    part,
-    window,
-    weight,
-    bin_width,
-    final_row,
+    edges, use_jerk, part, window, weight, bin_width
 ):  # pragma: no cover - compiled
     """Backward recursion over (α, β, b) and forward march; see the module docstring.
 
-    The arguments are the grid and :class:`EdgeTable` arrays, the jerk bounds (n,)
-    [rad/s^3] (used when ``use_jerk``), ``part = (x̃1(t0), x̃2 [1/s])``, the window tf − t0
-    [s], λ [1/s], the bin width w [s] and the row of the final node.
+    The arguments are the grid and :class:`EdgeTable` arrays with the jerk bounds
+    (:class:`~dpct.planning.dp._Edges`; the jerk bounds used when ``use_jerk``),
+    ``part = (x̃1(t0), x̃2 [1/s])``, the window tf − t0 [s], λ [1/s] and the bin width w [s].
 
     Returns:
         ``(found, cost, rows)``: whether a label reached the root, its cost and the rows of
         its path, (N1 + 1,).
     """
+    x1, x2, dt, rdd, masks, f1 = edges.x1, edges.x2, edges.dt, edges.rdd, edges.masks, edges.f1
+    jerk_lo, jerk_hi, final_row = edges.jerk_bounds[0], edges.jerk_bounds[1], edges.final_row
     offset, speed = part[0], part[1]
     n1 = masks.shape[0]
     size = x2.shape[0]
@@ -285,23 +274,13 @@ def solve_timed(
         )
     if jerk is None:
         jerk = table.limits.has("jerk")
-    lo, hi = table.limits.bounds("jerk")
-    grid = table.grid
     found, cost, rows = _timed_kernel(
-        np.ascontiguousarray(grid.x1, dtype=np.float64),
-        np.ascontiguousarray(grid.x2, dtype=np.float64),
-        np.ascontiguousarray(table.dt, dtype=np.float64),
-        np.ascontiguousarray(table.rdd, dtype=np.float64),
-        np.ascontiguousarray(table.masks, dtype=np.bool_),
-        np.ascontiguousarray(table.f1, dtype=np.float64),
-        np.ascontiguousarray(lo, dtype=np.float64),
-        np.ascontiguousarray(hi, dtype=np.float64),
+        table._edges(),
         bool(jerk),
         (float(tracking.offset), float(tracking.speed)),
         window,
         float(weight),
         float(bin_width),
-        int(grid.final_row),
     )
     if not found:
         return None
