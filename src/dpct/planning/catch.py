@@ -34,6 +34,7 @@ from __future__ import annotations
 import functools
 import weakref
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -85,8 +86,13 @@ class Stages:
         done once.
         """
         out = np.empty((2, max(len(self.r) - 1, 0)))
-        _intervals(self.A, self.B, self.C, self.xv, self.r, out)
+        _intervals(self.nodes, out)
         return out
+
+    @property
+    def nodes(self) -> _Nodes:
+        """The constraints as the kernels take them."""
+        return _Nodes(self.A, self.B, self.C, self.xv, self.r, self.ulo, self.uhi)
 
     def at(self, s: float) -> Stages:
         """The constraints at one path position, linear between the nodes, as one node.
@@ -214,8 +220,8 @@ def reach(stages: Stages, x0: float, target: tuple[float, float], fastest: bool 
     ends = (_node(stages, 0), _node(stages, size - 1))
     lo, hi, fast, slow = (np.empty(size) for _ in range(4))
     durations = _search(
-        stages.A, stages.B, stages.C, stages.xv, stages.r, stages.ulo, stages.uhi,
-        stages.segments, *ends, 1, size, x0, *target, not fastest, lo, hi, fast, slow,
+        stages.nodes, stages.segments, _Path(*ends, 1, size), x0, *target, not fastest,
+        _Sets(lo, hi, fast, slow),
     )  # fmt: skip
     duration = durations[0] if fastest else durations[1]
     if duration < 0.0:
@@ -223,8 +229,8 @@ def reach(stages: Stages, x0: float, target: tuple[float, float], fastest: bool 
     return Reach(stages, lo, hi, fast if fastest else slow, duration)
 
 
-def _node(stages: Stages, k: int):
-    """Node k's (A, B, C, x_v, r, lowest u, highest u), as the kernels take one node."""
+def _node(stages: Stages, k: int) -> tuple:
+    """Node k, as the kernels take one node (:class:`_Path`)."""
     return (
         stages.A[k], stages.B[k], stages.C[k], float(stages.xv[k]), float(stages.r[k]),
         float(stages.ulo[k]), float(stages.uhi[k]),
@@ -317,7 +323,7 @@ def earliest(base: Stages, offset: float, speed: float, start: Start, latest: fl
     def part_time(s: float) -> float:
         return (s - offset) / speed
 
-    segments = base.segments
+    base_nodes, segments = base.nodes, base.segments
     first_node = _node(head, 0)
 
     def attempt(s: float):
@@ -333,9 +339,8 @@ def earliest(base: Stages, offset: float, speed: float, start: Start, latest: fl
         count = max(k - first, 0) + 2
         lo, hi, fast, slow = (np.empty(count) for _ in range(4))
         quick, slowest = _search(
-            base.A, base.B, base.C, base.xv, base.r, base.ulo, base.uhi, segments,
-            first_node, _node(end, 0), first, count, start.x, target, target, start.moving,
-            lo, hi, fast, slow,
+            base_nodes, segments, _Path(first_node, _node(end, 0), first, count), start.x, target,
+            target, start.moving, _Sets(lo, hi, fast, slow),
         )  # fmt: skip
         if quick < 0.0:
             return None, None
@@ -569,6 +574,44 @@ def _steps(r, rd, times, dynamics: PathDynamics, limits: Limits, rest: bool):
 
 # -------------------------------------------------------------------- kernels
 
+# The kernels' arguments (numba types a named tuple by field): K nodes with m rows
+# A u + B x <= C each, u = r̈ and x = ṙ² [1/s²].
+
+
+class _Nodes(NamedTuple):
+    """The constraints of every node, as the kernels take them (:attr:`Stages.nodes`)."""
+
+    A: np.ndarray  # (K, m), the rows' coefficients of u
+    B: np.ndarray  # (K, m), their coefficients of x
+    C: np.ndarray  # (K, m), their right-hand sides
+    xv: np.ndarray  # (K,), the largest x the velocity limits allow [1/s²]
+    r: np.ndarray  # (K,), the nodes' path positions [-]
+    ulo: np.ndarray  # (K,), the lowest u [1/s²]
+    uhi: np.ndarray  # (K,), the highest u [1/s²]
+
+
+class _Path(NamedTuple):
+    """A search's nodes: ``head``, the base's nodes from ``first`` on, then ``tail``.
+
+    One node is a plain tuple (A (m,), B (m,), C (m,), x_v, r, lowest u, highest u), a row
+    of :class:`_Nodes` (:func:`_node`): numba unifies a node of read-only arrays (the
+    shared stages') with one of writable arrays as plain tuples, not as named ones.
+    """
+
+    head: tuple  # the first node
+    tail: tuple  # the last node
+    first: int  # the base's node that comes second
+    size: int  # the search's nodes, head and tail included
+
+
+class _Sets(NamedTuple):
+    """What a search finds at each of its nodes (:func:`_search`, :attr:`_Path.size`)."""
+
+    lo: np.ndarray  # (size,), the controllable intervals' lowest x [1/s²]
+    hi: np.ndarray  # (size,), their highest x [1/s²]
+    fast: np.ndarray  # (size,), the fastest motion's x [1/s²]
+    slow: np.ndarray  # (size,), the slowest motion's x [1/s²], when asked for
+
 
 @kernel
 def _bounds_of(alpha, beta, low, high):  # pragma: no cover
@@ -583,14 +626,17 @@ def _bounds_of(alpha, beta, low, high):  # pragma: no cover
 
 
 @kernel
-def _pair(Ak, Bk, Ck, xk, rk, An, Bn, Cn, xn, rn, ua, ub, uc):  # pragma: no cover
-    """The interval of x at node k from which the segment to node n meets its own rows.
+def _pair(node, after, ua, ub, uc):  # pragma: no cover
+    """The interval of x at a node k from which the segment to the next, n, meets its rows.
 
     The segment's constraints on (u, x): node k's rows at (u, x), node n's at
     (u, x + 2 h u), x <= x_v at both nodes and x + 2 h u >= 0. u is eliminated pairwise
-    (Fourier–Motzkin): every lower bound on u must lie below every upper bound. ``ua``,
-    ``ub``, ``uc``: room for 2 m + 2 rows.
+    (Fourier–Motzkin): every lower bound on u must lie below every upper bound. ``node``
+    and ``after``: nodes k and n (as :class:`_Path` holds one); ``ua``, ``ub``, ``uc``: room
+    for 2 m + 2 rows. The bounds on u alone are not read.
     """
+    Ak, Bk, Ck, xk, rk, _, _ = node
+    An, Bn, Cn, xn, rn, _, _ = after
     m = len(Ak)
     h2 = 2.0 * (rn - rk)
     count = 0
@@ -623,62 +669,63 @@ def _pair(Ak, Bk, Ck, xk, rk, An, Bn, Cn, xn, rn, ua, ub, uc):  # pragma: no cov
 
 
 @kernel
-def _intervals(A, B, C, xv, r, out) -> None:  # pragma: no cover
-    """:func:`_pair` of every segment of the stages into out (2, K − 1)."""
+def _intervals(nodes, out) -> None:  # pragma: no cover
+    """:func:`_pair` of every segment of the :class:`_Nodes` into out (2, K − 1)."""
+    A, B, C, xv, r, ulo, uhi = nodes
     m = A.shape[1]
     ua, ub, uc = np.empty(2 * m + 2), np.empty(2 * m + 2), np.empty(2 * m + 2)
     for k in range(len(r) - 1):
         out[0, k], out[1, k] = _pair(
-            A[k], B[k], C[k], xv[k], r[k], A[k + 1], B[k + 1], C[k + 1], xv[k + 1], r[k + 1],
+            (A[k], B[k], C[k], xv[k], r[k], ulo[k], uhi[k]),
+            (A[k + 1], B[k + 1], C[k + 1], xv[k + 1], r[k + 1], ulo[k + 1], uhi[k + 1]),
             ua, ub, uc,
         )  # fmt: skip
 
 
 @kernel
-def _pick(A, B, C, xv, r, ulo, uhi, head, tail, first, count, i):  # pragma: no cover
-    """Node i of a search's nodes: ``head``, base nodes ``first`` on, then ``tail``.
-
-    ``head`` and ``tail`` are (A, B, C, x_v, r, lowest u, highest u) of one node each.
-    """
+def _pick(nodes, path, i):  # pragma: no cover
+    """Node i of a search's :class:`_Path` on the base's :class:`_Nodes`, as a path's."""
     if i == 0:
-        return head
-    if i == count - 1:
-        return tail
-    j = first + i - 1
-    return A[j], B[j], C[j], xv[j], r[j], ulo[j], uhi[j]
+        return path.head
+    if i == path.size - 1:
+        return path.tail
+    j = path.first + i - 1
+    return nodes.A[j], nodes.B[j], nodes.C[j], nodes.xv[j], nodes.r[j], nodes.ulo[j], nodes.uhi[j]
 
 
 @kernel
 def _search(  # noqa: C901 - a numba kernel: its loops run per edge or node, where a call out costs
-    A, B, C, xv, r, ulo, uhi, seg, head, tail, first, count, x0, lt, ht, both, lo, hi, fast, slow
+    nodes, seg, path, x0, lt, ht, both, sets
 ):  # pragma: no cover
     """Controllable intervals toward [lt, ht] at the last node, and the motions within them.
 
-    Over a search's nodes (:func:`_pick`). A node's interval is its segment's own (``seg``
-    for the base's, :func:`_pair` for the first and the last), cut by the bounds on u and
-    by the next node's interval: some u within the rows and the bounds must bring
-    x + 2 h u into [lo, hi] there, each condition linear in x. Then the greedy pass from
-    x0 takes the largest u that keeps x in the intervals (and, with ``both``, a second
-    pass the smallest).
+    Over a search's nodes, the :class:`_Path` ``path`` on the base's :class:`_Nodes`
+    (:func:`_pick`). A node's interval is its segment's own (``seg`` (2, K − 1) for the
+    base's, :attr:`Stages.segments`; :func:`_pair` for the first and the last), cut by the
+    bounds on u and by the next node's interval: some u within the rows and the bounds must
+    bring x + 2 h u into [lo, hi] there, each condition linear in x. Then the greedy pass
+    from x0 takes the largest u that keeps x in the intervals (and, with ``both``, a second
+    pass the smallest). Into ``sets``, a :class:`_Sets`.
 
     Returns:
         The two motions' durations [s]: −1 where there is none (or it was not asked), inf
         for a motion that stops on the way (x then goes on from 0).
     """
-    m = A.shape[1]
+    first, count = path.first, path.size
+    lo, hi, fast, slow = sets
+    m = nodes.A.shape[1]
     ua, ub, uc = np.empty(2 * m + 2), np.empty(2 * m + 2), np.empty(2 * m + 2)
-    last = _pick(A, B, C, xv, r, ulo, uhi, head, tail, first, count, count - 1)
+    last = _pick(nodes, path, count - 1)
     lo[count - 1] = max(lt, 0.0)
     hi[count - 1] = min(ht, last[3])
     if hi[count - 1] < lo[count - 1] - SLACK * (1.0 + lo[count - 1]):
         return -1.0, -1.0
     for k in range(count - 2, -1, -1):
-        Ak, Bk, Ck, xk, rk, lk, hk = _pick(A, B, C, xv, r, ulo, uhi, head, tail, first, count, k)
-        An, Bn, Cn, xn, rn, ln, hn = _pick(
-            A, B, C, xv, r, ulo, uhi, head, tail, first, count, k + 1
-        )
+        node, after = _pick(nodes, path, k), _pick(nodes, path, k + 1)
+        Ak, Bk, Ck, _, rk, lk, hk = node
+        An, Bn, Cn, xn, rn, ln, hn = after
         if k == 0 or k == count - 2:
-            low, high = _pair(Ak, Bk, Ck, xk, rk, An, Bn, Cn, xn, rn, ua, ub, uc)
+            low, high = _pair(node, after, ua, ub, uc)
         else:
             low, high = seg[0, first + k - 1], seg[1, first + k - 1]
         h2 = 2.0 * (rn - rk)
@@ -711,12 +758,8 @@ def _search(  # noqa: C901 - a numba kernel: its loops run per edge or node, whe
         x[0] = min(max(x0, lo[0]), hi[0])
         duration = 0.0
         for k in range(count - 1):
-            Ak, Bk, Ck, xk, rk, lk, hk = _pick(
-                A, B, C, xv, r, ulo, uhi, head, tail, first, count, k
-            )
-            An, Bn, Cn, xn, rn, ln, hn = _pick(
-                A, B, C, xv, r, ulo, uhi, head, tail, first, count, k + 1
-            )
+            Ak, Bk, Ck, _, rk, lk, hk = _pick(nodes, path, k)
+            An, Bn, Cn, xn, rn, ln, hn = _pick(nodes, path, k + 1)
             h2 = 2.0 * (rn - rk)
             now = x[k]
             umin = max((max(lo[k + 1], 0.0) - now) / h2, lk, ln)
