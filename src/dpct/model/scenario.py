@@ -25,6 +25,7 @@ from dpct.errors import DpctError, InvalidInput, InvalidScenario, RobotLoadError
 from dpct.limit_kinds import NAMES, named
 from dpct.limits import CHECK_RATE
 from dpct.model.belt import BeltProfile
+from dpct.model.conveyor import Conveyor
 from dpct.model.hand_path import HandPath
 from dpct.model.line import Line
 from dpct.model.robot import Robot, parse_task
@@ -36,7 +37,7 @@ COSTS = ("paper", "integral")
 #: The scenario's sections and their keys ([limits] is checked per kind).
 _SECTIONS = {
     "robot": {"urdf", "example", "tip", "task", "q0", "package_dirs", "lock", "tcp"},
-    "conveyor": {"velocity", "part_start", "profile"},
+    "conveyor": {"kind", "velocity", "part_start", "profile", "center", "axis", "speed", "rate"},
     "hand": {"start", "end", "orientation", "path"},
     "limits": set(),
     "grid": {"n1", "n2", "x2_max", "jerk_method", "timing"},
@@ -67,6 +68,8 @@ MAX_BLOCK = 8
 #: a coordinate the task leaves free and the part's path's miss of hand.start [m], and the
 #: belt's angle to the line [rad]. verify's ON_LINE is a plan's own, separate tolerance.
 GEOMETRY_TOLERANCE = 1e-6
+#: Samples of a curved hand path checked against the conveyor for where it rides on it.
+RIDE_SAMPLES = 401
 #: The largest entry a scenario's vectors may have [m, m/s or rad]: no arm reaches 1000 km, and
 #: past 1e154 the squares that lengths and angles need overflow.
 MAGNITUDE = 1e6
@@ -154,6 +157,10 @@ class Scenario:
         hand_path: the hand's path from ``hand_start`` as segments (``[[hand.path]]``:
             line, arc or spline, docs/design.md §16), or None for the line to ``hand_end``.
             :attr:`line` is then a :class:`dpct.model.hand_path.HandPath`.
+        belt_arc: a conveyor that turns the part on an arc (a curved belt, a rotary table):
+            ``{"center": (3,) [m], "axis": (3,) unit, "speed": [m/s] or "rate": [rad/s]}``
+            (``[conveyor] kind = "arc"``), with ``part_start`` and no ``belt_velocity``;
+            None for a straight belt. See :attr:`conveyor`.
         source: where the scenario came from, used in messages.
     """
 
@@ -178,6 +185,7 @@ class Scenario:
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     belt_profile: BeltProfile | None = None
     hand_path: tuple[dict, ...] | None = None
+    belt_arc: dict | None = None
     source: str = "<python>"
 
     def __post_init__(self) -> None:  # noqa: C901 - to split (issue 32): one long validation or loop
@@ -201,6 +209,7 @@ class Scenario:
             if value is not None and not (name == "q0" and self.seed_is_auto):
                 object.__setattr__(self, name, self._vector(key, value, size))
         self._resolve_path()
+        self._resolve_arc()
         if self.belt_profile is not None and not isinstance(self.belt_profile, BeltProfile):
             try:
                 profile = BeltProfile.parse(self.belt_profile, "conveyor.profile")
@@ -333,6 +342,67 @@ class Scenario:
         line = Line(self.hand_start, path.end, self.rotation) if path.is_line else path
         self.__dict__["line"] = line  # the cached property's value, built once
 
+    def _resolve_arc(self) -> None:
+        """An arc conveyor's centre, axis and rate, checked (a speed becomes the rate)."""
+        arc = self.belt_arc
+        if arc is None:
+            return
+        if not isinstance(arc, dict):
+            self._fail("conveyor.kind", "an arc conveyor must be a table", "give its keys")
+        unknown = set(arc) - {"center", "axis", "speed", "rate"}
+        if unknown:
+            self._fail(f"conveyor.{sorted(unknown)[0]}", "unknown key on an arc", "remove it")
+        if self.belt_velocity is not None:
+            self._fail(
+                "conveyor.velocity",
+                "an arc conveyor turns the part: it takes speed or rate, not velocity",
+                "remove velocity, or use kind = 'line'",
+            )
+        if self.part_start is None:
+            self._fail("conveyor.part_start", "missing", "give the part's position at t0 [m]")
+        center = self._vector("conveyor.center", arc.get("center"), 3)
+        axis = self._vector("conveyor.axis", arc.get("axis"), 3)
+        if abs(float(np.linalg.norm(axis)) - 1.0) > 1e-9:
+            self._fail(
+                "conveyor.axis",
+                f"the axis {brief(arc.get('axis'))} is not a unit vector "
+                f"(its length is {float(np.linalg.norm(axis)):.6g})",
+                "give a unit axis, e.g. [0, 0, 1]",
+            )
+        given = [key for key in ("speed", "rate") if arc.get(key) is not None]
+        if not given:
+            self._fail(
+                "conveyor.speed",
+                "an arc conveyor needs one of speed [m/s] or rate [rad/s]",
+                "give speed (tangential, at the part) or rate (about the axis)",
+            )
+        for key in given:
+            value = arc[key]
+            if not is_number(value) or not 0.0 < float(value) < math.inf:
+                self._fail(
+                    f"conveyor.{key}",
+                    f"must be a number > 0, got {brief(value)}",
+                    "give a positive number",
+                )
+        offset = self.part_start - center
+        radius = float(np.linalg.norm(offset - (offset @ axis) * axis))
+        if radius < GEOMETRY_TOLERANCE:
+            self._fail(
+                "conveyor.center",
+                f"the part starts on the arc's axis (radius {radius:.3g} m): it would not move",
+                "put the centre and axis where the part turns about them",
+            )
+        rate = float(arc["rate"]) if "rate" in given else float(arc["speed"]) / radius
+        if len(given) == 2 and abs(float(arc["speed"]) - rate * radius) > 1e-9 * rate * radius:
+            self._fail(
+                "conveyor.speed",
+                f"speed {arc['speed']!r} m/s and rate {arc['rate']!r} rad/s disagree at the "
+                f"part's radius {radius:.6g} m",
+                "give one of speed or rate",
+            )
+        resolved = {"center": center, "axis": axis, "rate": rate, "speed": rate * radius}
+        object.__setattr__(self, "belt_arc", resolved)
+
     def _check_line(self) -> None:
         if self.hand_path is not None and not isinstance(self.line, Line):
             self._check_path()
@@ -386,15 +456,11 @@ class Scenario:
                 "but neither hand.orientation nor a robot.q0 posture is given",
                 "give robot.q0 (the orientation at q0 is used) or hand.orientation",
             )
-        if self.tracks_part:
-            self._fail(
-                "objective.kind",
-                f"a curved [[hand.path]] takes kind = 'time' for now, not {self.objective!r}: "
-                "the conveyor is a line, and the part rides on the hand's path only along one",
-                "plan the traverse (kind = 'time'), or give the line as hand.start and hand.end",
-            )
 
     def _check_belt(self) -> None:
+        if self.belt_arc is not None or not isinstance(self.line, Line):
+            self._check_ride()
+            return
         if self.belt_velocity is None or self.part_start is None:
             key = "conveyor.velocity" if self.belt_velocity is None else "conveyor.part_start"
             self._fail(
@@ -432,6 +498,96 @@ class Scenario:
                 "the part starts at or past the end of the line, so there is no window",
                 "start the part upstream of hand.end",
             )
+
+    def _check_ride(self) -> None:
+        """The hand's path rides on the conveyor from some r_b to its end (docs/design.md §16)."""
+        if self.belt_arc is None and (self.belt_velocity is None or self.part_start is None):
+            key = "conveyor.velocity" if self.belt_velocity is None else "conveyor.part_start"
+            self._fail(
+                key,
+                f"missing, but objective '{self.objective}' needs the conveyor",
+                "give [conveyor] velocity and part_start, or use objective kind 'time'",
+            )
+        if self.belt_speed <= 0:
+            self._fail("conveyor.velocity", "the belt does not move", "give a moving belt")
+        if self.part_offset >= 1.0:
+            self._fail(
+                "conveyor.part_start",
+                "the part starts at or past the end of the hand's path, so there is no window",
+                "start the part upstream of the path's end",
+            )
+
+    @functools.cached_property
+    def _ride(self) -> tuple[float, float, float]:
+        """Where the hand's path rides on the conveyor: ``(r_b, σ_b, dσ/dr)``.
+
+        r_b is where the ride begins (0 for a path on the conveyor throughout), σ_b the
+        conveyor's coordinate there (:meth:`Conveyor.coordinate`; on an arc, the part
+        starts within half a turn of it, ahead or behind), and dσ/dr [m] the
+        constant rate at which σ grows with r along the ride. The part then has the path
+        coordinate x̃1(t) = r_b + (σ_p(t) - σ_b) / (dσ/dr).
+
+        Raises:
+            InvalidScenario: the path does not end riding on the conveyor, the way the part
+                travels and at its pace.
+        """
+        conveyor, path = self.conveyor, self.line
+        key = "hand.path" if self.hand_path is not None else "hand.end"
+        fix = "end the hand's path along the conveyor, the way the part travels"
+        r = np.linspace(0.0, 1.0, RIDE_SAMPLES)
+        points = path.point(r)
+        on = conveyor.miss(points) <= GEOMETRY_TOLERANCE
+        if not on[-1]:
+            self._fail(key, "the hand's path does not end on the conveyor", fix)
+        first = len(on) - int(np.argmin(on[::-1])) if not on.all() else 0
+        sigma = conveyor.coordinate(points[first:])
+        if conveyor.kind == "arc":  # past half a turn from the part's start: go on round
+            sigma = conveyor.radius * np.unwrap(sigma / conveyor.radius)
+        slope = (sigma[-1] - sigma[0]) / (1.0 - r[first]) if first < len(r) - 1 else 0.0
+        if slope <= 0.0:
+            self._fail(key, "the hand's path rides on the conveyor against the part's travel", fix)
+        drift = np.abs(sigma - (sigma[0] + slope * (r[first:] - r[first])))
+        if float(drift.max()) > GEOMETRY_TOLERANCE * max(1.0, slope):
+            self._fail(
+                key,
+                "the hand's path does not keep pace with the conveyor along the ride (its "
+                "speed along the path changes there)",
+                "ride along one line or arc of the conveyor",
+            )
+        return float(r[first]), float(sigma[0]), float(slope)
+
+    @property
+    def ride_start(self) -> float:
+        """r_b, where the hand's path begins to ride on the conveyor.
+
+        The catch is at or after it: 0 on the straight line, where the part's path is the
+        hand's throughout.
+        """
+        if not self.tracks_part or self.is_straight:
+            return 0.0
+        return self._ride[0]
+
+    @functools.cached_property
+    def conveyor(self) -> Conveyor:
+        """The conveyor that carries the part (:class:`dpct.model.conveyor.Conveyor`).
+
+        Raises:
+            InvalidScenario: the scenario has no conveyor (a traverse may have none).
+        """
+        velocity = self.belt_velocity
+        if self.part_start is None or (self.belt_arc is None and velocity is None):
+            self._fail(
+                "conveyor.velocity" if self.part_start is not None else "conveyor.part_start",
+                f"missing, but objective '{self.objective}' needs the conveyor",
+                "give [conveyor] velocity and part_start, or use objective kind 'time'",
+            )
+        if self.belt_arc is not None:
+            arc = self.belt_arc
+            return Conveyor(
+                "arc", self.part_start, center=arc["center"], axis=arc["axis"], rate=arc["rate"]
+            )
+        assert velocity is not None  # a straight belt's, checked above
+        return Conveyor("line", self.part_start, velocity)
 
     def _check_belt_speed(self) -> None:
         """Refuse a belt slower than :attr:`slowest_belt` (docs/design.md §2.8)."""
@@ -520,13 +676,25 @@ class Scenario:
 
     @property
     def part_speed(self) -> float:
-        """x̃2 = |v_b| / L, the part's path speed (eq. 18) [1/s]; 0 without a belt."""
-        return self.belt_speed / self.line.length
+        """x̃2 = |v_b| / L, the part's path speed (eq. 18) [1/s]; 0 without a belt.
+
+        Along a curved path or conveyor, the belt speed over dσ/dr (:attr:`_ride`).
+        """
+        if self.is_straight or not self.tracks_part:
+            return self.belt_speed / self.line.length
+        return self.belt_speed / self._ride[2]
 
     @property
     def belt_speed(self) -> float:
-        """|v_b|, the belt's speed [m/s]; 0 without a belt."""
+        """|v_b|, the belt's speed [m/s] (an arc's ω ρ, at the part); 0 without a belt."""
+        if self.belt_arc is not None:
+            return float(self.belt_arc["speed"])
         return 0.0 if self.belt_velocity is None else float(np.linalg.norm(self.belt_velocity))
+
+    @property
+    def is_straight(self) -> bool:
+        """The paper's case: a straight belt under the hand's straight line."""
+        return self.belt_arc is None and isinstance(self.line, Line)
 
     @property
     def seed(self) -> np.ndarray | None:
@@ -537,7 +705,10 @@ class Scenario:
     def part_offset(self) -> float:
         """x̃1(t0), the part's path coordinate at t0 (eq. 17); negative when behind the hand."""
         line = self.line
-        return float((self.part_start - self.hand_start) @ line.direction) / line.length
+        if self.is_straight:
+            return float((self.part_start - self.hand_start) @ line.direction) / line.length
+        start, sigma, slope = self._ride
+        return start - sigma / slope  # the part is at σ = 0 at t0
 
     @property
     def window(self) -> float:
@@ -545,9 +716,18 @@ class Scenario:
         return (1.0 - self.part_offset) / self.part_speed
 
     def part_position(self, t: ArrayLike) -> np.ndarray:
-        """x_p(t) = x_p(t0) + v_b t for times t [s] from t0, shape (..., 3) [m]."""
+        """x_p(t) for times t [s] from t0, shape (..., 3) [m].
+
+        x_p(t0) + v_b t on a straight belt; on an arc, turned about its axis at its rate.
+        """
         t = np.asarray(t, dtype=float)
+        if self.belt_arc is not None:
+            return self.conveyor.position(t)
         return self.part_start + t[..., None] * self.belt_velocity
+
+    def part_velocity(self, t: ArrayLike) -> np.ndarray:
+        """ẋ_p(t) for times t [s] from t0, shape (..., 3) [m/s]: v_b, or on an arc ω a × r."""
+        return self.conveyor.part_velocity(t)
 
     def replace(self, **changes) -> Scenario:
         """Return a validated copy with some fields changed."""
@@ -569,10 +749,21 @@ class Scenario:
         robot["source"] = self.robot.source
         return {
             "robot": robot,
-            "conveyor": {
-                "velocity": _json_list(self.belt_velocity),
-                "part_start": _json_list(self.part_start),
-            }
+            "conveyor": (
+                {
+                    "velocity": _json_list(self.belt_velocity),
+                    "part_start": _json_list(self.part_start),
+                }
+                if self.belt_arc is None
+                else {
+                    "kind": "arc",
+                    "part_start": _json_list(self.part_start),
+                    **{
+                        k: _json_list(v) if k in ("center", "axis") else v
+                        for k, v in self.belt_arc.items()
+                    },
+                }
+            )
             | ({"profile": self.belt_profile.to_list()} if self.belt_profile is not None else {}),
             "hand": {
                 "start": _json_list(self.hand_start),
@@ -659,6 +850,7 @@ class Scenario:
             hand_path=hand.get("path"),
             belt_velocity=conveyor.get("velocity"),
             part_start=conveyor.get("part_start"),
+            belt_arc=_belt_arc(reader, conveyor),
             belt_profile=conveyor.get("profile"),
             q0=robot_table.get("q0"),
             orientation=hand.get("orientation"),
@@ -712,6 +904,22 @@ def _numeric_list(value) -> bool:
     if isinstance(value, np.ndarray):
         return value.dtype.kind in "fiu"
     return isinstance(value, list | tuple) and all(is_number(v) for v in value)
+
+
+def _belt_arc(reader: _Reader, conveyor: dict) -> dict | None:
+    """``[conveyor] kind = "arc"``'s keys (center, axis, speed or rate), or None for a line."""
+    kind = conveyor.get("kind", "line")
+    if kind not in ("line", "arc"):
+        reader.fail("conveyor.kind", f"unknown conveyor {kind!r}", 'use "line" or "arc"')
+    arc_keys = ("center", "axis", "speed", "rate")
+    if kind == "line":
+        for key in arc_keys:
+            if key in conveyor:
+                reader.fail(
+                    f"conveyor.{key}", 'a key of kind = "arc"', 'add kind = "arc", or remove it'
+                )
+        return None
+    return {key: conveyor[key] for key in arc_keys if key in conveyor}
 
 
 def _plain(value):

@@ -264,16 +264,18 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
         for k, (geometry, material) in enumerate(visual.parts):
             node[str(k)].set_object(geometry, material)
         node.set_transform(placement)
-    if cell.belt is not None:
-        belt_frame, size = cell.belt
-        vis[BELT].set_object(mg.Box(size), mg.MeshLambertMaterial(color=_BELT_COLOR))
-        vis[BELT].set_transform(belt_frame)
+    for k, (belt_frame, size) in enumerate(cell.pieces):
+        node = vis[BELT] if len(cell.pieces) == 1 else vis[BELT][str(k)]
+        node.set_object(mg.Box(size), mg.MeshLambertMaterial(color=_BELT_COLOR))
+        node.set_transform(belt_frame)
     part_frame = None
     if cell.parts is not None:
         material = mg.MeshLambertMaterial(color=_PART_COLOR)
         vis[PART].set_object(mg.Box([cell.part] * 3), material)
-        part_frame = frame_along(line.direction, cell.parts[0])
+        heading = along if cell.turns is None else plan.scenario.part_velocity(t0)
+        part_frame = frame_along(heading, cell.parts[0])
         vis[PART].set_transform(part_frame)
+    heading_frame = part_frame[:3, :3].copy() if part_frame is not None else None
     _draw_path(vis[LINE], line, path_points, 0.08 * cell.part)
     if cell.settle is not None:
         marker = mg.Sphere(0.3 * cell.part)
@@ -294,6 +296,8 @@ def _export(plan, robot_visuals, frame_times, t0, frame_q, fps, settle, parts=No
                 f[f"{ROBOT}/{visual.name}"].set_transform(placement)
             if part_frame is not None and cell.parts is not None:
                 part_frame[:3, 3] = cell.parts[k]
+                if cell.turns is not None:  # the part turns with an arc conveyor
+                    part_frame[:3, :3] = cell.turns[k] @ cell.turns[0].T @ heading_frame
                 f[PART].set_transform(part_frame)
     vis.set_animation(animation, play=True, repetitions=math.inf)
 

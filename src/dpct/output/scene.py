@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from dpct.model.line import Line
 
 if TYPE_CHECKING:
     pass
@@ -52,14 +55,20 @@ class Workcell:
         part: the part's edge [m].
         parts: the part's position at each frame, shape (F, 3) [m], or None without a part.
         belt: the belt's transform (its center; x along the belt, z up) and its size
-            (length, width, thickness) [m], or None without a part.
+            (length, width, thickness) [m], or None without a part. An arc conveyor's is
+            its first piece.
         settle: the hand's position at the settling time, shape (3,) [m], or None.
+        pieces: the boxes an arc conveyor is drawn with, as ``belt`` (the straight belt's
+            one box, or none without a part).
+        turns: the part's rotation at each frame (F, 3, 3), or None where it does not turn.
     """
 
     part: float
     parts: np.ndarray | None
     belt: tuple[np.ndarray, tuple[float, float, float]] | None
     settle: np.ndarray | None
+    pieces: tuple = ()
+    turns: np.ndarray | None = None
 
     @classmethod
     def of(cls, plan, times: np.ndarray, reach: float, settle, parts=None) -> Workcell:
@@ -73,24 +82,60 @@ class Workcell:
         if not scenario.tracks_part or scenario.part_start is None:
             return cls(size, None, None, settle)
         parts = scenario.part_position(times) if parts is None else parts(times)
-        u = line.direction
+        if scenario.belt_arc is not None:
+            return cls._on_arc(scenario, times, size, parts, settle)
+        if isinstance(line, Line):
+            u, origin, ride = line.direction, line.start, np.array([0.0, line.length])
+        else:  # a curved approach onto the belt: the belt spans the hand's ride on it
+            u = scenario.belt_velocity / np.linalg.norm(scenario.belt_velocity)
+            points = line.point(np.linspace(scenario.ride_start, 1.0, 9))
+            origin, ride = points[0], (points - points[0]) @ u
         # The belt spans the part's path and the line, with a margin at both ends, and
         # lies under the part.
-        s = np.concatenate([(parts - line.start) @ u, [0.0, line.length]])
+        s = np.concatenate([(parts - origin) @ u, ride])
         margin = 0.25 * line.length + size
         lo, hi = s.min() - margin, s.max() + margin
-        frame = frame_along(u, line.start + 0.5 * (lo + hi) * u)
+        frame = frame_along(u, origin + 0.5 * (lo + hi) * u)
         thickness = 0.5 * size
         frame[:3, 3] -= frame[:3, 2] * (0.5 * size + 0.5 * thickness)
-        return cls(size, parts, (frame, (hi - lo, 3.0 * size, thickness)), settle)
+        belt = (frame, (hi - lo, 3.0 * size, thickness))
+        return cls(size, parts, belt, settle, (belt,))
+
+    @classmethod
+    def _on_arc(cls, scenario, times: np.ndarray, size: float, parts, settle) -> Workcell:
+        """An arc conveyor's workcell, the part turning with it.
+
+        Boxes along the arc under the part's travel and the hand's ride, with a margin at
+        both ends.
+        """
+        conveyor = scenario.conveyor
+        ride = scenario.line.point(np.linspace(scenario.ride_start, 1.0, 9))
+        radius = conveyor.radius
+        sigma = conveyor.coordinate(np.concatenate([parts, ride]))
+        margin = 0.25 * scenario.line.length + size
+        lo, hi = sigma.min() - margin, sigma.max() + margin
+        count = max(int(np.ceil((hi - lo) / radius / np.radians(10.0))), 1)
+        edges = np.linspace(lo, hi, count + 1) / radius  # angles from the part's start
+        start = conveyor.part_start - conveyor.center
+        thickness = 0.5 * size
+        pieces = []
+        for a, b in itertools.pairwise(edges):
+            middle = 0.5 * (a + b)
+            turn = conveyor.turn(middle / conveyor.rate)
+            point = conveyor.center + turn @ start
+            tangent = np.cross(conveyor.axis, point - conveyor.center)
+            frame = frame_along(tangent, point)
+            frame[:3, 3] -= frame[:3, 2] * (0.5 * size + 0.5 * thickness)
+            chord = 2.0 * radius * np.sin(0.5 * (b - a))
+            pieces.append((frame, (1.02 * chord, 3.0 * size, thickness)))
+        return cls(size, parts, pieces[0], settle, tuple(pieces), conveyor.turn(times))
 
     def points(self, line) -> list[np.ndarray]:
         """Points the camera must see: the line, the part's path and the belt's corners."""
         points = [line.start, line.end]
         if self.parts is not None:
             points += list(self.parts)
-        if self.belt is not None:
-            frame, (length, width, thickness) = self.belt
+        for frame, (length, width, thickness) in self.pieces:
             for a in (-0.5, 0.5):
                 for b in (-0.5, 0.5):
                     for c in (-0.5, 0.5):

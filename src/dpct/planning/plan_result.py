@@ -488,11 +488,11 @@ def tracking_errors(scenario: Scenario, trajectory: Trajectory) -> tuple[np.ndar
     Returns:
         ``(|x_h - x_p| (K,) [m], |ẋ_h - ẋ_p| (K,) [m/s])``.
     """
-    if trajectory.part is None or scenario.belt_velocity is None:
+    if trajectory.part is None or not scenario.tracks_part:
         raise ValueError("tracking_errors needs a scenario with a part on a belt")
     axes = [i for i in scenario.robot.task_rows if i < 3]
     position = trajectory.hand[:, axes] - trajectory.part[:, axes]
-    velocity = trajectory.hand_velocity[:, axes] - scenario.belt_velocity[axes]
+    velocity = trajectory.hand_velocity[:, axes] - scenario.part_velocity(trajectory.t)[:, axes]
     # column by column: norm(axis=1) of a (K, 3) array is several times slower
     return tuple(np.sqrt(sum(column**2 for column in x.T)) for x in (position, velocity))
 

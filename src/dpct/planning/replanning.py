@@ -51,6 +51,8 @@ from numpy.typing import ArrayLike
 
 from dpct.errors import Blocking, Infeasible, InvalidInput, InvalidScenario, WindowTooShort
 from dpct.limits import Limits
+from dpct.model.conveyor import Conveyor
+from dpct.model.line import Line
 from dpct.model.scenario import Scenario
 from dpct.numbers import figures, is_count, is_number, real_array
 from dpct.planning import catch, dense, jerk_catch, planner, rounds
@@ -266,17 +268,13 @@ def _decide(plan: Plan, seen: Observation) -> _Step:
     why = _halting(scenario, seen)
     if why is not None:
         return _Step(Decision.STOP, why=why)
-    if (
-        np.array_equal(seen.position, scenario.part_position(t))
-        and scenario.belt_velocity is not None
-        and np.array_equal(seen.velocity, scenario.belt_velocity)
+    if np.array_equal(seen.position, scenario.part_position(t)) and np.array_equal(
+        seen.velocity, scenario.part_velocity(t)
     ):
         return _Step(Decision.CONTINUE)
     columns = plan.grid.n1  # the plan's own (a catch may have doubled the scenario's)
     try:
-        moved = scenario.replace(
-            part_start=seen.position - t * seen.velocity, belt_velocity=seen.velocity, n1=columns
-        )
+        moved = _moved(scenario, seen).replace(n1=columns)
     except InvalidScenario as e:  # e.g. the part already past hand.end
         raise Infeasible(
             f"the part cannot be caught any more: {e.what}",
@@ -297,10 +295,34 @@ def _decide(plan: Plan, seen: Observation) -> _Step:
     return _Step(Decision.SPLICE, moved, anchor)
 
 
+def _moved(scenario: Scenario, seen: Observation) -> Scenario:
+    """The scenario with the part where it was seen and the conveyor as fast as it was.
+
+    On an arc, the rate is the speed seen over the part's radius, and the part's start is
+    the position seen turned back by that rate's angle over t.
+    """
+    t = seen.t
+    if scenario.belt_arc is None:
+        return scenario.replace(
+            part_start=seen.position - t * seen.velocity, belt_velocity=seen.velocity
+        )
+    conveyor = scenario.conveyor
+    rate = seen.speed / conveyor.radius
+    back = Conveyor("arc", seen.position, center=conveyor.center, axis=conveyor.axis, rate=rate)
+    arc = {"center": conveyor.center, "axis": conveyor.axis, "rate": rate}
+    return scenario.replace(part_start=back.position(-t), belt_arc=arc)
+
+
 def _halting(scenario: Scenario, seen: Observation) -> str | None:
     """Why the belt as observed stops the hand, or None where it does not."""
     speed = seen.speed
-    remaining = float((scenario.hand_end - seen.position) @ scenario.line.direction)
+    conveyor = scenario.conveyor
+    if scenario.belt_arc is None and isinstance(scenario.line, Line):
+        remaining = float((scenario.hand_end - seen.position) @ scenario.line.direction)
+    else:  # along the conveyor, from the part to the end of the hand's path
+        remaining = float(
+            conveyor.coordinate(scenario.hand_end) - conveyor.coordinate(seen.position)
+        )
     if speed < STOPPED_SPEED or remaining > HORIZON * speed:
         return f"too slow to bring the part to hand.end within {HORIZON:g} s"
     if speed < scenario.settle_velocity_tol:
@@ -467,6 +489,7 @@ def _caught(
                     scenario.part_speed,
                     begin,
                     1.0 - scenario.part_speed * plan.motion.lead,
+                    scenario.ride_start,
                 )
             except catch.NoCatch as e:
                 step.end(Outcome.NO_PATH, detail=e.reason)
@@ -614,6 +637,8 @@ def _averaged_nodes(scenario, stages, motion: Motion, anchor: _Anchor, phases, p
     """
     spacing = float(stages.r[1] - stages.r[0])
     speed = scenario.part_speed
+    if position < scenario.ride_start:
+        return None, "the catch comes before the hand's path rides on the conveyor"
     if position > last:
         return None, "the catch comes too late on the line"
     if not stages.riding(speed * speed)[stages.r >= position - spacing].all():
@@ -795,6 +820,8 @@ def _splice_time(plan: Plan, t, function: str) -> float:
 def _observation(plan: Plan, t: float, part_position, belt_velocity):
     """The part's position at t on the line, and the belt's velocity, both checked."""
     scenario = plan.scenario
+    if scenario.belt_arc is not None or not isinstance(scenario.line, Line):
+        return _on_conveyor(scenario, t, part_position, belt_velocity)
     line = scenario.line
     if belt_velocity is None:
         velocity = np.array(scenario.belt_velocity, dtype=float)
@@ -825,6 +852,64 @@ def _observation(plan: Plan, t: float, part_position, belt_velocity):
                 "check the measurement or the line",
             )
     return position, velocity
+
+
+def _on_conveyor(scenario: Scenario, t: float, part_position, belt_velocity):
+    """:func:`_observation` on an arc conveyor, or under a curved hand path.
+
+    The part seen is projected onto the conveyor's path (its line or circle), and the
+    belt's velocity must be along its travel there within 1°.
+    """
+    conveyor = scenario.conveyor
+    if part_position is None:
+        position = scenario.part_position(t)
+    else:
+        observed = _vector(part_position, "part_position")
+        position = _projected(conveyor, observed)
+        off = float(np.linalg.norm(observed - position))
+        if off > OFF_LINE:
+            raise InvalidInput(
+                f"the part observed at {observed.tolist()} m is {off * 1e3:.3g} mm off the "
+                f"conveyor (at most {OFF_LINE * 1e3:g} mm)",
+                "replan part_position",
+                "check the measurement or the conveyor",
+            )
+    travel = _travel(conveyor, position)
+    if belt_velocity is None:
+        return position, scenario.part_velocity(t) if part_position is None else (
+            conveyor.speed * travel
+        )
+    velocity = _vector(belt_velocity, "belt_velocity")
+    speed = float(np.linalg.norm(velocity))
+    if speed >= STOPPED_SPEED:
+        angle = math.acos(float(np.clip(velocity @ travel / speed, -1.0, 1.0)))
+        if angle > BELT_ANGLE:
+            raise InvalidInput(
+                f"the belt velocity points {math.degrees(angle):.3g} deg off the conveyor's "
+                "travel at the part",
+                "replan belt_velocity",
+                "give the part's velocity along the conveyor",
+            )
+    return position, speed * travel
+
+
+def _projected(conveyor: Conveyor, point: np.ndarray) -> np.ndarray:
+    """The point of the conveyor's path (its line or circle) nearest to ``point`` [m]."""
+    if conveyor.kind == "line":
+        direction = conveyor.velocity / np.linalg.norm(conveyor.velocity)
+        return conveyor.part_start + ((point - conveyor.part_start) @ direction) * direction
+    axis, center = conveyor.axis, conveyor.center
+    height = float((conveyor.part_start - center) @ axis)
+    radial = (point - center) - ((point - center) @ axis) * axis
+    return center + height * axis + conveyor.radius * radial / np.linalg.norm(radial)
+
+
+def _travel(conveyor: Conveyor, point: np.ndarray) -> np.ndarray:
+    """The unit direction the conveyor carries a part at ``point`` of its path."""
+    if conveyor.kind == "line":
+        return conveyor.velocity / np.linalg.norm(conveyor.velocity)
+    tangent = np.cross(conveyor.axis, point - conveyor.center)
+    return tangent / np.linalg.norm(tangent)
 
 
 def _vector(value, name: str) -> np.ndarray:

@@ -300,7 +300,7 @@ def _tracking_checks(plan, traj, hand, hand_velocity) -> list[Check]:
         part = scenario.part_position(traj.t)
         position = np.linalg.norm((hand - part)[:, position_axes], axis=1)
         velocity = np.linalg.norm(
-            (hand_velocity - scenario.belt_velocity)[:, position_axes], axis=1
+            (hand_velocity - scenario.part_velocity(traj.t))[:, position_axes], axis=1
         )
         settled = plan.settling_time is not None
         checks.append(

@@ -169,7 +169,7 @@ def _result(plan, loop, settings, saturate, payload, t, x, evaluations, rounds, 
     axes = [i for i in robot.task_rows if i < 3]
     if scenario.tracks_part:
         target = scenario.part_position(t)
-        target_velocity = np.broadcast_to(scenario.belt_velocity, target.shape)
+        target_velocity = scenario.part_velocity(t)
     else:
         target = loop.reference.hand(t)
         r, rd, _ = plan.path_state(np.minimum(t, plan.tf))

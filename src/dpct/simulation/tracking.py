@@ -484,6 +484,13 @@ def _settings(scenario: Scenario, encoder_rate, noise, quantum, latency, thresho
             "track",
             "use a tracking or catch objective",
         )
+    if not scenario.is_straight:
+        raise InvalidInput(
+            "the tracking loop's encoder reads the part along a straight belt under the "
+            "hand's line; this scenario has a [[hand.path]] or an arc conveyor",
+            "track",
+            "track a straight belt, or re-plan with dpct.replan at each observation",
+        )
     checks = {
         "encoder_rate": (encoder_rate, lambda v: v > 0, "the encoder rate", "a rate > 0 [Hz]"),
         "noise": (noise, lambda v: v >= 0, "the encoder noise", "a noise σ >= 0 [m]"),

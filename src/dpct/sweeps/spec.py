@@ -147,6 +147,7 @@ class SweepSpec:
     source: str = "<python>"
 
     def __post_init__(self) -> None:
+        self._check_base()
         given: Any = self.axes
         if isinstance(given, Mapping):
             given = [(name, value) for name, value in given.items()]
@@ -227,6 +228,16 @@ class SweepSpec:
 
     def _fail(self, key: str, what: str, fix: str) -> NoReturn:
         raise InvalidScenario(key, what, fix, self.source)
+
+    def _check_base(self) -> None:
+        """A sweep moves a straight line and its belt: the base must have them."""
+        if self.base.hand_path is not None or self.base.belt_arc is not None:
+            self._fail(
+                "base",
+                "a sweep moves a straight line and its belt; this base has a [[hand.path]] "
+                "or an arc conveyor, which sweeps do not vary",
+                "sweep a base scenario with hand.start, hand.end and a straight belt",
+            )
 
     # ---------------------------------------------------------------- the points
 
