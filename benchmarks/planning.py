@@ -193,6 +193,7 @@ def run(repeats: int, quick: bool = False) -> dict:
         results["cases"][name] = row
     results["exact_jerk"] = exact_jerk(repeats, quick)
     results["catch_vs_tracking"] = catch_vs_tracking(repeats, quick)
+    results["curved_vs_straight"] = curved_vs_straight(repeats, quick)
     base = scenario("paper_case1.toml", 50, 100)
     scaling = (("N1", [(25, 100), (50, 100), (100, 100), (200, 100)]),
                ("N2", [(50, 50), (50, 100), (50, 200), (50, 400)]))  # fmt: skip
@@ -245,6 +246,52 @@ def catch_vs_tracking(repeats: int, quick: bool) -> dict:
             }
         if all("seconds" in row[kind] for kind in ("tracking", "catch")):
             row["ratio"] = row["catch"]["seconds"] / row["tracking"]["seconds"]
+        rows[name] = row
+    return rows
+
+
+def _straightened(curved: dpct.Scenario) -> dpct.Scenario:
+    """A curved scenario's straight twin: a line as long as its path along its chord, the
+    part as far behind along a straight belt of the same speed."""
+    path, start = curved.line, curved.hand_start
+    chord = (path.end - start) / np.linalg.norm(path.end - start)
+    changes = {"hand_path": None, "belt_arc": None, "hand_end": start + path.length * chord}
+    if curved.tracks_part:
+        behind = (curved.ride_start - curved.part_offset) * path.length
+        changes |= {
+            "part_start": start - behind * chord,
+            "belt_velocity": curved.belt_speed * chord,
+        }
+    return curved.replace(**changes)
+
+
+def curved_vs_straight(repeats: int, quick: bool) -> dict:
+    """Each curved example against its straight twin of the same length, grid and limits.
+
+    The plan end to end, and the IK along the path alone (:func:`dpct.build_joint_path` on
+    the plan's columns): a curved path runs its continuation from Python over the compiled
+    IK, a line in one kernel.
+    """
+    names = ["ur10_curved_belt.toml"] if quick else [
+        "ur5_helix_traverse.toml", "ur5_rotary_table.toml", "ur10_curved_belt.toml"
+    ]  # fmt: skip
+    rows = {}
+    for name in names:
+        curved = dpct.Scenario.from_toml(EXAMPLES / name)
+        row = {}
+        for label, sc in (("curved", curved), ("straight", _straightened(curved))):
+            plan = dpct.plan(sc)
+            r = np.linspace(0.0, 1.0, 2 * sc.n1 + 1)
+            row[label] = {
+                "seconds": median_time(lambda sc=sc: dpct.plan(sc), repeats),
+                "ik_seconds": median_time(
+                    lambda sc=sc, r=r: dpct.build_joint_path(sc.robot, sc.line, r, sc.seed), repeats
+                ),
+                "length": sc.line.length,
+                "settling_time": plan.settling_time if sc.tracks_part else plan.tf,
+            }
+        row["ratio"] = row["curved"]["seconds"] / row["straight"]["seconds"]
+        row["ik_ratio"] = row["curved"]["ik_seconds"] / row["straight"]["ik_seconds"]
         rows[name] = row
     return rows
 
@@ -314,6 +361,20 @@ def report(results: dict) -> str:
         ]
         ratio = f"{row['ratio']:.1f}x" if "ratio" in row else ""
         lines.append(f"| {name} | {cells[0]} | {cells[1]} | {ratio} |")
+    lines += [
+        "",
+        "Curved paths against a straight line of the same length, grid and limits:",
+        "",
+        "| example | curved plan | straight plan | ratio | IK curved / straight | ratio |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, row in results.get("curved_vs_straight", {}).items():
+        c, s = row["curved"], row["straight"]
+        lines.append(
+            f"| {name} | {1e3 * c['seconds']:.1f} ms | {1e3 * s['seconds']:.1f} ms "
+            f"| {row['ratio']:.2f}x | {1e3 * c['ik_seconds']:.1f} / {1e3 * s['ik_seconds']:.1f} ms "
+            f"| {row['ik_ratio']:.2f}x |"
+        )
     before, after = results["probe_seconds"]
     lines.append(f"\nCPU probe (first_run.py's), before / after: {before:.3f} / {after:.3f} s")
     return "\n".join(lines)

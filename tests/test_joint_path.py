@@ -212,9 +212,10 @@ class _Curve:
 
 @pytest.mark.parametrize("arm", ["planar2", "ur5"])
 def test_the_path_tracer_follows_a_line_as_the_kernels_do(arm, request):
-    """The Python continuation and stencil of curved paths (joint_path._PathTracer) give
-    the compiled ones' joint path on a line: f to round-off, f' and f'' to the stencil's
-    own noise (1e-10, its round-off at a 1 mm step)."""
+    """The continuation and stencil of curved paths (joint_path._PathTracer) give the line
+    kernels' joint path on a line: f to round-off, f' to 1e-10 and f'' to 5e-8, the
+    stencil's noise at a 1 mm step (its IK solutions, each within 1e-12 of its target,
+    may differ by 1e-13 between the two, over h² = 6e-6 on the UR5's line)."""
     robot = request.getfixturevalue(arm)
     if arm == "planar2":
         line, seed = PAPER_LINE, PAPER_Q0
@@ -227,7 +228,7 @@ def test_the_path_tracer_follows_a_line_as_the_kernels_do(arm, request):
     traced = build_joint_path(robot, _Curve(line), r, seed)
     np.testing.assert_allclose(traced.q, compiled.q, rtol=0, atol=1e-13)
     np.testing.assert_allclose(traced.dq, compiled.dq, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(traced.ddq, compiled.ddq, rtol=0, atol=2e-9)
+    np.testing.assert_allclose(traced.ddq, compiled.ddq, rtol=0, atol=5e-8)
     np.testing.assert_allclose(traced.condition, compiled.condition, rtol=1e-9)
 
 

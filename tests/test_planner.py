@@ -548,12 +548,3 @@ def test_one_straight_segment_is_the_line_and_plans_the_same():
     np.testing.assert_array_equal(segment.hand_end, base.hand_end)
     a, b = dpct.plan(base), dpct.plan(segment)
     np.testing.assert_array_equal(a.trajectory.q, b.trajectory.q)
-
-
-def test_a_curved_path_asks_for_a_traverse_for_now():
-    base = dpct.Scenario.from_toml(EXAMPLES / "paper_case1.toml")
-    arc = {"kind": "arc", "center": [0.0, 0.0, 0.0], "axis": [0.0, 0.0, 1.0], "angle": -0.2}
-    with pytest.raises(InvalidScenario, match="kind = 'time' for now") as info:
-        base.replace(hand_end=None, hand_path=(arc,))
-    assert info.value.key == "objective.kind"
-    assert dpct.plan(base.replace(objective="time", hand_end=None, hand_path=(arc,))).tf > 0

@@ -516,43 +516,35 @@ class _PathTracer(_Tracer):
     def solve(self, r: float, seed: np.ndarray) -> IKResult:
         return solve_ik(self.robot, self.line.point(r), self.line.rotation_at(r), seed)
 
-    def _each(self, r: np.ndarray, solve):
-        """``solve(rows, rotation)`` over r in groups of one orientation, joined by rows.
-
-        One group where the path does not turn, else one per point.
-        """
-        groups = [np.arange(len(r))] if not self.line.turns else np.arange(len(r))[:, None]
-        rotations = self._rotations(r)
-        parts = [solve(rows, rotations[rows[0]]) for rows in groups]
-        order = np.argsort(np.concatenate(groups))
-        return tuple(np.concatenate(values)[order] for values in zip(*parts, strict=True))
+    def _oriented(self) -> bool:
+        """Whether each target has an orientation of its own: a turning path, a pose task."""
+        return self.line.turns and self.robot.task_rows[-1] >= 3
 
     def refine(self, r: np.ndarray, seeds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        chain, points = self.robot.chain, writable(self.line.point(r))
-
-        def solve(rows, rotation):
-            q, _, converged = kinematics.solve_ik_batch(
-                chain, points[rows], rotation, writable(seeds[rows]), 1e-12, 8
+        chain, points, seeds = self.robot.chain, writable(self.line.point(r)), writable(seeds)
+        if self._oriented():
+            rotations = writable(self.line.rotation_at(r))
+            q, _, _, converged = kinematics.continue_targets(
+                chain, points, rotations, seeds, seeds, self.max_joint_step
             )
             return q, converged
-
-        return self._each(r, solve)
+        rotation = self._rotations(r[:1])[0]
+        q, _, converged = kinematics.solve_ik_batch(chain, points, rotation, seeds, 1e-12, 8)
+        return q, converged
 
     def _continued(self, r: np.ndarray, q_from: np.ndarray, seeds: np.ndarray):
         """:func:`dpct.model.kinematics.continue_batch` to the path's points at r."""
         chain, points = self.robot.chain, writable(self.line.point(r))
-
-        def solve(rows, rotation):
-            return kinematics.continue_batch(
-                chain,
-                points[rows],
-                rotation,
-                writable(q_from[rows]),
-                writable(seeds[rows]),
-                self.max_joint_step,
-            )
-
-        return self._each(r, solve)
+        q_from, seeds = writable(q_from), writable(seeds)
+        if self._oriented():
+            rotations = writable(self.line.rotation_at(r))
+            return kinematics.continue_targets(
+                chain, points, rotations, q_from, seeds, self.max_joint_step
+            )[:3]
+        rotation = self._rotations(r[:1])[0]
+        return kinematics.continue_batch(
+            chain, points, rotation, q_from, seeds, self.max_joint_step
+        )
 
     def batch(self, r, r_from, q_from, dq_from, ddq_from=0.0):
         delta = (r - r_from)[:, None]
@@ -586,29 +578,38 @@ class _PathTracer(_Tracer):
         return solutions[1]
 
     def trace(self, r: np.ndarray, q0: np.ndarray):
+        """As :func:`dpct.model.kinematics.trace`, along the path.
+
+        The steps run compiled over the targets at r (:func:`kinematics.trace_targets`);
+        a step that needs halving runs here (:meth:`_advance`), and the kernel goes on.
+        """
         size, n = len(r), len(q0)
         q, jacobians = np.empty((size, n)), np.empty((size, n, n))
         failure = np.zeros(4)
+        chain, r = self.robot.chain, writable(r)
+        points, twists = writable(self.line.point(r)), writable(self._twists(r))
+        rotations = writable(self.line.rotation_at(r)) if self._oriented() else None
+        first = self._rotations(r[:1])[0]
         q[0] = q0
-        jacobians[0] = self._errors(r[:1], q[:1])[1][0]
-        target = self._targets(r)
-        for i in range(1, size):
-            status, q[i], jacobians[i] = self._advance(
-                r[i - 1], q[i - 1], jacobians[i - 1], r[i], failure, target
+        jacobians[0] = kinematics.task_errors(chain, q[:1], points[:1], first)[1][0]
+        i, target = 1, None
+        while i < size:
+            turns = None if rotations is None else rotations[i - 1 :]
+            stop = i - 1 + kinematics.trace_targets(
+                chain, r[i - 1 :], points[i - 1 :], turns, twists[i - 1 :], q[i - 1 :],
+                jacobians[i - 1 :], self.max_joint_step,
+            )  # fmt: skip
+            if stop >= size:
+                break
+            target = target or self._targets(r)
+            status, q[stop], jacobians[stop] = self._advance(
+                r[stop - 1], q[stop - 1], jacobians[stop - 1], r[stop], failure, target
             )
             if status != kinematics.OK:
-                return status, i, q, jacobians, np.empty((size, 3)), failure
-        return kinematics.OK, size, q, jacobians, self._errors(r, q)[2], failure
-
-    def _errors(self, r: np.ndarray, q: np.ndarray):
-        """:func:`dpct.model.kinematics.task_errors` at the path's targets at r."""
-        chain, points = self.robot.chain, writable(self.line.point(r))
-        return self._each(
-            r,
-            lambda rows, rotation: kinematics.task_errors(
-                chain, writable(q[rows]), points[rows], rotation
-            ),
-        )
+                return status, stop, q, jacobians, np.empty((size, 3)), failure
+            i = stop + 1
+        tips = kinematics.task_errors(chain, q, points, first)[2]  # tips need no orientation
+        return kinematics.OK, size, q, jacobians, tips, failure
 
     def _advance(self, r_from, q, jac, r_to, failure, at):
         """One continuation step, halved up to ``MAX_DEPTH`` times: ``(status, q, jac)``.

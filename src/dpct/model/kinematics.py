@@ -663,23 +663,34 @@ def solve_ik_batch(chain, positions, rotation, seeds, tol, max_iterations):
 def _solve_ik_batch(chain, positions, rotation, tol, max_iterations, batch, work, ik) -> None:
     """:func:`solve_ik_batch` from the seeds in ``batch.q``, into ``batch``."""
     q, jacobians, converged = batch.q, batch.jacobians, batch.converged
+    for k in range(q.shape[0]):
+        converged[k] = _newton(
+            chain, positions[k], rotation, q[k], jacobians[k], tol, max_iterations, work, ik
+        )
+
+
+@kernel(inline="always")
+def _newton(chain, target, rotation, qk, jk, tol, max_iterations, work, ik) -> bool:
+    """Newton's steps from qk (in place) to the target, the Jacobian into jk: converged?
+
+    Each point takes steps until one from a converged iterate (the polish) or
+    ``max_iterations + 1`` steps; a NaN error or a singular Jacobian stops it.
+    """
     error, rhs, step, scratch = ik.trial_error, ik.rhs, ik.step, ik.elimination
-    size, n = q.shape
-    for k in range(size):
-        qk, jk, target = q[k], jacobians[k], positions[k]
+    n = len(qk)
+    _task_error(chain, qk, target, rotation, error, jk, work)
+    for _ in range(max_iterations + 1):
+        residual = _max_abs(error)
+        for i in range(n):
+            rhs[i] = -error[i]
+        if residual != residual or not _solve(jk, rhs, step, scratch):
+            break
+        for i in range(n):
+            qk[i] += step[i]
         _task_error(chain, qk, target, rotation, error, jk, work)
-        for _ in range(max_iterations + 1):
-            residual = _max_abs(error)
-            for i in range(n):
-                rhs[i] = -error[i]
-            if residual != residual or not _solve(jk, rhs, step, scratch):
-                break
-            for i in range(n):
-                qk[i] += step[i]
-            _task_error(chain, qk, target, rotation, error, jk, work)
-            if residual <= tol:  # that step polished a converged point
-                break
-        converged[k] = _max_abs(error) <= tol
+        if residual <= tol:  # that step polished a converged point
+            break
+    return _max_abs(error) <= tol
 
 
 # ------------------------------------------------------------------ continuation along a line
@@ -721,6 +732,109 @@ def _continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step, b
             predicted = max(predicted, abs(seeds[k, i] - q_from[k, i]))
             correction = max(correction, abs(q[k, i] - seeds[k, i]))
         batch.accepted[k] = _accepted(batch.converged[k], predicted, correction, max_joint_step)
+
+
+def continue_targets(chain, positions, rotations, q_from, seeds, max_joint_step):
+    """:func:`continue_batch` to targets each with its own orientation (a turning path).
+
+    Args:
+        chain: :class:`Chain`.
+        positions: target tip positions (K, 3) [m].
+        rotations: the target orientations (K, 3, 3) (a pose task's).
+        q_from: the solutions continued from (K, n) [rad].
+        seeds: the predictors (K, n) [rad].
+        max_joint_step: largest predicted joint step accepted [rad].
+
+    Returns:
+        ``(q (K, n), jacobian (K, n, n), accepted (K,), converged (K,))``: accepted by the
+        step criterion (:func:`_accepted`), converged by Newton alone.
+    """
+    size, n = seeds.shape
+    batch = _batch(size, n)
+    _continue_targets(
+        chain, positions, rotations, q_from, seeds, max_joint_step, batch, _work(n), _ik_work(n)
+    )
+    return batch.q, batch.jacobians, batch.accepted, batch.converged
+
+
+@kernel
+def _continue_targets(chain, positions, rotations, q_from, seeds, max_joint_step, batch, work, ik):
+    """:func:`continue_targets` into ``batch``."""
+    q = batch.q
+    _copy2(seeds, q)
+    for k in range(q.shape[0]):
+        converged = _newton(
+            chain, positions[k], rotations[k], q[k], batch.jacobians[k], 1e-12, 8, work, ik
+        )
+        predicted, correction = 0.0, 0.0
+        for i in range(q.shape[1]):
+            predicted = max(predicted, abs(seeds[k, i] - q_from[k, i]))
+            correction = max(correction, abs(q[k, i] - seeds[k, i]))
+        batch.converged[k] = converged
+        batch.accepted[k] = _accepted(converged, predicted, correction, max_joint_step)
+
+
+def trace_targets(chain, r, points, rotations, twists, q, jacobians, max_joint_step) -> int:
+    """Continue q[0] along precomputed targets, one step each, no halving, into q, jacobians.
+
+    The compiled fast path of a curved path's continuation: each step predicts with the
+    tangent J⁻¹ twist, solves the IK at the next target and keeps it by :func:`_accepted`.
+
+    Args:
+        chain: :class:`Chain`.
+        r: the path parameters (N,).
+        points: the targets (N, 3) [m].
+        rotations: their orientations (N, 3, 3), or None for a position task.
+        twists: d(task)/dr at each r (N, m).
+        q: (N, n), its first row the solution at r[0]; filled up to the return [rad].
+        jacobians: (N, n, n), its first the Jacobian there.
+        max_joint_step: largest predicted joint step accepted [rad].
+
+    Returns:
+        The first index not reached (N where all were): the caller halves that step.
+    """
+    n = q.shape[1]
+    return _trace_targets(
+        chain, r, points, rotations, twists, q, jacobians, max_joint_step, _work(n), _ik_work(n),
+        _step_work(n),
+    )  # fmt: skip
+
+
+@kernel
+def _trace_targets(
+    chain, r, points, rotations, twists, q, jacobians, max_joint_step, work, ik, steps
+):
+    """:func:`trace_targets`: returns the first index not reached."""
+    n = q.shape[1]
+    tangent, seed, new_q, error, new_jac = (
+        steps.tangent, steps.seed, steps.solution, steps.error, steps.jacobian
+    )  # fmt: skip
+    for i in range(1, len(r)):
+        if not _solve(jacobians[i - 1], twists[i - 1], tangent, ik.elimination):
+            return i
+        predicted = 0.0
+        for j in range(n):
+            seed[j] = q[i - 1, j] + tangent[j] * (r[i] - r[i - 1])
+            predicted = max(predicted, abs(seed[j] - q[i - 1, j]))
+        if rotations is None:
+            converged, _ = _solve_ik(
+                chain, points[i], None, seed, 1e-12, np.int64(60), new_q, error, new_jac, work, ik
+            )
+        else:
+            converged, _ = _solve_ik(
+                chain, points[i], rotations[i], seed, 1e-12, np.int64(60), new_q, error, new_jac,
+                work, ik,
+            )  # fmt: skip
+        correction = np.inf
+        if converged:
+            correction = 0.0
+            for j in range(n):
+                correction = max(correction, abs(new_q[j] - seed[j]))
+        if not _accepted(converged, predicted, correction, max_joint_step):
+            return i
+        _copy(new_q, q[i])
+        _copy2(new_jac, jacobians[i])
+    return len(r)
 
 
 def _step_work(n: int) -> _StepWork:
