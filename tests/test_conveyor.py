@@ -1,5 +1,7 @@
 """The conveyor (dpct.model.conveyor) and the scenarios and plans on curved conveyors."""
 
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -142,3 +144,32 @@ def test_the_arc_keys_read_from_toml(tmp_path):
     path.write_text(text.replace('kind = "arc"', 'kind = "spiral"'))
     with pytest.raises(InvalidScenario, match="unknown conveyor"):
         dpct.Scenario.from_toml(path)
+
+
+@pytest.mark.parametrize(
+    ("change", "code", "words"),
+    [
+        ("angle = 1.5707963267948966", "angle = 4.5", "is near-singular|out of the arm's reach"),
+        (
+            'kind = "arc"                     # around',
+            'kind = "spiral"                  # around',
+            "hand.path",
+        ),
+    ],
+)
+def test_a_bad_curved_path_ends_in_one_line_and_its_exit_code(
+    tmp_path, capsys, change, code, words
+):
+    """An arc swept on past the arm's workspace is infeasible (exit 3, where on the path);
+    an unknown segment kind is invalid input (exit 2, the key): one line, no file written."""
+    from dpct.cli import main
+
+    text = (EXAMPLES / "ur10_curved_belt.toml").read_text()
+    path = tmp_path / "bend.toml"
+    path.write_text(text.replace(change, code))
+    out = tmp_path / "plan.json"
+    status = main(["plan", str(path), "--json", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == (3 if "angle" in change else 2) and not out.exists()
+    assert len(err) == 1 and err[0].startswith("dpct: error: ")
+    assert re.search(words, err[0])

@@ -155,7 +155,7 @@ class Scenario:
         belt_profile: the belt's speed over time for :func:`dpct.track`, or None for the
             constant ``belt_velocity`` (planning always uses ``belt_velocity``).
         hand_path: the hand's path from ``hand_start`` as segments (``[[hand.path]]``:
-            line, arc or spline, docs/design.md §16), or None for the line to ``hand_end``.
+            line, arc or spline, docs/design.md §17), or None for the line to ``hand_end``.
             :attr:`line` is then a :class:`dpct.model.hand_path.HandPath`.
         belt_arc: a conveyor that turns the part on an arc (a curved belt, a rotary table):
             ``{"center": (3,) [m], "axis": (3,) unit, "speed": [m/s] or "rate": [rad/s]}``
@@ -500,7 +500,7 @@ class Scenario:
             )
 
     def _check_ride(self) -> None:
-        """The hand's path rides on the conveyor from some r_b to its end (docs/design.md §16)."""
+        """The hand's path rides on the conveyor from some r_b to its end (docs/design.md §17)."""
         if self.belt_arc is None and (self.belt_velocity is None or self.part_start is None):
             key = "conveyor.velocity" if self.belt_velocity is None else "conveyor.part_start"
             self._fail(

@@ -126,7 +126,7 @@ class Workcell:
             tangent = np.cross(conveyor.axis, point - conveyor.center)
             frame = frame_along(tangent, point)
             frame[:3, 3] -= frame[:3, 2] * (0.5 * size + 0.5 * thickness)
-            chord = 2.0 * radius * np.sin(0.5 * (b - a))
+            chord = 2.0 * (radius + 1.5 * size) * np.sin(0.5 * (b - a))  # closed at the rim
             pieces.append((frame, (1.02 * chord, 3.0 * size, thickness)))
         return cls(size, parts, pieces[0], settle, tuple(pieces), conveyor.turn(times))
 
