@@ -426,6 +426,10 @@ class Scenario:
         problem = None if self.orientation is None else unit_norm_problem(self.orientation)
         if problem:
             self._fail("hand.orientation", problem, "give a unit quaternion [x, y, z, w]")
+        self._check_orientation()
+
+    def _check_orientation(self) -> None:
+        """A task that holds the hand's orientation needs one: given, or the tip's at q0."""
         needs_rotation = self.robot.task_rows[-1] >= 3
         if needs_rotation and self.orientation is None and (self.q0 is None or self.seed_is_auto):
             self._fail(
@@ -436,7 +440,7 @@ class Scenario:
             )
 
     def _check_path(self) -> None:
-        """A curved path: it keeps to the coordinates the task controls; for now a traverse."""
+        """A curved path keeps to the coordinates the task controls."""
         free = [i for i in range(3) if i not in self.robot.task_rows]
         points = self.line.point(np.linspace(0.0, 1.0, 1001))
         for i in free:
@@ -448,14 +452,7 @@ class Scenario:
                     f"{self.robot.task!r} does not control",
                     f"keep the path in the plane {'xyz'[i]} = {self.hand_start[i]:.6g}",
                 )
-        needs_rotation = self.robot.task_rows[-1] >= 3
-        if needs_rotation and self.orientation is None and (self.q0 is None or self.seed_is_auto):
-            self._fail(
-                "robot.q0" if self.q0 is None else "hand.orientation",
-                f"task {self.robot.task!r} holds the hand orientation, "
-                "but neither hand.orientation nor a robot.q0 posture is given",
-                "give robot.q0 (the orientation at q0 is used) or hand.orientation",
-            )
+        self._check_orientation()
 
     def _check_belt(self) -> None:
         if self.belt_arc is not None or not isinstance(self.line, Line):

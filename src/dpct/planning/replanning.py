@@ -842,15 +842,7 @@ def _observation(plan: Plan, t: float, part_position, belt_velocity):
     else:
         observed = _vector(part_position, "part_position")
         along = float((observed - line.start) @ line.direction)
-        position = line.start + along * line.direction
-        off = float(np.linalg.norm(observed - position))
-        if off > OFF_LINE:
-            raise InvalidInput(
-                f"the part observed at {observed.tolist()} m is {off * 1e3:.3g} mm off the "
-                f"line (at most {OFF_LINE * 1e3:g} mm)",
-                "replan part_position",
-                "check the measurement or the line",
-            )
+        position = _near(observed, line.start + along * line.direction, "line")
     return position, velocity
 
 
@@ -865,15 +857,7 @@ def _on_conveyor(scenario: Scenario, t: float, part_position, belt_velocity):
         position = scenario.part_position(t)
     else:
         observed = _vector(part_position, "part_position")
-        position = _projected(conveyor, observed)
-        off = float(np.linalg.norm(observed - position))
-        if off > OFF_LINE:
-            raise InvalidInput(
-                f"the part observed at {observed.tolist()} m is {off * 1e3:.3g} mm off the "
-                f"conveyor (at most {OFF_LINE * 1e3:g} mm)",
-                "replan part_position",
-                "check the measurement or the conveyor",
-            )
+        position = _near(observed, _projected(conveyor, observed), "conveyor")
     travel = _travel(conveyor, position)
     if belt_velocity is None:
         return position, scenario.part_velocity(t) if part_position is None else (
@@ -891,6 +875,23 @@ def _on_conveyor(scenario: Scenario, t: float, part_position, belt_velocity):
                 "give the part's velocity along the conveyor",
             )
     return position, speed * travel
+
+
+def _near(observed: np.ndarray, position: np.ndarray, on: str) -> np.ndarray:
+    """The projection ``position`` of the part ``observed``, checked within 5 mm of it.
+
+    Raises:
+        InvalidInput: the observation is further off the ``on`` (line, conveyor).
+    """
+    off = float(np.linalg.norm(observed - position))
+    if off > OFF_LINE:
+        raise InvalidInput(
+            f"the part observed at {observed.tolist()} m is {off * 1e3:.3g} mm off the "
+            f"{on} (at most {OFF_LINE * 1e3:g} mm)",
+            "replan part_position",
+            f"check the measurement or the {on}",
+        )
+    return position
 
 
 def _projected(conveyor: Conveyor, point: np.ndarray) -> np.ndarray:
