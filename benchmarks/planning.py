@@ -234,8 +234,8 @@ def catch_vs_tracking(repeats: int, quick: bool) -> dict:
         base = dpct.Scenario.from_toml(EXAMPLES / name)
         row = {}
         for kind in ("tracking", "catch"):
-            sc = base.replace(objective=kind, cost=None)
-            try:
+            try:  # (a traverse's example has no conveyor to track)
+                sc = base.replace(objective=kind, cost=None)
                 plan = dpct.plan(sc)
             except dpct.DpctError as e:
                 row[kind] = {"error": type(e).__name__}

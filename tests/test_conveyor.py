@@ -84,8 +84,10 @@ def test_curved_conveyors_plan_simulate_and_re_plan(name):
     assert plan.settling_time is not None
     if name == "ur10_approach":
         assert scenario.ride_start > 0.3
-        r_catch = np.interp(plan.settling_time, plan.trajectory.t, plan.trajectory.r)
-        assert r_catch >= scenario.ride_start
+        settled = plan.trajectory.t >= plan.settling_time  # on the belt from then on
+        assert scenario.conveyor.miss(plan.trajectory.hand[settled]).max() <= 1e-3
+        part = scenario.ride_start - scenario.part_offset  # the part reaches the ride then:
+        assert plan.settling_time <= part / scenario.part_speed  # no later catch on the belt
         assert scenario.conveyor.miss(plan.trajectory.hand[0]) == pytest.approx(0.1)
     simulated = dpct.simulate(plan)
     assert simulated.settling_time is not None

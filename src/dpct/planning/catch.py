@@ -295,9 +295,7 @@ class NoCatch(Exception):
         self.reason, self.needed = reason, needed
 
 
-def earliest(
-    base: Stages, offset: float, speed: float, start: Start, latest: float, soonest: float = 0.0
-) -> Catch:
+def earliest(base: Stages, offset: float, speed: float, start: Start, latest: float) -> Catch:
     """The earliest catch of a part at x̃1(t) = offset + speed t on the nodes ``base``.
 
     Args:
@@ -307,8 +305,6 @@ def earliest(
         start: where the hand starts.
         latest: the last path position the catch may be at (the smoothed hand must ride with
             the part for a while before it leaves).
-        soonest: the first path position the catch may be at (where the hand's path begins
-            to ride on the conveyor, after an approach).
 
     Raises:
         NoCatch: when none fits.
@@ -322,7 +318,7 @@ def earliest(
     rides = base.riding(target)
     # the earliest node from which the hand can ride with the part to the end of the line
     tail = len(rides) - int(np.argmin(rides[::-1])) if not rides.all() else 0
-    lowest = max(start.r, base.r[tail - 1] if tail > 0 else start.r, soonest)
+    lowest = max(start.r, base.r[tail - 1] if tail > 0 else start.r)
 
     def part_time(s: float) -> float:
         return (s - offset) / speed

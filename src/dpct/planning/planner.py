@@ -380,7 +380,6 @@ def _catch(
                         scenario.part_speed,
                         catch.Start(time=start + delay),
                         1.0 - scenario.part_speed * delay,
-                        scenario.ride_start,
                     )
                 except catch.NoCatch as e:
                     step.end(Outcome.NO_PATH, detail=e.reason)
@@ -774,7 +773,7 @@ def _ride_columns(grid: Grid, ride: float) -> int:
 
 
 def _earliest_catch(
-    table: EdgeTable, tracking: Tracking, method: str, hint: int | None = None, soonest=0.0
+    table: EdgeTable, tracking: Tracking, method: str, hint: int | None = None
 ) -> EdgeTable:
     """The table restricted to ride with the part over the most columns a path can.
 
@@ -785,7 +784,6 @@ def _earliest_catch(
     needs; with no path even so (the tracking path's search, without a hint, says so), it is
     returned as it is. The tries ride in the recursion, without a copy of the masks (the
     exact jerk recursion makes one per try, not kept); only the table returned keeps its own.
-    ``soonest``: the first path position a catch may be at (the ride on the conveyor's start).
     """
 
     def fits(columns: int) -> int | None:
@@ -798,9 +796,7 @@ def _earliest_catch(
             return table
         off = np.flatnonzero(path.rows != table.grid.final_row)
         hint = int(len(path.rows) - 1 - off[-1]) if len(off) else None
-    n1 = table.grid.n1
-    most = min(n1 - 1, int(np.floor((1.0 - soonest) * n1 + 1e-9)))  # column 0 leaves rest
-    found = longest_fit(fits, table.ride, most, hint=hint)
+    found = longest_fit(fits, table.ride, table.grid.n1 - 1, hint=hint)  # column 0 leaves rest
     return table if found is None else table.riding(found[0])
 
 
@@ -900,9 +896,7 @@ def _finer_catch(context: _Context, rows: int, table: EdgeTable):
     assert tracking is not None  # a catch tracks its part
     fine = Grid.tracking(grid.n1, rows - 1, grid.x2_max, tracking.speed)
     with context.log.step(Stage.ROWS, grid=(fine.n1, fine.n2), method="pointer") as step:
-        fine_table = _earliest_catch(
-            _table(context, fine), tracking, "pointer", table.ride, context.scenario.ride_start
-        )
+        fine_table = _earliest_catch(_table(context, fine), tracking, "pointer", hint=table.ride)
         fit = _fit_window(fine_table, tracking, "pointer", context.scenario.timing)
         step.end(fit.outcome, needed=fit.needed)
     return None if fit.solution is None else (fine, fine_table, fit.solution)
@@ -945,9 +939,8 @@ def _solve(context: _Context) -> tuple[Grid, EdgeTable, DPSolution]:
                 known = context.known
                 hint = known.ride if known is not None and known.grid.n1 == grid.n1 else None
                 table = _earliest_catch(
-                    table, tracking, "pointer" if method == "auto" else method, hint,
-                    scenario.ride_start,
-                )  # fmt: skip
+                    table, tracking, "pointer" if method == "auto" else method, hint
+                )
             # after the pointer recursion has failed here, the exact one most likely fails too
             fit = _fit_window(
                 table, tracking, name, scenario.timing, fastest_first=name != methods[0]
@@ -1043,7 +1036,7 @@ def _on_finer_rows(context: _Context, grid: Grid, table: EdgeTable, method: str)
             table = _table(context, fine)
             if catch:  # the coarser grid had no path, so no ride to start from
                 assert tracking is not None
-                table = _earliest_catch(table, tracking, "pointer", soonest=scenario.ride_start)
+                table = _earliest_catch(table, tracking, "pointer")
             fit = _fit_window(table, tracking, "pointer", scenario.timing)
             if fit.solution is not None:
                 note = (

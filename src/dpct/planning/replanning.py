@@ -489,7 +489,6 @@ def _caught(
                     scenario.part_speed,
                     begin,
                     1.0 - scenario.part_speed * plan.motion.lead,
-                    scenario.ride_start,
                 )
             except catch.NoCatch as e:
                 step.end(Outcome.NO_PATH, detail=e.reason)
@@ -637,8 +636,6 @@ def _averaged_nodes(scenario, stages, motion: Motion, anchor: _Anchor, phases, p
     """
     spacing = float(stages.r[1] - stages.r[0])
     speed = scenario.part_speed
-    if position < scenario.ride_start:
-        return None, "the catch comes before the hand's path rides on the conveyor"
     if position > last:
         return None, "the catch comes too late on the line"
     if not stages.riding(speed * speed)[stages.r >= position - spacing].all():
