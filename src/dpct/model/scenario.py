@@ -7,6 +7,7 @@ Python. Every value is validated when the scenario is made; a bad one raises
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import functools
 import math
@@ -331,7 +332,7 @@ class Scenario:
         object.__setattr__(self, "hand_path", segments)
         if self.orientation is not None and (problem := unit_norm_problem(self.orientation)):
             self._fail("hand.orientation", problem, "give a unit quaternion [x, y, z, w]")
-        path = HandPath.from_segments(self.hand_start, self.rotation, list(self.hand_path))
+        path = _hand_path(self.hand_start.tobytes(), self.rotation.tobytes(), repr(segments))
         if self.hand_end is not None and not np.allclose(self.hand_end, path.end, atol=1e-9):
             self._fail(
                 "hand.end",
@@ -917,6 +918,21 @@ def _belt_arc(reader: _Reader, conveyor: dict) -> dict | None:
                 )
         return None
     return {key: conveyor[key] for key in arc_keys if key in conveyor}
+
+
+@functools.lru_cache(maxsize=64)
+def _hand_path(start: bytes, rotation: bytes, segments: str) -> HandPath:
+    """The hand's path from its start, orientation and segments, built once per set of them.
+
+    A scenario's copies (``replace``: another objective, grid or belt) keep their path, which
+    takes milliseconds to fit; the arguments are hashable forms of the arrays and of the
+    segments' ``repr`` (plain lists and numbers, :func:`_plain`).
+    """
+    return HandPath.from_segments(
+        np.frombuffer(start),
+        np.frombuffer(rotation).reshape(3, 3),
+        list(ast.literal_eval(segments)),
+    )
 
 
 def _plain(value):
