@@ -175,3 +175,14 @@ def test_a_bad_curved_path_ends_in_one_line_and_its_exit_code(
     assert status == (3 if "angle" in change else 2) and not out.exists()
     assert len(err) == 1 and err[0].startswith("dpct: error: ")
     assert re.search(words, err[0])
+
+
+def test_the_check_compares_speeds_along_the_path():
+    """dpct check on a rotary table: the belt's speed along the path is the part's path
+    speed times the path's length, ω sqrt(ρ² + ℓ²) for an arc that turns with the table."""
+    from dpct.planning.analysis import analyze
+
+    scenario = dpct.Scenario.from_toml(EXAMPLES / "ur5_rotary_table.toml")
+    report = analyze(scenario)
+    assert report.belt_speed == pytest.approx(0.5 * np.hypot(0.2, 0.1), rel=1e-6)
+    assert "along the path" in report.summary()

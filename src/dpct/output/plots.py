@@ -54,11 +54,17 @@ def _split(obj):
 def _along(plan, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
     """Hand and part position and velocity along the line, from x_h(t0) [m], [m/s].
 
-    Along a curved hand path (no part), the distance and speed along it: r L and ṙ L.
+    Along a curved hand path, the distance and speed along it: r L and ṙ L; the part's
+    likewise, x̃1(t) L and x̃2 L (before the ride on the conveyor, its coordinate there).
     """
     if plan is not None and not isinstance(plan.scenario.line, Line):
-        length = plan.scenario.line.length
-        return trajectory.r * length, trajectory.rd * length, None, None
+        sc = plan.scenario
+        length = sc.line.length
+        hand, speed = trajectory.r * length, trajectory.rd * length
+        if not sc.tracks_part:
+            return hand, speed, None, None
+        part = (sc.part_offset + sc.part_speed * trajectory.t) * length
+        return hand, speed, part, np.full_like(part, sc.part_speed * length)
     if plan is not None:
         start, direction = plan.scenario.line.start, plan.scenario.line.direction
     else:

@@ -191,7 +191,8 @@ class Analysis:
             "velocity, torque and acceleration limits"
         )
         if self.belt_speed is not None:
-            lines.append(f"belt speed      {self.belt_speed:.3g} m/s")
+            along = "" if sc.is_straight else " along the path (rotation weighted 0.1 m/rad)"
+            lines.append(f"belt speed      {self.belt_speed:.3g} m/s{along}")
             lines += [
                 f"  gravity: {limit.joint}'s torque limit cannot even hold the arm for r in "
                 f"[{limit.interval[0]:.2f}, {limit.interval[1]:.2f}]"
@@ -229,15 +230,27 @@ def _intervals(mask: np.ndarray, r: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
+def path_belt_speed(scenario: Scenario) -> float:
+    """The belt's speed as a speed along the hand's path, x̃2 L [m/s].
+
+    The belt's own on a straight belt under a straight line; along a curved path, r's
+    weighted arc length (rotation counted at 0.1 m/rad) per second, which the hand's
+    speeds along the path are compared with.
+    """
+    if scenario.is_straight:
+        return scenario.belt_speed
+    return scenario.part_speed * scenario.line.length
+
+
 def speed_limits(
     scenario: Scenario, dynamics: PathDynamics, steady: dict | None = None
 ) -> tuple[SpeedLimit, ...]:
     """The limits that keep the hand below the belt speed in steady state, and where."""
-    if scenario.belt_velocity is None:
+    if not scenario.tracks_part:
         return ()
     robot, length = scenario.robot, scenario.line.length
     steady = steady_speeds(dynamics, robot.limits) if steady is None else steady
-    belt = scenario.belt_speed
+    belt = path_belt_speed(scenario)
     found = []
     for (kind, i), speed in steady.items():
         hand = speed * length
@@ -288,7 +301,7 @@ def analyze(scenario: Scenario, samples: int = 201) -> Analysis:
     }
     belt = time_to_speed = window = None
     if scenario.tracks_part:
-        belt = scenario.belt_speed
+        belt = path_belt_speed(scenario)
         forward = forward_speed(dynamics, robot.limits)
         reached = np.flatnonzero(forward >= scenario.part_speed)
         if reached.size:

@@ -1235,11 +1235,11 @@ def _infeasible(scenario, dynamics, grid, limits, tracking) -> Infeasible:
     """
     names = scenario.robot.joint_names
     if tracking is not None:
-        from dpct.planning.analysis import speed_limits
+        from dpct.planning.analysis import path_belt_speed, speed_limits
 
         at_end = [s for s in speed_limits(scenario, dynamics) if s.interval[1] >= 1.0 - 1e-9]
         if at_end:
-            belt = scenario.belt_speed
+            belt = path_belt_speed(scenario)
             slowest = min(s.end_speed for s in at_end)
             fix = (
                 "raise that torque limit, or move the line where gravity loads the arm less"
