@@ -274,7 +274,7 @@ def _decide(plan: Plan, seen: Observation) -> _Step:
         return _Step(Decision.CONTINUE)
     columns = plan.grid.n1  # the plan's own (a catch may have doubled the scenario's)
     try:
-        moved = _moved(scenario, seen).replace(n1=columns)
+        moved = _moved(scenario, seen, n1=columns)
     except InvalidScenario as e:  # e.g. the part already past hand.end
         raise Infeasible(
             f"the part cannot be caught any more: {e.what}",
@@ -295,22 +295,23 @@ def _decide(plan: Plan, seen: Observation) -> _Step:
     return _Step(Decision.SPLICE, moved, anchor)
 
 
-def _moved(scenario: Scenario, seen: Observation) -> Scenario:
+def _moved(scenario: Scenario, seen: Observation, **changes) -> Scenario:
     """The scenario with the part where it was seen and the conveyor as fast as it was.
 
     On an arc, the rate is the speed seen over the part's radius, and the part's start is
-    the position seen turned back by that rate's angle over t.
+    the position seen turned back by that rate's angle over t. ``changes``: other fields
+    to change in the same copy.
     """
     t = seen.t
     if scenario.belt_arc is None:
         return scenario.replace(
-            part_start=seen.position - t * seen.velocity, belt_velocity=seen.velocity
+            part_start=seen.position - t * seen.velocity, belt_velocity=seen.velocity, **changes
         )
     conveyor = scenario.conveyor
     rate = seen.speed / conveyor.radius
     back = Conveyor("arc", seen.position, center=conveyor.center, axis=conveyor.axis, rate=rate)
     arc = {"center": conveyor.center, "axis": conveyor.axis, "rate": rate}
-    return scenario.replace(part_start=back.position(-t), belt_arc=arc)
+    return scenario.replace(part_start=back.position(-t), belt_arc=arc, **changes)
 
 
 def _halting(scenario: Scenario, seen: Observation) -> str | None:
