@@ -210,12 +210,13 @@ class _Curve:
         return getattr(self.line, name)
 
 
-@pytest.mark.parametrize("arm", ["planar2", "ur5"])
-def test_the_path_tracer_follows_a_line_as_the_kernels_do(arm, request):
+@pytest.mark.parametrize(("arm", "samples"), [("planar2", 41), ("ur5", 41), ("planar2", 3)])
+def test_the_path_tracer_follows_a_line_as_the_kernels_do(arm, samples, request):
     """The continuation and stencil of curved paths (joint_path._PathTracer) give the line
     kernels' joint path on a line: f to round-off, f' to 1e-10 and f'' to 5e-8, the
     stencil's noise at a 1 mm step (its IK solutions, each within 1e-12 of its target,
-    may differ by 1e-13 between the two, over h² = 6e-6 on the UR5's line)."""
+    may differ by 1e-13 between the two, over h² = 6e-6 on the UR5's line). On 3 samples
+    each step is too long to take at once, and both halve it."""
     robot = request.getfixturevalue(arm)
     if arm == "planar2":
         line, seed = PAPER_LINE, PAPER_Q0
@@ -223,7 +224,7 @@ def test_the_path_tracer_follows_a_line_as_the_kernels_do(arm, request):
         rotation = np.array([[0, -1, 0], [-1, 0, 0], [0, 0, -1.0]])
         line = Line([0.5, -0.2, 0.3], [0.5, 0.2, 0.3], rotation)
         seed = [-0.585, -1.425, 1.756, -1.902, -1.571, -0.585]
-    r = np.linspace(0, 1, 41)
+    r = np.linspace(0, 1, samples)
     compiled = build_joint_path(robot, line, r, seed)
     traced = build_joint_path(robot, _Curve(line), r, seed)
     np.testing.assert_allclose(traced.q, compiled.q, rtol=0, atol=1e-13)

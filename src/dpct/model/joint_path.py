@@ -37,7 +37,7 @@ from dpct.errors import BranchJump, InvalidInput, JointLimitCrossed, SingularLin
 from dpct.kernel_cache import kernel
 from dpct.model import kinematics
 from dpct.model.ik import IKResult, solve_ik, solve_ik_batch
-from dpct.model.kinematics import writable
+from dpct.model.kinematics import MAX_DEPTH, writable
 from dpct.model.line import Line
 from dpct.model.robot import Robot
 
@@ -460,13 +460,14 @@ class _Tracer:
 class _PathTracer(_Tracer):
     """IK along a curved hand path (:class:`dpct.model.hand_path.HandPath`), as along a line.
 
-    The compiled continuation and stencil of :mod:`dpct.model.kinematics` target the points
-    start + r·delta at one orientation. Along a curve each target has its own point and,
-    where the path turns, its own orientation, so the same steps run here, in Python, over
-    the compiled IK: the tangent predictor J⁻¹ d(task)/dr, with d(task)/dr the task rows of
-    [dp/dr, ω_r]; Newton from it, the same acceptance and halving (:meth:`_advance`); and the
-    same five-point stencil (:meth:`batch_derivatives`). A step costs a few microseconds
-    more than in the kernel.
+    The line's compiled continuation and stencil target the points start + r·delta at one
+    orientation. Along a curve each target has its own point and, where the path turns,
+    its own orientation: the same steps run over targets computed here. The tangent
+    predictor is J⁻¹ d(task)/dr, with d(task)/dr the task rows of [dp/dr, ω_r]; the steps
+    run compiled (:func:`kinematics.trace_targets`), and only a step that must be halved
+    runs in Python (:meth:`_advance`), with the kernels' acceptance
+    (:func:`kinematics.accepted`); the stencil is the same five-point one
+    (:meth:`batch_derivatives`).
     """
 
     def __init__(
@@ -480,6 +481,7 @@ class _PathTracer(_Tracer):
         self.robot, self.line = robot, path
         self.h = fd_step / path.length
         self.max_condition, self.max_joint_step = max_condition, max_joint_step
+        self._halved: dict = {}  # the targets of halved steps, by r
 
     def _rotations(self, r: np.ndarray) -> list:
         """The target orientations at r (K,) as the kernels take them (None: position task).
@@ -496,22 +498,12 @@ class _PathTracer(_Tracer):
         twist = np.concatenate([self.line.tangent(r), self.line.angular(r)], axis=-1)
         return twist[:, list(self.robot.task_rows)]
 
-    def _targets(self, r: np.ndarray):
-        """``target(x) -> (point, orientation, twist)``: at once for r, others as asked."""
-        points, rotations, twists = self.line.point(r), self._rotations(r), self._twists(r)
-        known = {float(x): (points[k], rotations[k], twists[k]) for k, x in enumerate(r)}
-
-        def target(x: float):
-            if float(x) not in known:
-                at = np.array([float(x)])
-                known[float(x)] = (
-                    self.line.point(at)[0],
-                    self._rotations(at)[0],
-                    self._twists(at)[0],
-                )
-            return known[float(x)]
-
-        return target
+    def _target(self, x: float):
+        """``(point, orientation, twist)`` at r = x, for a halved step (:meth:`_advance`)."""
+        if x not in self._halved:
+            at = np.array([x])
+            self._halved[x] = (self.line.point(at)[0], self._rotations(at)[0], self._twists(at)[0])
+        return self._halved[x]
 
     def solve(self, r: float, seed: np.ndarray) -> IKResult:
         return solve_ik(self.robot, self.line.point(r), self.line.rotation_at(r), seed)
@@ -592,7 +584,7 @@ class _PathTracer(_Tracer):
         first = self._rotations(r[:1])[0]
         q[0] = q0
         jacobians[0] = kinematics.task_errors(chain, q[:1], points[:1], first)[1][0]
-        i, target = 1, None
+        i = 1
         while i < size:
             turns = None if rotations is None else rotations[i - 1 :]
             stop = i - 1 + kinematics.trace_targets(
@@ -601,9 +593,8 @@ class _PathTracer(_Tracer):
             )  # fmt: skip
             if stop >= size:
                 break
-            target = target or self._targets(r)
             status, q[stop], jacobians[stop] = self._advance(
-                r[stop - 1], q[stop - 1], jacobians[stop - 1], r[stop], failure, target
+                r[stop - 1], q[stop - 1], jacobians[stop - 1], r[stop], failure
             )
             if status != kinematics.OK:
                 return status, stop, q, jacobians, np.empty((size, 3)), failure
@@ -611,14 +602,13 @@ class _PathTracer(_Tracer):
         tips = kinematics.task_errors(chain, q, points, first)[2]  # tips need no orientation
         return kinematics.OK, size, q, jacobians, tips, failure
 
-    def _advance(self, r_from, q, jac, r_to, failure, at):
+    def _advance(self, r_from, q, jac, r_to, failure):
         """One continuation step, halved up to ``MAX_DEPTH`` times: ``(status, q, jac)``.
 
         As :func:`dpct.model.kinematics._advance`: ``failure`` receives a failed step's
         target r, IK residual and Newton's correction, and jac is then the failed attempt's.
-        ``at``: :meth:`_targets`' function.
         """
-        chain = self.robot.chain
+        chain, at = self.robot.chain, self._target
         targets, depths, current = [r_to], [0], r_from
         while targets:
             target, depth = targets[-1], depths[-1]
@@ -633,15 +623,11 @@ class _PathTracer(_Tracer):
                 chain, writable(point), rotation, seed, 1e-12, 60
             )
             correction = float(np.max(np.abs(new_q - seed))) if converged else np.inf
-            if (
-                converged
-                and correction <= 0.25 * predicted + 1e-9
-                and predicted <= self.max_joint_step
-            ):
+            if kinematics.accepted(converged, predicted, correction, self.max_joint_step):
                 q, jac, current = new_q, new_jac, target
                 targets.pop()
                 depths.pop()
-            elif depth >= kinematics.MAX_DEPTH:
+            elif depth >= MAX_DEPTH:
                 failure[:3] = target, float(np.max(np.abs(error))), correction
                 return (kinematics.JUMPED if converged else kinematics.NOT_CONVERGED), q, new_jac
             else:

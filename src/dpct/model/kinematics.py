@@ -257,7 +257,7 @@ def _copy2(source, target) -> None:
 
 
 @kernel
-def _accepted(converged, predicted, correction, max_joint_step) -> bool:
+def accepted(converged, predicted, correction, max_joint_step) -> bool:
     """Whether a continuation step is accepted (``_Tracer.step``).
 
     IK converged from the predictor, the predicted joint step is at most max_joint_step and
@@ -708,7 +708,7 @@ def continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step):
         max_joint_step: largest predicted joint step accepted [rad].
 
     Returns:
-        ``(q (K, n), jacobian (K, n, n), accepted (K,))``; see :func:`_accepted`.
+        ``(q (K, n), jacobian (K, n, n), accepted (K,))``; see :func:`accepted`.
     """
     size, n = seeds.shape
     batch = _batch(size, n)
@@ -731,7 +731,7 @@ def _continue_batch(chain, positions, rotation, q_from, seeds, max_joint_step, b
         for i in range(q.shape[1]):
             predicted = max(predicted, abs(seeds[k, i] - q_from[k, i]))
             correction = max(correction, abs(q[k, i] - seeds[k, i]))
-        batch.accepted[k] = _accepted(batch.converged[k], predicted, correction, max_joint_step)
+        batch.accepted[k] = accepted(batch.converged[k], predicted, correction, max_joint_step)
 
 
 def continue_targets(chain, positions, rotations, q_from, seeds, max_joint_step):
@@ -747,7 +747,7 @@ def continue_targets(chain, positions, rotations, q_from, seeds, max_joint_step)
 
     Returns:
         ``(q (K, n), jacobian (K, n, n), accepted (K,), converged (K,))``: accepted by the
-        step criterion (:func:`_accepted`), converged by Newton alone.
+        step criterion (:func:`accepted`), converged by Newton alone.
     """
     size, n = seeds.shape
     batch = _batch(size, n)
@@ -771,14 +771,14 @@ def _continue_targets(chain, positions, rotations, q_from, seeds, max_joint_step
             predicted = max(predicted, abs(seeds[k, i] - q_from[k, i]))
             correction = max(correction, abs(q[k, i] - seeds[k, i]))
         batch.converged[k] = converged
-        batch.accepted[k] = _accepted(converged, predicted, correction, max_joint_step)
+        batch.accepted[k] = accepted(converged, predicted, correction, max_joint_step)
 
 
 def trace_targets(chain, r, points, rotations, twists, q, jacobians, max_joint_step) -> int:
     """Continue q[0] along precomputed targets, one step each, no halving, into q, jacobians.
 
     The compiled fast path of a curved path's continuation: each step predicts with the
-    tangent J⁻¹ twist, solves the IK at the next target and keeps it by :func:`_accepted`.
+    tangent J⁻¹ twist, solves the IK at the next target and keeps it by :func:`accepted`.
 
     Args:
         chain: :class:`Chain`.
@@ -830,7 +830,7 @@ def _trace_targets(
             correction = 0.0
             for j in range(n):
                 correction = max(correction, abs(new_q[j] - seed[j]))
-        if not _accepted(converged, predicted, correction, max_joint_step):
+        if not accepted(converged, predicted, correction, max_joint_step):
             return i
         _copy(new_q, q[i])
         _copy2(new_jac, jacobians[i])
@@ -901,7 +901,7 @@ def _advance(chain, task, r_from, q, jac, r_to, out, work, ik, steps):
             correction = 0.0
             for i in range(n):
                 correction = max(correction, abs(new_q[i] - seed[i]))
-        if _accepted(converged, predicted, correction, max_joint_step):
+        if accepted(converged, predicted, correction, max_joint_step):
             _copy(new_q, q)
             _copy2(new_jac, jac)
             current = target
@@ -997,7 +997,7 @@ def stencil(chain, task, r, q, jac, h, weights, ddq_guess, estimate):
         estimate: replace ddq_guess by the differences of the exact f' along r.
 
     Returns:
-        ``(dq (K, n), ddq (K, n), accepted (K,))``; see :func:`_accepted`.
+        ``(dq (K, n), ddq (K, n), accepted (K,))``; see :func:`accepted`.
     """
     size, n = q.shape
     guess = np.zeros((size, n)) if estimate else ddq_guess

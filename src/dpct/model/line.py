@@ -71,10 +71,6 @@ class Line:
         r = np.asarray(r, dtype=float)
         return np.broadcast_to(self.delta, (*r.shape, 3))
 
-    def curvature(self, r: ArrayLike) -> np.ndarray:
-        """d²p/dr² at r: zero on a line, (3,) or (..., 3) [m]."""
-        return np.zeros((*np.shape(r), 3))
-
     def angular(self, r: ArrayLike) -> np.ndarray:
         """The orientation's rate dR/dr as a world vector: zero on a line (..., 3) [rad]."""
         return np.zeros((*np.shape(r), 3))

@@ -459,13 +459,7 @@ class Scenario:
         if self.belt_arc is not None or not isinstance(self.line, Line):
             self._check_ride()
             return
-        if self.belt_velocity is None or self.part_start is None:
-            key = "conveyor.velocity" if self.belt_velocity is None else "conveyor.part_start"
-            self._fail(
-                key,
-                f"missing, but objective '{self.objective}' needs the conveyor",
-                "give [conveyor] velocity and part_start, or use objective kind 'time'",
-            )
+        _ = self.conveyor  # it names the missing key where there is none
         speed = self.belt_speed
         if speed <= 0:
             self._fail(
@@ -499,13 +493,7 @@ class Scenario:
 
     def _check_ride(self) -> None:
         """The hand's path rides on the conveyor from some r_b to its end (docs/design.md §17)."""
-        if self.belt_arc is None and (self.belt_velocity is None or self.part_start is None):
-            key = "conveyor.velocity" if self.belt_velocity is None else "conveyor.part_start"
-            self._fail(
-                key,
-                f"missing, but objective '{self.objective}' needs the conveyor",
-                "give [conveyor] velocity and part_start, or use objective kind 'time'",
-            )
+        _ = self.conveyor  # it names the missing key where there is none
         if self.belt_speed <= 0:
             self._fail("conveyor.velocity", "the belt does not move", "give a moving belt")
         if self.part_offset >= 1.0:
@@ -575,7 +563,7 @@ class Scenario:
         velocity = self.belt_velocity
         if self.part_start is None or (self.belt_arc is None and velocity is None):
             self._fail(
-                "conveyor.velocity" if self.part_start is not None else "conveyor.part_start",
+                "conveyor.velocity" if velocity is None else "conveyor.part_start",
                 f"missing, but objective '{self.objective}' needs the conveyor",
                 "give [conveyor] velocity and part_start, or use objective kind 'time'",
             )
