@@ -35,6 +35,8 @@ def test_an_arc_turns_the_part_about_its_axis_at_its_rate():
     np.testing.assert_allclose(TABLE.miss(TABLE.position(t)), 0.0, atol=1e-15)
     assert TABLE.miss([0.5, 0.1 + 0.4, 0.5]) == pytest.approx(0.1)
     assert TABLE.miss([0.8, 0.1, 0.6]) == pytest.approx(0.1)
+    np.testing.assert_allclose(TABLE.nearest([0.5, 0.5, 0.7]), [0.5, 0.4, 0.5], atol=1e-15)
+    np.testing.assert_allclose(TABLE.travel(TABLE.part_start), [0.0, 1.0, 0.0], atol=1e-15)
 
 
 def test_a_line_is_the_belt_of_the_paper():

@@ -138,6 +138,23 @@ class Conveyor:
         radial = np.linalg.norm(offset - along[..., None] * self.axis, axis=-1)
         return np.hypot(radial - self.radius, along - height)
 
+    def nearest(self, point: ArrayLike) -> np.ndarray:
+        """The point of the conveyor's path (its line or circle) nearest to ``point`` [m]."""
+        point = np.asarray(point, dtype=float)
+        if self.kind == "line":
+            direction = self.velocity / np.linalg.norm(self.velocity)
+            return self.part_start + ((point - self.part_start) @ direction) * direction
+        height = float((self.part_start - self.center) @ self.axis)
+        radial = self._plane(point)
+        return self.center + height * self.axis + self.radius * radial / np.linalg.norm(radial)
+
+    def travel(self, point: ArrayLike) -> np.ndarray:
+        """The unit direction the conveyor carries a part at ``point`` of its path."""
+        if self.kind == "line":
+            return self.velocity / np.linalg.norm(self.velocity)
+        tangent = np.cross(self.axis, np.asarray(point, dtype=float) - self.center)
+        return tangent / np.linalg.norm(tangent)
+
     def _plane(self, point: np.ndarray) -> np.ndarray:
         """Points' offsets from the axis, in the plane normal to it (..., 3)."""
         offset = point - self.center

@@ -123,8 +123,7 @@ class Workcell:
             middle = 0.5 * (a + b)
             turn = conveyor.turn(middle / conveyor.rate)
             point = conveyor.center + turn @ start
-            tangent = np.cross(conveyor.axis, point - conveyor.center)
-            frame = frame_along(tangent, point)
+            frame = frame_along(conveyor.travel(point), point)
             frame[:3, 3] -= frame[:3, 2] * (0.5 * size + 0.5 * thickness)
             chord = 2.0 * (radius + 1.5 * size) * np.sin(0.5 * (b - a))  # closed at the rim
             pieces.append((frame, (1.02 * chord, 3.0 * size, thickness)))

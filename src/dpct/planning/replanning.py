@@ -855,8 +855,8 @@ def _on_conveyor(scenario: Scenario, t: float, part_position, belt_velocity):
         position = scenario.part_position(t)
     else:
         observed = _vector(part_position, "part_position")
-        position = _near(observed, _projected(conveyor, observed), "conveyor")
-    travel = _travel(conveyor, position)
+        position = _near(observed, conveyor.nearest(observed), "conveyor")
+    travel = conveyor.travel(position)
     if belt_velocity is None:
         return position, scenario.part_velocity(t) if part_position is None else (
             conveyor.speed * travel
@@ -890,25 +890,6 @@ def _near(observed: np.ndarray, position: np.ndarray, on: str) -> np.ndarray:
             f"check the measurement or the {on}",
         )
     return position
-
-
-def _projected(conveyor: Conveyor, point: np.ndarray) -> np.ndarray:
-    """The point of the conveyor's path (its line or circle) nearest to ``point`` [m]."""
-    if conveyor.kind == "line":
-        direction = conveyor.velocity / np.linalg.norm(conveyor.velocity)
-        return conveyor.part_start + ((point - conveyor.part_start) @ direction) * direction
-    axis, center = conveyor.axis, conveyor.center
-    height = float((conveyor.part_start - center) @ axis)
-    radial = (point - center) - ((point - center) @ axis) * axis
-    return center + height * axis + conveyor.radius * radial / np.linalg.norm(radial)
-
-
-def _travel(conveyor: Conveyor, point: np.ndarray) -> np.ndarray:
-    """The unit direction the conveyor carries a part at ``point`` of its path."""
-    if conveyor.kind == "line":
-        return conveyor.velocity / np.linalg.norm(conveyor.velocity)
-    tangent = np.cross(conveyor.axis, point - conveyor.center)
-    return tangent / np.linalg.norm(tangent)
 
 
 def _vector(value, name: str) -> np.ndarray:
